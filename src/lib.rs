@@ -1,0 +1,6 @@
+//! mavfleet: cooperative multi-UAV task allocation and path planning (Bellingham, Tillerson,
+//! Richards and How) with a MAVLink ground-control bridge.
+//!
+//! # Layout
+//! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
+pub mod geometry;
