@@ -4,3 +4,8 @@
 //! # Layout
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
 pub mod geometry;
+pub mod io;
+pub mod plan;
+pub mod scenario;
+pub mod bench;
+pub mod report;

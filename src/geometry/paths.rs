@@ -63,6 +63,11 @@ impl PathTable {
         }
     }
 
+    /// The position of key point `key`.
+    pub fn nodes_point(&self, key: usize) -> Point {
+        self.nodes[key]
+    }
+
     pub fn key_count(&self) -> usize {
         self.keys
     }

@@ -1,0 +1,200 @@
+//! Benchmarks behind `mavfleet bench` (numbers belong here, never in timed tests), and the
+//! seeded random scenarios they and the tests use.
+
+use std::fmt::Write;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::geometry::{Point, Polygon};
+use crate::plan::{self, CostMethod, Method, PlanOptions};
+use crate::scenario::{PlannerConfig, Scenario, Vehicle, Waypoint, Zone};
+
+/// Shape of a random scenario.
+#[derive(Debug, Clone, Copy)]
+pub struct RandomShape {
+    pub vehicles: usize,
+    pub waypoints: usize,
+    pub zones: usize,
+    /// Number of waypoint types; 0 = untyped, every vehicle serves everything.
+    pub types: usize,
+    /// Side of the square area, metres.
+    pub size: f64,
+}
+
+/// A planner configuration with no limits, for generated scenarios.
+pub fn open_config(alpha: f64) -> PlannerConfig {
+    PlannerConfig {
+        alpha,
+        n_max: None,
+        t_max: None,
+        margin: 0.0,
+        every_vehicle_used: false,
+        return_to_start: false,
+        mip_gap: crate::io::scenario_file::DEFAULT_MIP_GAP,
+        time_limit_s: crate::io::scenario_file::DEFAULT_TIME_LIMIT_S,
+        arc_step_deg: crate::io::scenario_file::DEFAULT_ARC_STEP_DEG,
+    }
+}
+
+/// A seeded random scenario: rectangular zones that may overlap, points outside every zone,
+/// random capabilities such that every type has at least one capable vehicle.
+pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) -> Scenario {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let size = shape.size;
+    let mut zones = Vec::new();
+    for i in 0..shape.zones {
+        let (w, h) = (rng.gen_range(0.05..0.2) * size, rng.gen_range(0.05..0.2) * size);
+        let (x, y) = (rng.gen_range(0.1..0.8) * size, rng.gen_range(0.1..0.8) * size);
+        if let Ok(polygon) = Polygon::rect(x, y, x + w, y + h) {
+            zones.push(Zone { id: format!("z{}", i + 1), polygon });
+        }
+    }
+    let obstacles = crate::geometry::ObstacleSet::new(
+        zones.iter().map(|z| z.polygon.clone()).collect(),
+        planner.margin,
+        planner.arc_step_deg.to_radians(),
+    );
+    let free_point = |rng: &mut ChaCha8Rng| loop {
+        let p = Point::new(rng.gen_range(0.0..size), rng.gen_range(0.0..size));
+        if obstacles.classify(p) == crate::geometry::PointClass::Free {
+            return p;
+        }
+    };
+    let type_name = |t: usize| format!("type{}", t + 1);
+    let mut vehicles: Vec<Vehicle> = (0..shape.vehicles)
+        .map(|i| {
+            let start = free_point(&mut rng);
+            let capabilities = (shape.types > 0).then(|| {
+                let caps: Vec<String> = (0..shape.types).filter(|_| rng.gen_bool(0.6)).map(type_name).collect();
+                caps
+            });
+            Vehicle {
+                id: format!("v{}", i + 1),
+                start,
+                speed: rng.gen_range(0.8..1.5),
+                capabilities,
+            }
+        })
+        .collect();
+    for t in 0..shape.types {
+        let name = type_name(t);
+        let covered = vehicles.iter().any(|v| v.capabilities.as_ref().is_some_and(|c| c.contains(&name)));
+        if !covered {
+            let v = rng.gen_range(0..vehicles.len());
+            if let Some(c) = vehicles[v].capabilities.as_mut() {
+                c.push(name);
+            }
+        }
+    }
+    let waypoints = (0..shape.waypoints)
+        .map(|i| Waypoint {
+            id: format!("w{}", i + 1),
+            pos: free_point(&mut rng),
+            kind: (shape.types > 0).then(|| type_name(rng.gen_range(0..shape.types))),
+        })
+        .collect();
+    Scenario {
+        planner,
+        vehicles,
+        waypoints,
+        zones,
+    }
+}
+
+fn time_ms<T>(f: impl FnOnce() -> T) -> (T, f64) {
+    let t = Instant::now();
+    let r = f();
+    (r, t.elapsed().as_secs_f64() * 1e3)
+}
+
+/// Median of `runs` timings of `f` (ms).
+fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    let mut v: Vec<f64> = (0..runs).map(|_| time_ms(&mut f).1).collect();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs the planner benchmarks and returns the report text.
+pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
+    let mut out = String::new();
+    let runs = if quick { 3 } else { 11 };
+    let milp = PlanOptions { method: Method::Milp, costs: CostMethod::Dp };
+    let greedy = PlanOptions { method: Method::Greedy, costs: CostMethod::Dp };
+
+    let _ = writeln!(out, "## whole plan, paper_6x12 (median of {runs})");
+    let total = median_ms(runs, || {
+        let _ = plan::plan(paper_6x12, &milp);
+    });
+    let _ = writeln!(out, "milp plan: {total:.2} ms");
+    match (plan::plan(paper_6x12, &milp), plan::plan(paper_6x12, &greedy)) {
+        (Ok(m), Ok(g)) => {
+            let _ = writeln!(
+                out,
+                "objective: milp {:.3}, greedy {:.3} (greedy {:+.1}%); mission time milp {:.2}, greedy {:.2}",
+                m.objective,
+                g.objective,
+                100.0 * (g.objective - m.objective) / m.objective,
+                m.mission_time,
+                g.mission_time
+            );
+        }
+        (m, g) => {
+            let _ = writeln!(out, "paper_6x12 did not plan: milp {:?} greedy {:?}", m.err(), g.err());
+        }
+    }
+
+    let _ = writeln!(out, "\n## cost estimation, DP vs brute force (median of {runs})");
+    let _ = writeln!(out, "| scenario | n_max | columns | dp ms | brute ms | speed-up |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|");
+    let mut cases: Vec<(String, Scenario)> = Vec::new();
+    cases.push(("paper_6x12".into(), paper_6x12.clone()));
+    let shape = RandomShape { vehicles: 6, waypoints: if quick { 12 } else { 16 }, zones: 6, types: 0, size: 100.0 };
+    cases.push((
+        format!("random {}x{}", shape.vehicles, shape.waypoints),
+        random_scenario(1, shape, open_config(0.1)),
+    ));
+    let max_n = if quick { 5 } else { 7 };
+    for (name, base) in &cases {
+        for n_max in 3..=max_n {
+            let mut s = base.clone();
+            s.planner.n_max = Some(n_max);
+            let Ok(times) = plan::cost_tables(&s) else { continue };
+            let (cols, _) = time_ms(|| plan::estimate_costs(&times, &s, CostMethod::Dp));
+            let columns = cols.map(|c| c.len()).unwrap_or(0);
+            let dp = median_ms(runs, || {
+                let _ = plan::estimate_costs(&times, &s, CostMethod::Dp);
+            });
+            let brute_runs = if n_max >= 7 { 1 } else { runs.min(3) };
+            let brute = median_ms(brute_runs, || {
+                let _ = plan::estimate_costs(&times, &s, CostMethod::Brute);
+            });
+            let _ = writeln!(out, "| {name} | {n_max} | {columns} | {dp:.2} | {brute:.2} | {:.1}x |", brute / dp);
+        }
+    }
+
+    let _ = writeln!(out, "\n## MILP vs greedy on random scenarios (objective J, alpha 0.1)");
+    let _ = writeln!(out, "| scenario | milp J | greedy J | greedy worse by | milp plan ms |");
+    let _ = writeln!(out, "|---|---|---|---|---|");
+    let sizes: &[(usize, usize, usize)] = if quick { &[(3, 6, 2), (6, 12, 5)] } else { &[(3, 6, 2), (6, 12, 5), (8, 16, 6), (10, 20, 8)] };
+    for &(nv, nw, nz) in sizes {
+        let mut worse = Vec::new();
+        let mut rows = Vec::new();
+        for seed in 0..5 {
+            let mut cfg = open_config(0.1);
+            cfg.n_max = Some(4);
+            let s = random_scenario(100 + seed, RandomShape { vehicles: nv, waypoints: nw, zones: nz, types: 3, size: 100.0 }, cfg);
+            let (m, ms) = time_ms(|| plan::plan(&s, &milp));
+            let g = plan::plan(&s, &greedy);
+            if let (Ok(m), Ok(g)) = (m, g) {
+                worse.push(100.0 * (g.objective - m.objective) / m.objective);
+                rows.push((m.objective, g.objective, ms));
+            }
+        }
+        for (i, (m, g, ms)) in rows.iter().enumerate() {
+            let _ = writeln!(out, "| random {nv}x{nw} #{i} | {m:.2} | {g:.2} | {:+.1}% | {ms:.1} |", worse[i]);
+        }
+    }
+    out
+}

@@ -1,0 +1,452 @@
+//! The planning pipeline: obstacles and shortest paths, cost estimation per vehicle (in
+//! parallel), then allocation by the MILP or by the greedy baseline, and the flown polylines.
+//! Pure and synchronous: `plan(&Scenario, &PlanOptions) -> Result<Plan, PlanError>`.
+
+pub mod alloc;
+pub mod costs;
+mod diagnose;
+pub mod greedy;
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::geometry::{ObstacleSet, PathTable, Point, PointClass};
+use crate::scenario::Scenario;
+pub use alloc::SolveStatus;
+pub use costs::{Column, CostLimits, CostMethod, VehicleTimes};
+
+/// Which allocator chooses the sequences.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    Milp,
+    Greedy,
+}
+
+impl Method {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Milp => "milp",
+            Method::Greedy => "greedy",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlanOptions {
+    pub method: Method,
+    pub costs: CostMethod,
+}
+
+/// How the allocation ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanStatus {
+    Optimal,
+    TimeLimit,
+    /// The greedy baseline: feasible, no optimality claim.
+    Heuristic,
+}
+
+impl PlanStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlanStatus::Optimal => "optimal",
+            PlanStatus::TimeLimit => "time_limit",
+            PlanStatus::Heuristic => "heuristic",
+        }
+    }
+}
+
+/// One vehicle's share of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehiclePlan {
+    /// Waypoint indices in visiting order.
+    pub waypoints: Vec<usize>,
+    /// Arrival time at each waypoint, from the mission start.
+    pub arrivals: Vec<f64>,
+    /// Length of `path` divided by the speed.
+    pub finish_time: f64,
+    /// The flown polyline: start, zone corners, waypoints (and back to start if asked); empty
+    /// when the vehicle has no waypoint.
+    pub path: Vec<Point>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanStats {
+    pub columns: usize,
+    pub geometry_ms: f64,
+    pub cost_ms: f64,
+    pub solve_ms: f64,
+    pub total_ms: f64,
+    /// Relative MIP gap at termination (MILP only).
+    pub gap: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    pub method: Method,
+    pub status: PlanStatus,
+    /// J = max finish + alpha / N_V * sum of finish times.
+    pub objective: f64,
+    /// The largest finish time.
+    pub mission_time: f64,
+    /// One entry per scenario vehicle, in scenario order.
+    pub vehicles: Vec<VehiclePlan>,
+    pub stats: PlanStats,
+}
+
+/// Why a scenario cannot be planned. Entries are named by their scenario ids.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlanError {
+    #[error("vehicle '{vehicle}': start lies inside no-fly zone '{zone}'")]
+    StartInZone { vehicle: String, zone: String },
+    #[error("vehicle '{vehicle}': start lies within the clearance margin ({margin} m) of no-fly zone '{zone}'")]
+    StartInMargin { vehicle: String, zone: String, margin: f64 },
+    #[error("waypoint '{waypoint}': lies inside no-fly zone '{zone}'")]
+    WaypointInZone { waypoint: String, zone: String },
+    #[error("waypoint '{waypoint}': lies within the clearance margin ({margin} m) of no-fly zone '{zone}'")]
+    WaypointInMargin { waypoint: String, zone: String, margin: f64 },
+    #[error("waypoint '{waypoint}': no vehicle is capable of serving it")]
+    NoCapableVehicle { waypoint: String },
+    #[error("waypoint '{waypoint}': unreachable from every capable vehicle (enclosed by no-fly zones)")]
+    Unreachable { waypoint: String },
+    #[error("vehicle '{vehicle}': {count} candidate waypoints, more than the {max} one vehicle's cost estimation supports")]
+    TooManyCandidates { vehicle: String, count: usize, max: usize },
+    #[error("no feasible allocation: {reason}")]
+    Infeasible { reason: String },
+    #[error("MILP solver failed: {0}")]
+    Solver(String),
+}
+
+impl PlanError {
+    /// True when the scenario itself is at fault (as opposed to the solver).
+    pub fn is_input_error(&self) -> bool {
+        !matches!(self, PlanError::Solver(_))
+    }
+}
+
+/// Travel times between the scenario's key points for every vehicle, with capabilities.
+pub struct Times<'a> {
+    scenario: &'a Scenario,
+    table: PathTable,
+    pub return_to_start: bool,
+}
+
+impl<'a> Times<'a> {
+    /// Keys are vehicle starts (0..N_V) then waypoints.
+    fn new(scenario: &'a Scenario, obstacles: &ObstacleSet) -> Self {
+        let keys: Vec<Point> = scenario
+            .vehicles
+            .iter()
+            .map(|v| v.start)
+            .chain(scenario.waypoints.iter().map(|w| w.pos))
+            .collect();
+        Self {
+            scenario,
+            table: PathTable::build(obstacles, &keys),
+            return_to_start: scenario.planner.return_to_start,
+        }
+    }
+
+    pub fn vehicles(&self) -> usize {
+        self.scenario.vehicles.len()
+    }
+
+    pub fn waypoints(&self) -> usize {
+        self.scenario.waypoints.len()
+    }
+
+    fn wkey(&self, w: usize) -> usize {
+        self.vehicles() + w
+    }
+
+    fn speed(&self, v: usize) -> f64 {
+        self.scenario.vehicles[v].speed
+    }
+
+    pub fn can_serve(&self, v: usize, w: usize) -> bool {
+        self.scenario.vehicles[v].can_serve(&self.scenario.waypoints[w])
+    }
+
+    pub fn from_start(&self, v: usize, w: usize) -> f64 {
+        self.table.length(v, self.wkey(w)) / self.speed(v)
+    }
+
+    pub fn between(&self, v: usize, a: usize, b: usize) -> f64 {
+        self.table.length(self.wkey(a), self.wkey(b)) / self.speed(v)
+    }
+
+    pub fn back(&self, v: usize, w: usize) -> f64 {
+        self.table.length(self.wkey(w), v) / self.speed(v)
+    }
+
+    /// Waypoints vehicle v can serve and reach.
+    fn candidates(&self, v: usize) -> Vec<usize> {
+        (0..self.waypoints())
+            .filter(|&w| self.can_serve(v, w) && self.from_start(v, w).is_finite())
+            .collect()
+    }
+
+    /// The travel-time tables for vehicle v over `candidates`.
+    pub fn vehicle_times<'c>(&self, v: usize, candidates: &'c [usize]) -> VehicleTimes<'c> {
+        let m = candidates.len();
+        let mut between = vec![0.0; m * m];
+        for i in 0..m {
+            for j in 0..m {
+                between[i * m + j] = self.between(v, candidates[i], candidates[j]);
+            }
+        }
+        VehicleTimes {
+            vehicle: v,
+            candidates,
+            from_start: candidates.iter().map(|&w| self.from_start(v, w)).collect(),
+            between,
+            to_start: self
+                .return_to_start
+                .then(|| candidates.iter().map(|&w| self.back(v, w)).collect()),
+        }
+    }
+
+    /// The column for vehicle v flying `order` (waypoint indices).
+    pub fn column(&self, v: usize, order: &[usize]) -> Column {
+        let positions: Vec<usize> = (0..order.len()).collect();
+        self.vehicle_times(v, order).column(&positions)
+    }
+
+    /// The flown polyline for vehicle v visiting `order`.
+    fn polyline(&self, v: usize, order: &[usize]) -> Vec<Point> {
+        if order.is_empty() {
+            return Vec::new();
+        }
+        let mut keys = vec![v];
+        keys.extend(order.iter().map(|&w| self.wkey(w)));
+        if self.return_to_start {
+            keys.push(v);
+        }
+        let mut points = vec![self.table.nodes_point(v)];
+        for leg in keys.windows(2) {
+            // Every leg of a chosen order has a finite length, so a path exists.
+            if let Some(p) = self.table.path(leg[0], leg[1]) {
+                points.extend_from_slice(&p.points[1..]);
+            }
+        }
+        points
+    }
+}
+
+/// J = max_p t_p + alpha / N_V * sum_p t_p.
+pub fn objective(finish_times: &[f64], alpha: f64) -> f64 {
+    if finish_times.is_empty() {
+        return 0.0;
+    }
+    let max = finish_times.iter().copied().fold(0.0, f64::max);
+    max + alpha / finish_times.len() as f64 * finish_times.iter().sum::<f64>()
+}
+
+/// Checks that every start and waypoint is outside the no-fly region.
+fn check_positions(scenario: &Scenario, obstacles: &ObstacleSet) -> Result<(), PlanError> {
+    let zone = |i: usize| scenario.zones[i].id.clone();
+    let margin = scenario.planner.margin;
+    for v in &scenario.vehicles {
+        match obstacles.classify(v.start) {
+            PointClass::Free => {}
+            PointClass::InZone(z) => return Err(PlanError::StartInZone { vehicle: v.id.clone(), zone: zone(z) }),
+            PointClass::InMargin(z) => {
+                return Err(PlanError::StartInMargin { vehicle: v.id.clone(), zone: zone(z), margin })
+            }
+        }
+    }
+    for w in &scenario.waypoints {
+        match obstacles.classify(w.pos) {
+            PointClass::Free => {}
+            PointClass::InZone(z) => return Err(PlanError::WaypointInZone { waypoint: w.id.clone(), zone: zone(z) }),
+            PointClass::InMargin(z) => {
+                return Err(PlanError::WaypointInMargin { waypoint: w.id.clone(), zone: zone(z), margin })
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The obstacle set a scenario's paths avoid (its zones inflated by the margin).
+pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
+    ObstacleSet::new(
+        scenario.zones.iter().map(|z| z.polygon.clone()).collect(),
+        scenario.planner.margin,
+        scenario.planner.arc_step_deg.to_radians(),
+    )
+}
+
+/// Every feasible column of every vehicle, and the time it took.
+pub fn estimate_costs(times: &Times, scenario: &Scenario, method: CostMethod) -> Result<Vec<Column>, PlanError> {
+    let nv = scenario.vehicles.len();
+    let candidates: Vec<Vec<usize>> = (0..nv).map(|v| times.candidates(v)).collect();
+    for (v, c) in candidates.iter().enumerate() {
+        if c.len() > costs::MAX_CANDIDATES {
+            return Err(PlanError::TooManyCandidates {
+                vehicle: scenario.vehicles[v].id.clone(),
+                count: c.len(),
+                max: costs::MAX_CANDIDATES,
+            });
+        }
+    }
+    let limits = CostLimits {
+        n_max: scenario.planner.n_max.unwrap_or(scenario.waypoints.len()),
+        t_max: scenario.planner.t_max,
+    };
+    let per_vehicle: Vec<Vec<Column>> = (0..nv)
+        .into_par_iter()
+        .map(|v| costs::estimate(&times.vehicle_times(v, &candidates[v]), limits, method))
+        .collect();
+    Ok(per_vehicle.into_iter().flatten().collect())
+}
+
+/// Obstacles, position checks and the travel-time tables of a scenario (for benchmarks that
+/// time the cost estimation alone).
+pub fn cost_tables(scenario: &Scenario) -> Result<Times<'_>, PlanError> {
+    let obstacles = obstacles(scenario);
+    check_positions(scenario, &obstacles)?;
+    Ok(Times::new(scenario, &obstacles))
+}
+
+/// Plans a scenario: shortest paths, cost estimation, allocation, polylines.
+pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanError> {
+    let started = Instant::now();
+    let obstacles = obstacles(scenario);
+    check_positions(scenario, &obstacles)?;
+    let times = Times::new(scenario, &obstacles);
+    let nv = scenario.vehicles.len();
+    for (w, wp) in scenario.waypoints.iter().enumerate() {
+        let capable: Vec<usize> = (0..nv).filter(|&v| times.can_serve(v, w)).collect();
+        if capable.is_empty() {
+            return Err(PlanError::NoCapableVehicle { waypoint: wp.id.clone() });
+        }
+        if !capable.iter().any(|&v| times.from_start(v, w).is_finite()) {
+            return Err(PlanError::Unreachable { waypoint: wp.id.clone() });
+        }
+    }
+    let geometry_ms = ms(started);
+
+    let cost_started = Instant::now();
+    let columns = if options.method == Method::Milp {
+        estimate_costs(&times, scenario, options.costs)?
+    } else {
+        Vec::new()
+    };
+    let cost_ms = ms(cost_started);
+
+    let solve_started = Instant::now();
+    let p = &scenario.planner;
+    let (orders, status, gap): (Vec<Column>, PlanStatus, Option<f64>) = match options.method {
+        Method::Milp => {
+            let incumbent = greedy_incumbent(&times, scenario, &columns);
+            let model = alloc::AllocationModel {
+                columns: &columns,
+                vehicles: nv,
+                waypoints: scenario.waypoints.len(),
+                alpha: p.alpha,
+                every_vehicle_used: p.every_vehicle_used,
+                mip_gap: p.mip_gap,
+                time_limit_s: p.time_limit_s,
+                incumbent,
+            };
+            let allocation = alloc::solve(&model).map_err(|e| match e {
+                alloc::AllocError::Infeasible => PlanError::Infeasible {
+                    reason: diagnose::why_infeasible(scenario, &times, &columns),
+                },
+                alloc::AllocError::Solver(s) => PlanError::Solver(s),
+            })?;
+            let orders = allocation
+                .chosen
+                .iter()
+                .enumerate()
+                .map(|(v, c)| match c {
+                    Some(j) => columns[*j].clone(),
+                    None => times.column(v, &[]),
+                })
+                .collect();
+            let status = match allocation.status {
+                SolveStatus::Optimal => PlanStatus::Optimal,
+                SolveStatus::TimeLimit => PlanStatus::TimeLimit,
+            };
+            (orders, status, Some(allocation.gap))
+        }
+        Method::Greedy => {
+            let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
+            let orders = greedy::allocate(&times, n_max, p.t_max, p.alpha, p.every_vehicle_used).map_err(|left| {
+                let ids: Vec<&str> = left.iter().map(|&w| scenario.waypoints[w].id.as_str()).collect();
+                PlanError::Infeasible {
+                    reason: format!(
+                        "the greedy heuristic could not place waypoint(s) {} within n_max/t_max",
+                        ids.join(", ")
+                    ),
+                }
+            })?;
+            if p.every_vehicle_used && orders.iter().any(|c| c.waypoints.is_empty()) {
+                return Err(PlanError::Infeasible {
+                    reason: "the greedy heuristic left a vehicle without waypoints (every_vehicle_used)".into(),
+                });
+            }
+            (orders, PlanStatus::Heuristic, None)
+        }
+    };
+    let solve_ms = ms(solve_started);
+
+    let vehicles: Vec<VehiclePlan> = orders
+        .iter()
+        .enumerate()
+        .map(|(v, c)| VehiclePlan {
+            waypoints: c.waypoints.clone(),
+            arrivals: c.arrivals.clone(),
+            finish_time: c.cost,
+            path: times.polyline(v, &c.waypoints),
+        })
+        .collect();
+    let finish: Vec<f64> = vehicles.iter().map(|v| v.finish_time).collect();
+    Ok(Plan {
+        method: options.method,
+        status,
+        objective: objective(&finish, p.alpha),
+        mission_time: finish.iter().copied().fold(0.0, f64::max),
+        vehicles,
+        stats: PlanStats {
+            columns: columns.len(),
+            geometry_ms,
+            cost_ms,
+            solve_ms,
+            total_ms: ms(started),
+            gap,
+        },
+    })
+}
+
+/// The greedy allocation expressed as columns (each greedy set with its best order), when
+/// greedy finds one that satisfies every constraint.
+fn greedy_incumbent(times: &Times, scenario: &Scenario, columns: &[Column]) -> Option<Vec<Option<usize>>> {
+    let p = &scenario.planner;
+    let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
+    let orders = greedy::allocate(times, n_max, p.t_max, p.alpha, p.every_vehicle_used).ok()?;
+    let key = |v: usize, wps: &[usize]| {
+        let mut w = wps.to_vec();
+        w.sort_unstable();
+        (v, w)
+    };
+    let index: std::collections::HashMap<(usize, Vec<usize>), usize> =
+        columns.iter().enumerate().map(|(j, c)| (key(c.vehicle, &c.waypoints), j)).collect();
+    orders
+        .iter()
+        .enumerate()
+        .map(|(v, o)| {
+            if o.waypoints.is_empty() {
+                (!p.every_vehicle_used).then_some(None)
+            } else {
+                index.get(&key(v, &o.waypoints)).map(|&j| Some(j))
+            }
+        })
+        .collect()
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}

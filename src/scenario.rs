@@ -1,0 +1,71 @@
+//! The planning problem as plain, validated data: vehicles, waypoints, no-fly zones and the
+//! planner's options, in a local metric frame. Built by `io::scenario_file` (or by the bridge
+//! from live positions); consumed by `plan`. No serde here: the file format lives in `io`.
+
+use crate::geometry::{Point, Polygon};
+
+/// Options of the allocation method. Every field is explicit; `io::scenario_file` documents
+/// and applies the defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    /// Weight of the average completion time: J = t_max + alpha / N_V * sum of t_p.
+    pub alpha: f64,
+    /// Most waypoints one vehicle may take; `None` = all.
+    pub n_max: Option<usize>,
+    /// Sequences whose completion time exceeds this are pruned; `None` = no pruning.
+    pub t_max: Option<f64>,
+    /// Clearance kept from every no-fly zone (metres).
+    pub margin: f64,
+    /// Every vehicle must take at least one waypoint.
+    pub every_vehicle_used: bool,
+    /// Each vehicle's path ends back at its start; its cost includes the way back.
+    pub return_to_start: bool,
+    /// Relative MIP gap at which HiGHS may stop.
+    pub mip_gap: f64,
+    /// Wall-clock limit for one MILP solve (seconds).
+    pub time_limit_s: f64,
+    /// Largest angle one chord of a rounded, inflated zone corner spans (degrees).
+    pub arc_step_deg: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    pub id: String,
+    pub start: Point,
+    /// Maximum (cruise) speed, metres per second, > 0.
+    pub speed: f64,
+    /// Waypoint types this vehicle can serve; `None` = every type.
+    pub capabilities: Option<Vec<String>>,
+}
+
+impl Vehicle {
+    /// A waypoint without a type may be served by anyone; a typed one needs the capability.
+    pub fn can_serve(&self, waypoint: &Waypoint) -> bool {
+        match (&self.capabilities, &waypoint.kind) {
+            (None, _) | (_, None) => true,
+            (Some(caps), Some(kind)) => caps.iter().any(|c| c == kind),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waypoint {
+    pub id: String,
+    pub pos: Point,
+    /// The waypoint's type (e.g. "strike", "recon"); `None` = any vehicle may serve it.
+    pub kind: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Zone {
+    pub id: String,
+    pub polygon: Polygon,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub planner: PlannerConfig,
+    pub vehicles: Vec<Vehicle>,
+    pub waypoints: Vec<Waypoint>,
+    pub zones: Vec<Zone>,
+}
