@@ -1,0 +1,139 @@
+//! The MILP allocation is the exact optimum of J over all assignments and orders (with n_max
+//! at least the number of waypoints and no t_max), checked against plain enumeration on seeded
+//! random instances with zones, capabilities, clearance margins and the optional constraints.
+
+use mavfleet::bench::{open_config, random_scenario, RandomShape};
+use mavfleet::plan::{self, CostMethod, Method, PlanError, PlanOptions};
+
+use crate::support::{check_plan, exhaustive_optimum};
+
+const MILP: PlanOptions = PlanOptions { method: Method::Milp, costs: CostMethod::Dp };
+const GREEDY: PlanOptions = PlanOptions { method: Method::Greedy, costs: CostMethod::Dp };
+
+fn instance(seed: u64) -> mavfleet::scenario::Scenario {
+    let shape = RandomShape {
+        vehicles: 2 + (seed % 2) as usize,
+        waypoints: 3 + (seed % 4) as usize,
+        zones: 1 + (seed % 3) as usize,
+        types: (seed % 3) as usize,
+        size: 50.0,
+    };
+    let mut cfg = open_config([0.0, 0.1, 1.0][(seed % 3) as usize]);
+    cfg.margin = if seed % 4 == 1 { 1.0 } else { 0.0 };
+    cfg.return_to_start = seed % 5 == 2;
+    cfg.every_vehicle_used = seed % 7 == 3;
+    random_scenario(seed, shape, cfg)
+}
+
+#[test]
+fn milp_matches_exhaustive_search_on_random_instances() {
+    let mut planned = 0;
+    for seed in 0..40 {
+        let s = instance(seed);
+        let reference = exhaustive_optimum(&s);
+        match plan::plan(&s, &MILP) {
+            Ok(p) => {
+                let best = reference.unwrap_or_else(|| panic!("seed {seed}: MILP found a plan the enumeration did not"));
+                assert!(
+                    (p.objective - best).abs() <= 1e-6 * best.max(1.0),
+                    "seed {seed}: milp {} vs exhaustive {best}",
+                    p.objective
+                );
+                check_plan(&s, &p);
+                planned += 1;
+            }
+            Err(PlanError::Infeasible { .. } | PlanError::Unreachable { .. }) => {
+                assert!(reference.is_none(), "seed {seed}: MILP infeasible but enumeration found {reference:?}");
+            }
+            Err(e) => panic!("seed {seed}: {e}"),
+        }
+    }
+    assert!(planned >= 30, "most random instances are feasible ({planned})");
+}
+
+#[test]
+fn brute_force_costs_give_the_same_optimum() {
+    for seed in 0..15 {
+        let s = instance(seed);
+        let (Ok(dp), Ok(brute)) = (
+            plan::plan(&s, &MILP),
+            plan::plan(&s, &PlanOptions { method: Method::Milp, costs: CostMethod::Brute }),
+        ) else {
+            continue;
+        };
+        assert!((dp.objective - brute.objective).abs() < 1e-9, "seed {seed}");
+        assert_eq!(dp.stats.columns, brute.stats.columns);
+    }
+}
+
+#[test]
+fn greedy_is_feasible_and_never_better_than_the_milp() {
+    let mut strictly_worse = 0;
+    for seed in 0..40 {
+        let s = instance(seed);
+        let (Ok(m), Ok(g)) = (plan::plan(&s, &MILP), plan::plan(&s, &GREEDY)) else { continue };
+        check_plan(&s, &g);
+        assert!(g.objective >= m.objective - 1e-9, "seed {seed}: greedy {} < milp {}", g.objective, m.objective);
+        if g.objective > m.objective + 1e-6 {
+            strictly_worse += 1;
+        }
+    }
+    assert!(strictly_worse > 0, "the greedy baseline should lose somewhere");
+}
+
+#[test]
+fn n_max_and_t_max_limits_are_respected_and_optimal_within_them() {
+    for seed in 0..20 {
+        let mut s = instance(seed);
+        s.planner.n_max = Some(2);
+        s.planner.t_max = Some(60.0);
+        let reference = exhaustive_optimum(&s);
+        match plan::plan(&s, &MILP) {
+            Ok(p) => {
+                check_plan(&s, &p);
+                assert!(p.vehicles.iter().all(|v| v.finish_time <= 60.0 + 1e-9));
+                let best = reference.expect("enumeration agrees it is feasible");
+                assert!((p.objective - best).abs() <= 1e-6 * best.max(1.0), "seed {seed}");
+            }
+            Err(PlanError::Infeasible { reason }) => {
+                assert!(reference.is_none(), "seed {seed}");
+                assert!(!reason.is_empty());
+            }
+            Err(e) => panic!("seed {seed}: {e}"),
+        }
+    }
+}
+
+/// The greedy heuristic as the paper describes it, on a case small enough to follow by hand:
+/// A at 0 and B at 10 on a line, waypoints at 1, 2 and 9, alpha 0. Greedy gives w1 to A
+/// (+1, ties broken by vehicle order), then w3 to B (+0), then w2 to A (+1).
+#[test]
+fn greedy_follows_the_papers_rule() {
+    let text = r#"
+[planner]
+alpha = 0.0
+[[vehicle]]
+id = "A"
+start = [0.0, 0.0]
+speed = 1.0
+[[vehicle]]
+id = "B"
+start = [10.0, 0.0]
+speed = 1.0
+[[waypoint]]
+id = "w1"
+pos = [1.0, 0.0]
+[[waypoint]]
+id = "w2"
+pos = [2.0, 0.0]
+[[waypoint]]
+id = "w3"
+pos = [9.0, 0.0]
+"#;
+    let s = mavfleet::io::scenario_file::parse(text, std::path::Path::new("line.toml")).unwrap();
+    let g = plan::plan(&s, &GREEDY).unwrap();
+    assert_eq!(g.vehicles[0].waypoints, vec![0, 1]);
+    assert_eq!(g.vehicles[1].waypoints, vec![2]);
+    assert_eq!(g.vehicles[0].arrivals, vec![1.0, 2.0]);
+    assert_eq!(g.objective, 2.0);
+}
