@@ -121,6 +121,13 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     m.set_option("time_limit", model.time_limit_s);
     // One thread keeps results reproducible run to run.
     m.set_option("threads", 1);
+    // We hand HiGHS a feasible start (the greedy allocation), so its feasibility-jump heuristic
+    // only repeats that work; and distinct column costs leave little symmetry to detect.
+    // Together these halve the solve on the 6x12 scenario (measured with `mavfleet bench`).
+    if model.incumbent.is_some() {
+        m.set_option("mip_heuristic_run_feasibility_jump", false);
+    }
+    m.set_option("mip_detect_symmetry", false);
     if let Some(inc) = &model.incumbent {
         let mut start = vec![0.0; n_cols];
         let mut max = 0.0f64;

@@ -111,15 +111,43 @@ fn within(t_max: Option<f64>, t: f64) -> bool {
 struct Level {
     k: usize,
     masks: Vec<u64>,
-    index: HashMap<u64, usize>,
+    index: MaskMap,
     best: Vec<f64>,
     /// Member position (in the previous level's subset) of the waypoint visited before the end.
     pred: Vec<u8>,
 }
 
-fn members(mask: u64) -> impl Iterator<Item = usize> {
-    (0..64).filter(move |b| mask & (1u64 << b) != 0)
+/// The set bits of `mask`, lowest first.
+fn members(mut mask: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let b = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            b
+        })
+    })
 }
+
+/// A multiplicative hasher for the `u64` subset keys: the DP does millions of lookups and
+/// needs no protection against adversarial keys.
+#[derive(Default, Clone, Copy)]
+struct MaskHasher(u64);
+
+impl std::hash::Hasher for MaskHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ u64::from(b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (x ^ (x >> 29)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
+type MaskMap = HashMap<u64, usize, std::hash::BuildHasherDefault<MaskHasher>>;
 
 fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
     let m = times.m();
@@ -129,7 +157,7 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
     let mut first = Level {
         k: 1,
         masks: Vec::new(),
-        index: HashMap::new(),
+        index: MaskMap::default(),
         best: Vec::new(),
         pred: Vec::new(),
     };
@@ -150,7 +178,7 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
         let mut next = Level {
             k,
             masks: Vec::new(),
-            index: HashMap::new(),
+            index: MaskMap::default(),
             best: Vec::new(),
             pred: Vec::new(),
         };
@@ -168,16 +196,13 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
         }
         next.best = vec![f64::INFINITY; next.masks.len() * k];
         next.pred = vec![u8::MAX; next.masks.len() * k];
-        let mut prev_members = Vec::with_capacity(k);
         for (s, &mask) in next.masks.iter().enumerate() {
             for (p, end) in members(mask).enumerate() {
                 let rest = mask & !(1u64 << end);
                 let Some(&r) = prev.index.get(&rest) else { continue };
-                prev_members.clear();
-                prev_members.extend(members(rest));
                 let mut best = f64::INFINITY;
                 let mut arg = u8::MAX;
-                for (q, &j) in prev_members.iter().enumerate() {
+                for (q, j) in members(rest).enumerate() {
                     let t = prev.best[r * prev.k + q] + times.between[j * m + end];
                     if t < best {
                         best = t;
@@ -198,7 +223,7 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
             let mut pruned = Level {
                 k,
                 masks: Vec::with_capacity(keep.len()),
-                index: HashMap::with_capacity(keep.len()),
+                index: MaskMap::with_capacity_and_hasher(keep.len(), Default::default()),
                 best: Vec::with_capacity(keep.len() * k),
                 pred: Vec::with_capacity(keep.len() * k),
             };
@@ -239,10 +264,11 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
                 let lv = &levels[cur_level];
                 let si = lv.index[&cur_mask];
                 let q = lv.pred[si * lv.k + cur_p] as usize;
-                let end = members(cur_mask).nth(cur_p).unwrap_or(0);
+                let end = order[order.len() - 1];
                 cur_mask &= !(1u64 << end);
                 cur_p = q;
                 cur_level -= 1;
+                // The predecessor is the q-th member of the smaller subset.
                 order.push(members(cur_mask).nth(cur_p).unwrap_or(0));
             }
             order.reverse();

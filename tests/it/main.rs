@@ -4,3 +4,4 @@ mod cli;
 mod configs;
 mod exhaustive;
 mod support;
+mod tidy;

@@ -1,0 +1,62 @@
+//! Architecture invariants from ARCHITECTURE.md, checked by scanning the sources (rust-analyzer
+//! runs its tidy checks the same way): which modules may name which crates.
+
+use std::path::{Path, PathBuf};
+
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.is_dir() {
+            out.extend(rust_files(&p));
+        } else if p.extension().is_some_and(|e| e == "rs") {
+            out.push(p);
+        }
+    }
+    out
+}
+
+fn src() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
+}
+
+/// Files under src/ (relative, with '/') that mention `needle` outside comments.
+fn files_naming(needle: &str) -> Vec<String> {
+    let root = src();
+    let mut hits = Vec::new();
+    for f in rust_files(&root) {
+        let text = std::fs::read_to_string(&f).unwrap();
+        let code: String = text
+            .lines()
+            .filter(|l| !l.trim_start().starts_with("//"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        if code.contains(needle) {
+            hits.push(f.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/"));
+        }
+    }
+    hits.sort();
+    hits
+}
+
+#[test]
+fn only_the_allocation_model_names_highs() {
+    assert_eq!(files_naming("highs::"), vec!["plan/alloc.rs"]);
+}
+
+#[test]
+fn serde_stays_in_the_io_layer() {
+    for f in files_naming("serde") {
+        assert!(f.starts_with("io/"), "{f} uses serde");
+    }
+}
+
+#[test]
+fn the_core_does_no_io_and_knows_no_anyhow() {
+    for needle in ["std::fs", "std::net", "tokio", "anyhow", "println!"] {
+        for f in files_naming(needle) {
+            let allowed = f == "main.rs" || f.starts_with("io/") || f.starts_with("bin/");
+            assert!(allowed, "{f} uses {needle}");
+        }
+    }
+}
