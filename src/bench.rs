@@ -45,10 +45,19 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
     let size = shape.size;
     let mut zones = Vec::new();
     for i in 0..shape.zones {
-        let (w, h) = (rng.gen_range(0.05..0.2) * size, rng.gen_range(0.05..0.2) * size);
-        let (x, y) = (rng.gen_range(0.1..0.8) * size, rng.gen_range(0.1..0.8) * size);
+        let (w, h) = (
+            rng.gen_range(0.05..0.2) * size,
+            rng.gen_range(0.05..0.2) * size,
+        );
+        let (x, y) = (
+            rng.gen_range(0.1..0.8) * size,
+            rng.gen_range(0.1..0.8) * size,
+        );
         if let Ok(polygon) = Polygon::rect(x, y, x + w, y + h) {
-            zones.push(Zone { id: format!("z{}", i + 1), polygon });
+            zones.push(Zone {
+                id: format!("z{}", i + 1),
+                polygon,
+            });
         }
     }
     let obstacles = crate::geometry::ObstacleSet::new(
@@ -67,7 +76,10 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
         .map(|i| {
             let start = free_point(&mut rng);
             let capabilities = (shape.types > 0).then(|| {
-                let caps: Vec<String> = (0..shape.types).filter(|_| rng.gen_bool(0.6)).map(type_name).collect();
+                let caps: Vec<String> = (0..shape.types)
+                    .filter(|_| rng.gen_bool(0.6))
+                    .map(type_name)
+                    .collect();
                 caps
             });
             Vehicle {
@@ -80,7 +92,9 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
         .collect();
     for t in 0..shape.types {
         let name = type_name(t);
-        let covered = vehicles.iter().any(|v| v.capabilities.as_ref().is_some_and(|c| c.contains(&name)));
+        let covered = vehicles
+            .iter()
+            .any(|v| v.capabilities.as_ref().is_some_and(|c| c.contains(&name)));
         if !covered {
             let v = rng.gen_range(0..vehicles.len());
             if let Some(c) = vehicles[v].capabilities.as_mut() {
@@ -120,15 +134,24 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
 pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
     let mut out = String::new();
     let runs = if quick { 3 } else { 11 };
-    let milp = PlanOptions { method: Method::Milp, costs: CostMethod::Dp };
-    let greedy = PlanOptions { method: Method::Greedy, costs: CostMethod::Dp };
+    let milp = PlanOptions {
+        method: Method::Milp,
+        costs: CostMethod::Dp,
+    };
+    let greedy = PlanOptions {
+        method: Method::Greedy,
+        costs: CostMethod::Dp,
+    };
 
     let _ = writeln!(out, "## whole plan, paper_6x12 (median of {runs})");
     let total = median_ms(runs, || {
         let _ = plan::plan(paper_6x12, &milp);
     });
     let _ = writeln!(out, "milp plan: {total:.2} ms");
-    match (plan::plan(paper_6x12, &milp), plan::plan(paper_6x12, &greedy)) {
+    match (
+        plan::plan(paper_6x12, &milp),
+        plan::plan(paper_6x12, &greedy),
+    ) {
         (Ok(m), Ok(g)) => {
             let _ = writeln!(
                 out,
@@ -141,16 +164,33 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
             );
         }
         (m, g) => {
-            let _ = writeln!(out, "paper_6x12 did not plan: milp {:?} greedy {:?}", m.err(), g.err());
+            let _ = writeln!(
+                out,
+                "paper_6x12 did not plan: milp {:?} greedy {:?}",
+                m.err(),
+                g.err()
+            );
         }
     }
 
-    let _ = writeln!(out, "\n## cost estimation, DP vs brute force (median of {runs})");
-    let _ = writeln!(out, "| scenario | n_max | columns | dp ms | brute ms | speed-up |");
+    let _ = writeln!(
+        out,
+        "\n## cost estimation, DP vs brute force (median of {runs})"
+    );
+    let _ = writeln!(
+        out,
+        "| scenario | n_max | columns | dp ms | brute ms | speed-up |"
+    );
     let _ = writeln!(out, "|---|---|---|---|---|---|");
     let mut cases: Vec<(String, Scenario)> = Vec::new();
     cases.push(("paper_6x12".into(), paper_6x12.clone()));
-    let shape = RandomShape { vehicles: 6, waypoints: if quick { 12 } else { 16 }, zones: 6, types: 0, size: 100.0 };
+    let shape = RandomShape {
+        vehicles: 6,
+        waypoints: if quick { 12 } else { 16 },
+        zones: 6,
+        types: 0,
+        size: 100.0,
+    };
     cases.push((
         format!("random {}x{}", shape.vehicles, shape.waypoints),
         random_scenario(1, shape, open_config(0.1)),
@@ -160,7 +200,9 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
         for n_max in 3..=max_n {
             let mut s = base.clone();
             s.planner.n_max = Some(n_max);
-            let Ok(times) = plan::cost_tables(&s) else { continue };
+            let Ok(times) = plan::cost_tables(&s) else {
+                continue;
+            };
             let (cols, _) = time_ms(|| plan::estimate_costs(&times, &s, CostMethod::Dp));
             let columns = cols.map(|c| c.len()).unwrap_or(0);
             let dp = median_ms(runs, || {
@@ -170,21 +212,45 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
             let brute = median_ms(brute_runs, || {
                 let _ = plan::estimate_costs(&times, &s, CostMethod::Brute);
             });
-            let _ = writeln!(out, "| {name} | {n_max} | {columns} | {dp:.2} | {brute:.2} | {:.1}x |", brute / dp);
+            let _ = writeln!(
+                out,
+                "| {name} | {n_max} | {columns} | {dp:.2} | {brute:.2} | {:.1}x |",
+                brute / dp
+            );
         }
     }
 
-    let _ = writeln!(out, "\n## MILP vs greedy on random scenarios (objective J, alpha 0.1)");
-    let _ = writeln!(out, "| scenario | milp J | greedy J | greedy worse by | milp plan ms |");
+    let _ = writeln!(
+        out,
+        "\n## MILP vs greedy on random scenarios (objective J, alpha 0.1)"
+    );
+    let _ = writeln!(
+        out,
+        "| scenario | milp J | greedy J | greedy worse by | milp plan ms |"
+    );
     let _ = writeln!(out, "|---|---|---|---|---|");
-    let sizes: &[(usize, usize, usize)] = if quick { &[(3, 6, 2), (6, 12, 5)] } else { &[(3, 6, 2), (6, 12, 5), (8, 16, 6), (10, 20, 8)] };
+    let sizes: &[(usize, usize, usize)] = if quick {
+        &[(3, 6, 2), (6, 12, 5)]
+    } else {
+        &[(3, 6, 2), (6, 12, 5), (8, 16, 6), (10, 20, 8)]
+    };
     for &(nv, nw, nz) in sizes {
         let mut worse = Vec::new();
         let mut rows = Vec::new();
         for seed in 0..5 {
             let mut cfg = open_config(0.1);
             cfg.n_max = Some(4);
-            let s = random_scenario(100 + seed, RandomShape { vehicles: nv, waypoints: nw, zones: nz, types: 3, size: 100.0 }, cfg);
+            let s = random_scenario(
+                100 + seed,
+                RandomShape {
+                    vehicles: nv,
+                    waypoints: nw,
+                    zones: nz,
+                    types: 3,
+                    size: 100.0,
+                },
+                cfg,
+            );
             let (m, ms) = time_ms(|| plan::plan(&s, &milp));
             let g = plan::plan(&s, &greedy);
             if let (Ok(m), Ok(g)) = (m, g) {
@@ -193,7 +259,11 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
             }
         }
         for (i, (m, g, ms)) in rows.iter().enumerate() {
-            let _ = writeln!(out, "| random {nv}x{nw} #{i} | {m:.2} | {g:.2} | {:+.1}% | {ms:.1} |", worse[i]);
+            let _ = writeln!(
+                out,
+                "| random {nv}x{nw} #{i} | {m:.2} | {g:.2} | {:+.1}% | {ms:.1} |",
+                worse[i]
+            );
         }
     }
     out

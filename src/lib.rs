@@ -3,9 +3,9 @@
 //!
 //! # Layout
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
+pub mod bench;
 pub mod geometry;
 pub mod io;
 pub mod plan;
-pub mod scenario;
-pub mod bench;
 pub mod report;
+pub mod scenario;

@@ -17,7 +17,11 @@ use mavfleet::scenario::Scenario;
 const DEMO_SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
 
 #[derive(Parser)]
-#[command(name = "mavfleet", version, about = "Cooperative multi-UAV task allocation and path planning")]
+#[command(
+    name = "mavfleet",
+    version,
+    about = "Cooperative multi-UAV task allocation and path planning"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -123,10 +127,30 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Demo { svg: out } => {
             let path = Path::new("configs/paper_6x12.toml (embedded)");
-            let s = scenario_file::parse(DEMO_SCENARIO, path).map_err(|e| InputError(e.to_string()))?;
-            let milp = plan_or_input_error(&s, &PlanOptions { method: Method::Milp, costs: CostMethod::Dp }, path)?;
-            let greedy = plan_or_input_error(&s, &PlanOptions { method: Method::Greedy, costs: CostMethod::Dp }, path)?;
-            println!("MILP allocation ({} vehicles, {} waypoints, {} zones):", s.vehicles.len(), s.waypoints.len(), s.zones.len());
+            let s =
+                scenario_file::parse(DEMO_SCENARIO, path).map_err(|e| InputError(e.to_string()))?;
+            let milp = plan_or_input_error(
+                &s,
+                &PlanOptions {
+                    method: Method::Milp,
+                    costs: CostMethod::Dp,
+                },
+                path,
+            )?;
+            let greedy = plan_or_input_error(
+                &s,
+                &PlanOptions {
+                    method: Method::Greedy,
+                    costs: CostMethod::Dp,
+                },
+                path,
+            )?;
+            println!(
+                "MILP allocation ({} vehicles, {} waypoints, {} zones):",
+                s.vehicles.len(),
+                s.waypoints.len(),
+                s.zones.len()
+            );
             print!("{}", report::summary(&s, &milp));
             println!("\ngreedy baseline:");
             print!("{}", report::summary(&s, &greedy));
@@ -149,7 +173,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-fn plan_or_input_error(s: &Scenario, options: &PlanOptions, path: &Path) -> anyhow::Result<plan::Plan> {
+fn plan_or_input_error(
+    s: &Scenario,
+    options: &PlanOptions,
+    path: &Path,
+) -> anyhow::Result<plan::Plan> {
     plan::plan(s, options).map_err(|e| {
         if e.is_input_error() {
             anyhow::Error::new(InputError(format!("{}: {e}", path.display())))

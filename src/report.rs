@@ -9,8 +9,18 @@ use crate::scenario::Scenario;
 /// and timings.
 pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
     let mut s = String::new();
-    let id_w = scenario.vehicles.iter().map(|v| v.id.len()).max().unwrap_or(7).max(7);
-    let _ = writeln!(s, "{:<id_w$}  {:>8}  waypoints (arrival)", "vehicle", "finish");
+    let id_w = scenario
+        .vehicles
+        .iter()
+        .map(|v| v.id.len())
+        .max()
+        .unwrap_or(7)
+        .max(7);
+    let _ = writeln!(
+        s,
+        "{:<id_w$}  {:>8}  waypoints (arrival)",
+        "vehicle", "finish"
+    );
     for (v, vp) in scenario.vehicles.iter().zip(&plan.vehicles) {
         let wps: Vec<String> = vp
             .waypoints
@@ -18,7 +28,11 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
             .zip(&vp.arrivals)
             .map(|(&w, t)| format!("{} ({t:.2})", scenario.waypoints[w].id))
             .collect();
-        let list = if wps.is_empty() { "-".to_owned() } else { wps.join(" -> ") };
+        let list = if wps.is_empty() {
+            "-".to_owned()
+        } else {
+            wps.join(" -> ")
+        };
         let _ = writeln!(s, "{:<id_w$}  {:>8.2}  {list}", v.id, vp.finish_time);
     }
     let _ = writeln!(
@@ -30,7 +44,10 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
         plan.status.as_str(),
         plan.stats.columns
     );
-    let gap = plan.stats.gap.map_or(String::new(), |g| format!("   gap {g:.2e}"));
+    let gap = plan
+        .stats
+        .gap
+        .map_or(String::new(), |g| format!("   gap {g:.2e}"));
     let _ = writeln!(
         s,
         "time: geometry {:.2} ms, costs {:.2} ms, solve {:.2} ms, total {:.2} ms{gap}",

@@ -29,6 +29,15 @@ pub enum PointClass {
     InMargin(usize),
 }
 
+/// A stretch [t0, t1] of a leg that runs along a piece's edge, and whether the piece lies on
+/// the leg's left.
+#[derive(Debug, Clone, Copy)]
+struct Cover {
+    t0: f64,
+    t1: f64,
+    left: bool,
+}
+
 /// Sub-intervals shorter than this (in the leg's parameter) are the same crossing seen twice.
 const PARAM_EPS: f64 = 1e-12;
 
@@ -39,7 +48,11 @@ impl ObstacleSet {
         let pieces = zones
             .iter()
             .enumerate()
-            .flat_map(|(i, z)| z.inflate(margin, max_arc_step).into_iter().map(move |p| (p, i)))
+            .flat_map(|(i, z)| {
+                z.inflate(margin, max_arc_step)
+                    .into_iter()
+                    .map(move |p| (p, i))
+            })
             .collect();
         Self { zones, pieces }
     }
@@ -54,10 +67,18 @@ impl ObstacleSet {
     }
 
     pub fn classify(&self, p: Point) -> PointClass {
-        if let Some(i) = self.zones.iter().position(|z| z.locate(p) == Location::Inside) {
+        if let Some(i) = self
+            .zones
+            .iter()
+            .position(|z| z.locate(p) == Location::Inside)
+        {
             return PointClass::InZone(i);
         }
-        match self.pieces.iter().find(|(piece, _)| piece.locate(p) == Location::Inside) {
+        match self
+            .pieces
+            .iter()
+            .find(|(piece, _)| piece.locate(p) == Location::Inside)
+        {
             Some(&(_, zone)) => PointClass::InMargin(zone),
             None => PointClass::Free,
         }
@@ -72,7 +93,10 @@ impl ObstacleSet {
                 if !piece.is_convex_vertex(i) {
                     continue;
                 }
-                let buried = self.pieces.iter().any(|(other, _)| other.locate(v) == Location::Inside);
+                let buried = self
+                    .pieces
+                    .iter()
+                    .any(|(other, _)| other.locate(v) == Location::Inside);
                 if !buried && !out.contains(&v) {
                     out.push(v);
                 }
@@ -84,15 +108,21 @@ impl ObstacleSet {
     /// True when the closed segment a-b has no point in the open interior of the union.
     pub fn segment_is_free(&self, a: Point, b: Point) -> bool {
         if a == b {
-            return !matches!(self.classify(a), PointClass::InZone(_) | PointClass::InMargin(_));
+            return !matches!(
+                self.classify(a),
+                PointClass::InZone(_) | PointClass::InMargin(_)
+            );
         }
-        let (lo, hi) = (Point::new(a.x.min(b.x), a.y.min(b.y)), Point::new(a.x.max(b.x), a.y.max(b.y)));
+        let (lo, hi) = (
+            Point::new(a.x.min(b.x), a.y.min(b.y)),
+            Point::new(a.x.max(b.x), a.y.max(b.y)),
+        );
         let d = b - a;
         let len2 = d.dot(d);
         let param = |p: Point| (p - a).dot(d) / len2;
         let mut breaks = vec![0.0, 1.0];
         // Per relevant piece: its collinear stretches (t0, t1, interior on the left of a->b?).
-        let mut relevant: Vec<(&Polygon, Vec<(f64, f64, bool)>)> = Vec::new();
+        let mut relevant: Vec<(&Polygon, Vec<Cover>)> = Vec::new();
         for (piece, _) in &self.pieces {
             let (pmin, pmax) = piece.bbox();
             if pmax.x < lo.x || pmin.x > hi.x || pmax.y < lo.y || pmin.y > hi.y {
@@ -108,7 +138,7 @@ impl ObstacleSet {
                     if e - s > PARAM_EPS {
                         // The piece is counter-clockwise: its interior lies left of e0->e1.
                         let left = (e1 - e0).dot(d) > 0.0;
-                        covers.push((s, e, left));
+                        covers.push(Cover { t0: s, t1: e, left });
                         breaks.push(s);
                         breaks.push(e);
                     }
@@ -140,8 +170,8 @@ impl ObstacleSet {
             let m = a.lerp(b, tm);
             let (mut left, mut right) = (false, false);
             for (piece, covers) in &relevant {
-                if let Some(&(_, _, is_left)) = covers.iter().find(|(s, e, _)| *s <= tm && tm <= *e) {
-                    if is_left {
+                if let Some(cover) = covers.iter().find(|c| c.t0 <= tm && tm <= c.t1) {
+                    if cover.left {
                         left = true;
                     } else {
                         right = true;
@@ -167,7 +197,11 @@ mod tests {
     }
 
     fn square_set(margin: f64) -> ObstacleSet {
-        ObstacleSet::new(vec![Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap()], margin, 0.3)
+        ObstacleSet::new(
+            vec![Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap()],
+            margin,
+            0.3,
+        )
     }
 
     #[test]
@@ -199,7 +233,10 @@ mod tests {
     #[test]
     fn shared_edge_of_two_overlapping_zones_is_interior_of_the_union() {
         let s = ObstacleSet::new(
-            vec![Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap(), Polygon::rect(2.0, 0.0, 4.0, 2.0).unwrap()],
+            vec![
+                Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap(),
+                Polygon::rect(2.0, 0.0, 4.0, 2.0).unwrap(),
+            ],
             0.0,
             0.3,
         );
@@ -213,7 +250,10 @@ mod tests {
     #[test]
     fn overlapping_zones_bury_each_others_corners() {
         let s = ObstacleSet::new(
-            vec![Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap(), Polygon::rect(1.0, 1.0, 3.0, 3.0).unwrap()],
+            vec![
+                Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap(),
+                Polygon::rect(1.0, 1.0, 3.0, 3.0).unwrap(),
+            ],
             0.0,
             0.3,
         );
@@ -236,7 +276,14 @@ mod tests {
     #[test]
     fn concave_zone_notch_is_free_but_the_arms_are_not() {
         let u = Polygon::new(vec![
-            p(0.0, 0.0), p(3.0, 0.0), p(3.0, 3.0), p(2.0, 3.0), p(2.0, 1.0), p(1.0, 1.0), p(1.0, 3.0), p(0.0, 3.0),
+            p(0.0, 0.0),
+            p(3.0, 0.0),
+            p(3.0, 3.0),
+            p(2.0, 3.0),
+            p(2.0, 1.0),
+            p(1.0, 1.0),
+            p(1.0, 3.0),
+            p(0.0, 3.0),
         ])
         .unwrap();
         let s = ObstacleSet::new(vec![u], 0.0, 0.3);

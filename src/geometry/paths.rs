@@ -137,7 +137,8 @@ mod tests {
 
     #[test]
     fn path_goes_around_a_square_through_its_corners() {
-        let obstacles = ObstacleSet::new(vec![Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap()], 0.0, 0.3);
+        let obstacles =
+            ObstacleSet::new(vec![Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap()], 0.0, 0.3);
         let keys = [Point::new(-1.0, 1.0), Point::new(3.0, 1.0)];
         let table = PathTable::build(&obstacles, &keys);
         let path = table.path(0, 1).unwrap();

@@ -54,7 +54,8 @@ impl Polygon {
                 }
             }
         }
-        let collinear = (2..n).all(|k| orient(vertices[0], vertices[1], vertices[k]) == Orientation::Collinear);
+        let collinear =
+            (2..n).all(|k| orient(vertices[0], vertices[1], vertices[k]) == Orientation::Collinear);
         if collinear {
             return Err(PolygonError::ZeroArea);
         }
@@ -152,7 +153,8 @@ impl Polygon {
             if (a.y > p.y) != (b.y > p.y) {
                 let side = orient(a, b, p);
                 let upward = b.y > a.y;
-                if (upward && side == Orientation::Left) || (!upward && side == Orientation::Right) {
+                if (upward && side == Orientation::Left) || (!upward && side == Orientation::Right)
+                {
                     inside = !inside;
                 }
             }
@@ -209,7 +211,9 @@ impl Polygon {
                 }
             }
             ring.dedup();
-            return Polygon::new(ring).map(|p| vec![p]).unwrap_or_else(|_| vec![self.clone()]);
+            return Polygon::new(ring)
+                .map(|p| vec![p])
+                .unwrap_or_else(|_| vec![self.clone()]);
         }
         let mut pieces = vec![self.clone()];
         for i in 0..n {
@@ -297,7 +301,14 @@ mod tests {
         assert_eq!(sq.locate(p(-1.0, 2.0)), Location::Outside);
         // A concave "U": the notch is outside.
         let u = Polygon::new(vec![
-            p(0.0, 0.0), p(3.0, 0.0), p(3.0, 3.0), p(2.0, 3.0), p(2.0, 1.0), p(1.0, 1.0), p(1.0, 3.0), p(0.0, 3.0),
+            p(0.0, 0.0),
+            p(3.0, 0.0),
+            p(3.0, 3.0),
+            p(2.0, 3.0),
+            p(2.0, 1.0),
+            p(1.0, 1.0),
+            p(1.0, 3.0),
+            p(0.0, 3.0),
         ])
         .unwrap();
         assert_eq!(u.locate(p(1.5, 2.0)), Location::Outside);

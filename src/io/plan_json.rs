@@ -43,7 +43,11 @@ pub fn to_json(scenario: &Scenario, plan: &Plan) -> String {
         .zip(&scenario.vehicles)
         .map(|(vp, v)| VehicleDoc {
             id: &v.id,
-            waypoints: vp.waypoints.iter().map(|&w| scenario.waypoints[w].id.as_str()).collect(),
+            waypoints: vp
+                .waypoints
+                .iter()
+                .map(|&w| scenario.waypoints[w].id.as_str())
+                .collect(),
             finish_time: vp.finish_time,
             arrivals: vp
                 .waypoints

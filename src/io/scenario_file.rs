@@ -109,22 +109,33 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         entry,
         reason,
     };
-    let planner_doc = doc
-        .planner
-        .ok_or_else(|| invalid("[planner]".into(), "missing table (it needs at least `alpha`)".into()))?;
-    let planner = planner_config(planner_doc).map_err(|(key, reason)| invalid(format!("[planner] {key}"), reason))?;
+    let planner_doc = doc.planner.ok_or_else(|| {
+        invalid(
+            "[planner]".into(),
+            "missing table (it needs at least `alpha`)".into(),
+        )
+    })?;
+    let planner = planner_config(planner_doc)
+        .map_err(|(key, reason)| invalid(format!("[planner] {key}"), reason))?;
 
     if doc.vehicle.is_empty() {
-        return Err(invalid("[[vehicle]]".into(), "the scenario has no vehicle".into()));
+        return Err(invalid(
+            "[[vehicle]]".into(),
+            "the scenario has no vehicle".into(),
+        ));
     }
     let mut seen = HashSet::new();
     let mut vehicles = Vec::new();
     for (i, v) in doc.vehicle.into_iter().enumerate() {
         let entry = format!("vehicle '{}' (entry {})", v.id, i + 1);
         check_id(&v.id, "vehicle", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
-        let start = point(v.start).ok_or_else(|| invalid(entry.clone(), "start is not a finite number".into()))?;
+        let start = point(v.start)
+            .ok_or_else(|| invalid(entry.clone(), "start is not a finite number".into()))?;
         if !(v.speed.is_finite() && v.speed > 0.0) {
-            return Err(invalid(entry, format!("speed must be a positive number, got {}", v.speed)));
+            return Err(invalid(
+                entry,
+                format!("speed must be a positive number, got {}", v.speed),
+            ));
         }
         vehicles.push(Vehicle {
             id: v.id,
@@ -138,7 +149,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
     for (i, w) in doc.waypoint.into_iter().enumerate() {
         let entry = format!("waypoint '{}' (entry {})", w.id, i + 1);
         check_id(&w.id, "waypoint", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
-        let pos = point(w.pos).ok_or_else(|| invalid(entry.clone(), "pos is not a finite number".into()))?;
+        let pos = point(w.pos)
+            .ok_or_else(|| invalid(entry.clone(), "pos is not a finite number".into()))?;
         let wp = Waypoint {
             id: w.id,
             pos,
@@ -146,7 +158,10 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         };
         if !vehicles.iter().any(|v| v.can_serve(&wp)) {
             let kind = wp.kind.clone().unwrap_or_default();
-            return Err(invalid(entry, format!("no vehicle has the capability '{kind}'")));
+            return Err(invalid(
+                entry,
+                format!("no vehicle has the capability '{kind}'"),
+            ));
         }
         waypoints.push(wp);
     }
@@ -161,12 +176,22 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
                     return Err(invalid(entry, "rect is not a finite number".into()));
                 }
                 if !(r[0] < r[2] && r[1] < r[3]) {
-                    return Err(invalid(entry, format!("rect needs x_min < x_max and y_min < y_max, got {r:?}")));
+                    return Err(invalid(
+                        entry,
+                        format!("rect needs x_min < x_max and y_min < y_max, got {r:?}"),
+                    ));
                 }
                 Polygon::rect(r[0], r[1], r[2], r[3])
             }
-            (None, Some(vs)) => Polygon::new(vs.into_iter().map(|[x, y]| Point::new(x, y)).collect()),
-            _ => return Err(invalid(entry, "give exactly one of `rect` or `polygon`".into())),
+            (None, Some(vs)) => {
+                Polygon::new(vs.into_iter().map(|[x, y]| Point::new(x, y)).collect())
+            }
+            _ => {
+                return Err(invalid(
+                    entry,
+                    "give exactly one of `rect` or `polygon`".into(),
+                ))
+            }
         }
         .map_err(|e| invalid(entry.clone(), e.to_string()))?;
         zones.push(Zone { id: z.id, polygon });
@@ -208,7 +233,10 @@ fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static str, String)
         every_vehicle_used: p.every_vehicle_used.unwrap_or(false),
         return_to_start: p.return_to_start.unwrap_or(false),
         mip_gap: finite_nonneg("mip_gap", p.mip_gap.unwrap_or(DEFAULT_MIP_GAP))?,
-        time_limit_s: positive("time_limit_s", p.time_limit_s.unwrap_or(DEFAULT_TIME_LIMIT_S))?,
+        time_limit_s: positive(
+            "time_limit_s",
+            p.time_limit_s.unwrap_or(DEFAULT_TIME_LIMIT_S),
+        )?,
         arc_step_deg: match p.arc_step_deg.unwrap_or(DEFAULT_ARC_STEP_DEG) {
             a if a.is_finite() && a > 0.0 && a <= 90.0 => a,
             a => return Err(("arc_step_deg", format!("must be in (0, 90], got {a}"))),
@@ -221,7 +249,9 @@ fn check_id(id: &str, _kind: &str, seen: &mut HashSet<String>) -> Result<(), Str
         return Err("id must not be empty".into());
     }
     if !seen.insert(id.to_owned()) {
-        return Err(format!("duplicate id '{id}' (ids must be unique across vehicles, waypoints and zones)"));
+        return Err(format!(
+            "duplicate id '{id}' (ids must be unique across vehicles, waypoints and zones)"
+        ));
     }
     Ok(())
 }
@@ -269,14 +299,20 @@ rect = [2.0, 2.0, 4.0, 4.0]
     #[test]
     fn errors_name_file_entry_and_reason() {
         let e = err(&GOOD.replace("speed = 1.0", "speed = 0.0"));
-        assert!(e.contains("s.toml") && e.contains("vehicle 'uav1'") && e.contains("positive"), "{e}");
+        assert!(
+            e.contains("s.toml") && e.contains("vehicle 'uav1'") && e.contains("positive"),
+            "{e}"
+        );
         let e = err(&GOOD.replace("speed = 1.0", "speed = 1.0\ncolour = \"red\""));
         assert!(e.contains("unknown field `colour`"), "{e}");
         let e = err(&GOOD.replace("id = \"wp1\"", "id = \"uav1\""));
         assert!(e.contains("duplicate id 'uav1'"), "{e}");
         let e = err(&GOOD.replace("type = \"strike\"", "type = \"recon\""));
         assert!(e.contains("waypoint 'wp1'") && e.contains("'recon'"), "{e}");
-        let e = err(&GOOD.replace("rect = [2.0, 2.0, 4.0, 4.0]", "polygon = [[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]"));
+        let e = err(&GOOD.replace(
+            "rect = [2.0, 2.0, 4.0, 4.0]",
+            "polygon = [[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]",
+        ));
         assert!(e.contains("nfz 'z1'") && e.contains("not simple"), "{e}");
         let e = err(&GOOD.replace("pos = [10.0, 4.0]", "pos = [nan, 4.0]"));
         assert!(e.contains("waypoint 'wp1'") && e.contains("finite"), "{e}");

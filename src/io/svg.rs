@@ -9,15 +9,22 @@ use crate::plan::Plan;
 use crate::scenario::Scenario;
 
 const PALETTE: [&str; 10] = [
-    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
+    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
+    "#7f7f7f", "#bcbd22",
 ];
-const TYPE_COLOURS: [&str; 6] = ["#000000", "#b8860b", "#008b8b", "#8b008b", "#556b2f", "#a52a2a"];
+const TYPE_COLOURS: [&str; 6] = [
+    "#000000", "#b8860b", "#008b8b", "#8b008b", "#556b2f", "#a52a2a",
+];
 
 /// Renders `plan` of `scenario` as an SVG document.
 pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> String {
     let mut pts: Vec<Point> = scenario.vehicles.iter().map(|v| v.start).collect();
     pts.extend(scenario.waypoints.iter().map(|w| w.pos));
-    pts.extend(obstacles.pieces().flat_map(|p| p.vertices().iter().copied()));
+    pts.extend(
+        obstacles
+            .pieces()
+            .flat_map(|p| p.vertices().iter().copied()),
+    );
     pts.extend(plan.vehicles.iter().flat_map(|v| v.path.iter().copied()));
     let (mut lo, mut hi) = (pts[0], pts[0]);
     for p in &pts {
@@ -29,7 +36,12 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
     let (w_px, legend_px) = (720.0, 260.0);
     let scale = w_px / (hi.x - lo.x + 2.0 * pad).max(span * 0.2);
     let h_px = (hi.y - lo.y + 2.0 * pad) * scale + 40.0;
-    let tx = |p: Point| ((p.x - lo.x + pad) * scale, (hi.y + pad - p.y) * scale + 40.0);
+    let tx = |p: Point| {
+        (
+            (p.x - lo.x + pad) * scale,
+            (hi.y + pad - p.y) * scale + 40.0,
+        )
+    };
     let unit = span / 60.0 * scale;
 
     let mut s = String::new();
@@ -49,25 +61,46 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         plan.objective
     );
     let poly = |s: &mut String, vs: &[Point], style: &str| {
-        let d: Vec<String> = vs.iter().map(|&p| tx(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let d: Vec<String> = vs
+            .iter()
+            .map(|&p| tx(p))
+            .map(|(x, y)| format!("{x:.1},{y:.1}"))
+            .collect();
         let _ = writeln!(s, r#"<polygon points="{}" {style}/>"#, d.join(" "));
     };
     if scenario.planner.margin > 0.0 {
         for piece in obstacles.pieces() {
-            poly(&mut s, piece.vertices(), r##"fill="#eeeeee" stroke="#999999" stroke-dasharray="4 3""##);
+            poly(
+                &mut s,
+                piece.vertices(),
+                r##"fill="#eeeeee" stroke="#999999" stroke-dasharray="4 3""##,
+            );
         }
     }
     for z in &scenario.zones {
-        poly(&mut s, z.polygon.vertices(), r##"fill="#c8c8c8" stroke="#555555""##);
+        poly(
+            &mut s,
+            z.polygon.vertices(),
+            r##"fill="#c8c8c8" stroke="#555555""##,
+        );
         let c = centroid(z.polygon.vertices());
         let (x, y) = tx(c);
-        let _ = writeln!(s, r##"<text x="{x:.1}" y="{y:.1}" text-anchor="middle" fill="#333">{}</text>"##, esc(&z.id));
+        let _ = writeln!(
+            s,
+            r##"<text x="{x:.1}" y="{y:.1}" text-anchor="middle" fill="#333">{}</text>"##,
+            esc(&z.id)
+        );
     }
     for (i, vp) in plan.vehicles.iter().enumerate() {
         if vp.path.len() < 2 {
             continue;
         }
-        let d: Vec<String> = vp.path.iter().map(|&p| tx(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let d: Vec<String> = vp
+            .path
+            .iter()
+            .map(|&p| tx(p))
+            .map(|(x, y)| format!("{x:.1},{y:.1}"))
+            .collect();
         let _ = writeln!(
             s,
             r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2"/>"#,
@@ -83,9 +116,22 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         let _ = writeln!(
             s,
             r#"<path d="M{:.1},{:.1}L{:.1},{:.1}M{:.1},{:.1}L{:.1},{:.1}" stroke="{colour}" stroke-width="2.5"/>"#,
-            x - r, y - r, x + r, y + r, x - r, y + r, x + r, y - r
+            x - r,
+            y - r,
+            x + r,
+            y + r,
+            x - r,
+            y + r,
+            x + r,
+            y - r
         );
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}">{}</text>"#, x + r + 2.0, y - r, esc(&w.id));
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
+            x + r + 2.0,
+            y - r,
+            esc(&w.id)
+        );
     }
     for (i, v) in scenario.vehicles.iter().enumerate() {
         let (x, y) = tx(v.start);
@@ -95,15 +141,27 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             unit.clamp(5.0, 10.0),
             PALETTE[i % PALETTE.len()]
         );
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}">{}</text>"#, x + 11.0, y + 14.0, esc(&v.id));
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}">{}</text>"#,
+            x + 11.0,
+            y + 14.0,
+            esc(&v.id)
+        );
     }
     // Legend.
     let lx = w_px + 10.0;
     let mut ly = 50.0;
-    let _ = writeln!(s, r#"<text x="{lx}" y="{ly}" font-weight="bold">vehicles (capabilities)</text>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{lx}" y="{ly}" font-weight="bold">vehicles (capabilities)</text>"#
+    );
     for (i, (v, vp)) in scenario.vehicles.iter().zip(&plan.vehicles).enumerate() {
         ly += 18.0;
-        let caps = v.capabilities.as_ref().map_or("all".to_owned(), |c| c.join(", "));
+        let caps = v
+            .capabilities
+            .as_ref()
+            .map_or("all".to_owned(), |c| c.join(", "));
         let _ = writeln!(
             s,
             r#"<line x1="{lx}" y1="{:.0}" x2="{:.0}" y2="{:.0}" stroke="{}" stroke-width="3"/><text x="{:.0}" y="{ly}">{} ({}) {:.2}</text>"#,
@@ -118,14 +176,21 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         );
     }
     ly += 28.0;
-    let _ = writeln!(s, r#"<text x="{lx}" y="{ly}" font-weight="bold">waypoint types</text>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{lx}" y="{ly}" font-weight="bold">waypoint types</text>"#
+    );
     let mut all = kinds.clone();
     if scenario.waypoints.iter().any(|w| w.kind.is_none()) {
         all.push(String::new());
     }
     for k in &all {
         ly += 18.0;
-        let name = if k.is_empty() { "any".to_owned() } else { k.clone() };
+        let name = if k.is_empty() {
+            "any".to_owned()
+        } else {
+            k.clone()
+        };
         let colour = type_colour(&kinds, (!k.is_empty()).then_some(k.as_str()));
         let _ = writeln!(
             s,
@@ -139,7 +204,11 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
 }
 
 fn kinds(scenario: &Scenario) -> Vec<String> {
-    let mut k: Vec<String> = scenario.waypoints.iter().filter_map(|w| w.kind.clone()).collect();
+    let mut k: Vec<String> = scenario
+        .waypoints
+        .iter()
+        .filter_map(|w| w.kind.clone())
+        .collect();
     k.sort();
     k.dedup();
     k
@@ -157,9 +226,14 @@ fn type_colour(kinds: &[String], kind: Option<&str>) -> &'static str {
 
 fn centroid(vs: &[Point]) -> Point {
     let n = vs.len() as f64;
-    Point::new(vs.iter().map(|p| p.x).sum::<f64>() / n, vs.iter().map(|p| p.y).sum::<f64>() / n)
+    Point::new(
+        vs.iter().map(|p| p.x).sum::<f64>() / n,
+        vs.iter().map(|p| p.y).sum::<f64>() / n,
+    )
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }

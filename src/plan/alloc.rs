@@ -66,7 +66,10 @@ pub enum AllocError {
 
 /// J of a choice of columns.
 fn objective_of(model: &AllocationModel, choice: &[Option<usize>]) -> f64 {
-    let costs: Vec<f64> = choice.iter().map(|c| c.map_or(0.0, |j| model.columns[j].cost)).collect();
+    let costs: Vec<f64> = choice
+        .iter()
+        .map(|c| c.map_or(0.0, |j| model.columns[j].cost))
+        .collect();
     super::objective(&costs, model.alpha)
 }
 
@@ -78,7 +81,9 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     let upper = model.incumbent.as_ref().map(|inc| objective_of(model, inc));
     // Relative slack so rounding never prunes a column of an optimal allocation.
     let keep = |c: &Column| upper.is_none_or(|u| c.cost * (1.0 + weight) <= u * (1.0 + 1e-9));
-    let kept: Vec<usize> = (0..model.columns.len()).filter(|&j| keep(&model.columns[j])).collect();
+    let kept: Vec<usize> = (0..model.columns.len())
+        .filter(|&j| keep(&model.columns[j]))
+        .collect();
 
     let mut pb = RowProblem::default();
     let tbar = pb.add_column(1.0, 0.0..);
@@ -150,7 +155,9 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         // A rejected start only costs the head start; the solve itself is unaffected.
         let _ = m.try_set_solution(Some(&start), None, None, None);
     }
-    let solved = m.try_solve().map_err(|s| AllocError::Solver(format!("{s:?}")))?;
+    let solved = m
+        .try_solve()
+        .map_err(|s| AllocError::Solver(format!("{s:?}")))?;
     let status = match solved.status() {
         HighsModelStatus::Optimal => SolveStatus::Optimal,
         HighsModelStatus::Infeasible => return Err(AllocError::Infeasible),
@@ -166,9 +173,15 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         }
     }
     // A time-limited solve without an incumbent has no integral solution to read.
-    let covered = chosen.iter().flatten().map(|&j| model.columns[j].waypoints.len()).sum::<usize>();
+    let covered = chosen
+        .iter()
+        .flatten()
+        .map(|&j| model.columns[j].waypoints.len())
+        .sum::<usize>();
     if covered != model.waypoints {
-        return Err(AllocError::Solver("time limit reached before any allocation was found".into()));
+        return Err(AllocError::Solver(
+            "time limit reached before any allocation was found".into(),
+        ));
     }
     Ok(Allocation {
         objective: objective_of(model, &chosen),

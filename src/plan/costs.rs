@@ -199,7 +199,9 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
         for (s, &mask) in next.masks.iter().enumerate() {
             for (p, end) in members(mask).enumerate() {
                 let rest = mask & !(1u64 << end);
-                let Some(&r) = prev.index.get(&rest) else { continue };
+                let Some(&r) = prev.index.get(&rest) else {
+                    continue;
+                };
                 let mut best = f64::INFINITY;
                 let mut arg = u8::MAX;
                 for (q, j) in members(rest).enumerate() {
@@ -230,8 +232,12 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
             for s in keep {
                 pruned.index.insert(next.masks[s], pruned.masks.len());
                 pruned.masks.push(next.masks[s]);
-                pruned.best.extend_from_slice(&next.best[s * k..(s + 1) * k]);
-                pruned.pred.extend_from_slice(&next.pred[s * k..(s + 1) * k]);
+                pruned
+                    .best
+                    .extend_from_slice(&next.best[s * k..(s + 1) * k]);
+                pruned
+                    .pred
+                    .extend_from_slice(&next.pred[s * k..(s + 1) * k]);
             }
             next = pruned;
         }
@@ -349,9 +355,15 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    fn random_times(seed: u64, m: usize, ret: bool) -> (Vec<usize>, Vec<f64>, Vec<f64>, Option<Vec<f64>>) {
+    fn random_times(
+        seed: u64,
+        m: usize,
+        ret: bool,
+    ) -> (Vec<usize>, Vec<f64>, Vec<f64>, Option<Vec<f64>>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let pts: Vec<(f64, f64)> = (0..=m).map(|_| (rng.gen_range(0.0..10.0), rng.gen_range(0.0..10.0))).collect();
+        let pts: Vec<(f64, f64)> = (0..=m)
+            .map(|_| (rng.gen_range(0.0..10.0), rng.gen_range(0.0..10.0)))
+            .collect();
         let d = |a: (f64, f64), b: (f64, f64)| ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt();
         let from_start = (1..=m).map(|i| d(pts[0], pts[i])).collect::<Vec<_>>();
         let mut between = vec![0.0; m * m];
@@ -370,9 +382,18 @@ mod tests {
             let m = 3 + (seed as usize % 5);
             let ret = seed % 2 == 0;
             let (cands, from_start, between, to_start) = random_times(seed, m, ret);
-            let times = VehicleTimes { vehicle: 0, candidates: &cands, from_start, between, to_start };
+            let times = VehicleTimes {
+                vehicle: 0,
+                candidates: &cands,
+                from_start,
+                between,
+                to_start,
+            };
             let t_max = if seed % 3 == 0 { Some(15.0) } else { None };
-            let limits = CostLimits { n_max: 1 + seed as usize % m, t_max };
+            let limits = CostLimits {
+                n_max: 1 + seed as usize % m,
+                t_max,
+            };
             let mut dp = estimate(&times, limits, CostMethod::Dp);
             let mut bf = estimate(&times, limits, CostMethod::Brute);
             let key = |c: &Column| {
@@ -385,11 +406,21 @@ mod tests {
             assert_eq!(dp.len(), bf.len(), "seed {seed}");
             for (a, b) in dp.iter().zip(&bf) {
                 assert_eq!(key(a), key(b));
-                assert!((a.cost - b.cost).abs() < 1e-9, "seed {seed}: {} vs {}", a.cost, b.cost);
+                assert!(
+                    (a.cost - b.cost).abs() < 1e-9,
+                    "seed {seed}: {} vs {}",
+                    a.cost,
+                    b.cost
+                );
                 assert!(a.waypoints.len() <= limits.n_max);
                 assert!(t_max.is_none_or(|t| a.cost <= t));
                 // Arrivals are consistent with the order.
-                assert!((a.arrivals[a.arrivals.len() - 1] - times.column(&a.waypoints).arrivals[a.arrivals.len() - 1]).abs() < 1e-12);
+                assert!(
+                    (a.arrivals[a.arrivals.len() - 1]
+                        - times.column(&a.waypoints).arrivals[a.arrivals.len() - 1])
+                        .abs()
+                        < 1e-12
+                );
             }
         }
     }
@@ -397,8 +428,21 @@ mod tests {
     #[test]
     fn counts_all_combinations_without_pruning() {
         let (cands, from_start, between, to_start) = random_times(7, 6, false);
-        let times = VehicleTimes { vehicle: 0, candidates: &cands, from_start, between, to_start };
-        let cols = estimate(&times, CostLimits { n_max: 3, t_max: None }, CostMethod::Dp);
+        let times = VehicleTimes {
+            vehicle: 0,
+            candidates: &cands,
+            from_start,
+            between,
+            to_start,
+        };
+        let cols = estimate(
+            &times,
+            CostLimits {
+                n_max: 3,
+                t_max: None,
+            },
+            CostMethod::Dp,
+        );
         assert_eq!(cols.len(), 6 + 15 + 20);
     }
 }

@@ -19,7 +19,11 @@ pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) ->
                 .filter(|&v| times.can_serve(v, w))
                 .map(|v| {
                     let go = times.from_start(v, w);
-                    if times.return_to_start { go + times.back(v, w) } else { go }
+                    if times.return_to_start {
+                        go + times.back(v, w)
+                    } else {
+                        go
+                    }
                 })
                 .fold(f64::INFINITY, f64::min);
             return match p.t_max {
@@ -33,18 +37,32 @@ pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) ->
     }
     if let Some(n) = p.n_max {
         if nv * n < nw {
-            return format!("n_max = {n} is too small: {nv} vehicles x {n} waypoints < {nw} waypoints");
+            return format!(
+                "n_max = {n} is too small: {nv} vehicles x {n} waypoints < {nw} waypoints"
+            );
         }
         // Per type: the vehicles able to serve a type must have room for all its waypoints.
-        let mut kinds: Vec<&str> = scenario.waypoints.iter().filter_map(|w| w.kind.as_deref()).collect();
+        let mut kinds: Vec<&str> = scenario
+            .waypoints
+            .iter()
+            .filter_map(|w| w.kind.as_deref())
+            .collect();
         kinds.sort_unstable();
         kinds.dedup();
         for kind in kinds {
-            let need = scenario.waypoints.iter().filter(|w| w.kind.as_deref() == Some(kind)).count();
+            let need = scenario
+                .waypoints
+                .iter()
+                .filter(|w| w.kind.as_deref() == Some(kind))
+                .count();
             let able = scenario
                 .vehicles
                 .iter()
-                .filter(|v| v.capabilities.as_ref().is_none_or(|c| c.iter().any(|k| k == kind)))
+                .filter(|v| {
+                    v.capabilities
+                        .as_ref()
+                        .is_none_or(|c| c.iter().any(|k| k == kind))
+                })
                 .count();
             if able * n < need {
                 return format!(
@@ -65,6 +83,10 @@ pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) ->
     }
     format!(
         "no combination of sequences visits every waypoint exactly once under {}",
-        if limits.is_empty() { "the capabilities".to_owned() } else { limits.join(", ") }
+        if limits.is_empty() {
+            "the capabilities".to_owned()
+        } else {
+            limits.join(", ")
+        }
     )
 }

@@ -10,7 +10,13 @@ use super::Times;
 
 /// The greedy allocation: one order per vehicle (empty when unused), or the waypoints it
 /// could not place.
-pub fn allocate(times: &Times, n_max: usize, t_max: Option<f64>, alpha: f64, every_vehicle_used: bool) -> Result<Vec<Column>, Vec<usize>> {
+pub fn allocate(
+    times: &Times,
+    n_max: usize,
+    t_max: Option<f64>,
+    alpha: f64,
+    every_vehicle_used: bool,
+) -> Result<Vec<Column>, Vec<usize>> {
     let nv = times.vehicles();
     let nw = times.waypoints();
     let mut orders: Vec<Vec<usize>> = vec![Vec::new(); nv];
@@ -27,7 +33,9 @@ pub fn allocate(times: &Times, n_max: usize, t_max: Option<f64>, alpha: f64, eve
     while !open.is_empty() {
         let unused: Vec<usize> = (0..nv).filter(|&v| orders[v].is_empty()).collect();
         let restrict = every_vehicle_used && open.len() <= unused.len();
-        let finish: Vec<f64> = (0..nv).map(|v| finish_of(v, &orders[v], clock[v])).collect();
+        let finish: Vec<f64> = (0..nv)
+            .map(|v| finish_of(v, &orders[v], clock[v]))
+            .collect();
         let current = j_of(&finish);
         let mut best: Option<(f64, usize, usize, f64)> = None;
         for v in 0..nv {
@@ -44,7 +52,11 @@ pub fn allocate(times: &Times, n_max: usize, t_max: Option<f64>, alpha: f64, eve
                 }
                 let arrive = clock[v] + leg;
                 let mut f = finish.clone();
-                f[v] = if times.return_to_start { arrive + times.back(v, w) } else { arrive };
+                f[v] = if times.return_to_start {
+                    arrive + times.back(v, w)
+                } else {
+                    arrive
+                };
                 if t_max.is_some_and(|limit| f[v] > limit) {
                     continue;
                 }
@@ -60,5 +72,9 @@ pub fn allocate(times: &Times, n_max: usize, t_max: Option<f64>, alpha: f64, eve
         orders[v].push(open.remove(oi));
         clock[v] = arrive;
     }
-    Ok(orders.iter().enumerate().map(|(v, o)| times.column(v, o)).collect())
+    Ok(orders
+        .iter()
+        .enumerate()
+        .map(|(v, o)| times.column(v, o))
+        .collect())
 }

@@ -102,17 +102,31 @@ pub enum PlanError {
     #[error("vehicle '{vehicle}': start lies inside no-fly zone '{zone}'")]
     StartInZone { vehicle: String, zone: String },
     #[error("vehicle '{vehicle}': start lies within the clearance margin ({margin} m) of no-fly zone '{zone}'")]
-    StartInMargin { vehicle: String, zone: String, margin: f64 },
+    StartInMargin {
+        vehicle: String,
+        zone: String,
+        margin: f64,
+    },
     #[error("waypoint '{waypoint}': lies inside no-fly zone '{zone}'")]
     WaypointInZone { waypoint: String, zone: String },
     #[error("waypoint '{waypoint}': lies within the clearance margin ({margin} m) of no-fly zone '{zone}'")]
-    WaypointInMargin { waypoint: String, zone: String, margin: f64 },
+    WaypointInMargin {
+        waypoint: String,
+        zone: String,
+        margin: f64,
+    },
     #[error("waypoint '{waypoint}': no vehicle is capable of serving it")]
     NoCapableVehicle { waypoint: String },
-    #[error("waypoint '{waypoint}': unreachable from every capable vehicle (enclosed by no-fly zones)")]
+    #[error(
+        "waypoint '{waypoint}': unreachable from every capable vehicle (enclosed by no-fly zones)"
+    )]
     Unreachable { waypoint: String },
     #[error("vehicle '{vehicle}': {count} candidate waypoints, more than the {max} one vehicle's cost estimation supports")]
-    TooManyCandidates { vehicle: String, count: usize, max: usize },
+    TooManyCandidates {
+        vehicle: String,
+        count: usize,
+        max: usize,
+    },
     #[error("no feasible allocation: {reason}")]
     Infeasible { reason: String },
     #[error("MILP solver failed: {0}")]
@@ -251,18 +265,36 @@ fn check_positions(scenario: &Scenario, obstacles: &ObstacleSet) -> Result<(), P
     for v in &scenario.vehicles {
         match obstacles.classify(v.start) {
             PointClass::Free => {}
-            PointClass::InZone(z) => return Err(PlanError::StartInZone { vehicle: v.id.clone(), zone: zone(z) }),
+            PointClass::InZone(z) => {
+                return Err(PlanError::StartInZone {
+                    vehicle: v.id.clone(),
+                    zone: zone(z),
+                })
+            }
             PointClass::InMargin(z) => {
-                return Err(PlanError::StartInMargin { vehicle: v.id.clone(), zone: zone(z), margin })
+                return Err(PlanError::StartInMargin {
+                    vehicle: v.id.clone(),
+                    zone: zone(z),
+                    margin,
+                })
             }
         }
     }
     for w in &scenario.waypoints {
         match obstacles.classify(w.pos) {
             PointClass::Free => {}
-            PointClass::InZone(z) => return Err(PlanError::WaypointInZone { waypoint: w.id.clone(), zone: zone(z) }),
+            PointClass::InZone(z) => {
+                return Err(PlanError::WaypointInZone {
+                    waypoint: w.id.clone(),
+                    zone: zone(z),
+                })
+            }
             PointClass::InMargin(z) => {
-                return Err(PlanError::WaypointInMargin { waypoint: w.id.clone(), zone: zone(z), margin })
+                return Err(PlanError::WaypointInMargin {
+                    waypoint: w.id.clone(),
+                    zone: zone(z),
+                    margin,
+                })
             }
         }
     }
@@ -279,7 +311,11 @@ pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
 }
 
 /// Every feasible column of every vehicle, and the time it took.
-pub fn estimate_costs(times: &Times, scenario: &Scenario, method: CostMethod) -> Result<Vec<Column>, PlanError> {
+pub fn estimate_costs(
+    times: &Times,
+    scenario: &Scenario,
+    method: CostMethod,
+) -> Result<Vec<Column>, PlanError> {
     let nv = scenario.vehicles.len();
     let candidates: Vec<Vec<usize>> = (0..nv).map(|v| times.candidates(v)).collect();
     for (v, c) in candidates.iter().enumerate() {
@@ -320,10 +356,14 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
     for (w, wp) in scenario.waypoints.iter().enumerate() {
         let capable: Vec<usize> = (0..nv).filter(|&v| times.can_serve(v, w)).collect();
         if capable.is_empty() {
-            return Err(PlanError::NoCapableVehicle { waypoint: wp.id.clone() });
+            return Err(PlanError::NoCapableVehicle {
+                waypoint: wp.id.clone(),
+            });
         }
         if !capable.iter().any(|&v| times.from_start(v, w).is_finite()) {
-            return Err(PlanError::Unreachable { waypoint: wp.id.clone() });
+            return Err(PlanError::Unreachable {
+                waypoint: wp.id.clone(),
+            });
         }
     }
     let geometry_ms = ms(started);
@@ -374,18 +414,24 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
         }
         Method::Greedy => {
             let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
-            let orders = greedy::allocate(&times, n_max, p.t_max, p.alpha, p.every_vehicle_used).map_err(|left| {
-                let ids: Vec<&str> = left.iter().map(|&w| scenario.waypoints[w].id.as_str()).collect();
-                PlanError::Infeasible {
-                    reason: format!(
+            let orders = greedy::allocate(&times, n_max, p.t_max, p.alpha, p.every_vehicle_used)
+                .map_err(|left| {
+                    let ids: Vec<&str> = left
+                        .iter()
+                        .map(|&w| scenario.waypoints[w].id.as_str())
+                        .collect();
+                    PlanError::Infeasible {
+                        reason: format!(
                         "the greedy heuristic could not place waypoint(s) {} within n_max/t_max",
                         ids.join(", ")
                     ),
-                }
-            })?;
+                    }
+                })?;
             if p.every_vehicle_used && orders.iter().any(|c| c.waypoints.is_empty()) {
                 return Err(PlanError::Infeasible {
-                    reason: "the greedy heuristic left a vehicle without waypoints (every_vehicle_used)".into(),
+                    reason:
+                        "the greedy heuristic left a vehicle without waypoints (every_vehicle_used)"
+                            .into(),
                 });
             }
             (orders, PlanStatus::Heuristic, None)
@@ -423,7 +469,11 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
 
 /// The greedy allocation expressed as columns (each greedy set with its best order), when
 /// greedy finds one that satisfies every constraint.
-fn greedy_incumbent(times: &Times, scenario: &Scenario, columns: &[Column]) -> Option<Vec<Option<usize>>> {
+fn greedy_incumbent(
+    times: &Times,
+    scenario: &Scenario,
+    columns: &[Column],
+) -> Option<Vec<Option<usize>>> {
     let p = &scenario.planner;
     let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
     let orders = greedy::allocate(times, n_max, p.t_max, p.alpha, p.every_vehicle_used).ok()?;
@@ -432,8 +482,11 @@ fn greedy_incumbent(times: &Times, scenario: &Scenario, columns: &[Column]) -> O
         w.sort_unstable();
         (v, w)
     };
-    let index: std::collections::HashMap<(usize, Vec<usize>), usize> =
-        columns.iter().enumerate().map(|(j, c)| (key(c.vehicle, &c.waypoints), j)).collect();
+    let index: std::collections::HashMap<(usize, Vec<usize>), usize> = columns
+        .iter()
+        .enumerate()
+        .map(|(j, c)| (key(c.vehicle, &c.waypoints), j))
+        .collect();
     orders
         .iter()
         .enumerate()

@@ -5,11 +5,18 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn mavfleet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mavfleet")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_mavfleet"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn config(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name).display().to_string()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(name)
+        .display()
+        .to_string()
 }
 
 const BASE: &str = r#"
@@ -69,11 +76,19 @@ fn plan_writes_json_and_svg_for_the_6x12_case() {
         "--svg",
         svg.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("mission time") && stdout.contains("striker1"), "{stdout}");
+    assert!(
+        stdout.contains("mission time") && stdout.contains("striker1"),
+        "{stdout}"
+    );
 
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(doc["method"], "milp");
     assert_eq!(doc["status"], "optimal");
     let vehicles = doc["vehicles"].as_array().unwrap();
@@ -81,7 +96,12 @@ fn plan_writes_json_and_svg_for_the_6x12_case() {
     let mut all: Vec<String> = Vec::new();
     let mut max_finish: f64 = 0.0;
     for v in vehicles {
-        let wps: Vec<String> = v["waypoints"].as_array().unwrap().iter().map(|w| w.as_str().unwrap().to_owned()).collect();
+        let wps: Vec<String> = v["waypoints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| w.as_str().unwrap().to_owned())
+            .collect();
         let finish = v["finish_time"].as_f64().unwrap();
         max_finish = max_finish.max(finish);
         let path = v["path"].as_array().unwrap();
@@ -92,7 +112,10 @@ fn plan_writes_json_and_svg_for_the_6x12_case() {
             let arrivals = v["arrivals"].as_object().unwrap();
             assert_eq!(arrivals.len(), wps.len());
             let last = arrivals[wps.last().unwrap()].as_f64().unwrap();
-            assert!((last - finish).abs() < 1e-9, "no return: finish is the last arrival");
+            assert!(
+                (last - finish).abs() < 1e-9,
+                "no return: finish is the last arrival"
+            );
         }
         all.extend(wps);
     }
@@ -107,24 +130,45 @@ fn plan_writes_json_and_svg_for_the_6x12_case() {
 
     let picture = std::fs::read_to_string(&svg).unwrap();
     assert!(picture.starts_with("<svg"));
-    assert!(picture.matches("<polyline").count() >= 5, "one path per used vehicle");
+    assert!(
+        picture.matches("<polyline").count() >= 5,
+        "one path per used vehicle"
+    );
     assert!(picture.contains("mission time"));
-    assert!(picture.contains("striker1 (strike)"), "legend shows capabilities");
+    assert!(
+        picture.contains("striker1 (strike)"),
+        "legend shows capabilities"
+    );
 }
 
 #[test]
 fn greedy_and_brute_options_work() {
-    let out = mavfleet(&["plan", &config("heterogeneous_3x4.toml"), "--method", "greedy"]);
+    let out = mavfleet(&[
+        "plan",
+        &config("heterogeneous_3x4.toml"),
+        "--method",
+        "greedy",
+    ]);
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("greedy (heuristic)"));
-    let out = mavfleet(&["plan", &config("heterogeneous_3x4.toml"), "--costs", "brute"]);
+    let out = mavfleet(&[
+        "plan",
+        &config("heterogeneous_3x4.toml"),
+        "--costs",
+        "brute",
+    ]);
     assert!(out.status.success());
 }
 
 #[test]
 fn cli_misuse_exits_2() {
     assert_eq!(mavfleet(&["plan"]).status.code(), Some(2));
-    assert_eq!(mavfleet(&["plan", &config("basic_3x4.toml"), "--method", "magic"]).status.code(), Some(2));
+    assert_eq!(
+        mavfleet(&["plan", &config("basic_3x4.toml"), "--method", "magic"])
+            .status
+            .code(),
+        Some(2)
+    );
     let out = mavfleet(&["plan", "/nonexistent/scenario.toml"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/scenario.toml"));
@@ -132,33 +176,78 @@ fn cli_misuse_exits_2() {
 
 #[test]
 fn bad_scenarios_are_rejected_with_file_entry_and_reason() {
-    assert_rejected(&BASE.replace("speed = 2.0", "speed = -1.0"), &["vehicle 'uav2'", "speed"]);
-    assert_rejected(&BASE.replace("speed = 2.0", "speed = 2.0\nheading = 3"), &["unknown field `heading`"]);
-    assert_rejected(&BASE.replace("id = \"wp2\"", "id = \"wp1\""), &["duplicate id 'wp1'"]);
     assert_rejected(
-        &BASE.replace("rect = [4.0, 1.0, 7.0, 6.0]", "polygon = [[4.0, 1.0], [7.0, 6.0], [7.0, 1.0], [4.0, 6.0]]"),
+        &BASE.replace("speed = 2.0", "speed = -1.0"),
+        &["vehicle 'uav2'", "speed"],
+    );
+    assert_rejected(
+        &BASE.replace("speed = 2.0", "speed = 2.0\nheading = 3"),
+        &["unknown field `heading`"],
+    );
+    assert_rejected(
+        &BASE.replace("id = \"wp2\"", "id = \"wp1\""),
+        &["duplicate id 'wp1'"],
+    );
+    assert_rejected(
+        &BASE.replace(
+            "rect = [4.0, 1.0, 7.0, 6.0]",
+            "polygon = [[4.0, 1.0], [7.0, 6.0], [7.0, 1.0], [4.0, 6.0]]",
+        ),
         &["nfz 'z1'", "not simple"],
     );
     assert_rejected(
-        &BASE.replace("rect = [4.0, 1.0, 7.0, 6.0]", "polygon = [[4.0, 1.0], [5.0, 2.0], [6.0, 3.0]]"),
+        &BASE.replace(
+            "rect = [4.0, 1.0, 7.0, 6.0]",
+            "polygon = [[4.0, 1.0], [5.0, 2.0], [6.0, 3.0]]",
+        ),
         &["nfz 'z1'", "zero area"],
     );
-    assert_rejected(&BASE.replace("pos = [10.0, 4.0]", "pos = [5.0, 3.0]"), &["waypoint 'wp1'", "inside no-fly zone 'z1'"]);
-    assert_rejected(&BASE.replace("start = [0.0, 5.0]", "start = [6.0, 5.0]"), &["vehicle 'uav2'", "inside no-fly zone 'z1'"]);
-    assert_rejected(&BASE.replace("alpha = 0.1", "alpha = 0.1\nmargin = 1.5").replace("pos = [10.0, 4.0]", "pos = [8.0, 4.0]"), &["waypoint 'wp1'", "clearance margin"]);
-    assert_rejected(&BASE.replace("type = \"strike\"", "type = \"jam\"").replace("speed = 2.0", "speed = 2.0\ncapabilities = [\"recon\"]"), &["waypoint 'wp1'", "capability 'jam'"]);
-    assert_rejected(&BASE.replace("speed = 2.0", "speed = nan"), &["vehicle 'uav2'"]);
-    assert_rejected(&BASE.replace("pos = [12.0, -3.0]", "pos = [inf, -3.0]"), &["waypoint 'wp2'", "finite"]);
+    assert_rejected(
+        &BASE.replace("pos = [10.0, 4.0]", "pos = [5.0, 3.0]"),
+        &["waypoint 'wp1'", "inside no-fly zone 'z1'"],
+    );
+    assert_rejected(
+        &BASE.replace("start = [0.0, 5.0]", "start = [6.0, 5.0]"),
+        &["vehicle 'uav2'", "inside no-fly zone 'z1'"],
+    );
+    assert_rejected(
+        &BASE
+            .replace("alpha = 0.1", "alpha = 0.1\nmargin = 1.5")
+            .replace("pos = [10.0, 4.0]", "pos = [8.0, 4.0]"),
+        &["waypoint 'wp1'", "clearance margin"],
+    );
+    assert_rejected(
+        &BASE
+            .replace("type = \"strike\"", "type = \"jam\"")
+            .replace("speed = 2.0", "speed = 2.0\ncapabilities = [\"recon\"]"),
+        &["waypoint 'wp1'", "capability 'jam'"],
+    );
+    assert_rejected(
+        &BASE.replace("speed = 2.0", "speed = nan"),
+        &["vehicle 'uav2'"],
+    );
+    assert_rejected(
+        &BASE.replace("pos = [12.0, -3.0]", "pos = [inf, -3.0]"),
+        &["waypoint 'wp2'", "finite"],
+    );
     assert_rejected("[planner\nalpha = 1", &["line 1"]);
     // Infeasible allocations say why.
     assert_rejected(
-        &BASE.replace("alpha = 0.1", "alpha = 0.1\nn_max = 1\nevery_vehicle_used = true").replace(
-            "[[nfz]]",
-            "[[waypoint]]\nid = \"wp3\"\npos = [20.0, 0.0]\n[[nfz]]",
-        ),
+        &BASE
+            .replace(
+                "alpha = 0.1",
+                "alpha = 0.1\nn_max = 1\nevery_vehicle_used = true",
+            )
+            .replace(
+                "[[nfz]]",
+                "[[waypoint]]\nid = \"wp3\"\npos = [20.0, 0.0]\n[[nfz]]",
+            ),
         &["no feasible allocation", "n_max = 1 is too small"],
     );
-    assert_rejected(&BASE.replace("alpha = 0.1", "alpha = 0.1\nt_max = 3.0"), &["no feasible allocation", "t_max = 3"]);
+    assert_rejected(
+        &BASE.replace("alpha = 0.1", "alpha = 0.1\nt_max = 3.0"),
+        &["no feasible allocation", "t_max = 3"],
+    );
     // A waypoint walled in by zones.
     let walled = BASE.to_owned()
         + r#"

@@ -23,10 +23,24 @@ fn every_shipped_scenario_plans_with_milp_and_greedy() {
     assert!(files.len() >= 3);
     for f in files {
         let s = scenario_file::load(&f).unwrap_or_else(|e| panic!("{e}"));
-        let m = plan::plan(&s, &PlanOptions { method: Method::Milp, costs: CostMethod::Dp }).unwrap();
+        let m = plan::plan(
+            &s,
+            &PlanOptions {
+                method: Method::Milp,
+                costs: CostMethod::Dp,
+            },
+        )
+        .unwrap();
         assert_eq!(m.status, PlanStatus::Optimal, "{}", f.display());
         check_plan(&s, &m);
-        let g = plan::plan(&s, &PlanOptions { method: Method::Greedy, costs: CostMethod::Dp }).unwrap();
+        let g = plan::plan(
+            &s,
+            &PlanOptions {
+                method: Method::Greedy,
+                costs: CostMethod::Dp,
+            },
+        )
+        .unwrap();
         check_plan(&s, &g);
         assert!(g.objective >= m.objective - 1e-9);
     }
@@ -35,9 +49,18 @@ fn every_shipped_scenario_plans_with_milp_and_greedy() {
 #[test]
 fn small_paper_cases_are_globally_optimal() {
     for name in ["basic_3x4.toml", "heterogeneous_3x4.toml"] {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs")
+            .join(name);
         let s = scenario_file::load(&path).unwrap();
-        let m = plan::plan(&s, &PlanOptions { method: Method::Milp, costs: CostMethod::Dp }).unwrap();
+        let m = plan::plan(
+            &s,
+            &PlanOptions {
+                method: Method::Milp,
+                costs: CostMethod::Dp,
+            },
+        )
+        .unwrap();
         let best = exhaustive_optimum(&s).unwrap();
         assert!((m.objective - best).abs() < 1e-9, "{name}");
     }
@@ -47,8 +70,18 @@ fn small_paper_cases_are_globally_optimal() {
 fn heterogeneous_case_respects_the_capability_table() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/heterogeneous_3x4.toml");
     let s = scenario_file::load(&path).unwrap();
-    let m = plan::plan(&s, &PlanOptions { method: Method::Milp, costs: CostMethod::Dp }).unwrap();
+    let m = plan::plan(
+        &s,
+        &PlanOptions {
+            method: Method::Milp,
+            costs: CostMethod::Dp,
+        },
+    )
+    .unwrap();
     // Vehicle 1 serves waypoints 1, 2, 4; vehicle 3 serves 2, 3 (0-based indices below).
-    assert!(m.vehicles[0].waypoints.iter().all(|w| [0, 1, 3].contains(w)));
+    assert!(m.vehicles[0]
+        .waypoints
+        .iter()
+        .all(|w| [0, 1, 3].contains(w)));
     assert!(m.vehicles[2].waypoints.iter().all(|w| [1, 2].contains(w)));
 }

@@ -7,8 +7,14 @@ use mavfleet::plan::{self, CostMethod, Method, PlanError, PlanOptions};
 
 use crate::support::{check_plan, exhaustive_optimum};
 
-const MILP: PlanOptions = PlanOptions { method: Method::Milp, costs: CostMethod::Dp };
-const GREEDY: PlanOptions = PlanOptions { method: Method::Greedy, costs: CostMethod::Dp };
+const MILP: PlanOptions = PlanOptions {
+    method: Method::Milp,
+    costs: CostMethod::Dp,
+};
+const GREEDY: PlanOptions = PlanOptions {
+    method: Method::Greedy,
+    costs: CostMethod::Dp,
+};
 
 fn instance(seed: u64) -> mavfleet::scenario::Scenario {
     let shape = RandomShape {
@@ -33,7 +39,9 @@ fn milp_matches_exhaustive_search_on_random_instances() {
         let reference = exhaustive_optimum(&s);
         match plan::plan(&s, &MILP) {
             Ok(p) => {
-                let best = reference.unwrap_or_else(|| panic!("seed {seed}: MILP found a plan the enumeration did not"));
+                let best = reference.unwrap_or_else(|| {
+                    panic!("seed {seed}: MILP found a plan the enumeration did not")
+                });
                 assert!(
                     (p.objective - best).abs() <= 1e-6 * best.max(1.0),
                     "seed {seed}: milp {} vs exhaustive {best}",
@@ -43,12 +51,18 @@ fn milp_matches_exhaustive_search_on_random_instances() {
                 planned += 1;
             }
             Err(PlanError::Infeasible { .. } | PlanError::Unreachable { .. }) => {
-                assert!(reference.is_none(), "seed {seed}: MILP infeasible but enumeration found {reference:?}");
+                assert!(
+                    reference.is_none(),
+                    "seed {seed}: MILP infeasible but enumeration found {reference:?}"
+                );
             }
             Err(e) => panic!("seed {seed}: {e}"),
         }
     }
-    assert!(planned >= 30, "most random instances are feasible ({planned})");
+    assert!(
+        planned >= 30,
+        "most random instances are feasible ({planned})"
+    );
 }
 
 #[test]
@@ -57,7 +71,13 @@ fn brute_force_costs_give_the_same_optimum() {
         let s = instance(seed);
         let (Ok(dp), Ok(brute)) = (
             plan::plan(&s, &MILP),
-            plan::plan(&s, &PlanOptions { method: Method::Milp, costs: CostMethod::Brute }),
+            plan::plan(
+                &s,
+                &PlanOptions {
+                    method: Method::Milp,
+                    costs: CostMethod::Brute,
+                },
+            ),
         ) else {
             continue;
         };
@@ -71,14 +91,24 @@ fn greedy_is_feasible_and_never_better_than_the_milp() {
     let mut strictly_worse = 0;
     for seed in 0..40 {
         let s = instance(seed);
-        let (Ok(m), Ok(g)) = (plan::plan(&s, &MILP), plan::plan(&s, &GREEDY)) else { continue };
+        let (Ok(m), Ok(g)) = (plan::plan(&s, &MILP), plan::plan(&s, &GREEDY)) else {
+            continue;
+        };
         check_plan(&s, &g);
-        assert!(g.objective >= m.objective - 1e-9, "seed {seed}: greedy {} < milp {}", g.objective, m.objective);
+        assert!(
+            g.objective >= m.objective - 1e-9,
+            "seed {seed}: greedy {} < milp {}",
+            g.objective,
+            m.objective
+        );
         if g.objective > m.objective + 1e-6 {
             strictly_worse += 1;
         }
     }
-    assert!(strictly_worse > 0, "the greedy baseline should lose somewhere");
+    assert!(
+        strictly_worse > 0,
+        "the greedy baseline should lose somewhere"
+    );
 }
 
 #[test]
@@ -93,7 +123,10 @@ fn n_max_and_t_max_limits_are_respected_and_optimal_within_them() {
                 check_plan(&s, &p);
                 assert!(p.vehicles.iter().all(|v| v.finish_time <= 60.0 + 1e-9));
                 let best = reference.expect("enumeration agrees it is feasible");
-                assert!((p.objective - best).abs() <= 1e-6 * best.max(1.0), "seed {seed}");
+                assert!(
+                    (p.objective - best).abs() <= 1e-6 * best.max(1.0),
+                    "seed {seed}"
+                );
             }
             Err(PlanError::Infeasible { reason }) => {
                 assert!(reference.is_none(), "seed {seed}");

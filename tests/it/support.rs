@@ -35,7 +35,9 @@ pub fn exhaustive_optimum(s: &Scenario) -> Option<f64> {
                     ok = false;
                     break;
                 }
-                let t = *memo.entry((v, set)).or_insert_with(|| best_order_time(&times, s, v, set));
+                let t = *memo
+                    .entry((v, set))
+                    .or_insert_with(|| best_order_time(&times, s, v, set));
                 if !t.is_finite() || s.planner.t_max.is_some_and(|tm| t > tm) {
                     ok = false;
                     break;
@@ -131,7 +133,10 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
     for (v, vp) in p.vehicles.iter().enumerate() {
         for &w in &vp.waypoints {
             seen[w] += 1;
-            assert!(s.vehicles[v].can_serve(&s.waypoints[w]), "vehicle {v} cannot serve {w}");
+            assert!(
+                s.vehicles[v].can_serve(&s.waypoints[w]),
+                "vehicle {v} cannot serve {w}"
+            );
         }
         if let Some(n) = s.planner.n_max {
             assert!(vp.waypoints.len() <= n);
@@ -166,14 +171,25 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
             }
             if next < vp.waypoints.len() && seg[1] == s.waypoints[vp.waypoints[next]].pos {
                 let t = length / speed;
-                assert!((t - vp.arrivals[next]).abs() < 1e-6, "arrival {t} vs {}", vp.arrivals[next]);
+                assert!(
+                    (t - vp.arrivals[next]).abs() < 1e-6,
+                    "arrival {t} vs {}",
+                    vp.arrivals[next]
+                );
                 next += 1;
             }
         }
-        assert_eq!(next, vp.waypoints.len(), "every waypoint is a vertex of the path, in order");
+        assert_eq!(
+            next,
+            vp.waypoints.len(),
+            "every waypoint is a vertex of the path, in order"
+        );
         assert!((length / speed - vp.finish_time).abs() < 1e-6);
     }
-    assert!(seen.iter().all(|&c| c == 1), "every waypoint exactly once: {seen:?}");
+    assert!(
+        seen.iter().all(|&c| c == 1),
+        "every waypoint exactly once: {seen:?}"
+    );
     let finish: Vec<f64> = p.vehicles.iter().map(|v| v.finish_time).collect();
     assert!((plan::objective(&finish, s.planner.alpha) - p.objective).abs() < 1e-9);
 }

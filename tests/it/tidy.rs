@@ -32,7 +32,12 @@ fn files_naming(needle: &str) -> Vec<String> {
             .collect::<Vec<_>>()
             .join("\n");
         if code.contains(needle) {
-            hits.push(f.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/"));
+            hits.push(
+                f.strip_prefix(&root)
+                    .unwrap()
+                    .to_string_lossy()
+                    .replace('\\', "/"),
+            );
         }
     }
     hits.sort();
