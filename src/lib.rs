@@ -9,3 +9,4 @@ pub mod io;
 pub mod plan;
 pub mod report;
 pub mod scenario;
+pub mod geodesy;
