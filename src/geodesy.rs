@@ -24,7 +24,11 @@ pub struct LatLonAlt {
 
 impl LatLonAlt {
     pub const fn new(lat_deg: f64, lon_deg: f64, alt_m: f64) -> Self {
-        Self { lat_deg, lon_deg, alt_m }
+        Self {
+            lat_deg,
+            lon_deg,
+            alt_m,
+        }
     }
 
     /// Earth-centred, earth-fixed coordinates (m).
@@ -111,9 +115,24 @@ mod tests {
         (0.0, 0.0, 0.0, [6_378_137.0, 0.0, 0.0]),
         (90.0, 0.0, 0.0, [0.0, 0.0, 6_356_752.314_245_179]),
         (0.0, 90.0, 100.0, [0.0, 6_378_237.0, 0.0]),
-        (-35.363_261, 149.165_230, 584.0, [-4_471_571.438_424, 2_669_270.759_980, -3_671_144.536_754]),
-        (47.397_742, 8.545_594, 488.0, [4_277_551.168_822, 642_764.676_214, 4_672_168.685_565]),
-        (64.1466, -21.9426, -20.0, [2_586_845.816_481, -1_042_140.181_923, 5_716_842.325_365]),
+        (
+            -35.363_261,
+            149.165_230,
+            584.0,
+            [-4_471_571.438_424, 2_669_270.759_980, -3_671_144.536_754],
+        ),
+        (
+            47.397_742,
+            8.545_594,
+            488.0,
+            [4_277_551.168_822, 642_764.676_214, 4_672_168.685_565],
+        ),
+        (
+            64.1466,
+            -21.9426,
+            -20.0,
+            [2_586_845.816_481, -1_042_140.181_923, 5_716_842.325_365],
+        ),
     ];
 
     #[test]
@@ -121,7 +140,10 @@ mod tests {
         for (lat, lon, alt, xyz) in REFERENCE {
             let p = LatLonAlt::new(lat, lon, alt).to_ecef();
             for k in 0..3 {
-                assert!((p[k] - xyz[k]).abs() < 1e-3, "({lat}, {lon}): {p:?} vs {xyz:?}");
+                assert!(
+                    (p[k] - xyz[k]).abs() < 1e-3,
+                    "({lat}, {lon}): {p:?} vs {xyz:?}"
+                );
             }
             let back = LatLonAlt::from_ecef(p);
             assert!((back.lat_deg - lat).abs() < 1e-10 && (back.alt_m - alt).abs() < 1e-4);
@@ -142,7 +164,11 @@ mod tests {
     #[test]
     fn round_trip_is_exact_to_a_millimetre_over_tens_of_kilometres() {
         let frame = LocalFrame::new(LatLonAlt::new(-35.3632, 149.1652, 584.0));
-        for (e, n, u) in [(50_000.0, 0.0, 30.0), (-30_000.0, 40_000.0, 0.0), (12.34, -56.78, 9.0)] {
+        for (e, n, u) in [
+            (50_000.0, 0.0, 30.0),
+            (-30_000.0, 40_000.0, 0.0),
+            (12.34, -56.78, 9.0),
+        ] {
             let enu = Vector3::new(e, n, u);
             let back = frame.to_enu(frame.to_geodetic(enu));
             assert!((back - enu).norm() < 1e-3, "{enu:?} -> {back:?}");

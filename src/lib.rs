@@ -4,9 +4,10 @@
 //! # Layout
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
 pub mod bench;
+pub mod geodesy;
 pub mod geometry;
 pub mod io;
+pub mod mavlink;
 pub mod plan;
 pub mod report;
 pub mod scenario;
-pub mod geodesy;
