@@ -3,5 +3,6 @@
 mod cli;
 mod configs;
 mod exhaustive;
+mod mavlink_links;
 mod support;
 mod tidy;

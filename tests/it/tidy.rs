@@ -57,10 +57,34 @@ fn serde_stays_in_the_io_layer() {
 }
 
 #[test]
+fn rust_mavlink_types_stay_in_the_mavlink_layer() {
+    for f in files_naming("mavlink::") {
+        // Our own module paths (crate::mavlink::...) are fine everywhere; the crate itself is not.
+        let text = std::fs::read_to_string(src().join(&f)).unwrap();
+        let names_crate = text.lines().any(|l| {
+            let l = l.trim_start();
+            !l.starts_with("//")
+                && (l.contains(" mavlink::")
+                    || l.starts_with("mavlink::")
+                    || l.contains("(mavlink::"))
+                && !l.contains("crate::mavlink::")
+        });
+        assert!(
+            !names_crate || f.starts_with("mavlink/"),
+            "{f} names the mavlink crate"
+        );
+    }
+}
+
+#[test]
 fn the_core_does_no_io_and_knows_no_anyhow() {
     for needle in ["std::fs", "std::net", "tokio", "anyhow", "println!"] {
         for f in files_naming(needle) {
-            let allowed = f == "main.rs" || f.starts_with("io/") || f.starts_with("bin/");
+            // The edges: the binary, file formats, transports and the simulator's socket runner.
+            let allowed = f == "main.rs"
+                || f.starts_with("io/")
+                || f.starts_with("link/")
+                || f == "sim/run.rs";
             assert!(allowed, "{f} uses {needle}");
         }
     }

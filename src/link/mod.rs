@@ -1,0 +1,372 @@
+//! Transports: the only library code that touches sockets. One tokio task per link reads
+//! bytes, decodes frames with the sans-IO codec, reports them with the link they came from, and
+//! writes outbound messages. `udpin` owns its socket and keeps a system-id -> address map, so a
+//! reply to a vehicle goes to that vehicle's address, never to whoever spoke last; `tcpin`
+//! keeps one connection per client. A link that fails is reported and reopened after a pause.
+
+mod address;
+pub mod session;
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
+use tokio::sync::{mpsc, Mutex};
+
+pub use address::{AddressError, LinkAddress};
+
+use crate::mavlink::codec::{encode_v2, DecodeStats, Decoder, Frame};
+use crate::mavlink::Msg;
+
+/// Pause before a failed link is reopened.
+pub const REOPEN_AFTER: Duration = Duration::from_secs(1);
+
+/// What a link reports.
+#[derive(Debug)]
+pub enum LinkEvent {
+    Frame {
+        link: usize,
+        frame: Frame,
+    },
+    /// The link failed; it is reopened after [`REOPEN_AFTER`].
+    Error {
+        link: usize,
+        error: String,
+    },
+}
+
+/// A message to send: to one system (`Some(sysid)`) or to every peer of the link (`None`).
+#[derive(Debug, Clone)]
+pub struct Outbound {
+    pub target_system: Option<u8>,
+    pub msg: Msg,
+}
+
+/// Sender identity stamped on every outbound frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Identity {
+    pub system: u8,
+    pub component: u8,
+}
+
+/// A running link: send with `send`, inspect decoder counters with `stats`.
+#[derive(Clone)]
+pub struct LinkHandle {
+    tx: mpsc::UnboundedSender<Outbound>,
+    stats: Arc<std::sync::Mutex<DecodeStats>>,
+    local: Arc<std::sync::Mutex<Option<SocketAddr>>>,
+}
+
+impl LinkHandle {
+    /// Queues a message; false when the link task has ended.
+    pub fn send(&self, target_system: Option<u8>, msg: Msg) -> bool {
+        self.tx.send(Outbound { target_system, msg }).is_ok()
+    }
+
+    pub fn stats(&self) -> DecodeStats {
+        self.stats.lock().map(|s| *s).unwrap_or_default()
+    }
+
+    /// The bound local address (useful with port 0), once open.
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        self.local.lock().ok().and_then(|a| *a)
+    }
+}
+
+/// Starts the task of link `id` at `address`; frames and errors go to `events`.
+pub fn spawn(
+    id: usize,
+    address: LinkAddress,
+    me: Identity,
+    events: mpsc::UnboundedSender<LinkEvent>,
+) -> LinkHandle {
+    let (tx, rx) = mpsc::unbounded_channel();
+    let handle = LinkHandle {
+        tx,
+        stats: Arc::new(std::sync::Mutex::new(DecodeStats::default())),
+        local: Arc::new(std::sync::Mutex::new(None)),
+    };
+    let h = handle.clone();
+    tokio::spawn(async move {
+        let rx = Arc::new(Mutex::new(rx));
+        loop {
+            let result = run_once(id, &address, me, &events, &rx, &h).await;
+            let error = match result {
+                // The owner dropped its handle: nothing more to do.
+                Ok(()) => return,
+                Err(e) => e.to_string(),
+            };
+            if events.send(LinkEvent::Error { link: id, error }).is_err() {
+                return;
+            }
+            tokio::time::sleep(REOPEN_AFTER).await;
+        }
+    });
+    handle
+}
+
+type Rx = Arc<Mutex<mpsc::UnboundedReceiver<Outbound>>>;
+
+struct Ctx<'a> {
+    id: usize,
+    me: Identity,
+    events: &'a mpsc::UnboundedSender<LinkEvent>,
+    handle: &'a LinkHandle,
+    seq: u8,
+}
+
+impl Ctx<'_> {
+    fn encode(&mut self, msg: &Msg) -> Vec<u8> {
+        let bytes = encode_v2(self.me.system, self.me.component, self.seq, msg);
+        self.seq = self.seq.wrapping_add(1);
+        bytes
+    }
+
+    /// Decodes what arrived; returns the senders' system ids seen. Err when nobody listens.
+    fn deliver(&self, decoder: &mut Decoder, bytes: &[u8]) -> Result<Vec<u8>, ()> {
+        decoder.push(bytes);
+        let mut systems = Vec::new();
+        while let Some(frame) = decoder.next_frame() {
+            systems.push(frame.system);
+            self.events
+                .send(LinkEvent::Frame {
+                    link: self.id,
+                    frame,
+                })
+                .map_err(|_| ())?;
+        }
+        if let Ok(mut s) = self.handle.stats.lock() {
+            *s = decoder.stats();
+        }
+        Ok(systems)
+    }
+}
+
+async fn run_once(
+    id: usize,
+    address: &LinkAddress,
+    me: Identity,
+    events: &mpsc::UnboundedSender<LinkEvent>,
+    rx: &Rx,
+    handle: &LinkHandle,
+) -> std::io::Result<()> {
+    let mut ctx = Ctx {
+        id,
+        me,
+        events,
+        handle,
+        seq: 0,
+    };
+    let mut rx = rx.lock().await;
+    match address {
+        LinkAddress::UdpIn(bind) => {
+            let socket = UdpSocket::bind(bind).await?;
+            set_local(handle, socket.local_addr().ok());
+            udp_loop(&mut ctx, socket, None, &mut rx).await
+        }
+        LinkAddress::UdpOut(remote) => {
+            let bind: SocketAddr = if remote.is_ipv4() {
+                ([0, 0, 0, 0], 0).into()
+            } else {
+                (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+            };
+            let socket = UdpSocket::bind(bind).await?;
+            set_local(handle, socket.local_addr().ok());
+            udp_loop(&mut ctx, socket, Some(*remote), &mut rx).await
+        }
+        LinkAddress::TcpOut(remote) => {
+            let stream = TcpStream::connect(remote).await?;
+            set_local(handle, stream.local_addr().ok());
+            let (r, w) = stream.into_split();
+            stream_loop(&mut ctx, r, w, &mut rx).await
+        }
+        LinkAddress::TcpIn(bind) => {
+            let listener = TcpListener::bind(bind).await?;
+            set_local(handle, listener.local_addr().ok());
+            tcp_server_loop(&mut ctx, listener, &mut rx).await
+        }
+        LinkAddress::Serial { port, baud } => {
+            use tokio_serial::SerialPortBuilderExt;
+            let stream = tokio_serial::new(port, *baud)
+                .open_native_async()
+                .map_err(std::io::Error::other)?;
+            let (r, w) = tokio::io::split(stream);
+            stream_loop(&mut ctx, r, w, &mut rx).await
+        }
+    }
+}
+
+fn set_local(handle: &LinkHandle, addr: Option<SocketAddr>) {
+    if let Ok(mut l) = handle.local.lock() {
+        *l = addr;
+    }
+}
+
+/// UDP: one socket; `fixed` is the single remote of `udpout`, otherwise peers are learned.
+async fn udp_loop(
+    ctx: &mut Ctx<'_>,
+    socket: UdpSocket,
+    fixed: Option<SocketAddr>,
+    rx: &mut mpsc::UnboundedReceiver<Outbound>,
+) -> std::io::Result<()> {
+    let mut buf = vec![0u8; 65_536];
+    // Each datagram is framed on its own so a truncated frame never swallows the next peer's.
+    let mut by_system: HashMap<u8, SocketAddr> = HashMap::new();
+    let mut peers: Vec<SocketAddr> = fixed.into_iter().collect();
+    let mut decoders: HashMap<SocketAddr, Decoder> = HashMap::new();
+    let mut totals = DecodeStats::default();
+    loop {
+        tokio::select! {
+            r = socket.recv_from(&mut buf) => {
+                let (n, from) = match r {
+                    Ok(x) => x,
+                    // ICMP port-unreachable from an earlier send: not a failure of this link.
+                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused || e.kind() == std::io::ErrorKind::ConnectionReset => continue,
+                    Err(e) => return Err(e),
+                };
+                if fixed.is_some_and(|f| f != from) {
+                    continue;
+                }
+                if !peers.contains(&from) {
+                    peers.push(from);
+                }
+                let d = decoders.entry(from).or_default();
+                let before = d.stats();
+                let Ok(systems) = ctx.deliver(d, &buf[..n]) else { return Ok(()) };
+                let after = d.stats();
+                totals.frames += after.frames - before.frames;
+                totals.bad_crc += after.bad_crc - before.bad_crc;
+                totals.unknown_id += after.unknown_id - before.unknown_id;
+                totals.malformed += after.malformed - before.malformed;
+                totals.junk_bytes += after.junk_bytes - before.junk_bytes;
+                if let Ok(mut s) = ctx.handle.stats.lock() {
+                    *s = totals;
+                }
+                for sys in systems {
+                    by_system.insert(sys, from);
+                }
+            }
+            out = rx.recv() => {
+                let Some(out) = out else { return Ok(()) };
+                let bytes = ctx.encode(&out.msg);
+                let targets: Vec<SocketAddr> = match out.target_system {
+                    Some(sys) => match by_system.get(&sys) {
+                        Some(a) => vec![*a],
+                        // Not heard yet: only a fixed remote can carry it.
+                        None => fixed.into_iter().collect(),
+                    },
+                    None => peers.clone(),
+                };
+                for t in targets {
+                    match socket.send_to(&bytes, t).await {
+                        Ok(_) => {}
+                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+                        Err(e) => return Err(e),
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A byte stream (TCP client, serial port): one peer, frames may span reads.
+async fn stream_loop(
+    ctx: &mut Ctx<'_>,
+    mut r: impl AsyncRead + Unpin,
+    mut w: impl AsyncWrite + Unpin,
+    rx: &mut mpsc::UnboundedReceiver<Outbound>,
+) -> std::io::Result<()> {
+    let mut decoder = Decoder::new();
+    let mut buf = vec![0u8; 4096];
+    loop {
+        tokio::select! {
+            n = r.read(&mut buf) => {
+                let n = n?;
+                if n == 0 {
+                    return Err(std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "peer closed the connection"));
+                }
+                if ctx.deliver(&mut decoder, &buf[..n]).is_err() {
+                    return Ok(());
+                }
+            }
+            out = rx.recv() => {
+                let Some(out) = out else { return Ok(()) };
+                let bytes = ctx.encode(&out.msg);
+                w.write_all(&bytes).await?;
+            }
+        }
+    }
+}
+
+/// TCP server: every accepted client is a peer; replies go to the client a system spoke from.
+async fn tcp_server_loop(
+    ctx: &mut Ctx<'_>,
+    listener: TcpListener,
+    rx: &mut mpsc::UnboundedReceiver<Outbound>,
+) -> std::io::Result<()> {
+    let (in_tx, mut in_rx) = mpsc::unbounded_channel::<(usize, Vec<u8>)>();
+    let mut writers: HashMap<usize, tokio::net::tcp::OwnedWriteHalf> = HashMap::new();
+    let mut decoders: HashMap<usize, Decoder> = HashMap::new();
+    let mut by_system: HashMap<u8, usize> = HashMap::new();
+    let mut next_client = 0usize;
+    loop {
+        tokio::select! {
+            accepted = listener.accept() => {
+                let (stream, _) = accepted?;
+                let (mut r, w) = stream.into_split();
+                let client = next_client;
+                next_client += 1;
+                writers.insert(client, w);
+                let tx = in_tx.clone();
+                tokio::spawn(async move {
+                    let mut buf = vec![0u8; 4096];
+                    loop {
+                        match r.read(&mut buf).await {
+                            Ok(0) | Err(_) => {
+                                let _ = tx.send((client, Vec::new()));
+                                return;
+                            }
+                            Ok(n) => {
+                                if tx.send((client, buf[..n].to_vec())).is_err() {
+                                    return;
+                                }
+                            }
+                        }
+                    }
+                });
+            }
+            Some((client, bytes)) = in_rx.recv() => {
+                if bytes.is_empty() {
+                    // A closed client: forget it and its systems.
+                    writers.remove(&client);
+                    decoders.remove(&client);
+                    by_system.retain(|_, c| *c != client);
+                    continue;
+                }
+                let d = decoders.entry(client).or_default();
+                let Ok(systems) = ctx.deliver(d, &bytes) else { return Ok(()) };
+                for s in systems {
+                    by_system.insert(s, client);
+                }
+            }
+            out = rx.recv() => {
+                let Some(out) = out else { return Ok(()) };
+                let bytes = ctx.encode(&out.msg);
+                let targets: Vec<usize> = match out.target_system {
+                    Some(sys) => by_system.get(&sys).copied().into_iter().collect(),
+                    None => writers.keys().copied().collect(),
+                };
+                for t in targets {
+                    if let Some(w) = writers.get_mut(&t) {
+                        if w.write_all(&bytes).await.is_err() {
+                            writers.remove(&t);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,9 @@
+//! Simulated vehicles that speak real MAVLink: a sans-IO vehicle model (`vehicle`) and the
+//! UDP runner (`run`) that puts it on a socket with seeded message loss and a silence switch.
+//! Many run in one process for tests and the demo; `mavfleet sim` runs them standalone.
+
+pub mod run;
+pub mod vehicle;
+
+pub use run::{spawn_udp, SimControl, SimLink, SimSnapshot};
+pub use vehicle::{SimConfig, SimVehicle};

@@ -1,0 +1,133 @@
+//! The I/O edge of a simulated vehicle: one connected UDP socket per vehicle (it sends from its
+//! own address and accepts datagrams only from the address it sends to, like ArduPilot SITL),
+//! seeded loss in each direction, and a silence switch to simulate a lost vehicle.
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+
+use super::vehicle::{SimConfig, SimVehicle};
+use crate::mavlink::codec::{encode_v2, Decoder};
+use crate::mavlink::{Endpoint, COMP_AUTOPILOT};
+
+/// Shared switches and counters of a running simulated vehicle.
+#[derive(Debug, Default)]
+pub struct SimControl {
+    /// While set the vehicle neither sends nor hears anything (a lost link).
+    pub silent: AtomicBool,
+    pub dropped_in: AtomicU64,
+    pub dropped_out: AtomicU64,
+    pub sent: AtomicU64,
+}
+
+/// Link settings of one simulated vehicle.
+#[derive(Debug, Clone, Copy)]
+pub struct SimLink {
+    pub connect: SocketAddr,
+    /// Fraction of messages dropped in each direction.
+    pub loss: f64,
+    pub seed: u64,
+}
+
+/// Runs one simulated vehicle on its own UDP socket until `stop` turns true. The vehicle's
+/// state is shared for inspection by tests.
+pub async fn spawn_udp(
+    cfg: SimConfig,
+    link: SimLink,
+    control: Arc<SimControl>,
+    state: Arc<std::sync::Mutex<Option<SimSnapshot>>>,
+    mut stop: watch::Receiver<bool>,
+) -> std::io::Result<()> {
+    let bind: SocketAddr = if link.connect.is_ipv4() {
+        "127.0.0.1:0"
+    } else {
+        "[::1]:0"
+    }
+    .parse()
+    .map_err(std::io::Error::other)?;
+    let socket = UdpSocket::bind(bind).await?;
+    socket.connect(link.connect).await?;
+    let mut rng = ChaCha8Rng::seed_from_u64(link.seed ^ u64::from(cfg.system_id));
+    let mut vehicle = SimVehicle::new(cfg, tokio::time::Instant::now().into_std());
+    let mut decoder = Decoder::new();
+    let mut seq: u8 = 0;
+    let mut buf = vec![0u8; 2048];
+    loop {
+        let deadline = tokio::time::Instant::from_std(vehicle.poll_timeout());
+        tokio::select! {
+            _ = stop.changed() => {
+                if *stop.borrow() { return Ok(()); }
+            }
+            r = socket.recv(&mut buf) => {
+                // A refused send (nobody listening yet) surfaces here on Linux: keep going.
+                let n = match r { Ok(n) => n, Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => 0, Err(e) => return Err(e) };
+                decoder.push(&buf[..n]);
+                let now = tokio::time::Instant::now().into_std();
+                while let Some(frame) = decoder.next_frame() {
+                    if control.silent.load(Ordering::Relaxed) {
+                        continue;
+                    }
+                    if link.loss > 0.0 && rng.gen_bool(link.loss.min(1.0)) {
+                        control.dropped_in.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                    vehicle.handle_message(Endpoint::new(frame.system, frame.component), &frame.msg, now);
+                }
+            }
+            _ = tokio::time::sleep_until(deadline) => {
+                vehicle.handle_timeout(tokio::time::Instant::now().into_std());
+            }
+        }
+        while let Some(msg) = vehicle.poll_transmit() {
+            if control.silent.load(Ordering::Relaxed) {
+                continue;
+            }
+            if link.loss > 0.0 && rng.gen_bool(link.loss.min(1.0)) {
+                control.dropped_out.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            let bytes = encode_v2(vehicle.system_id(), COMP_AUTOPILOT, seq, &msg);
+            seq = seq.wrapping_add(1);
+            match socket.send(&bytes).await {
+                Ok(_) => {
+                    control.sent.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+                Err(e) => return Err(e),
+            }
+        }
+        if let Ok(mut s) = state.lock() {
+            *s = Some(SimSnapshot::of(&vehicle));
+        }
+    }
+}
+
+/// What a test may inspect of a running vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSnapshot {
+    pub mission: Vec<crate::mavlink::items::MissionItem>,
+    pub fence: Vec<crate::mavlink::items::MissionItem>,
+    pub reached: Vec<u16>,
+    pub armed: bool,
+    pub mode: u32,
+    pub position_enu: [f64; 3],
+}
+
+impl SimSnapshot {
+    fn of(v: &SimVehicle) -> Self {
+        let p = v.position_enu();
+        Self {
+            mission: v.mission().to_vec(),
+            fence: v.fence().to_vec(),
+            reached: v.reached().to_vec(),
+            armed: v.is_armed(),
+            mode: v.mode(),
+            position_enu: [p.x, p.y, p.z],
+        }
+    }
+}

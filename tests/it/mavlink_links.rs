@@ -1,0 +1,273 @@
+//! Transfers over real loopback UDP against the Rust simulated vehicle, with seeded loss in
+//! both directions; several vehicles behind one `udpin` port; malformed input on a link.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use mavfleet::geodesy::LatLonAlt;
+use mavfleet::link::session::{run_transfer, wait_for_system};
+use mavfleet::link::{self, Identity, LinkAddress, LinkEvent, LinkHandle};
+use mavfleet::mavlink::items::{fence_items, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
+use mavfleet::mavlink::transfer::{Download, Outcome, Upload};
+use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
+use mavfleet::sim::{spawn_udp, SimConfig, SimControl, SimLink};
+use tokio::sync::{mpsc, watch};
+
+const GCS: Endpoint = Endpoint::new(245, COMP_MISSIONPLANNER);
+const HOME: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
+
+pub struct Fixture {
+    pub link: LinkHandle,
+    pub events: mpsc::UnboundedReceiver<LinkEvent>,
+    pub stop: watch::Sender<bool>,
+    pub controls: Vec<Arc<SimControl>>,
+}
+
+/// A GCS `udpin` link on a free port and `vehicles` simulated vehicles sending to it.
+pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> Fixture {
+    let (tx, mut events) = mpsc::unbounded_channel();
+    let link = link::spawn(
+        0,
+        LinkAddress::parse("udpin:127.0.0.1:0").unwrap(),
+        Identity {
+            system: GCS.system,
+            component: GCS.component,
+        },
+        tx,
+    );
+    // The link reports its bound port once open; wait for it without sleeping blindly.
+    let addr = loop {
+        if let Some(a) = link.local_addr() {
+            break a;
+        }
+        tokio::task::yield_now().await;
+    };
+    let (stop, stop_rx) = watch::channel(false);
+    let mut controls = Vec::new();
+    for &sys in systems {
+        let mut cfg = SimConfig::new(sys, HOME);
+        cfg.ardupilot = ardupilot;
+        cfg.speedup = 20.0;
+        let control = Arc::new(SimControl::default());
+        controls.push(control.clone());
+        let state = Arc::new(std::sync::Mutex::new(None));
+        tokio::spawn(spawn_udp(
+            cfg,
+            SimLink {
+                connect: addr,
+                loss,
+                seed,
+            },
+            control,
+            state,
+            stop_rx.clone(),
+        ));
+    }
+    for &sys in systems {
+        wait_for_system(&mut events, sys)
+            .await
+            .expect("vehicle heard");
+    }
+    Fixture {
+        link,
+        events,
+        stop,
+        controls,
+    }
+}
+
+fn mission(n: u16) -> Vec<MissionItem> {
+    (0..n)
+        .map(|i| {
+            MissionItem::global(
+                i,
+                CMD_NAV_WAYPOINT,
+                -353_632_000 + 100 * i32::from(i),
+                1_491_652_000 - 37 * i32::from(i),
+                20.0 + f32::from(i),
+            )
+        })
+        .collect()
+}
+
+const FAST: RetryConfig = RetryConfig {
+    step_timeout: Duration::from_millis(60),
+    retries: 6,
+};
+
+async fn upload_download(
+    f: &mut Fixture,
+    sys: u8,
+    kind: MissionKind,
+    items: Vec<MissionItem>,
+) -> (Result<Outcome, String>, Option<Vec<MissionItem>>, Duration) {
+    let target = Endpoint::new(sys, COMP_AUTOPILOT);
+    let started = Instant::now();
+    let mut up = Upload::new(GCS, target, kind, items, FAST, started);
+    let up_result = run_transfer(&mut up, &f.link, sys, &mut f.events)
+        .await
+        .map_err(|e| e.to_string());
+    let mut down = Download::new(GCS, target, kind, FAST, Instant::now());
+    let down_result = run_transfer(&mut down, &f.link, sys, &mut f.events).await;
+    let items = match down_result {
+        Ok(Outcome::Items(v)) => Some(v),
+        _ => None,
+    };
+    (up_result, items, started.elapsed())
+}
+
+#[tokio::test]
+async fn transfers_survive_five_percent_loss_exactly() {
+    let mut f = fixture(&[11], 0.05, 5, false).await;
+    for round in 0..3 {
+        let items = mission(50);
+        let (up, down, took) =
+            upload_download(&mut f, 11, MissionKind::Mission, items.clone()).await;
+        assert!(up.is_ok(), "round {round}: {up:?}");
+        assert_eq!(
+            down.as_deref(),
+            Some(&items[..]),
+            "round {round}: exact round trip"
+        );
+        assert!(took <= FAST.bound(51) * 2, "{took:?}");
+    }
+    let fence = fence_items(&[
+        FenceRegion::Polygon {
+            vertices: vec![(1, 2), (3, 4), (5, 6)],
+            inclusion: false,
+        },
+        FenceRegion::Polygon {
+            vertices: vec![(10, 20), (30, 40), (50, 60), (70, 80)],
+            inclusion: false,
+        },
+    ]);
+    let (up, down, _) = upload_download(&mut f, 11, MissionKind::Fence, fence.clone()).await;
+    assert!(up.is_ok(), "{up:?}");
+    assert_eq!(down, Some(fence));
+    assert!(
+        f.controls[0]
+            .dropped_in
+            .load(std::sync::atomic::Ordering::Relaxed)
+            > 0,
+        "loss was really injected"
+    );
+    let _ = f.stop.send(true);
+}
+
+#[tokio::test]
+async fn transfers_at_thirty_percent_loss_end_within_their_bound_and_are_exact_when_they_complete()
+{
+    let mut f = fixture(&[12], 0.30, 30, false).await;
+    let mut completed = 0;
+    for round in 0..6 {
+        let items = mission(20);
+        let (up, down, took) =
+            upload_download(&mut f, 12, MissionKind::Mission, items.clone()).await;
+        // Each transfer is bounded by (retries + 1) * (steps + 1) step timeouts.
+        assert!(
+            took <= FAST.bound(21) * 2 + Duration::from_secs(1),
+            "round {round} took {took:?}"
+        );
+        if up.is_ok() {
+            if let Some(d) = down {
+                assert_eq!(d, items, "round {round}: a completed transfer is exact");
+                completed += 1;
+            }
+        }
+    }
+    assert!(completed >= 1, "some transfers complete even at 30% loss");
+    let _ = f.stop.send(true);
+}
+
+#[tokio::test]
+async fn several_vehicles_on_one_udpin_port_each_get_their_own_mission() {
+    let systems = [21, 22, 23, 24];
+    let mut f = fixture(&systems, 0.0, 1, true).await;
+    for (k, &sys) in systems.iter().enumerate() {
+        let items = mission(5 + k as u16);
+        // ArduPilot flavour: the first second after boot refuses uploads; retry on NO_SPACE.
+        let mut accepted = false;
+        for _ in 0..40 {
+            let target = Endpoint::new(sys, COMP_AUTOPILOT);
+            let mut up = Upload::new(
+                GCS,
+                target,
+                MissionKind::Mission,
+                items.clone(),
+                FAST,
+                Instant::now(),
+            );
+            match run_transfer(&mut up, &f.link, sys, &mut f.events).await {
+                Ok(_) => {
+                    accepted = true;
+                    break;
+                }
+                Err(e) if e.denial() == Some(4) => {
+                    tokio::time::sleep(Duration::from_millis(25)).await
+                }
+                Err(e) => panic!("vehicle {sys}: {e}"),
+            }
+        }
+        assert!(accepted, "vehicle {sys} accepted after its boot refusal");
+    }
+    for (k, &sys) in systems.iter().enumerate() {
+        let mut down = Download::new(
+            GCS,
+            Endpoint::new(sys, COMP_AUTOPILOT),
+            MissionKind::Mission,
+            FAST,
+            Instant::now(),
+        );
+        let Ok(Outcome::Items(got)) = run_transfer(&mut down, &f.link, sys, &mut f.events).await
+        else {
+            panic!()
+        };
+        // Its own mission (seq 0 reads back as home in the ArduPilot flavour).
+        assert_eq!(got.len(), 5 + k);
+        assert_eq!(&got[1..], &mission(5 + k as u16)[1..], "vehicle {sys}");
+    }
+    let _ = f.stop.send(true);
+}
+
+#[tokio::test]
+async fn malformed_frames_on_a_link_are_counted_and_skipped() {
+    let mut f = fixture(&[31], 0.0, 1, false).await;
+    let addr = f.link.local_addr().unwrap();
+    let junk = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let mut bad = mavfleet::mavlink::codec::encode_v2(
+        99,
+        1,
+        0,
+        &mavfleet::mavlink::heartbeat::gcs_heartbeat(),
+    );
+    let n = bad.len();
+    bad[n - 2] ^= 0x55;
+    junk.send_to(&bad, addr).await.unwrap();
+    junk.send_to(
+        &[0xFD, 3, 0, 0, 0, 99, 1, 0xEF, 0xBE, 0x0A, 1, 2, 3, 0, 0],
+        addr,
+    )
+    .await
+    .unwrap();
+    junk.send_to(b"hello, not mavlink", addr).await.unwrap();
+    // Then a good frame from the same sender: the link is still working.
+    junk.send_to(
+        &mavfleet::mavlink::codec::encode_v2(
+            98,
+            1,
+            0,
+            &mavfleet::mavlink::heartbeat::gcs_heartbeat(),
+        ),
+        addr,
+    )
+    .await
+    .unwrap();
+    wait_for_system(&mut f.events, 98)
+        .await
+        .expect("good frame after junk");
+    let s = f.link.stats();
+    assert_eq!(s.bad_crc, 1, "{s:?}");
+    assert_eq!(s.unknown_id, 1, "{s:?}");
+    assert!(s.junk_bytes > 0);
+    let _ = f.stop.send(true);
+}
