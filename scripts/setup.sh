@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what building and testing mavfleet needs on a fresh Debian machine with Rust and
 # Python: cmake and libclang-dev for the HiGHS build (highs-sys runs cmake and bindgen).
+# Also creates .venv with pymavlink for the independent simulated vehicle in sitl/.
 # Idempotent: does nothing when everything is already there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,4 +17,11 @@ if [ ${#need[@]} -gt 0 ]; then
   [ "$(id -u)" -ne 0 ] && sudo="sudo"
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${need[@]}" >/dev/null
+fi
+
+# The pymavlink vehicle and ground station in sitl/ run from this venv (pinned version).
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink" >/dev/null 2>&1; then
+  echo "setup: creating .venv with pymavlink" >&2
+  python3 -m venv .venv
+  .venv/bin/pip install -q "pymavlink==2.4.50"
 fi

@@ -25,6 +25,8 @@ use crate::mavlink::Msg;
 pub const REOPEN_AFTER: Duration = Duration::from_secs(1);
 
 /// What a link reports.
+// Frames are the common case and move through a channel once; boxing them would allocate each.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum LinkEvent {
     Frame {

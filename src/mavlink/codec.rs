@@ -42,6 +42,8 @@ pub struct Decoder {
     stats: DecodeStats,
 }
 
+// A decoded frame is moved out at once; boxing it would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 enum Step {
     Frame(Frame, usize),
     /// Not a frame at offset 0: skip this many bytes.

@@ -283,6 +283,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(deprecated)] // frame 6 is deprecated in the dialect, but it is what autopilots use
     fn items_round_trip_through_mission_item_int() {
         let mut it = MissionItem::global(3, CMD_NAV_TAKEOFF, -353_632_610, 1_491_652_300, 30.0);
         it.param4 = 1.5;

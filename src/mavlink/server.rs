@@ -179,13 +179,13 @@ impl MissionServer {
                     0,
                 ));
             }
-            Msg::MISSION_ACK(a) if self.cfg.me.accepts(a.target_system, a.target_component) => {
-                // A ground station cancelling its own upload.
-                if a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED
-                    && self.receiving.as_ref().is_some_and(|r| r.from == from)
-                {
-                    self.receiving = None;
-                }
+            // A ground station cancelling its own upload.
+            Msg::MISSION_ACK(a)
+                if self.cfg.me.accepts(a.target_system, a.target_component)
+                    && a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED
+                    && self.receiving.as_ref().is_some_and(|r| r.from == from) =>
+            {
+                self.receiving = None;
             }
             _ => {}
         }

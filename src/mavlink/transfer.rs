@@ -428,54 +428,35 @@ impl Download {
 
 impl Transfer for Download {
     fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
+        let Some((ts, tc, mt)) = mission_addressing(msg) else {
+            return;
+        };
+        if !self.core.relevant(from, ts, tc, mt) {
+            return;
+        }
         match msg {
-            Msg::MISSION_COUNT(c)
-                if self.core.relevant(
-                    from,
-                    c.target_system,
-                    c.target_component,
-                    c.mission_type,
-                ) =>
-            {
-                if self.count.is_none() {
-                    self.count = Some(c.count);
-                    self.core.progress(now);
-                    self.complete_if_done();
-                    if self.core.outcome.is_none() {
-                        self.request_next();
-                    }
+            Msg::MISSION_COUNT(c) if self.count.is_none() => {
+                self.count = Some(c.count);
+                self.core.progress(now);
+                self.complete_if_done();
+                if self.core.outcome.is_none() {
+                    self.request_next();
                 }
             }
+            // Duplicates and items ahead of the one requested are ignored; the request is
+            // repeated on the next timeout.
             Msg::MISSION_ITEM_INT(it)
-                if self.core.relevant(
-                    from,
-                    it.target_system,
-                    it.target_component,
-                    it.mission_type,
-                ) =>
+                if self.count.is_some() && usize::from(it.seq) == self.items.len() =>
             {
-                // Duplicates and items ahead of the one requested are ignored; the request is
-                // repeated on the next timeout.
-                if self.count.is_some() && usize::from(it.seq) == self.items.len() {
-                    self.items.push(MissionItem::from_data(it));
-                    self.core.progress(now);
-                    self.complete_if_done();
-                    if self.core.outcome.is_none() {
-                        self.request_next();
-                    }
+                self.items.push(MissionItem::from_data(it));
+                self.core.progress(now);
+                self.complete_if_done();
+                if self.core.outcome.is_none() {
+                    self.request_next();
                 }
             }
-            Msg::MISSION_ACK(a)
-                if self.core.relevant(
-                    from,
-                    a.target_system,
-                    a.target_component,
-                    a.mission_type,
-                ) =>
-            {
-                if a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED {
-                    self.core.fail_ack(a.mavtype);
-                }
+            Msg::MISSION_ACK(a) if a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED => {
+                self.core.fail_ack(a.mavtype);
             }
             _ => {}
         }
@@ -553,6 +534,18 @@ impl Transfer for Clear {
     }
 
     delegate_common!();
+}
+
+/// Target system, target component and mission type of the mission-protocol messages a
+/// ground station receives.
+fn mission_addressing(msg: &Msg) -> Option<(u8, u8, dialect::MavMissionType)> {
+    match msg {
+        Msg::MISSION_COUNT(c) => Some((c.target_system, c.target_component, c.mission_type)),
+        Msg::MISSION_ITEM_INT(i) => Some((i.target_system, i.target_component, i.mission_type)),
+        Msg::MISSION_ACK(a) => Some((a.target_system, a.target_component, a.mission_type)),
+        Msg::MISSION_REQUEST_INT(r) => Some((r.target_system, r.target_component, r.mission_type)),
+        _ => None,
+    }
 }
 
 fn count_msg(target: Endpoint, kind: MissionKind, count: u16) -> Msg {

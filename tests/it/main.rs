@@ -3,6 +3,7 @@
 mod cli;
 mod configs;
 mod exhaustive;
+mod interop;
 mod mavlink_links;
 mod support;
 mod tidy;

@@ -13,7 +13,7 @@ use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig, COMP_AUTOPILOT, COMP
 use mavfleet::sim::{spawn_udp, SimConfig, SimControl, SimLink};
 use tokio::sync::{mpsc, watch};
 
-const GCS: Endpoint = Endpoint::new(245, COMP_MISSIONPLANNER);
+pub const GCS: Endpoint = Endpoint::new(245, COMP_MISSIONPLANNER);
 const HOME: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
 
 pub struct Fixture {
@@ -23,9 +23,9 @@ pub struct Fixture {
     pub controls: Vec<Arc<SimControl>>,
 }
 
-/// A GCS `udpin` link on a free port and `vehicles` simulated vehicles sending to it.
-pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> Fixture {
-    let (tx, mut events) = mpsc::unbounded_channel();
+/// A ground-station `udpin` link on a free loopback port, open.
+pub async fn fixture_link() -> (LinkHandle, mpsc::UnboundedReceiver<LinkEvent>) {
+    let (tx, events) = mpsc::unbounded_channel();
     let link = link::spawn(
         0,
         LinkAddress::parse("udpin:127.0.0.1:0").unwrap(),
@@ -36,12 +36,16 @@ pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> F
         tx,
     );
     // The link reports its bound port once open; wait for it without sleeping blindly.
-    let addr = loop {
-        if let Some(a) = link.local_addr() {
-            break a;
-        }
+    while link.local_addr().is_none() {
         tokio::task::yield_now().await;
-    };
+    }
+    (link, events)
+}
+
+/// A ground-station link and simulated vehicles `systems` sending to it, all heard.
+pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> Fixture {
+    let (link, mut events) = fixture_link().await;
+    let addr = link.local_addr().unwrap();
     let (stop, stop_rx) = watch::channel(false);
     let mut controls = Vec::new();
     for &sys in systems {

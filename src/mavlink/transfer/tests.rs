@@ -1,5 +1,8 @@
 //! The engines driven by hand: explicit messages, explicit times, no sockets. The case list
 //! follows MAVSDK's mission transfer client tests and QGroundControl's MockLink failure modes.
+// Frame 6 (GLOBAL_RELATIVE_ALT_INT) and MISSION_REQUEST are deprecated in the dialect but are
+// what ArduPilot uses, so the tests name them.
+#![allow(deprecated)]
 
 use std::time::{Duration, Instant};
 
