@@ -48,6 +48,36 @@ enum Command {
         #[arg(long, value_name = "OUT.svg", default_value = "demo.svg")]
         svg: PathBuf,
     },
+    /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
+    Sim {
+        /// System id of a vehicle (repeat for several).
+        #[arg(long = "system-id", required = true, value_parser = clap::value_parser!(u8).range(1..=254))]
+        system_id: Vec<u8>,
+        /// Start this many vehicles with ids counting up from the first --system-id.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+        count: u8,
+        /// Where to send: udpout:HOST:PORT (the ground station's udpin port).
+        #[arg(long)]
+        connect: String,
+        /// Home position LAT,LON,ALT (degrees, degrees, metres).
+        #[arg(long, default_value = "-35.3632,149.1652,584.0")]
+        home: String,
+        /// Cruise speed, m/s.
+        #[arg(long, default_value_t = 10.0)]
+        speed: f64,
+        /// Simulated seconds per real second.
+        #[arg(long, default_value_t = 1.0)]
+        speedup: f64,
+        /// Fraction of messages dropped in each direction.
+        #[arg(long, default_value_t = 0.0)]
+        loss: f64,
+        /// Seed of the loss pattern.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Behave like ArduCopter SITL (see README).
+        #[arg(long)]
+        ardupilot: bool,
+    },
     /// Run the planner benchmarks and print their tables.
     Bench {
         /// Fewer repetitions and smaller instances.
@@ -164,6 +194,84 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("wrote {}", out.display());
             Ok(())
         }
+        Command::Sim {
+            system_id,
+            count,
+            connect,
+            home,
+            speed,
+            speedup,
+            loss,
+            seed,
+            ardupilot,
+        } => {
+            let remote = match mavfleet::link::LinkAddress::parse(&connect)
+                .map_err(|e| InputError(e.to_string()))?
+            {
+                mavfleet::link::LinkAddress::UdpOut(a) => a,
+                _ => {
+                    return Err(InputError(format!(
+                        "--connect {connect}: the simulator sends with udpout:HOST:PORT"
+                    ))
+                    .into())
+                }
+            };
+            let home = parse_home(&home)?;
+            if !(speed.is_finite() && speed > 0.0) || !(speedup.is_finite() && speedup > 0.0) {
+                return Err(
+                    InputError("--speed and --speedup must be positive numbers".into()).into(),
+                );
+            }
+            if !(0.0..1.0).contains(&loss) {
+                return Err(InputError(format!("--loss {loss}: must be in [0, 1)")).into());
+            }
+            let ids: Vec<u8> = if system_id.len() > 1 {
+                system_id
+            } else {
+                let first = system_id[0];
+                (0..count)
+                    .map(|k| first.checked_add(k).filter(|id| *id <= 254))
+                    .collect::<Option<Vec<u8>>>()
+                    .ok_or_else(|| {
+                        InputError(format!("--system-id {first} --count {count} runs past 254"))
+                    })?
+            };
+            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            rt.block_on(async move {
+                let (stop, stop_rx) = tokio::sync::watch::channel(false);
+                let mut tasks = Vec::new();
+                for id in &ids {
+                    let mut cfg = mavfleet::sim::SimConfig::new(*id, home);
+                    cfg.speed_m_s = speed;
+                    cfg.speedup = speedup;
+                    cfg.ardupilot = ardupilot;
+                    let link = mavfleet::sim::SimLink {
+                        connect: remote,
+                        loss,
+                        seed,
+                    };
+                    let state = std::sync::Arc::new(std::sync::Mutex::new(None));
+                    let control = std::sync::Arc::new(mavfleet::sim::SimControl::default());
+                    let id = *id;
+                    let rx = stop_rx.clone();
+                    tasks.push(tokio::spawn(async move {
+                        // One vehicle's failure is reported and does not stop the others.
+                        if let Err(e) =
+                            mavfleet::sim::spawn_udp(cfg, link, control, state, rx).await
+                        {
+                            eprintln!("vehicle {id}: {e}");
+                        }
+                    }));
+                }
+                println!("simulating vehicles {ids:?}, sending to {remote}; Ctrl-C stops");
+                let _ = tokio::signal::ctrl_c().await;
+                let _ = stop.send(true);
+                for t in tasks {
+                    let _ = t.await;
+                }
+            });
+            Ok(())
+        }
         Command::Bench { quick } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
@@ -185,6 +293,27 @@ fn plan_or_input_error(
             anyhow::Error::new(e).context(format!("planning {}", path.display()))
         }
     })
+}
+
+fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| InputError(format!("--home {s}: expected LAT,LON,ALT")))?;
+    match v[..] {
+        [lat, lon, alt]
+            if (-90.0..=90.0).contains(&lat)
+                && (-180.0..=180.0).contains(&lon)
+                && alt.is_finite() =>
+        {
+            Ok(mavfleet::geodesy::LatLonAlt::new(lat, lon, alt))
+        }
+        _ => Err(InputError(format!(
+            "--home {s}: expected LAT,LON,ALT with a valid latitude and longitude"
+        ))
+        .into()),
+    }
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {

@@ -275,3 +275,50 @@ async fn malformed_frames_on_a_link_are_counted_and_skipped() {
     assert!(s.junk_bytes > 0);
     let _ = f.stop.send(true);
 }
+
+#[tokio::test]
+async fn sim_command_line_runs_each_vehicle_on_its_own_socket() {
+    let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let port = socket.local_addr().unwrap().port();
+    let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_mavfleet"))
+        .args([
+            "sim",
+            "--system-id",
+            "61",
+            "--count",
+            "3",
+            "--connect",
+            &format!("udpout:127.0.0.1:{port}"),
+            "--ardupilot",
+            "--speedup",
+            "5",
+        ])
+        .stdout(std::process::Stdio::null())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    let mut seen: std::collections::HashMap<u8, std::net::SocketAddr> =
+        std::collections::HashMap::new();
+    let mut buf = vec![0u8; 2048];
+    let mut decoder =
+        std::collections::HashMap::<std::net::SocketAddr, mavfleet::mavlink::codec::Decoder>::new();
+    while seen.len() < 3 {
+        let (n, from) = tokio::time::timeout(Duration::from_secs(20), socket.recv_from(&mut buf))
+            .await
+            .expect("heartbeats")
+            .unwrap();
+        let d = decoder.entry(from).or_default();
+        d.push(&buf[..n]);
+        while let Some(f) = d.next_frame() {
+            if matches!(f.msg, mavfleet::mavlink::Msg::HEARTBEAT(_)) {
+                seen.insert(f.system, from);
+            }
+        }
+    }
+    let mut ids: Vec<u8> = seen.keys().copied().collect();
+    ids.sort();
+    assert_eq!(ids, vec![61, 62, 63]);
+    let addrs: std::collections::HashSet<_> = seen.values().collect();
+    assert_eq!(addrs.len(), 3, "each vehicle sends from its own address");
+    child.kill().await.ok();
+}
