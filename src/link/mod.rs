@@ -19,6 +19,7 @@ use tokio::sync::{mpsc, Mutex};
 pub use address::{AddressError, LinkAddress};
 
 use crate::mavlink::codec::{encode_v2, DecodeStats, Decoder, Frame};
+use crate::mavlink::heartbeat::HeartbeatEmitter;
 use crate::mavlink::Msg;
 
 /// Pause before a failed link is reopened.
@@ -47,11 +48,13 @@ pub struct Outbound {
     pub msg: Msg,
 }
 
-/// Sender identity stamped on every outbound frame.
+/// Sender identity stamped on every outbound frame, and the ground-station heartbeat the link
+/// broadcasts to all its peers (`None`: no heartbeat, e.g. for a vehicle-side link).
 #[derive(Debug, Clone, Copy)]
 pub struct Identity {
     pub system: u8,
     pub component: u8,
+    pub heartbeat: Option<Duration>,
 }
 
 /// A running link: send with `send`, inspect decoder counters with `stats`.
@@ -91,6 +94,29 @@ pub fn spawn(
         stats: Arc::new(std::sync::Mutex::new(DecodeStats::default())),
         local: Arc::new(std::sync::Mutex::new(None)),
     };
+    if let Some(period) = me.heartbeat {
+        // Fed through the link's own queue: when the link task ends, the channel closes and
+        // the heartbeat stops with it.
+        let tx = handle.tx.clone();
+        tokio::spawn(async move {
+            let mut emitter = HeartbeatEmitter::new(period, tokio::time::Instant::now().into_std());
+            loop {
+                tokio::time::sleep_until(tokio::time::Instant::from_std(emitter.poll_timeout()))
+                    .await;
+                if let Some(msg) = emitter.poll(tokio::time::Instant::now().into_std()) {
+                    if tx
+                        .send(Outbound {
+                            target_system: None,
+                            msg,
+                        })
+                        .is_err()
+                    {
+                        return;
+                    }
+                }
+            }
+        });
+    }
     let h = handle.clone();
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));

@@ -32,6 +32,7 @@ pub async fn fixture_link() -> (LinkHandle, mpsc::UnboundedReceiver<LinkEvent>) 
         Identity {
             system: GCS.system,
             component: GCS.component,
+            heartbeat: Some(Duration::from_millis(200)),
         },
         tx,
     );
@@ -321,4 +322,111 @@ async fn sim_command_line_runs_each_vehicle_on_its_own_socket() {
     let addrs: std::collections::HashSet<_> = seen.values().collect();
     assert_eq!(addrs.len(), 3, "each vehicle sends from its own address");
     child.kill().await.ok();
+}
+
+#[tokio::test]
+async fn the_ground_station_link_sends_its_heartbeat_to_every_peer() {
+    let (link, mut events) = fixture_link().await;
+    let addr = link.local_addr().unwrap();
+    let peers = [
+        tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap(),
+        tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap(),
+    ];
+    for (k, p) in peers.iter().enumerate() {
+        let hb = mavfleet::mavlink::codec::encode_v2(
+            70 + k as u8,
+            1,
+            0,
+            &mavfleet::mavlink::heartbeat::gcs_heartbeat(),
+        );
+        p.send_to(&hb, addr).await.unwrap();
+        wait_for_system(&mut events, 70 + k as u8).await.unwrap();
+    }
+    for p in &peers {
+        let mut buf = vec![0u8; 512];
+        let mut d = mavfleet::mavlink::codec::Decoder::new();
+        let frame = loop {
+            let n = tokio::time::timeout(Duration::from_secs(5), p.recv(&mut buf))
+                .await
+                .expect("a heartbeat")
+                .unwrap();
+            d.push(&buf[..n]);
+            if let Some(f) = d.next_frame() {
+                break f;
+            }
+        };
+        assert_eq!((frame.system, frame.component), (GCS.system, GCS.component));
+        assert!(
+            matches!(frame.msg, mavfleet::mavlink::Msg::HEARTBEAT(h) if h.mavtype == mavfleet::mavlink::dialect::MavType::MAV_TYPE_GCS)
+        );
+    }
+}
+
+#[tokio::test]
+async fn tcp_links_carry_frames_both_ways_and_a_failed_link_is_reopened() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    // tcpin: a client (a vehicle) connects and talks; replies reach it.
+    let (tx, mut events) = mpsc::unbounded_channel();
+    let me = Identity {
+        system: GCS.system,
+        component: GCS.component,
+        heartbeat: None,
+    };
+    let server = link::spawn(0, LinkAddress::parse("tcpin:127.0.0.1:0").unwrap(), me, tx);
+    while server.local_addr().is_none() {
+        tokio::task::yield_now().await;
+    }
+    let mut client = tokio::net::TcpStream::connect(server.local_addr().unwrap())
+        .await
+        .unwrap();
+    let hb = mavfleet::mavlink::codec::encode_v2(
+        81,
+        1,
+        0,
+        &mavfleet::mavlink::heartbeat::gcs_heartbeat(),
+    );
+    // Split one frame over two writes: the stream decoder must join them.
+    client.write_all(&hb[..5]).await.unwrap();
+    client.write_all(&hb[5..]).await.unwrap();
+    wait_for_system(&mut events, 81).await.unwrap();
+    server.send(Some(81), mavfleet::mavlink::heartbeat::gcs_heartbeat());
+    let mut buf = vec![0u8; 64];
+    let n = client.read(&mut buf).await.unwrap();
+    let mut d = mavfleet::mavlink::codec::Decoder::new();
+    d.push(&buf[..n]);
+    assert_eq!(d.next_frame().unwrap().system, GCS.system);
+
+    // tcpout to a port nobody listens on: reported, then reopened once a listener exists.
+    let probe = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = probe.local_addr().unwrap().port();
+    drop(probe);
+    let (tx, mut events) = mpsc::unbounded_channel();
+    let out = link::spawn(
+        1,
+        LinkAddress::parse(&format!("tcpout:127.0.0.1:{port}")).unwrap(),
+        me,
+        tx,
+    );
+    match events.recv().await {
+        Some(LinkEvent::Error { link: 1, .. }) => {}
+        other => panic!("expected a link error, got {other:?}"),
+    }
+    let listener = tokio::net::TcpListener::bind(("127.0.0.1", port))
+        .await
+        .unwrap();
+    let (mut vehicle, _) = tokio::time::timeout(Duration::from_secs(10), listener.accept())
+        .await
+        .expect("reconnects")
+        .unwrap();
+    vehicle
+        .write_all(&mavfleet::mavlink::codec::encode_v2(
+            82,
+            1,
+            0,
+            &mavfleet::mavlink::heartbeat::gcs_heartbeat(),
+        ))
+        .await
+        .unwrap();
+    wait_for_system(&mut events, 82).await.unwrap();
+    drop(out);
 }
