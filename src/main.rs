@@ -217,7 +217,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             };
             let home = parse_home(&home)?;
-            if !(speed.is_finite() && speed > 0.0) || !(speedup.is_finite() && speedup > 0.0) {
+            let positive = |x: f64| x.is_finite() && x > 0.0;
+            if !positive(speed) || !positive(speedup) {
                 return Err(
                     InputError("--speed and --speedup must be positive numbers".into()).into(),
                 );
