@@ -30,6 +30,10 @@ pub const REOPEN_AFTER: Duration = Duration::from_secs(1);
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum LinkEvent {
+    /// The link is open (bound, connected or the port opened); sent again after each reopen.
+    Opened {
+        link: usize,
+    },
     Frame {
         link: usize,
         frame: Frame,
@@ -192,7 +196,7 @@ async fn run_once(
     match address {
         LinkAddress::UdpIn(bind) => {
             let socket = UdpSocket::bind(bind).await?;
-            set_local(handle, socket.local_addr().ok());
+            ctx.opened(socket.local_addr().ok());
             udp_loop(&mut ctx, socket, None, &mut rx).await
         }
         LinkAddress::UdpOut(remote) => {
@@ -202,18 +206,18 @@ async fn run_once(
                 (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
             };
             let socket = UdpSocket::bind(bind).await?;
-            set_local(handle, socket.local_addr().ok());
+            ctx.opened(socket.local_addr().ok());
             udp_loop(&mut ctx, socket, Some(*remote), &mut rx).await
         }
         LinkAddress::TcpOut(remote) => {
             let stream = TcpStream::connect(remote).await?;
-            set_local(handle, stream.local_addr().ok());
+            ctx.opened(stream.local_addr().ok());
             let (r, w) = stream.into_split();
             stream_loop(&mut ctx, r, w, &mut rx).await
         }
         LinkAddress::TcpIn(bind) => {
             let listener = TcpListener::bind(bind).await?;
-            set_local(handle, listener.local_addr().ok());
+            ctx.opened(listener.local_addr().ok());
             tcp_server_loop(&mut ctx, listener, &mut rx).await
         }
         LinkAddress::Serial { port, baud } => {
@@ -221,15 +225,20 @@ async fn run_once(
             let stream = tokio_serial::new(port, *baud)
                 .open_native_async()
                 .map_err(std::io::Error::other)?;
+            ctx.opened(None);
             let (r, w) = tokio::io::split(stream);
             stream_loop(&mut ctx, r, w, &mut rx).await
         }
     }
 }
 
-fn set_local(handle: &LinkHandle, addr: Option<SocketAddr>) {
-    if let Ok(mut l) = handle.local.lock() {
-        *l = addr;
+impl Ctx<'_> {
+    /// Records the local address and tells the owner the link is open.
+    fn opened(&self, addr: Option<SocketAddr>) {
+        if let Ok(mut l) = self.handle.local.lock() {
+            *l = addr;
+        }
+        let _ = self.events.send(LinkEvent::Opened { link: self.id });
     }
 }
 

@@ -30,7 +30,7 @@ pub async fn run_transfer<T: Transfer>(
                     let now = tokio::time::Instant::now().into_std();
                     engine.handle_message(Endpoint::new(frame.system, frame.component), &frame.msg, now);
                 }
-                Some(LinkEvent::Error { .. }) => {}
+                Some(LinkEvent::Error { .. } | LinkEvent::Opened { .. }) => {}
                 None => engine.cancel(),
             },
             _ = sleep_until_opt(deadline) => {

@@ -102,6 +102,37 @@ impl MissionItem {
     }
 }
 
+/// A mission for an autopilot that keeps home at seq 0 (ArduPilot): a placeholder waypoint at
+/// `home` goes first (the autopilot overwrites it), and the items move up by one.
+pub fn with_home_slot(items: &[MissionItem], home: (i32, i32, f32)) -> Vec<MissionItem> {
+    let mut out = Vec::with_capacity(items.len() + 1);
+    out.push(MissionItem::global(
+        0,
+        CMD_NAV_WAYPOINT,
+        home.0,
+        home.1,
+        home.2,
+    ));
+    out.extend(items.iter().enumerate().map(|(i, it)| MissionItem {
+        seq: i as u16 + 1,
+        ..*it
+    }));
+    out
+}
+
+/// The inverse of [`with_home_slot`]: the mission without seq 0, renumbered from 0.
+pub fn without_home_slot(items: &[MissionItem]) -> Vec<MissionItem> {
+    items
+        .iter()
+        .skip(1)
+        .enumerate()
+        .map(|(i, it)| MissionItem {
+            seq: i as u16,
+            ..*it
+        })
+        .collect()
+}
+
 /// A fence region in geodetic degE7 coordinates.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FenceRegion {
@@ -256,6 +287,21 @@ mod tests {
         assert_eq!(items[3].command, CMD_FENCE_CIRCLE_EXCLUSION);
         assert_eq!(items[7].seq, 7);
         assert_eq!(fence_regions(&items).unwrap(), regions);
+    }
+
+    #[test]
+    fn home_slot_shifts_and_restores_the_mission() {
+        let items: Vec<MissionItem> = (0..3)
+            .map(|i| MissionItem::global(i, CMD_NAV_WAYPOINT, i32::from(i), 0, 10.0))
+            .collect();
+        let ap = with_home_slot(&items, (5, 6, 0.0));
+        assert_eq!(ap.len(), 4);
+        assert_eq!((ap[0].seq, ap[0].x, ap[0].y), (0, 5, 6));
+        assert!(ap
+            .iter()
+            .enumerate()
+            .all(|(i, it)| usize::from(it.seq) == i));
+        assert_eq!(without_home_slot(&ap), items);
     }
 
     #[test]

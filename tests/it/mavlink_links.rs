@@ -36,10 +36,11 @@ pub async fn fixture_link() -> (LinkHandle, mpsc::UnboundedReceiver<LinkEvent>) 
         },
         tx,
     );
-    // The link reports its bound port once open; wait for it without sleeping blindly.
-    while link.local_addr().is_none() {
-        tokio::task::yield_now().await;
-    }
+    let mut events = events;
+    assert!(matches!(
+        events.recv().await,
+        Some(LinkEvent::Opened { link: 0 })
+    ));
     (link, events)
 }
 
@@ -373,9 +374,10 @@ async fn tcp_links_carry_frames_both_ways_and_a_failed_link_is_reopened() {
         heartbeat: None,
     };
     let server = link::spawn(0, LinkAddress::parse("tcpin:127.0.0.1:0").unwrap(), me, tx);
-    while server.local_addr().is_none() {
-        tokio::task::yield_now().await;
-    }
+    assert!(matches!(
+        events.recv().await,
+        Some(LinkEvent::Opened { link: 0 })
+    ));
     let mut client = tokio::net::TcpStream::connect(server.local_addr().unwrap())
         .await
         .unwrap();
@@ -411,6 +413,7 @@ async fn tcp_links_carry_frames_both_ways_and_a_failed_link_is_reopened() {
         Some(LinkEvent::Error { link: 1, .. }) => {}
         other => panic!("expected a link error, got {other:?}"),
     }
+    // (The listener appears after the failure; the link retries after REOPEN_AFTER.)
     let listener = tokio::net::TcpListener::bind(("127.0.0.1", port))
         .await
         .unwrap();
@@ -429,4 +432,79 @@ async fn tcp_links_carry_frames_both_ways_and_a_failed_link_is_reopened() {
         .unwrap();
     wait_for_system(&mut events, 82).await.unwrap();
     drop(out);
+}
+
+/// A serial link through a pseudo-terminal pair: the link opens the pty's device path with
+/// tokio-serial; the test plays the vehicle on the other end.
+#[tokio::test]
+async fn serial_link_reads_and_writes_frames_through_a_pty() {
+    use std::io::{Read, Write};
+    use std::os::fd::FromRawFd;
+    let (mut master, mut slave) = (0, 0);
+    // SAFETY: openpty writes two fds into the pointers we pass; the name buffer is unused.
+    let rc = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(rc, 0, "openpty");
+    // SAFETY: ptsname returns a pointer to a static NUL-terminated buffer for a valid master fd.
+    let path = unsafe { std::ffi::CStr::from_ptr(libc::ptsname(master)) }
+        .to_string_lossy()
+        .into_owned();
+    // SAFETY: `master` is a valid, owned fd from openpty; File takes ownership.
+    let mut vehicle = unsafe { std::fs::File::from_raw_fd(master) };
+    let (tx, mut events) = mpsc::unbounded_channel();
+    let me = Identity {
+        system: GCS.system,
+        component: GCS.component,
+        heartbeat: None,
+    };
+    let serial = link::spawn(
+        2,
+        LinkAddress::parse(&format!("serial:{path}:57600")).unwrap(),
+        me,
+        tx,
+    );
+    match tokio::time::timeout(Duration::from_secs(10), events.recv())
+        .await
+        .unwrap()
+    {
+        Some(LinkEvent::Opened { link: 2 }) => {}
+        other => panic!("serial link did not open: {other:?}"),
+    }
+    let hb = mavfleet::mavlink::codec::encode_v2(
+        91,
+        1,
+        0,
+        &mavfleet::mavlink::heartbeat::gcs_heartbeat(),
+    );
+    vehicle.write_all(&hb).unwrap();
+    tokio::time::timeout(Duration::from_secs(10), wait_for_system(&mut events, 91))
+        .await
+        .expect("frame over serial")
+        .unwrap();
+    serial.send(Some(91), mavfleet::mavlink::heartbeat::gcs_heartbeat());
+    let got = tokio::task::spawn_blocking(move || {
+        let mut d = mavfleet::mavlink::codec::Decoder::new();
+        let mut buf = [0u8; 256];
+        loop {
+            let n = vehicle.read(&mut buf).unwrap();
+            d.push(&buf[..n]);
+            if let Some(f) = d.next_frame() {
+                return f;
+            }
+        }
+    });
+    let frame = tokio::time::timeout(Duration::from_secs(10), got)
+        .await
+        .expect("reply over serial")
+        .unwrap();
+    assert_eq!(frame.system, GCS.system);
+    // SAFETY: closing the slave fd we own (the link opened its own handle by path).
+    unsafe { libc::close(slave) };
 }
