@@ -508,3 +508,48 @@ async fn serial_link_reads_and_writes_frames_through_a_pty() {
     // SAFETY: closing the slave fd we own (the link opened its own handle by path).
     unsafe { libc::close(slave) };
 }
+
+/// A simulated vehicle that goes silent is declared lost by the fleet monitor after its
+/// timeout, and returns when it speaks again.
+#[tokio::test]
+async fn a_silent_vehicle_is_lost_and_comes_back() {
+    use mavfleet::mavlink::fleet::{FleetEvent, FleetMonitor};
+    let mut f = fixture(&[101], 0.0, 1, false).await;
+    let lost_after = Duration::from_millis(600);
+    let mut fleet = FleetMonitor::new(lost_after);
+    let mut saw = Vec::new();
+    let started = Instant::now();
+    while saw.len() < 3 && started.elapsed() < Duration::from_secs(20) {
+        let deadline = fleet.poll_timeout().map(tokio::time::Instant::from_std);
+        tokio::select! {
+            ev = f.events.recv() => {
+                if let Some(LinkEvent::Frame { link, frame }) = ev {
+                    if let Some(e) = fleet.on_frame(link, frame.system, frame.component, &frame.msg, Instant::now()) {
+                        saw.push(e.clone());
+                        if e == (FleetEvent::Discovered { system: 101, link: 0 }) {
+                            f.controls[0].silent.store(true, std::sync::atomic::Ordering::Relaxed);
+                        }
+                    }
+                }
+            }
+            _ = async { match deadline { Some(d) => tokio::time::sleep_until(d).await, None => std::future::pending().await } } => {
+                for e in fleet.check(Instant::now()) {
+                    saw.push(e.clone());
+                    f.controls[0].silent.store(false, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        }
+    }
+    assert_eq!(
+        saw,
+        vec![
+            FleetEvent::Discovered {
+                system: 101,
+                link: 0
+            },
+            FleetEvent::Lost { system: 101 },
+            FleetEvent::Returned { system: 101 }
+        ]
+    );
+    let _ = f.stop.send(true);
+}
