@@ -305,39 +305,21 @@ impl Transfer for Upload {
     // MISSION_REQUEST is deprecated, but ArduPilot still requests items with it.
     #[allow(deprecated)]
     fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
+        let Some((ts, tc, mt)) = mission_addressing(msg) else {
+            return;
+        };
+        if !self.core.relevant(from, ts, tc, mt) {
+            return;
+        }
         match msg {
-            Msg::MISSION_REQUEST_INT(r)
-                if self.core.relevant(
-                    from,
-                    r.target_system,
-                    r.target_component,
-                    r.mission_type,
-                ) =>
-            {
-                self.on_request(r.seq, now)
-            }
+            Msg::MISSION_REQUEST_INT(r) => self.on_request(r.seq, now),
             // ArduPilot requests with the deprecated MISSION_REQUEST and accepts ITEM_INT answers.
-            Msg::MISSION_REQUEST(r)
-                if self.core.relevant(
-                    from,
-                    r.target_system,
-                    r.target_component,
-                    r.mission_type,
-                ) =>
-            {
-                self.on_request(r.seq, now)
+            Msg::MISSION_REQUEST(r) => self.on_request(r.seq, now),
+            Msg::MISSION_ACK(a) if a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED => {
+                self.core.fail_ack(a.mavtype)
             }
-            Msg::MISSION_ACK(a)
-                if self.core.relevant(
-                    from,
-                    a.target_system,
-                    a.target_component,
-                    a.mission_type,
-                ) =>
-            {
-                if a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED {
-                    self.core.fail_ack(a.mavtype);
-                } else if self.sent_all.iter().all(|&s| s) {
+            Msg::MISSION_ACK(a) => {
+                if self.sent_all.iter().all(|&s| s) {
                     self.core.finish(Ok(Outcome::Accepted {
                         opaque_id: a.opaque_id,
                     }));
@@ -507,18 +489,19 @@ impl Clear {
 
 impl Transfer for Clear {
     fn handle_message(&mut self, from: Endpoint, msg: &Msg, _now: Instant) {
+        let Some((ts, tc, mt)) = mission_addressing(msg) else {
+            return;
+        };
         if let Msg::MISSION_ACK(a) = msg {
-            if self
-                .core
-                .relevant(from, a.target_system, a.target_component, a.mission_type)
-            {
-                if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED {
-                    self.core.finish(Ok(Outcome::Accepted {
-                        opaque_id: a.opaque_id,
-                    }));
-                } else {
-                    self.core.fail_ack(a.mavtype);
-                }
+            if !self.core.relevant(from, ts, tc, mt) {
+                return;
+            }
+            if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED {
+                self.core.finish(Ok(Outcome::Accepted {
+                    opaque_id: a.opaque_id,
+                }));
+            } else {
+                self.core.fail_ack(a.mavtype);
             }
         }
     }
@@ -538,12 +521,14 @@ impl Transfer for Clear {
 
 /// Target system, target component and mission type of the mission-protocol messages a
 /// ground station receives.
+#[allow(deprecated)] // MISSION_REQUEST: still sent by ArduPilot
 fn mission_addressing(msg: &Msg) -> Option<(u8, u8, dialect::MavMissionType)> {
     match msg {
         Msg::MISSION_COUNT(c) => Some((c.target_system, c.target_component, c.mission_type)),
         Msg::MISSION_ITEM_INT(i) => Some((i.target_system, i.target_component, i.mission_type)),
         Msg::MISSION_ACK(a) => Some((a.target_system, a.target_component, a.mission_type)),
         Msg::MISSION_REQUEST_INT(r) => Some((r.target_system, r.target_component, r.mission_type)),
+        Msg::MISSION_REQUEST(r) => Some((r.target_system, r.target_component, r.mission_type)),
         _ => None,
     }
 }
