@@ -41,10 +41,16 @@ pub struct Vehicle {
 impl Vehicle {
     /// A waypoint without a type may be served by anyone; a typed one needs the capability.
     pub fn can_serve(&self, waypoint: &Waypoint) -> bool {
-        match (&self.capabilities, &waypoint.kind) {
-            (None, _) | (_, None) => true,
-            (Some(caps), Some(kind)) => caps.iter().any(|c| c == kind),
-        }
+        capability_allows(self.capabilities.as_deref(), waypoint.kind.as_deref())
+    }
+}
+
+/// The capability rule: no capability list serves everything, an untyped waypoint is served by
+/// everyone, otherwise the type must be in the list.
+pub fn capability_allows(capabilities: Option<&[String]>, kind: Option<&str>) -> bool {
+    match (capabilities, kind) {
+        (None, _) | (_, None) => true,
+        (Some(caps), Some(kind)) => caps.iter().any(|c| c == kind),
     }
 }
 
@@ -69,3 +75,58 @@ pub struct Scenario {
     pub waypoints: Vec<Waypoint>,
     pub zones: Vec<Zone>,
 }
+
+/// A vehicle of a fleet file: the planning data plus its MAVLink system id; its start comes
+/// from its position reports when the bridge runs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetVehicle {
+    pub id: String,
+    pub system_id: Option<u8>,
+    /// Raw start as written in the file, if any.
+    pub start: Option<Point>,
+    pub speed: f64,
+    pub capabilities: Option<Vec<String>>,
+}
+
+impl FleetVehicle {
+    pub fn can_serve(&self, waypoint: &Waypoint) -> bool {
+        capability_allows(self.capabilities.as_deref(), waypoint.kind.as_deref())
+    }
+}
+
+/// What a vehicle does after its last target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnFinish {
+    Rtl,
+    Loiter,
+    Land,
+}
+
+/// The bridge's own settings (the `[bridge]` table), defaults applied by `io::scenario_file`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeSettings {
+    pub links: Vec<crate::link::LinkAddress>,
+    /// The bridge's MAVLink system id (component MAV_COMP_ID_MISSIONPLANNER). Default 245.
+    pub system_id: u8,
+    /// Silence after which a vehicle is lost. Default 3 s.
+    pub heartbeat_timeout_s: f64,
+    /// How long to wait for the configured vehicles. Default 20 s.
+    pub startup_timeout_s: f64,
+    /// Mission altitude above home. Default 30 m.
+    pub altitude_m: f64,
+    /// Default rtl.
+    pub on_finish: OnFinish,
+    /// Arm, take off and start after upload. Default true.
+    pub start: bool,
+    /// Upload the zones to every vehicle as an exclusion fence. Default true.
+    pub upload_fence: bool,
+    /// Mission protocol step timeout. Default 1.5 s.
+    pub step_timeout_s: f64,
+    /// Mission protocol retries per step. Default 5.
+    pub retries: u32,
+    /// Type given to targets uploaded by an operator; `None` = untyped (any vehicle).
+    pub target_type: Option<String>,
+}
+
+/// The bridge's default MAVLink system id (MAVSDK's ground-station default).
+pub const DEFAULT_BRIDGE_SYSTEM_ID: u8 = 245;

@@ -9,8 +9,13 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
-use crate::scenario::{PlannerConfig, Scenario, Vehicle, Waypoint, Zone};
+use crate::link::LinkAddress;
+use crate::scenario::{
+    BridgeSettings, FleetVehicle, OnFinish, PlannerConfig, Scenario, Vehicle, Waypoint, Zone,
+    DEFAULT_BRIDGE_SYSTEM_ID,
+};
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
 pub const DEFAULT_MIP_GAP: f64 = 1e-6;
@@ -40,6 +45,9 @@ pub enum ScenarioError {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ScenarioDoc {
+    coordinates: Option<String>,
+    origin: Option<OriginDoc>,
+    bridge: Option<BridgeDoc>,
     planner: Option<PlannerDoc>,
     #[serde(default)]
     vehicle: Vec<VehicleDoc>,
@@ -47,6 +55,30 @@ struct ScenarioDoc {
     waypoint: Vec<WaypointDoc>,
     #[serde(default)]
     nfz: Vec<ZoneDoc>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OriginDoc {
+    lat: f64,
+    lon: f64,
+    alt: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BridgeDoc {
+    links: Vec<String>,
+    system_id: Option<i64>,
+    heartbeat_timeout_s: Option<f64>,
+    startup_timeout_s: Option<f64>,
+    altitude_m: Option<f64>,
+    on_finish: Option<String>,
+    start: Option<bool>,
+    upload_fence: Option<bool>,
+    step_timeout_s: Option<f64>,
+    retries: Option<i64>,
+    target_type: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -67,7 +99,8 @@ struct PlannerDoc {
 #[serde(deny_unknown_fields)]
 struct VehicleDoc {
     id: String,
-    start: [f64; 2],
+    system_id: Option<i64>,
+    start: Option<[f64; 2]>,
     speed: f64,
     capabilities: Option<Vec<String>>,
 }
@@ -98,8 +131,131 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     parse(&text, path)
 }
 
-/// Parses and validates scenario text; `path` is only used in error messages.
+/// Parses and validates scenario text for `mavfleet plan`; `path` is only used in error
+/// messages. Every vehicle needs a `start`; geodetic files are placed in a local frame around
+/// `[origin]` or, without one, around the first vehicle's start.
 pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+    let doc = parse_document(text, path)?;
+    let invalid = |entry: String, reason: String| ScenarioError::Invalid {
+        path: path.to_owned(),
+        entry,
+        reason,
+    };
+    let mut starts = Vec::new();
+    for (i, v) in doc.vehicles.iter().enumerate() {
+        let s = v.start.ok_or_else(|| {
+            invalid(
+                format!("vehicle '{}' (entry {})", v.id, i + 1),
+                "start is required for planning".into(),
+            )
+        })?;
+        starts.push(s);
+    }
+    let frame = match doc.coordinates {
+        Coordinates::Local => None,
+        Coordinates::Wgs84 => Some(LocalFrame::new(doc.origin.unwrap_or_else(|| {
+            // A wgs84 document stores raw points as (x = lon, y = lat).
+            LatLonAlt::new(starts[0].y, starts[0].x, 0.0)
+        }))),
+    };
+    let starts: Vec<Point> = starts
+        .iter()
+        .map(|&p| doc.coordinates.to_local(frame.as_ref(), p))
+        .collect();
+    Ok(doc.scenario(frame.as_ref(), &starts))
+}
+
+/// Reads and validates a scenario or fleet file.
+pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse_document(&text, path)
+}
+
+/// How positions in a document are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coordinates {
+    /// Metres east and north in a local frame.
+    Local,
+    /// `[lat, lon]` in degrees; stored internally as points (x = lon, y = lat).
+    Wgs84,
+}
+
+impl Coordinates {
+    /// A raw document point in the local frame (`frame` is needed for wgs84).
+    pub fn to_local(self, frame: Option<&LocalFrame>, raw: Point) -> Point {
+        match (self, frame) {
+            (Coordinates::Wgs84, Some(f)) => {
+                let enu = f.to_enu(LatLonAlt::new(raw.y, raw.x, f.origin().alt_m));
+                Point::new(enu.x, enu.y)
+            }
+            _ => raw,
+        }
+    }
+}
+
+/// A validated document: the planning problem in the file's own coordinates, plus what the
+/// bridge needs (system ids, links, mission settings).
+#[derive(Debug, Clone)]
+pub struct Document {
+    pub planner: PlannerConfig,
+    pub coordinates: Coordinates,
+    pub origin: Option<LatLonAlt>,
+    pub bridge: Option<BridgeSettings>,
+    pub vehicles: Vec<FleetVehicle>,
+    /// Waypoints with raw positions.
+    pub waypoints: Vec<Waypoint>,
+    /// Zones with raw vertices.
+    pub zones: Vec<Zone>,
+}
+
+impl Document {
+    /// The planning problem in the local frame, with the given starts (one per vehicle, local).
+    pub fn scenario(&self, frame: Option<&LocalFrame>, starts: &[Point]) -> Scenario {
+        let c = self.coordinates;
+        let local_polygon = |p: &Polygon| {
+            let vs: Vec<Point> = p.vertices().iter().map(|&v| c.to_local(frame, v)).collect();
+            // A simple polygon stays simple under the (locally affine) map to the local frame.
+            Polygon::new(vs).unwrap_or_else(|_| p.clone())
+        };
+        Scenario {
+            planner: self.planner.clone(),
+            vehicles: self
+                .vehicles
+                .iter()
+                .zip(starts)
+                .map(|(v, &start)| Vehicle {
+                    id: v.id.clone(),
+                    start,
+                    speed: v.speed,
+                    capabilities: v.capabilities.clone(),
+                })
+                .collect(),
+            waypoints: self
+                .waypoints
+                .iter()
+                .map(|w| Waypoint {
+                    id: w.id.clone(),
+                    pos: c.to_local(frame, w.pos),
+                    kind: w.kind.clone(),
+                })
+                .collect(),
+            zones: self
+                .zones
+                .iter()
+                .map(|z| Zone {
+                    id: z.id.clone(),
+                    polygon: local_polygon(&z.polygon),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Parses and validates a scenario or fleet document without placing it in a frame.
+pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError> {
     let doc: ScenarioDoc = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
         path: path.to_owned(),
         message: e.to_string().trim_end().to_owned(),
@@ -109,6 +265,45 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         entry,
         reason,
     };
+    let coordinates = match doc.coordinates.as_deref() {
+        None | Some("local") => Coordinates::Local,
+        Some("wgs84") => Coordinates::Wgs84,
+        Some(other) => {
+            return Err(invalid(
+                "coordinates".into(),
+                format!("must be \"local\" or \"wgs84\", got \"{other}\""),
+            ))
+        }
+    };
+    // In wgs84 files points are written [lat, lon]; keep them as (x = lon, y = lat).
+    let raw = |p: [f64; 2], what: &str| -> Result<Point, String> {
+        let pt = point(p).ok_or_else(|| format!("{what} is not a finite number"))?;
+        match coordinates {
+            Coordinates::Local => Ok(pt),
+            Coordinates::Wgs84 => {
+                if !(-90.0..=90.0).contains(&pt.x) || !(-180.0..=180.0).contains(&pt.y) {
+                    return Err(format!("{what} {p:?} is not a [lat, lon] position"));
+                }
+                Ok(Point::new(pt.y, pt.x))
+            }
+        }
+    };
+    let origin = match doc.origin {
+        None => None,
+        Some(o) => {
+            if !(o.lat.is_finite() && o.lon.is_finite() && o.alt.is_finite())
+                || o.lat.abs() > 90.0
+                || o.lon.abs() > 180.0
+            {
+                return Err(invalid(
+                    "[origin]".into(),
+                    "lat, lon and alt must be a valid position".into(),
+                ));
+            }
+            Some(LatLonAlt::new(o.lat, o.lon, o.alt))
+        }
+    };
+    let bridge = doc.bridge.map(|b| bridge_settings(b, path)).transpose()?;
     let planner_doc = doc.planner.ok_or_else(|| {
         invalid(
             "[planner]".into(),
@@ -125,38 +320,72 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         ));
     }
     let mut seen = HashSet::new();
+    let mut system_ids = HashSet::new();
     let mut vehicles = Vec::new();
     for (i, v) in doc.vehicle.into_iter().enumerate() {
         let entry = format!("vehicle '{}' (entry {})", v.id, i + 1);
         check_id(&v.id, "vehicle", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
-        let start = point(v.start)
-            .ok_or_else(|| invalid(entry.clone(), "start is not a finite number".into()))?;
+        let start = v
+            .start
+            .map(|s| raw(s, "start"))
+            .transpose()
+            .map_err(|r| invalid(entry.clone(), r))?;
         if !(v.speed.is_finite() && v.speed > 0.0) {
             return Err(invalid(
                 entry,
                 format!("speed must be a positive number, got {}", v.speed),
             ));
         }
-        vehicles.push(Vehicle {
+        let system_id = match v.system_id {
+            None => None,
+            Some(id) if (1..=254).contains(&id) => {
+                if !system_ids.insert(id) {
+                    return Err(invalid(entry, format!("duplicate system_id {id}")));
+                }
+                Some(id as u8)
+            }
+            Some(id) => {
+                return Err(invalid(
+                    entry,
+                    format!("system_id must be 1..254, got {id}"),
+                ))
+            }
+        };
+        if bridge.is_some() && system_id.is_none() {
+            return Err(invalid(
+                entry,
+                "a fleet file needs a system_id for every vehicle".into(),
+            ));
+        }
+        vehicles.push(FleetVehicle {
             id: v.id,
+            system_id,
             start,
             speed: v.speed,
             capabilities: v.capabilities,
         });
     }
+    if let Some(b) = &bridge {
+        if system_ids.contains(&i64::from(b.system_id)) {
+            return Err(invalid(
+                "[bridge] system_id".into(),
+                format!("{} is also a vehicle's system_id", b.system_id),
+            ));
+        }
+    }
+    let serves = |w: &Waypoint| vehicles.iter().any(|v| v.can_serve(w));
 
     let mut waypoints = Vec::new();
     for (i, w) in doc.waypoint.into_iter().enumerate() {
         let entry = format!("waypoint '{}' (entry {})", w.id, i + 1);
         check_id(&w.id, "waypoint", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
-        let pos = point(w.pos)
-            .ok_or_else(|| invalid(entry.clone(), "pos is not a finite number".into()))?;
+        let pos = raw(w.pos, "pos").map_err(|r| invalid(entry.clone(), r))?;
         let wp = Waypoint {
             id: w.id,
             pos,
             kind: w.kind,
         };
-        if !vehicles.iter().any(|v| v.can_serve(&wp)) {
+        if !serves(&wp) {
             let kind = wp.kind.clone().unwrap_or_default();
             return Err(invalid(
                 entry,
@@ -181,10 +410,16 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
                         format!("rect needs x_min < x_max and y_min < y_max, got {r:?}"),
                     ));
                 }
-                Polygon::rect(r[0], r[1], r[2], r[3])
+                match coordinates {
+                    Coordinates::Local => Polygon::rect(r[0], r[1], r[2], r[3]),
+                    // [lat_min, lon_min, lat_max, lon_max]
+                    Coordinates::Wgs84 => Polygon::rect(r[1], r[0], r[3], r[2]),
+                }
             }
             (None, Some(vs)) => {
-                Polygon::new(vs.into_iter().map(|[x, y]| Point::new(x, y)).collect())
+                let pts: Result<Vec<Point>, String> =
+                    vs.into_iter().map(|v| raw(v, "vertex")).collect();
+                Polygon::new(pts.map_err(|r| invalid(entry.clone(), r))?)
             }
             _ => {
                 return Err(invalid(
@@ -197,11 +432,70 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         zones.push(Zone { id: z.id, polygon });
     }
 
-    Ok(Scenario {
+    Ok(Document {
         planner,
+        coordinates,
+        origin,
+        bridge,
         vehicles,
         waypoints,
         zones,
+    })
+}
+
+fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, ScenarioError> {
+    let invalid = |key: &str, reason: String| ScenarioError::Invalid {
+        path: path.to_owned(),
+        entry: format!("[bridge] {key}"),
+        reason,
+    };
+    let positive = |key: &str, x: Option<f64>, default: f64| -> Result<f64, ScenarioError> {
+        match x.unwrap_or(default) {
+            v if v.is_finite() && v > 0.0 => Ok(v),
+            v => Err(invalid(
+                key,
+                format!("must be a finite number > 0, got {v}"),
+            )),
+        }
+    };
+    if b.links.is_empty() {
+        return Err(invalid("links", "at least one link is needed".into()));
+    }
+    let mut links = Vec::new();
+    for l in &b.links {
+        links.push(LinkAddress::parse(l).map_err(|e| invalid("links", e.to_string()))?);
+    }
+    let system_id = match b.system_id.unwrap_or(i64::from(DEFAULT_BRIDGE_SYSTEM_ID)) {
+        id if (1..=255).contains(&id) => id as u8,
+        id => return Err(invalid("system_id", format!("must be 1..255, got {id}"))),
+    };
+    let on_finish = match b.on_finish.as_deref().unwrap_or("rtl") {
+        "rtl" => OnFinish::Rtl,
+        "loiter" => OnFinish::Loiter,
+        "land" => OnFinish::Land,
+        other => {
+            return Err(invalid(
+                "on_finish",
+                format!("must be rtl, loiter or land, got \"{other}\""),
+            ))
+        }
+    };
+    let retries = match b.retries.unwrap_or(5) {
+        r if (0..=100).contains(&r) => r as u32,
+        r => return Err(invalid("retries", format!("must be 0..100, got {r}"))),
+    };
+    Ok(BridgeSettings {
+        links,
+        system_id,
+        heartbeat_timeout_s: positive("heartbeat_timeout_s", b.heartbeat_timeout_s, 3.0)?,
+        startup_timeout_s: positive("startup_timeout_s", b.startup_timeout_s, 20.0)?,
+        altitude_m: positive("altitude_m", b.altitude_m, 30.0)?,
+        on_finish,
+        start: b.start.unwrap_or(true),
+        upload_fence: b.upload_fence.unwrap_or(true),
+        step_timeout_s: positive("step_timeout_s", b.step_timeout_s, 1.5)?,
+        retries,
+        target_type: b.target_type,
     })
 }
 
@@ -322,5 +616,111 @@ rect = [2.0, 2.0, 4.0, 4.0]
         assert!(e.contains("x_min < x_max"), "{e}");
         let e = err(&GOOD.replace("alpha = 0.1", "alpha = 0.1\nn_max = 0"));
         assert!(e.contains("n_max"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod fleet_tests {
+    use super::*;
+
+    pub const FLEET: &str = r#"
+coordinates = "wgs84"
+[origin]
+lat = -35.3632
+lon = 149.1652
+alt = 584.0
+
+[bridge]
+links = ["udpin:0.0.0.0:14550"]
+system_id = 245
+heartbeat_timeout_s = 3.0
+startup_timeout_s = 20.0
+altitude_m = 30.0
+on_finish = "rtl"
+start = true
+upload_fence = true
+
+[planner]
+alpha = 0.1
+
+[[vehicle]]
+id = "uav1"
+system_id = 1
+speed = 10.0
+capabilities = ["strike"]
+
+[[waypoint]]
+id = "t1"
+pos = [-35.3610, 149.1690]
+type = "strike"
+
+[[nfz]]
+id = "z1"
+polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-35.3630, 149.1660]]
+"#;
+
+    #[test]
+    fn the_issues_fleet_file_parses_and_places_in_the_local_frame() {
+        let d = parse_document(FLEET, Path::new("fleet.toml")).unwrap();
+        let b = d.bridge.clone().unwrap();
+        assert_eq!(b.system_id, 245);
+        assert_eq!(b.on_finish, OnFinish::Rtl);
+        assert_eq!(d.vehicles[0].system_id, Some(1));
+        assert_eq!(d.coordinates, Coordinates::Wgs84);
+        let frame = LocalFrame::new(d.origin.unwrap());
+        let s = d.scenario(Some(&frame), &[Point::new(0.0, 0.0)]);
+        // t1 is about 340 m east and 245 m north of the origin.
+        let t = s.waypoints[0].pos;
+        assert!(
+            (t.x - 336.0).abs() < 10.0 && (t.y - 244.0).abs() < 10.0,
+            "{t:?}"
+        );
+        assert!(s.zones[0]
+            .polygon
+            .vertices()
+            .iter()
+            .all(|v| v.x.abs() < 300.0 && v.y.abs() < 300.0));
+    }
+
+    #[test]
+    fn bad_fleet_files_are_rejected_before_any_link_opens() {
+        let e = |t: &str| {
+            parse_document(t, Path::new("fleet.toml"))
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            e(&FLEET.replace("udpin:0.0.0.0:14550", "udpin:nowhere")).contains("[bridge] links")
+        );
+        assert!(
+            e(&FLEET.replace("on_finish = \"rtl\"", "on_finish = \"crash\"")).contains("on_finish")
+        );
+        assert!(e(&FLEET.replace("system_id = 1\n", "")).contains("needs a system_id"));
+        assert!(e(&FLEET.replace("system_id = 245", "system_id = 1")).contains("also a vehicle"));
+        assert!(
+            e(&FLEET.replace("coordinates = \"wgs84\"", "coordinates = \"utm\""))
+                .contains("coordinates")
+        );
+        assert!(
+            e(&FLEET.replace("[-35.3610, 149.1690]", "[149.1690, -35.3610]"))
+                .contains("not a [lat, lon]")
+        );
+        assert!(
+            e(&FLEET.replace("heartbeat_timeout_s = 3.0", "heartbeat_timeout_s = -1.0"))
+                .contains("heartbeat_timeout_s")
+        );
+    }
+
+    #[test]
+    fn plan_accepts_a_geodetic_file_with_starts() {
+        let text = FLEET.replace(
+            "system_id = 1\n",
+            "system_id = 1\nstart = [-35.3632, 149.1652]\n",
+        );
+        let s = parse(&text, Path::new("fleet.toml")).unwrap();
+        assert!(
+            s.vehicles[0].start.norm() < 1e-6,
+            "the first start is at the origin"
+        );
     }
 }
