@@ -8,6 +8,7 @@
 //! this module tree except through `Msg` in the link layer.
 
 pub mod codec;
+pub mod command;
 pub mod fleet;
 pub mod heartbeat;
 pub mod items;

@@ -1,0 +1,167 @@
+//! Turns one vehicle's planned path into MISSION_ITEM_INT items: takeoff, every corner point
+//! of its path around the zones, its targets, and the finish behaviour. With RTL the corner
+//! points of the way home are flown first, so the autopilot's final straight RTL leg does not
+//! cross a zone. Pure: plan data and a frame in, items out.
+
+use nalgebra::Vector3;
+
+use crate::geodesy::{deg_to_e7, LocalFrame};
+use crate::geometry::Point;
+use crate::mavlink::items::{
+    MissionItem, CMD_NAV_LAND, CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+};
+use crate::scenario::OnFinish;
+
+/// How missions are written for one vehicle.
+#[derive(Debug, Clone, Copy)]
+pub struct MissionSpec {
+    pub altitude_m: f32,
+    pub on_finish: OnFinish,
+    /// Reserve seq 0 for home (ArduPilot).
+    pub home_slot: bool,
+    /// Start with a NAV_TAKEOFF item (vehicles on the ground).
+    pub takeoff: bool,
+}
+
+/// A mission and what its items mean.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuiltMission {
+    pub items: Vec<MissionItem>,
+    /// (target index, seq of its item).
+    pub target_seqs: Vec<(usize, u16)>,
+    /// The seq the vehicle should fly first.
+    pub first_seq: u16,
+}
+
+/// Builds the mission for a path (`path[0]` is the vehicle's position) whose vertices include
+/// the targets `targets` (index, position) in order; `way_home` is the polyline from the last
+/// point back to home (used with RTL; its interior corners become waypoints).
+pub fn build(
+    frame: &LocalFrame,
+    path: &[Point],
+    targets: &[(usize, Point)],
+    way_home: Option<&[Point]>,
+    spec: MissionSpec,
+) -> BuiltMission {
+    let mut items = Vec::new();
+    let alt = spec.altitude_m;
+    let at = |p: Point| {
+        let g = frame.to_geodetic(Vector3::new(p.x, p.y, 0.0));
+        (deg_to_e7(g.lat_deg), deg_to_e7(g.lon_deg))
+    };
+    let push = |items: &mut Vec<MissionItem>, cmd: u16, pos: Option<Point>, z: f32| -> u16 {
+        let seq = items.len() as u16;
+        let (lat, lon) = pos.map_or((0, 0), at);
+        items.push(MissionItem::global(seq, cmd, lat, lon, z));
+        seq
+    };
+    if spec.home_slot {
+        // ArduPilot overwrites seq 0 with home; a placeholder at the start position is conventional.
+        push(&mut items, CMD_NAV_WAYPOINT, path.first().copied(), 0.0);
+    }
+    let first_seq = items.len() as u16;
+    if spec.takeoff {
+        push(&mut items, CMD_NAV_TAKEOFF, None, alt);
+    }
+    let mut target_seqs = Vec::new();
+    let mut next = 0;
+    for &p in path.iter().skip(1) {
+        let seq = push(&mut items, CMD_NAV_WAYPOINT, Some(p), alt);
+        if next < targets.len() && targets[next].1 == p {
+            target_seqs.push((targets[next].0, seq));
+            next += 1;
+        }
+    }
+    let last = path.last().copied();
+    match spec.on_finish {
+        OnFinish::Rtl => {
+            if let Some(home) = way_home {
+                // Interior corners only: the first is where we are, the last is home.
+                for &p in home.iter().skip(1).take(home.len().saturating_sub(2)) {
+                    push(&mut items, CMD_NAV_WAYPOINT, Some(p), alt);
+                }
+            }
+            push(&mut items, CMD_NAV_RETURN_TO_LAUNCH, None, 0.0);
+        }
+        OnFinish::Loiter => {
+            push(&mut items, CMD_NAV_LOITER_UNLIM, last, alt);
+        }
+        OnFinish::Land => {
+            push(&mut items, CMD_NAV_LAND, last, 0.0);
+        }
+    }
+    BuiltMission {
+        items,
+        target_seqs,
+        first_seq,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geodesy::LatLonAlt;
+
+    fn frame() -> LocalFrame {
+        LocalFrame::new(LatLonAlt::new(-35.3632, 149.1652, 584.0))
+    }
+
+    #[test]
+    fn corners_and_targets_become_waypoints_and_targets_are_mapped_to_their_seq() {
+        let path = [
+            Point::new(0.0, 0.0),
+            Point::new(50.0, 10.0),
+            Point::new(100.0, 0.0),
+            Point::new(100.0, 80.0),
+        ];
+        let targets = [(3, Point::new(100.0, 0.0)), (0, Point::new(100.0, 80.0))];
+        let home = [
+            Point::new(100.0, 80.0),
+            Point::new(40.0, 60.0),
+            Point::new(0.0, 0.0),
+        ];
+        let spec = MissionSpec {
+            altitude_m: 30.0,
+            on_finish: OnFinish::Rtl,
+            home_slot: true,
+            takeoff: true,
+        };
+        let m = build(&frame(), &path, &targets, Some(&home), spec);
+        let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
+        assert_eq!(
+            cmds,
+            vec![
+                CMD_NAV_WAYPOINT,
+                CMD_NAV_TAKEOFF,
+                16,
+                16,
+                16,
+                16,
+                CMD_NAV_RETURN_TO_LAUNCH
+            ]
+        );
+        assert_eq!(m.target_seqs, vec![(3, 3), (0, 4)]);
+        assert_eq!(m.first_seq, 1);
+        assert!(m
+            .items
+            .iter()
+            .enumerate()
+            .all(|(i, it)| usize::from(it.seq) == i));
+        assert_eq!(m.items[2].z, 30.0);
+    }
+
+    #[test]
+    fn a_vehicle_without_targets_gets_only_its_finish() {
+        let spec = MissionSpec {
+            altitude_m: 30.0,
+            on_finish: OnFinish::Loiter,
+            home_slot: false,
+            takeoff: false,
+        };
+        let m = build(&frame(), &[Point::new(5.0, 5.0)], &[], None, spec);
+        assert_eq!(m.items.len(), 1);
+        assert_eq!(m.items[0].command, CMD_NAV_LOITER_UNLIM);
+        assert!(m.target_seqs.is_empty());
+    }
+}
