@@ -3,4 +3,6 @@
 //! runs COMMAND_LONG with retries (sans-IO); `core` is the whole bridge as a sans-IO state
 //! machine; `run` connects it to links, the clock and the event log.
 
+pub mod core;
+pub mod events;
 pub mod mission;

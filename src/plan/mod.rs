@@ -301,6 +301,13 @@ fn check_positions(scenario: &Scenario, obstacles: &ObstacleSet) -> Result<(), P
     Ok(())
 }
 
+/// The shortest legal polyline from `a` to `b` around the scenario's zones (with its margin),
+/// or `None` when one of them is enclosed.
+pub fn shortest_path(scenario: &Scenario, a: Point, b: Point) -> Option<Vec<Point>> {
+    let table = PathTable::build(&obstacles(scenario), &[a, b]);
+    table.path(0, 1).map(|p| p.points)
+}
+
 /// The obstacle set a scenario's paths avoid (its zones inflated by the margin).
 pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
     ObstacleSet::new(

@@ -1,0 +1,660 @@
+//! The bridge as one sans-IO state machine: fed every received frame and `now`, it discovers
+//! the configured vehicles, requests their position streams, plans once they report positions
+//! (or when the start-up wait ends), uploads each vehicle its own mission (and the fence),
+//! starts the missions, tracks which targets were reached, and replans the unvisited targets
+//! among the survivors when a vehicle goes silent. It returns the messages to send (addressed
+//! by system id) and its next deadline; `bridge::run` does the I/O.
+//!
+//! Per vehicle the work is a small pipeline of steps, each a protocol engine with bounded
+//! retries: position stream request, mission upload, fence upload, mode, arm, start (or set
+//! current in flight). A refused upload or arm is retried with a growing back-off; a vehicle
+//! that never succeeds is reported and the others go on.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+
+use super::events::{Event, EventKind};
+use super::mission::{self, BuiltMission, MissionSpec};
+use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
+use crate::geometry::Point;
+use crate::io::scenario_file::{Coordinates, Document};
+use crate::mavlink::command::{CommandCall, CommandOutcome};
+use crate::mavlink::dialect::{self, MavAutopilot, MavCmd, MavResult};
+use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
+use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
+use crate::mavlink::transfer::{Transfer, Upload};
+use crate::mavlink::{Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
+use crate::plan::{self, CostMethod, Method, PlanOptions};
+use crate::scenario::{BridgeSettings, Scenario, Vehicle, Waypoint, Zone};
+
+/// ArduCopter's GUIDED mode number, used with DO_SET_MODE before arming.
+const MODE_GUIDED: f32 = 4.0;
+/// Attempts at an upload or an arm before the vehicle is reported as failed.
+const MAX_ATTEMPTS: u32 = 8;
+/// Back-off after a refused upload or arm, times the attempt number.
+const BACKOFF: Duration = Duration::from_millis(500);
+/// GLOBAL_POSITION_INT interval requested from every vehicle (5 Hz).
+const POSITION_INTERVAL_US: f32 = 200_000.0;
+
+#[derive(Debug)]
+enum Step {
+    Idle,
+    Upload { engine: Upload, kind: MissionKind, started: Instant },
+    Command { call: CommandCall, stage: Stage },
+    /// Waiting before retrying `next`.
+    Backoff { until: Instant, next: Box<Pending> },
+    Flying,
+    Failed,
+}
+
+#[derive(Debug, Clone)]
+enum Pending {
+    Upload(MissionKind),
+    Command(Stage),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    Guided,
+    Arm,
+    SetCurrent,
+    Start,
+}
+
+#[derive(Debug)]
+struct VehicleState {
+    id: String,
+    system: u8,
+    discovered: bool,
+    alive: bool,
+    autopilot: Option<MavAutopilot>,
+    position: Option<LatLonAlt>,
+    airborne: bool,
+    /// Where it was when first planned (its home), local frame.
+    home: Option<Point>,
+    stream: Option<CommandCall>,
+    mission: Option<BuiltMission>,
+    /// Target indices of its current mission, in order.
+    assigned: Vec<usize>,
+    step: Step,
+    attempts: u32,
+}
+
+#[derive(Debug, Clone)]
+struct Target {
+    waypoint: Waypoint,
+    visited: Option<(String, f64)>,
+}
+
+pub struct Bridge {
+    me: Endpoint,
+    doc: Document,
+    settings: BridgeSettings,
+    retry: RetryConfig,
+    started: Instant,
+    startup_until: Instant,
+    planned: bool,
+    frame: Option<LocalFrame>,
+    fleet: FleetMonitor,
+    vehicles: Vec<VehicleState>,
+    targets: Vec<Target>,
+    zones: Vec<Zone>,
+    /// The zones as exclusion fence items, uploaded after each mission when configured.
+    fence: Vec<MissionItem>,
+    ignored: Vec<u8>,
+    replan_due: Option<(String, Instant)>,
+    out: VecDeque<(u8, Msg)>,
+    events: VecDeque<Event>,
+    done: bool,
+}
+
+impl Bridge {
+    /// A bridge for a validated fleet document (it must have a `[bridge]` table).
+    pub fn new(doc: Document, now: Instant) -> Option<Self> {
+        let settings = doc.bridge.clone()?;
+        let me = Endpoint::new(settings.system_id, COMP_MISSIONPLANNER);
+        let retry = RetryConfig { step_timeout: Duration::from_secs_f64(settings.step_timeout_s), retries: settings.retries };
+        let vehicles = doc
+            .vehicles
+            .iter()
+            .map(|v| VehicleState {
+                id: v.id.clone(),
+                system: v.system_id.unwrap_or(0),
+                discovered: false,
+                alive: false,
+                autopilot: None,
+                position: None,
+                airborne: false,
+                home: None,
+                stream: None,
+                mission: None,
+                assigned: Vec::new(),
+                step: Step::Idle,
+                attempts: 0,
+            })
+            .collect();
+        let targets = doc.waypoints.iter().map(|w| Target { waypoint: w.clone(), visited: None }).collect();
+        Some(Self {
+            me,
+            retry,
+            started: now,
+            startup_until: now + Duration::from_secs_f64(settings.startup_timeout_s),
+            planned: false,
+            frame: doc.origin.map(LocalFrame::new),
+            fleet: FleetMonitor::new(Duration::from_secs_f64(settings.heartbeat_timeout_s)),
+            vehicles,
+            targets,
+            zones: doc.zones.clone(),
+            fence: Vec::new(),
+            ignored: Vec::new(),
+            replan_due: None,
+            out: VecDeque::new(),
+            events: VecDeque::new(),
+            done: false,
+            settings,
+            doc,
+        })
+    }
+
+    pub fn identity(&self) -> Endpoint {
+        self.me
+    }
+
+    /// Next message to send and the system it is for.
+    pub fn poll_transmit(&mut self) -> Option<(u8, Msg)> {
+        self.out.pop_front()
+    }
+
+    pub fn poll_event(&mut self) -> Option<Event> {
+        self.events.pop_front()
+    }
+
+    /// True once every target has been visited.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// Targets visited so far: (target id, vehicle id, seconds after start).
+    pub fn visited(&self) -> Vec<(String, String, f64)> {
+        self.targets
+            .iter()
+            .filter_map(|t| t.visited.as_ref().map(|(v, at)| (t.waypoint.id.clone(), v.clone(), *at)))
+            .collect()
+    }
+
+    /// The mission each vehicle currently holds (vehicle id, items).
+    pub fn missions(&self) -> Vec<(String, Vec<MissionItem>)> {
+        self.vehicles.iter().filter_map(|v| v.mission.as_ref().map(|m| (v.id.clone(), m.items.clone()))).collect()
+    }
+
+    pub fn frame(&self) -> Option<&LocalFrame> {
+        self.frame.as_ref()
+    }
+
+    fn emit(&mut self, now: Instant, kind: EventKind) {
+        self.events.push_back(Event { t: (now - self.started).as_secs_f64(), kind });
+    }
+
+    pub fn poll_timeout(&self) -> Option<Instant> {
+        let mut t: Vec<Instant> = Vec::new();
+        if !self.planned {
+            t.push(self.startup_until);
+        }
+        t.extend(self.fleet.poll_timeout());
+        t.extend(self.replan_due.as_ref().map(|(_, at)| *at));
+        for v in &self.vehicles {
+            t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
+            match &v.step {
+                Step::Upload { engine, .. } => t.extend(engine.poll_timeout()),
+                Step::Command { call, .. } => t.extend(call.poll_timeout()),
+                Step::Backoff { until, .. } => t.push(*until),
+                _ => {}
+            }
+        }
+        t.into_iter().min()
+    }
+
+    pub fn handle_frame(&mut self, system: u8, component: u8, link: usize, msg: &Msg, now: Instant) {
+        if let Some(ev) = self.fleet.on_frame(link, system, component, msg, now) {
+            self.on_fleet_event(ev, msg, now);
+        }
+        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else { return };
+        let from = Endpoint::new(system, component);
+        match msg {
+            Msg::GLOBAL_POSITION_INT(p) if p.lat != 0 || p.lon != 0 => {
+                // Zero lat/lon means "no GPS yet" on ArduPilot: ignored.
+                let v = &mut self.vehicles[i];
+                v.position = Some(LatLonAlt::new(e7_to_deg(p.lat), e7_to_deg(p.lon), f64::from(p.relative_alt) / 1000.0));
+                v.airborne = p.relative_alt > 1000;
+            }
+            Msg::MISSION_ITEM_REACHED(r) => self.on_reached(i, r.seq, now),
+            _ => {}
+        }
+        let v = &mut self.vehicles[i];
+        if let Some(c) = v.stream.as_mut() {
+            c.handle_message(from, msg);
+        }
+        match &mut v.step {
+            Step::Upload { engine, .. } => engine.handle_message(from, msg, now),
+            Step::Command { call, .. } => call.handle_message(from, msg),
+            _ => {}
+        }
+        self.advance(i, now);
+        self.maybe_plan(now);
+    }
+
+    pub fn handle_timeout(&mut self, now: Instant) {
+        for ev in self.fleet.check(now) {
+            self.on_fleet_event(ev, &Msg::default_heartbeat(), now);
+        }
+        for i in 0..self.vehicles.len() {
+            let v = &mut self.vehicles[i];
+            if let Some(c) = v.stream.as_mut() {
+                c.handle_timeout(now);
+            }
+            match &mut v.step {
+                Step::Upload { engine, .. } => engine.handle_timeout(now),
+                Step::Command { call, .. } => call.handle_timeout(now),
+                _ => {}
+            }
+            self.advance(i, now);
+        }
+        if !self.planned && now >= self.startup_until {
+            let missing: Vec<String> = self.vehicles.iter().filter(|v| v.position.is_none()).map(|v| v.id.clone()).collect();
+            for vehicle in missing {
+                self.emit(now, EventKind::VehicleMissing { vehicle });
+            }
+            self.plan_now("startup", now);
+        }
+        if let Some((trigger, at)) = self.replan_due.clone() {
+            if now >= at {
+                self.replan_due = None;
+                self.plan_now(&trigger, now);
+            }
+        }
+        self.maybe_plan(now);
+    }
+
+    fn on_fleet_event(&mut self, ev: FleetEvent, msg: &Msg, now: Instant) {
+        match ev {
+            FleetEvent::Discovered { system, .. } => {
+                let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+                    if !self.ignored.contains(&system) {
+                        self.ignored.push(system);
+                        self.emit(now, EventKind::VehicleIgnored { system });
+                    }
+                    return;
+                };
+                let autopilot = match msg {
+                    Msg::HEARTBEAT(h) => Some(h.autopilot),
+                    _ => None,
+                };
+                let me = self.me;
+                let retry = self.retry;
+                let v = &mut self.vehicles[i];
+                v.discovered = true;
+                v.alive = true;
+                v.autopilot = autopilot;
+                // ArduPilot streams nothing until asked.
+                let target = Endpoint::new(system, COMP_AUTOPILOT);
+                let params = [33.0, POSITION_INTERVAL_US, 0.0, 0.0, 0.0, 0.0, 0.0];
+                v.stream = Some(CommandCall::new(me, target, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, params, retry, now));
+                let (vehicle, autopilot) = (v.id.clone(), format!("{:?}", v.autopilot.unwrap_or(MavAutopilot::MAV_AUTOPILOT_GENERIC)));
+                self.emit(now, EventKind::VehicleDiscovered { vehicle, system, autopilot });
+            }
+            FleetEvent::Lost { system } => {
+                let Some(i) = self.vehicles.iter().position(|v| v.system == system) else { return };
+                self.vehicles[i].alive = false;
+                self.vehicles[i].step = Step::Idle;
+                let unvisited: Vec<String> = self.vehicles[i]
+                    .assigned
+                    .iter()
+                    .filter(|&&t| self.targets[t].visited.is_none())
+                    .map(|&t| self.targets[t].waypoint.id.clone())
+                    .collect();
+                let vehicle = self.vehicles[i].id.clone();
+                self.emit(now, EventKind::VehicleLost { vehicle: vehicle.clone(), unvisited });
+                if self.planned && !self.done {
+                    self.replan_due = Some((format!("vehicle_lost:{vehicle}"), now));
+                }
+            }
+            FleetEvent::Returned { system } => {
+                if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
+                    // Re-admitted at the next replan.
+                    self.vehicles[i].alive = true;
+                    let vehicle = self.vehicles[i].id.clone();
+                    self.emit(now, EventKind::VehicleReturned { vehicle });
+                }
+            }
+        }
+    }
+
+    fn on_reached(&mut self, i: usize, seq: u16, now: Instant) {
+        let Some(m) = &self.vehicles[i].mission else { return };
+        let Some(&(t, _)) = m.target_seqs.iter().find(|(_, s)| *s == seq) else { return };
+        if self.targets[t].visited.is_some() {
+            return;
+        }
+        let vehicle = self.vehicles[i].id.clone();
+        let at = (now - self.started).as_secs_f64();
+        self.targets[t].visited = Some((vehicle.clone(), at));
+        let target = self.targets[t].waypoint.id.clone();
+        self.emit(now, EventKind::TargetReached { vehicle, target });
+        if self.targets.iter().all(|t| t.visited.is_some()) && !self.done {
+            self.done = true;
+            self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
+        }
+    }
+
+    /// Plans once every configured vehicle reports a position.
+    fn maybe_plan(&mut self, now: Instant) {
+        if !self.planned && self.vehicles.iter().all(|v| v.position.is_some()) {
+            self.plan_now("startup", now);
+        }
+    }
+
+    /// Plans the unvisited targets among the live vehicles with positions and starts uploads.
+    fn plan_now(&mut self, trigger: &str, now: Instant) {
+        self.planned = true;
+        let t0 = std::time::Instant::now();
+        if self.frame.is_none() {
+            self.frame = self.vehicles.iter().find_map(|v| v.position).map(|p| LocalFrame::new(LatLonAlt::new(p.lat_deg, p.lon_deg, 0.0)));
+        }
+        let Some(frame) = self.frame else {
+            self.emit(now, EventKind::PlanFailed { trigger: trigger.into(), reason: "no vehicle reported a position".into() });
+            return;
+        };
+        let coords = self.doc.coordinates;
+        self.fence = zones_as_fence(coords, &frame, &self.zones);
+        let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
+        let usable: Vec<usize> = (0..self.vehicles.len()).filter(|&i| self.vehicles[i].alive && self.vehicles[i].position.is_some()).collect();
+        let open: Vec<usize> = (0..self.targets.len()).filter(|&t| self.targets[t].visited.is_none()).collect();
+        let position_local = |p: LatLonAlt| {
+            let e = frame.to_enu(LatLonAlt::new(p.lat_deg, p.lon_deg, frame.origin().alt_m));
+            Point::new(e.x, e.y)
+        };
+        let scenario = Scenario {
+            planner: self.doc.planner.clone(),
+            vehicles: usable
+                .iter()
+                .map(|&i| {
+                    let fv = &self.doc.vehicles[i];
+                    Vehicle {
+                        id: fv.id.clone(),
+                        start: self.vehicles[i].position.map(position_local).unwrap_or(Point::new(0.0, 0.0)),
+                        speed: fv.speed,
+                        capabilities: fv.capabilities.clone(),
+                    }
+                })
+                .collect(),
+            waypoints: open
+                .iter()
+                .map(|&t| {
+                    let w = &self.targets[t].waypoint;
+                    Waypoint { id: w.id.clone(), pos: raw_to_local(w.pos), kind: w.kind.clone() }
+                })
+                .collect(),
+            zones: self
+                .zones
+                .iter()
+                .map(|z| {
+                    let vs: Vec<Point> = z.polygon.vertices().iter().map(|&p| raw_to_local(p)).collect();
+                    Zone { id: z.id.clone(), polygon: crate::geometry::Polygon::new(vs).unwrap_or_else(|_| z.polygon.clone()) }
+                })
+                .collect(),
+        };
+        if scenario.vehicles.is_empty() {
+            self.emit(now, EventKind::PlanFailed { trigger: trigger.into(), reason: "no live vehicle with a position".into() });
+            return;
+        }
+        let options = PlanOptions { method: Method::Milp, costs: CostMethod::Dp };
+        let p = match plan::plan(&scenario, &options) {
+            Ok(p) => p,
+            Err(e) => {
+                self.emit(now, EventKind::PlanFailed { trigger: trigger.into(), reason: e.to_string() });
+                return;
+            }
+        };
+        for &i in &usable {
+            if self.vehicles[i].home.is_none() {
+                self.vehicles[i].home = self.vehicles[i].position.map(position_local);
+            }
+        }
+        let mut summary = Vec::new();
+        for (k, &i) in usable.iter().enumerate() {
+            let vp = &p.vehicles[k];
+            let start = scenario.vehicles[k].start;
+            let path = if vp.path.is_empty() { vec![start] } else { vp.path.clone() };
+            let targets: Vec<(usize, Point)> = vp.waypoints.iter().map(|&w| (open[w], scenario.waypoints[w].pos)).collect();
+            let last = *path.last().unwrap_or(&start);
+            let home = self.vehicles[i].home.unwrap_or(start);
+            let way_home = plan::shortest_path(&scenario, last, home);
+            let ardupilot = self.vehicles[i].autopilot == Some(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
+            let spec = MissionSpec {
+                altitude_m: self.settings.altitude_m as f32,
+                on_finish: self.settings.on_finish,
+                home_slot: ardupilot,
+                takeoff: !self.vehicles[i].airborne,
+            };
+            let built = mission::build(&frame, &path, &targets, way_home.as_deref(), spec);
+            summary.push((self.vehicles[i].id.clone(), vp.waypoints.iter().map(|&w| scenario.waypoints[w].id.clone()).collect()));
+            let v = &mut self.vehicles[i];
+            v.assigned = targets.iter().map(|(t, _)| *t).collect();
+            v.mission = Some(built);
+            v.attempts = 0;
+            self.begin(i, Pending::Upload(MissionKind::Mission), now);
+        }
+        let latency_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.emit(
+            now,
+            EventKind::Plan { trigger: trigger.into(), vehicles: summary, mission_time: p.mission_time, objective: p.objective, solve_ms: p.stats.total_ms, latency_ms },
+        );
+        if trigger != "startup" {
+            self.emit(now, EventKind::Replan { trigger: trigger.into(), latency_ms });
+        }
+    }
+
+    /// Starts step `next` for vehicle i.
+    fn begin(&mut self, i: usize, next: Pending, now: Instant) {
+        let me = self.me;
+        let retry = self.retry;
+        let target = Endpoint::new(self.vehicles[i].system, COMP_AUTOPILOT);
+        let v = &mut self.vehicles[i];
+        match next {
+            Pending::Upload(kind) => {
+                let items = match kind {
+                    MissionKind::Fence => self.fence.clone(),
+                    _ => v.mission.as_ref().map(|m| m.items.clone()).unwrap_or_default(),
+                };
+                let n = items.len();
+                v.step = Step::Upload { engine: Upload::new(me, target, kind, items, retry, now), kind, started: now };
+                let vehicle = v.id.clone();
+                self.emit(now, EventKind::UploadStarted { vehicle, kind: kind.as_str(), items: n });
+            }
+            Pending::Command(stage) => {
+                let first = v.mission.as_ref().map_or(0, |m| m.first_seq);
+                let (cmd, params) = match stage {
+                    Stage::Guided => (MavCmd::MAV_CMD_DO_SET_MODE, [1.0, MODE_GUIDED, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                    Stage::Arm => (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                    Stage::SetCurrent => (MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT, [f32::from(first), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                    Stage::Start => (MavCmd::MAV_CMD_MISSION_START, [f32::from(first), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                };
+                v.step = Step::Command { call: CommandCall::new(me, target, cmd, params, retry, now), stage };
+            }
+        }
+    }
+
+    /// Moves vehicle i's pipeline on when its current step has ended.
+    fn advance(&mut self, i: usize, now: Instant) {
+        if let Some(c) = &self.vehicles[i].stream {
+            if c.outcome().is_some() {
+                self.vehicles[i].stream = None;
+            }
+        }
+        while let Some(m) = self.vehicles[i].stream.as_mut().and_then(|c| c.poll_transmit()) {
+            self.out.push_back((self.vehicles[i].system, m));
+        }
+        loop {
+            let system = self.vehicles[i].system;
+            match &mut self.vehicles[i].step {
+                Step::Upload { engine, .. } => {
+                    while let Some(m) = engine.poll_transmit() {
+                        self.out.push_back((system, m));
+                    }
+                }
+                Step::Command { call, .. } => {
+                    while let Some(m) = call.poll_transmit() {
+                        self.out.push_back((system, m));
+                    }
+                }
+                _ => {}
+            }
+            if !self.step_finished(i, now) {
+                return;
+            }
+        }
+    }
+
+    /// Handles the end of the current step; true when a new step began (to flush it too).
+    fn step_finished(&mut self, i: usize, now: Instant) -> bool {
+        let v = &mut self.vehicles[i];
+        let vehicle = v.id.clone();
+        match &v.step {
+            Step::Upload { engine, kind, started } => {
+                let (kind, started) = (*kind, *started);
+                let Some(outcome) = engine.outcome().cloned() else { return false };
+                match outcome {
+                    Ok(_) => {
+                        v.attempts = 0;
+                        let latency_ms = (now - started).as_secs_f64() * 1e3;
+                        self.emit(now, EventKind::UploadDone { vehicle, kind: kind.as_str(), latency_ms });
+                        let next = match kind {
+                            MissionKind::Mission if self.settings.upload_fence && !self.zones.is_empty() => Some(Pending::Upload(MissionKind::Fence)),
+                            _ => self.start_stage(i),
+                        };
+                        self.then(i, next, now);
+                    }
+                    Err(e) => self.retry_or_fail(i, Pending::Upload(kind), e.to_string(), now, true),
+                }
+                true
+            }
+            Step::Command { call, stage } => {
+                let (stage, cmd) = (*stage, call.command());
+                let Some(outcome) = call.outcome() else { return false };
+                match outcome {
+                    CommandOutcome::Acked(MavResult::MAV_RESULT_ACCEPTED) => {
+                        v.attempts = 0;
+                        let next = match stage {
+                            Stage::Guided => Some(Pending::Command(Stage::Arm)),
+                            Stage::Arm => Some(Pending::Command(Stage::Start)),
+                            Stage::SetCurrent => Some(Pending::Command(Stage::Start)),
+                            Stage::Start => None,
+                        };
+                        if stage == Stage::Start {
+                            let first_seq = v.mission.as_ref().map_or(0, |m| m.first_seq);
+                            v.step = Step::Flying;
+                            self.emit(now, EventKind::MissionStarted { vehicle, first_seq });
+                            return false;
+                        }
+                        self.then(i, next, now);
+                    }
+                    CommandOutcome::Acked(result) => {
+                        let reason = format!("{cmd:?}: {result:?}");
+                        self.retry_or_fail(i, Pending::Command(stage), reason, now, false);
+                    }
+                    CommandOutcome::TimedOut => {
+                        self.retry_or_fail(i, Pending::Command(stage), format!("{cmd:?}: no COMMAND_ACK"), now, false);
+                    }
+                }
+                true
+            }
+            Step::Backoff { until, next } => {
+                if now < *until {
+                    return false;
+                }
+                let next = (**next).clone();
+                self.begin(i, next, now);
+                true
+            }
+            Step::Idle | Step::Flying | Step::Failed => false,
+        }
+    }
+
+    /// The first start command for vehicle i, or `None` when the bridge does not start missions.
+    fn start_stage(&self, i: usize) -> Option<Pending> {
+        if !self.settings.start {
+            return None;
+        }
+        // In flight a new mission must be pointed at its first item explicitly, or the autopilot
+        // would go on at the old mission's index.
+        Some(Pending::Command(if self.vehicles[i].airborne { Stage::SetCurrent } else { Stage::Guided }))
+    }
+
+    fn then(&mut self, i: usize, next: Option<Pending>, now: Instant) {
+        match next {
+            Some(n) => self.begin(i, n, now),
+            None => self.vehicles[i].step = Step::Idle,
+        }
+    }
+
+    fn retry_or_fail(&mut self, i: usize, what: Pending, reason: String, now: Instant, upload: bool) {
+        let v = &mut self.vehicles[i];
+        v.attempts += 1;
+        let attempt = v.attempts;
+        let final_attempt = attempt >= MAX_ATTEMPTS || !v.alive;
+        let vehicle = v.id.clone();
+        if final_attempt {
+            v.step = Step::Failed;
+        } else {
+            v.step = Step::Backoff { until: now + BACKOFF * attempt, next: Box::new(what.clone()) };
+        }
+        let kind = match what {
+            Pending::Upload(k) => k.as_str(),
+            Pending::Command(_) => "command",
+        };
+        if upload {
+            self.emit(now, EventKind::UploadFailed { vehicle, kind, reason, attempt, final_attempt });
+        } else {
+            self.emit(now, EventKind::CommandFailed { vehicle, command: kind.into(), result: reason, attempt, final_attempt });
+        }
+    }
+}
+
+trait DefaultHeartbeat {
+    fn default_heartbeat() -> Self;
+}
+
+impl DefaultHeartbeat for Msg {
+    /// A placeholder message for fleet events raised by timeouts (only heartbeats matter there).
+    fn default_heartbeat() -> Self {
+        Msg::HEARTBEAT(dialect::HEARTBEAT_DATA::default())
+    }
+}
+
+/// The zones of a document as exclusion fence items (geodetic).
+pub fn zones_as_fence(coords: Coordinates, frame: &LocalFrame, zones: &[Zone]) -> Vec<MissionItem> {
+    let regions: Vec<FenceRegion> = zones
+        .iter()
+        .map(|z| FenceRegion::Polygon {
+            vertices: z
+                .polygon
+                .vertices()
+                .iter()
+                .map(|&p| {
+                    let (lat, lon) = match coords {
+                        Coordinates::Wgs84 => (p.y, p.x),
+                        Coordinates::Local => {
+                            let g = frame.to_geodetic(Vector3::new(p.x, p.y, 0.0));
+                            (g.lat_deg, g.lon_deg)
+                        }
+                    };
+                    (crate::geodesy::deg_to_e7(lat), crate::geodesy::deg_to_e7(lon))
+                })
+                .collect(),
+            inclusion: false,
+        })
+        .collect();
+    fence_items(&regions)
+}
