@@ -25,7 +25,9 @@ use crate::mavlink::dialect::{self, MavAutopilot, MavCmd, MavResult};
 use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
 use crate::mavlink::transfer::{Transfer, Upload};
-use crate::mavlink::{Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
+use crate::mavlink::{
+    Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER,
+};
 use crate::plan::{self, CostMethod, Method, PlanOptions};
 use crate::scenario::{BridgeSettings, Scenario, Vehicle, Waypoint, Zone};
 
@@ -41,10 +43,20 @@ const POSITION_INTERVAL_US: f32 = 200_000.0;
 #[derive(Debug)]
 enum Step {
     Idle,
-    Upload { engine: Upload, kind: MissionKind, started: Instant },
-    Command { call: CommandCall, stage: Stage },
+    Upload {
+        engine: Upload,
+        kind: MissionKind,
+        started: Instant,
+    },
+    Command {
+        call: CommandCall,
+        stage: Stage,
+    },
     /// Waiting before retrying `next`.
-    Backoff { until: Instant, next: Box<Pending> },
+    Backoff {
+        until: Instant,
+        next: Box<Pending>,
+    },
     Flying,
     Failed,
 }
@@ -115,7 +127,10 @@ impl Bridge {
     pub fn new(doc: Document, now: Instant) -> Option<Self> {
         let settings = doc.bridge.clone()?;
         let me = Endpoint::new(settings.system_id, COMP_MISSIONPLANNER);
-        let retry = RetryConfig { step_timeout: Duration::from_secs_f64(settings.step_timeout_s), retries: settings.retries };
+        let retry = RetryConfig {
+            step_timeout: Duration::from_secs_f64(settings.step_timeout_s),
+            retries: settings.retries,
+        };
         let vehicles = doc
             .vehicles
             .iter()
@@ -135,7 +150,14 @@ impl Bridge {
                 attempts: 0,
             })
             .collect();
-        let targets = doc.waypoints.iter().map(|w| Target { waypoint: w.clone(), visited: None }).collect();
+        let targets = doc
+            .waypoints
+            .iter()
+            .map(|w| Target {
+                waypoint: w.clone(),
+                visited: None,
+            })
+            .collect();
         Some(Self {
             me,
             retry,
@@ -180,13 +202,25 @@ impl Bridge {
     pub fn visited(&self) -> Vec<(String, String, f64)> {
         self.targets
             .iter()
-            .filter_map(|t| t.visited.as_ref().map(|(v, at)| (t.waypoint.id.clone(), v.clone(), *at)))
+            .filter_map(|t| {
+                t.visited
+                    .as_ref()
+                    .map(|(v, at)| (t.waypoint.id.clone(), v.clone(), *at))
+            })
             .collect()
     }
 
     /// The mission each vehicle currently holds (vehicle id, items).
     pub fn missions(&self) -> Vec<(String, Vec<MissionItem>)> {
-        self.vehicles.iter().filter_map(|v| v.mission.as_ref().map(|m| (v.id.clone(), m.items.clone()))).collect()
+        self.vehicles
+            .iter()
+            .filter_map(|v| v.mission.as_ref().map(|m| (v.id.clone(), m.items.clone())))
+            .collect()
+    }
+
+    /// The link a system was last heard on.
+    pub fn link_of(&self, system: u8) -> Option<usize> {
+        self.fleet.get(system).map(|v| v.link)
     }
 
     pub fn frame(&self) -> Option<&LocalFrame> {
@@ -194,7 +228,10 @@ impl Bridge {
     }
 
     fn emit(&mut self, now: Instant, kind: EventKind) {
-        self.events.push_back(Event { t: (now - self.started).as_secs_f64(), kind });
+        self.events.push_back(Event {
+            t: (now - self.started).as_secs_f64(),
+            kind,
+        });
     }
 
     pub fn poll_timeout(&self) -> Option<Instant> {
@@ -216,17 +253,30 @@ impl Bridge {
         t.into_iter().min()
     }
 
-    pub fn handle_frame(&mut self, system: u8, component: u8, link: usize, msg: &Msg, now: Instant) {
+    pub fn handle_frame(
+        &mut self,
+        system: u8,
+        component: u8,
+        link: usize,
+        msg: &Msg,
+        now: Instant,
+    ) {
         if let Some(ev) = self.fleet.on_frame(link, system, component, msg, now) {
             self.on_fleet_event(ev, msg, now);
         }
-        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else { return };
+        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+            return;
+        };
         let from = Endpoint::new(system, component);
         match msg {
             Msg::GLOBAL_POSITION_INT(p) if p.lat != 0 || p.lon != 0 => {
                 // Zero lat/lon means "no GPS yet" on ArduPilot: ignored.
                 let v = &mut self.vehicles[i];
-                v.position = Some(LatLonAlt::new(e7_to_deg(p.lat), e7_to_deg(p.lon), f64::from(p.relative_alt) / 1000.0));
+                v.position = Some(LatLonAlt::new(
+                    e7_to_deg(p.lat),
+                    e7_to_deg(p.lon),
+                    f64::from(p.relative_alt) / 1000.0,
+                ));
                 v.airborne = p.relative_alt > 1000;
             }
             Msg::MISSION_ITEM_REACHED(r) => self.on_reached(i, r.seq, now),
@@ -262,7 +312,12 @@ impl Bridge {
             self.advance(i, now);
         }
         if !self.planned && now >= self.startup_until {
-            let missing: Vec<String> = self.vehicles.iter().filter(|v| v.position.is_none()).map(|v| v.id.clone()).collect();
+            let missing: Vec<String> = self
+                .vehicles
+                .iter()
+                .filter(|v| v.position.is_none())
+                .map(|v| v.id.clone())
+                .collect();
             for vehicle in missing {
                 self.emit(now, EventKind::VehicleMissing { vehicle });
             }
@@ -300,12 +355,34 @@ impl Bridge {
                 // ArduPilot streams nothing until asked.
                 let target = Endpoint::new(system, COMP_AUTOPILOT);
                 let params = [33.0, POSITION_INTERVAL_US, 0.0, 0.0, 0.0, 0.0, 0.0];
-                v.stream = Some(CommandCall::new(me, target, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, params, retry, now));
-                let (vehicle, autopilot) = (v.id.clone(), format!("{:?}", v.autopilot.unwrap_or(MavAutopilot::MAV_AUTOPILOT_GENERIC)));
-                self.emit(now, EventKind::VehicleDiscovered { vehicle, system, autopilot });
+                v.stream = Some(CommandCall::new(
+                    me,
+                    target,
+                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                    params,
+                    retry,
+                    now,
+                ));
+                let (vehicle, autopilot) = (
+                    v.id.clone(),
+                    format!(
+                        "{:?}",
+                        v.autopilot.unwrap_or(MavAutopilot::MAV_AUTOPILOT_GENERIC)
+                    ),
+                );
+                self.emit(
+                    now,
+                    EventKind::VehicleDiscovered {
+                        vehicle,
+                        system,
+                        autopilot,
+                    },
+                );
             }
             FleetEvent::Lost { system } => {
-                let Some(i) = self.vehicles.iter().position(|v| v.system == system) else { return };
+                let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+                    return;
+                };
                 self.vehicles[i].alive = false;
                 self.vehicles[i].step = Step::Idle;
                 let unvisited: Vec<String> = self.vehicles[i]
@@ -315,7 +392,13 @@ impl Bridge {
                     .map(|&t| self.targets[t].waypoint.id.clone())
                     .collect();
                 let vehicle = self.vehicles[i].id.clone();
-                self.emit(now, EventKind::VehicleLost { vehicle: vehicle.clone(), unvisited });
+                self.emit(
+                    now,
+                    EventKind::VehicleLost {
+                        vehicle: vehicle.clone(),
+                        unvisited,
+                    },
+                );
                 if self.planned && !self.done {
                     self.replan_due = Some((format!("vehicle_lost:{vehicle}"), now));
                 }
@@ -332,8 +415,12 @@ impl Bridge {
     }
 
     fn on_reached(&mut self, i: usize, seq: u16, now: Instant) {
-        let Some(m) = &self.vehicles[i].mission else { return };
-        let Some(&(t, _)) = m.target_seqs.iter().find(|(_, s)| *s == seq) else { return };
+        let Some(m) = &self.vehicles[i].mission else {
+            return;
+        };
+        let Some(&(t, _)) = m.target_seqs.iter().find(|(_, s)| *s == seq) else {
+            return;
+        };
         if self.targets[t].visited.is_some() {
             return;
         }
@@ -360,17 +447,31 @@ impl Bridge {
         self.planned = true;
         let t0 = std::time::Instant::now();
         if self.frame.is_none() {
-            self.frame = self.vehicles.iter().find_map(|v| v.position).map(|p| LocalFrame::new(LatLonAlt::new(p.lat_deg, p.lon_deg, 0.0)));
+            self.frame = self
+                .vehicles
+                .iter()
+                .find_map(|v| v.position)
+                .map(|p| LocalFrame::new(LatLonAlt::new(p.lat_deg, p.lon_deg, 0.0)));
         }
         let Some(frame) = self.frame else {
-            self.emit(now, EventKind::PlanFailed { trigger: trigger.into(), reason: "no vehicle reported a position".into() });
+            self.emit(
+                now,
+                EventKind::PlanFailed {
+                    trigger: trigger.into(),
+                    reason: "no vehicle reported a position".into(),
+                },
+            );
             return;
         };
         let coords = self.doc.coordinates;
         self.fence = zones_as_fence(coords, &frame, &self.zones);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
-        let usable: Vec<usize> = (0..self.vehicles.len()).filter(|&i| self.vehicles[i].alive && self.vehicles[i].position.is_some()).collect();
-        let open: Vec<usize> = (0..self.targets.len()).filter(|&t| self.targets[t].visited.is_none()).collect();
+        let usable: Vec<usize> = (0..self.vehicles.len())
+            .filter(|&i| self.vehicles[i].alive && self.vehicles[i].position.is_some())
+            .collect();
+        let open: Vec<usize> = (0..self.targets.len())
+            .filter(|&t| self.targets[t].visited.is_none())
+            .collect();
         let position_local = |p: LatLonAlt| {
             let e = frame.to_enu(LatLonAlt::new(p.lat_deg, p.lon_deg, frame.origin().alt_m));
             Point::new(e.x, e.y)
@@ -383,7 +484,10 @@ impl Bridge {
                     let fv = &self.doc.vehicles[i];
                     Vehicle {
                         id: fv.id.clone(),
-                        start: self.vehicles[i].position.map(position_local).unwrap_or(Point::new(0.0, 0.0)),
+                        start: self.vehicles[i]
+                            .position
+                            .map(position_local)
+                            .unwrap_or(Point::new(0.0, 0.0)),
                         speed: fv.speed,
                         capabilities: fv.capabilities.clone(),
                     }
@@ -393,27 +497,55 @@ impl Bridge {
                 .iter()
                 .map(|&t| {
                     let w = &self.targets[t].waypoint;
-                    Waypoint { id: w.id.clone(), pos: raw_to_local(w.pos), kind: w.kind.clone() }
+                    Waypoint {
+                        id: w.id.clone(),
+                        pos: raw_to_local(w.pos),
+                        kind: w.kind.clone(),
+                    }
                 })
                 .collect(),
             zones: self
                 .zones
                 .iter()
                 .map(|z| {
-                    let vs: Vec<Point> = z.polygon.vertices().iter().map(|&p| raw_to_local(p)).collect();
-                    Zone { id: z.id.clone(), polygon: crate::geometry::Polygon::new(vs).unwrap_or_else(|_| z.polygon.clone()) }
+                    let vs: Vec<Point> = z
+                        .polygon
+                        .vertices()
+                        .iter()
+                        .map(|&p| raw_to_local(p))
+                        .collect();
+                    Zone {
+                        id: z.id.clone(),
+                        polygon: crate::geometry::Polygon::new(vs)
+                            .unwrap_or_else(|_| z.polygon.clone()),
+                    }
                 })
                 .collect(),
         };
         if scenario.vehicles.is_empty() {
-            self.emit(now, EventKind::PlanFailed { trigger: trigger.into(), reason: "no live vehicle with a position".into() });
+            self.emit(
+                now,
+                EventKind::PlanFailed {
+                    trigger: trigger.into(),
+                    reason: "no live vehicle with a position".into(),
+                },
+            );
             return;
         }
-        let options = PlanOptions { method: Method::Milp, costs: CostMethod::Dp };
+        let options = PlanOptions {
+            method: Method::Milp,
+            costs: CostMethod::Dp,
+        };
         let p = match plan::plan(&scenario, &options) {
             Ok(p) => p,
             Err(e) => {
-                self.emit(now, EventKind::PlanFailed { trigger: trigger.into(), reason: e.to_string() });
+                self.emit(
+                    now,
+                    EventKind::PlanFailed {
+                        trigger: trigger.into(),
+                        reason: e.to_string(),
+                    },
+                );
                 return;
             }
         };
@@ -426,12 +558,21 @@ impl Bridge {
         for (k, &i) in usable.iter().enumerate() {
             let vp = &p.vehicles[k];
             let start = scenario.vehicles[k].start;
-            let path = if vp.path.is_empty() { vec![start] } else { vp.path.clone() };
-            let targets: Vec<(usize, Point)> = vp.waypoints.iter().map(|&w| (open[w], scenario.waypoints[w].pos)).collect();
+            let path = if vp.path.is_empty() {
+                vec![start]
+            } else {
+                vp.path.clone()
+            };
+            let targets: Vec<(usize, Point)> = vp
+                .waypoints
+                .iter()
+                .map(|&w| (open[w], scenario.waypoints[w].pos))
+                .collect();
             let last = *path.last().unwrap_or(&start);
             let home = self.vehicles[i].home.unwrap_or(start);
             let way_home = plan::shortest_path(&scenario, last, home);
-            let ardupilot = self.vehicles[i].autopilot == Some(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
+            let ardupilot =
+                self.vehicles[i].autopilot == Some(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
             let spec = MissionSpec {
                 altitude_m: self.settings.altitude_m as f32,
                 on_finish: self.settings.on_finish,
@@ -439,7 +580,13 @@ impl Bridge {
                 takeoff: !self.vehicles[i].airborne,
             };
             let built = mission::build(&frame, &path, &targets, way_home.as_deref(), spec);
-            summary.push((self.vehicles[i].id.clone(), vp.waypoints.iter().map(|&w| scenario.waypoints[w].id.clone()).collect()));
+            summary.push((
+                self.vehicles[i].id.clone(),
+                vp.waypoints
+                    .iter()
+                    .map(|&w| scenario.waypoints[w].id.clone())
+                    .collect(),
+            ));
             let v = &mut self.vehicles[i];
             v.assigned = targets.iter().map(|(t, _)| *t).collect();
             v.mission = Some(built);
@@ -449,10 +596,23 @@ impl Bridge {
         let latency_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.emit(
             now,
-            EventKind::Plan { trigger: trigger.into(), vehicles: summary, mission_time: p.mission_time, objective: p.objective, solve_ms: p.stats.total_ms, latency_ms },
+            EventKind::Plan {
+                trigger: trigger.into(),
+                vehicles: summary,
+                mission_time: p.mission_time,
+                objective: p.objective,
+                solve_ms: p.stats.total_ms,
+                latency_ms,
+            },
         );
         if trigger != "startup" {
-            self.emit(now, EventKind::Replan { trigger: trigger.into(), latency_ms });
+            self.emit(
+                now,
+                EventKind::Replan {
+                    trigger: trigger.into(),
+                    latency_ms,
+                },
+            );
         }
     }
 
@@ -466,22 +626,52 @@ impl Bridge {
             Pending::Upload(kind) => {
                 let items = match kind {
                     MissionKind::Fence => self.fence.clone(),
-                    _ => v.mission.as_ref().map(|m| m.items.clone()).unwrap_or_default(),
+                    _ => v
+                        .mission
+                        .as_ref()
+                        .map(|m| m.items.clone())
+                        .unwrap_or_default(),
                 };
                 let n = items.len();
-                v.step = Step::Upload { engine: Upload::new(me, target, kind, items, retry, now), kind, started: now };
+                v.step = Step::Upload {
+                    engine: Upload::new(me, target, kind, items, retry, now),
+                    kind,
+                    started: now,
+                };
                 let vehicle = v.id.clone();
-                self.emit(now, EventKind::UploadStarted { vehicle, kind: kind.as_str(), items: n });
+                self.emit(
+                    now,
+                    EventKind::UploadStarted {
+                        vehicle,
+                        kind: kind.as_str(),
+                        items: n,
+                    },
+                );
             }
             Pending::Command(stage) => {
                 let first = v.mission.as_ref().map_or(0, |m| m.first_seq);
                 let (cmd, params) = match stage {
-                    Stage::Guided => (MavCmd::MAV_CMD_DO_SET_MODE, [1.0, MODE_GUIDED, 0.0, 0.0, 0.0, 0.0, 0.0]),
-                    Stage::Arm => (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-                    Stage::SetCurrent => (MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT, [f32::from(first), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-                    Stage::Start => (MavCmd::MAV_CMD_MISSION_START, [f32::from(first), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                    Stage::Guided => (
+                        MavCmd::MAV_CMD_DO_SET_MODE,
+                        [1.0, MODE_GUIDED, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    ),
+                    Stage::Arm => (
+                        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    ),
+                    Stage::SetCurrent => (
+                        MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
+                        [f32::from(first), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    ),
+                    Stage::Start => (
+                        MavCmd::MAV_CMD_MISSION_START,
+                        [f32::from(first), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    ),
                 };
-                v.step = Step::Command { call: CommandCall::new(me, target, cmd, params, retry, now), stage };
+                v.step = Step::Command {
+                    call: CommandCall::new(me, target, cmd, params, retry, now),
+                    stage,
+                };
             }
         }
     }
@@ -493,7 +683,11 @@ impl Bridge {
                 self.vehicles[i].stream = None;
             }
         }
-        while let Some(m) = self.vehicles[i].stream.as_mut().and_then(|c| c.poll_transmit()) {
+        while let Some(m) = self.vehicles[i]
+            .stream
+            .as_mut()
+            .and_then(|c| c.poll_transmit())
+        {
             self.out.push_back((self.vehicles[i].system, m));
         }
         loop {
@@ -522,27 +716,48 @@ impl Bridge {
         let v = &mut self.vehicles[i];
         let vehicle = v.id.clone();
         match &v.step {
-            Step::Upload { engine, kind, started } => {
+            Step::Upload {
+                engine,
+                kind,
+                started,
+            } => {
                 let (kind, started) = (*kind, *started);
-                let Some(outcome) = engine.outcome().cloned() else { return false };
+                let Some(outcome) = engine.outcome().cloned() else {
+                    return false;
+                };
                 match outcome {
                     Ok(_) => {
                         v.attempts = 0;
                         let latency_ms = (now - started).as_secs_f64() * 1e3;
-                        self.emit(now, EventKind::UploadDone { vehicle, kind: kind.as_str(), latency_ms });
+                        self.emit(
+                            now,
+                            EventKind::UploadDone {
+                                vehicle,
+                                kind: kind.as_str(),
+                                latency_ms,
+                            },
+                        );
                         let next = match kind {
-                            MissionKind::Mission if self.settings.upload_fence && !self.zones.is_empty() => Some(Pending::Upload(MissionKind::Fence)),
+                            MissionKind::Mission
+                                if self.settings.upload_fence && !self.zones.is_empty() =>
+                            {
+                                Some(Pending::Upload(MissionKind::Fence))
+                            }
                             _ => self.start_stage(i),
                         };
                         self.then(i, next, now);
                     }
-                    Err(e) => self.retry_or_fail(i, Pending::Upload(kind), e.to_string(), now, true),
+                    Err(e) => {
+                        self.retry_or_fail(i, Pending::Upload(kind), e.to_string(), now, true)
+                    }
                 }
                 true
             }
             Step::Command { call, stage } => {
                 let (stage, cmd) = (*stage, call.command());
-                let Some(outcome) = call.outcome() else { return false };
+                let Some(outcome) = call.outcome() else {
+                    return false;
+                };
                 match outcome {
                     CommandOutcome::Acked(MavResult::MAV_RESULT_ACCEPTED) => {
                         v.attempts = 0;
@@ -565,7 +780,13 @@ impl Bridge {
                         self.retry_or_fail(i, Pending::Command(stage), reason, now, false);
                     }
                     CommandOutcome::TimedOut => {
-                        self.retry_or_fail(i, Pending::Command(stage), format!("{cmd:?}: no COMMAND_ACK"), now, false);
+                        self.retry_or_fail(
+                            i,
+                            Pending::Command(stage),
+                            format!("{cmd:?}: no COMMAND_ACK"),
+                            now,
+                            false,
+                        );
                     }
                 }
                 true
@@ -589,7 +810,11 @@ impl Bridge {
         }
         // In flight a new mission must be pointed at its first item explicitly, or the autopilot
         // would go on at the old mission's index.
-        Some(Pending::Command(if self.vehicles[i].airborne { Stage::SetCurrent } else { Stage::Guided }))
+        Some(Pending::Command(if self.vehicles[i].airborne {
+            Stage::SetCurrent
+        } else {
+            Stage::Guided
+        }))
     }
 
     fn then(&mut self, i: usize, next: Option<Pending>, now: Instant) {
@@ -599,7 +824,14 @@ impl Bridge {
         }
     }
 
-    fn retry_or_fail(&mut self, i: usize, what: Pending, reason: String, now: Instant, upload: bool) {
+    fn retry_or_fail(
+        &mut self,
+        i: usize,
+        what: Pending,
+        reason: String,
+        now: Instant,
+        upload: bool,
+    ) {
         let v = &mut self.vehicles[i];
         v.attempts += 1;
         let attempt = v.attempts;
@@ -608,16 +840,37 @@ impl Bridge {
         if final_attempt {
             v.step = Step::Failed;
         } else {
-            v.step = Step::Backoff { until: now + BACKOFF * attempt, next: Box::new(what.clone()) };
+            v.step = Step::Backoff {
+                until: now + BACKOFF * attempt,
+                next: Box::new(what.clone()),
+            };
         }
         let kind = match what {
             Pending::Upload(k) => k.as_str(),
             Pending::Command(_) => "command",
         };
         if upload {
-            self.emit(now, EventKind::UploadFailed { vehicle, kind, reason, attempt, final_attempt });
+            self.emit(
+                now,
+                EventKind::UploadFailed {
+                    vehicle,
+                    kind,
+                    reason,
+                    attempt,
+                    final_attempt,
+                },
+            );
         } else {
-            self.emit(now, EventKind::CommandFailed { vehicle, command: kind.into(), result: reason, attempt, final_attempt });
+            self.emit(
+                now,
+                EventKind::CommandFailed {
+                    vehicle,
+                    command: kind.into(),
+                    result: reason,
+                    attempt,
+                    final_attempt,
+                },
+            );
         }
     }
 }
@@ -650,7 +903,10 @@ pub fn zones_as_fence(coords: Coordinates, frame: &LocalFrame, zones: &[Zone]) -
                             (g.lat_deg, g.lon_deg)
                         }
                     };
-                    (crate::geodesy::deg_to_e7(lat), crate::geodesy::deg_to_e7(lon))
+                    (
+                        crate::geodesy::deg_to_e7(lat),
+                        crate::geodesy::deg_to_e7(lon),
+                    )
                 })
                 .collect(),
             inclusion: false,

@@ -9,22 +9,76 @@ pub struct Event {
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum EventKind {
-    VehicleDiscovered { vehicle: String, system: u8, autopilot: String },
+    VehicleDiscovered {
+        vehicle: String,
+        system: u8,
+        autopilot: String,
+    },
     /// A system that is not in the fleet file (heard, ignored).
-    VehicleIgnored { system: u8 },
-    VehicleMissing { vehicle: String },
-    Plan { trigger: String, vehicles: Vec<(String, Vec<String>)>, mission_time: f64, objective: f64, solve_ms: f64, latency_ms: f64 },
-    PlanFailed { trigger: String, reason: String },
-    UploadStarted { vehicle: String, kind: &'static str, items: usize },
-    UploadDone { vehicle: String, kind: &'static str, latency_ms: f64 },
-    UploadFailed { vehicle: String, kind: &'static str, reason: String, attempt: u32, final_attempt: bool },
-    CommandFailed { vehicle: String, command: String, result: String, attempt: u32, final_attempt: bool },
-    MissionStarted { vehicle: String, first_seq: u16 },
-    TargetReached { vehicle: String, target: String },
-    VehicleLost { vehicle: String, unvisited: Vec<String> },
-    VehicleReturned { vehicle: String },
-    Replan { trigger: String, latency_ms: f64 },
-    AllTargetsVisited { mission_time: f64 },
+    VehicleIgnored {
+        system: u8,
+    },
+    VehicleMissing {
+        vehicle: String,
+    },
+    Plan {
+        trigger: String,
+        vehicles: Vec<(String, Vec<String>)>,
+        mission_time: f64,
+        objective: f64,
+        solve_ms: f64,
+        latency_ms: f64,
+    },
+    PlanFailed {
+        trigger: String,
+        reason: String,
+    },
+    UploadStarted {
+        vehicle: String,
+        kind: &'static str,
+        items: usize,
+    },
+    UploadDone {
+        vehicle: String,
+        kind: &'static str,
+        latency_ms: f64,
+    },
+    UploadFailed {
+        vehicle: String,
+        kind: &'static str,
+        reason: String,
+        attempt: u32,
+        final_attempt: bool,
+    },
+    CommandFailed {
+        vehicle: String,
+        command: String,
+        result: String,
+        attempt: u32,
+        final_attempt: bool,
+    },
+    MissionStarted {
+        vehicle: String,
+        first_seq: u16,
+    },
+    TargetReached {
+        vehicle: String,
+        target: String,
+    },
+    VehicleLost {
+        vehicle: String,
+        unvisited: Vec<String>,
+    },
+    VehicleReturned {
+        vehicle: String,
+    },
+    Replan {
+        trigger: String,
+        latency_ms: f64,
+    },
+    AllTargetsVisited {
+        mission_time: f64,
+    },
 }
 
 impl EventKind {

@@ -6,3 +6,4 @@
 pub mod core;
 pub mod events;
 pub mod mission;
+pub mod run;

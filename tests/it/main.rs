@@ -1,5 +1,6 @@
 //! One integration-test binary (ripgrep's layout): each module covers one part of the system.
 
+mod bridge;
 mod cli;
 mod configs;
 mod exhaustive;

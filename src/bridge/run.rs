@@ -1,0 +1,118 @@
+//! The bridge's I/O edge: opens the configured links, feeds every frame and deadline to the
+//! sans-IO [`Bridge`], routes each outbound message to the link its vehicle was heard on, and
+//! hands every event to the caller (the CLI writes them as JSON lines).
+
+use std::future::Future;
+use std::net::SocketAddr;
+
+use tokio::sync::{mpsc, oneshot};
+
+use super::core::Bridge;
+use super::events::Event;
+use crate::io::scenario_file::Document;
+use crate::link::{self, Identity, LinkEvent, LinkHandle};
+use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
+
+/// Why the bridge could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error("the configuration has no [bridge] table")]
+    NotAFleetFile,
+}
+
+/// What a finished run leaves behind.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// (target, vehicle, seconds after start).
+    pub visited: Vec<(String, String, f64)>,
+    pub all_visited: bool,
+}
+
+/// Runs the bridge until `shutdown` resolves or, with `until_done`, every target is visited.
+/// `ready` receives the links' local addresses once they are open (for tests binding port 0).
+pub async fn run(
+    doc: Document,
+    mut on_event: impl FnMut(&Event),
+    shutdown: impl Future<Output = ()>,
+    until_done: bool,
+    ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
+) -> Result<RunSummary, BridgeError> {
+    let mut bridge = Bridge::new(doc.clone(), tokio::time::Instant::now().into_std())
+        .ok_or(BridgeError::NotAFleetFile)?;
+    let settings = doc.bridge.clone().ok_or(BridgeError::NotAFleetFile)?;
+    let me = bridge.identity();
+    let (tx, mut events) = mpsc::unbounded_channel();
+    let identity = Identity {
+        system: me.system,
+        component: me.component,
+        heartbeat: Some(GCS_HEARTBEAT_PERIOD),
+    };
+    let links: Vec<LinkHandle> = settings
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, a)| link::spawn(i, a.clone(), identity, tx.clone()))
+        .collect();
+    drop(tx);
+    let mut ready = ready;
+    let mut opened = vec![false; links.len()];
+    tokio::pin!(shutdown);
+    loop {
+        let deadline = bridge.poll_timeout().map(tokio::time::Instant::from_std);
+        tokio::select! {
+            _ = &mut shutdown => break,
+            ev = events.recv() => match ev {
+                Some(LinkEvent::Frame { link, frame }) => {
+                    bridge.handle_frame(frame.system, frame.component, link, &frame.msg, tokio::time::Instant::now().into_std());
+                }
+                Some(LinkEvent::Opened { link }) => {
+                    opened[link] = true;
+                    if opened.iter().all(|o| *o) {
+                        if let Some(r) = ready.take() {
+                            let _ = r.send(links.iter().filter_map(|l| l.local_addr()).collect());
+                        }
+                    }
+                }
+                Some(LinkEvent::Error { link, error }) => {
+                    // The link task reopens itself; the fleet goes on on the other links.
+                    eprintln!("link {link}: {error} (reopening)");
+                }
+                None => break,
+            },
+            _ = sleep_until(deadline) => {
+                bridge.handle_timeout(tokio::time::Instant::now().into_std());
+            }
+        }
+        while let Some((system, msg)) = bridge.poll_transmit() {
+            match bridge.link_of(system) {
+                Some(l) => {
+                    links[l].send(Some(system), msg);
+                }
+                // Not heard yet: every link may carry it, each still routes by system id.
+                None => {
+                    for l in &links {
+                        l.send(Some(system), msg.clone());
+                    }
+                }
+            }
+        }
+        while let Some(e) = bridge.poll_event() {
+            on_event(&e);
+        }
+        // Queued messages still go out: a link drains its queue before it sees the close.
+        if until_done && bridge.is_done() {
+            break;
+        }
+    }
+    Ok(RunSummary {
+        visited: bridge.visited(),
+        all_visited: bridge.is_done(),
+    })
+}
+
+async fn sleep_until(t: Option<tokio::time::Instant>) {
+    match t {
+        Some(t) => tokio::time::sleep_until(t).await,
+        None => std::future::pending().await,
+    }
+}

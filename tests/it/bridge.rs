@@ -1,0 +1,271 @@
+//! The bridge against simulated vehicles over loopback UDP: plan, upload, start, fly, and
+//! replan when a vehicle goes silent.
+
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use mavfleet::bridge::events::{Event, EventKind};
+use mavfleet::bridge::run::run;
+use mavfleet::geodesy::{LatLonAlt, LocalFrame};
+use mavfleet::io::scenario_file::parse_document;
+use mavfleet::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
+use nalgebra::Vector3;
+use tokio::sync::{oneshot, watch};
+
+const ORIGIN: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
+
+fn fleet_file(n_vehicles: usize, targets: &[(f64, f64)], zones: &str) -> String {
+    let mut s = String::from(
+        r#"coordinates = "local"
+[origin]
+lat = -35.3632
+lon = 149.1652
+alt = 584.0
+[bridge]
+links = ["udpin:127.0.0.1:0"]
+system_id = 245
+heartbeat_timeout_s = 1.5
+startup_timeout_s = 10.0
+altitude_m = 20.0
+on_finish = "loiter"
+step_timeout_s = 0.3
+[planner]
+alpha = 0.1
+"#,
+    );
+    for v in 0..n_vehicles {
+        s += &format!(
+            "[[vehicle]]\nid = \"uav{}\"\nsystem_id = {}\nspeed = 10.0\n",
+            v + 1,
+            v + 1
+        );
+    }
+    for (k, (e, n)) in targets.iter().enumerate() {
+        s += &format!(
+            "[[waypoint]]\nid = \"t{}\"\npos = [{e:.1}, {n:.1}]\n",
+            k + 1
+        );
+    }
+    s + zones
+}
+
+struct Sims {
+    stop: watch::Sender<bool>,
+    controls: Vec<Arc<SimControl>>,
+    states: Vec<Arc<Mutex<Option<SimSnapshot>>>>,
+}
+
+fn start_sims(addr: std::net::SocketAddr, n: usize, ardupilot: bool, speedup: f64) -> Sims {
+    let frame = LocalFrame::new(ORIGIN);
+    let (stop, rx) = watch::channel(false);
+    let mut controls = Vec::new();
+    let mut states = Vec::new();
+    for v in 0..n {
+        // Homes 40 m apart along the west edge.
+        let home = frame.to_geodetic(Vector3::new(-50.0, 40.0 * v as f64, 0.0));
+        let mut cfg = SimConfig::new(
+            v as u8 + 1,
+            LatLonAlt::new(home.lat_deg, home.lon_deg, ORIGIN.alt_m),
+        );
+        cfg.speedup = speedup;
+        cfg.ardupilot = ardupilot;
+        let control = Arc::new(SimControl::default());
+        let state = Arc::new(Mutex::new(None));
+        controls.push(control.clone());
+        states.push(state.clone());
+        tokio::spawn(spawn_udp(
+            cfg,
+            SimLink {
+                connect: addr,
+                loss: 0.0,
+                seed: 7,
+            },
+            control,
+            state,
+            rx.clone(),
+        ));
+    }
+    Sims {
+        stop,
+        controls,
+        states,
+    }
+}
+
+fn names(events: &[Event]) -> Vec<&'static str> {
+    events.iter().map(|e| e.kind.name()).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_vehicles_fly_every_target_once_around_a_zone() {
+    let targets = [
+        (150.0, 0.0),
+        (150.0, 80.0),
+        (60.0, 120.0),
+        (200.0, 40.0),
+        (120.0, -40.0),
+    ];
+    let zone = "[[nfz]]\nid = \"z1\"\nrect = [80.0, 10.0, 110.0, 70.0]\n";
+    let doc = parse_document(
+        &fleet_file(3, &targets, zone),
+        std::path::Path::new("fleet.toml"),
+    )
+    .unwrap();
+    for ardupilot in [false, true] {
+        let (ready_tx, ready_rx) = oneshot::channel();
+        let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+        let sink = log.clone();
+        let bridge = tokio::spawn(run(
+            doc.clone(),
+            move |e| sink.lock().unwrap().push(e.clone()),
+            std::future::pending(),
+            true,
+            Some(ready_tx),
+        ));
+        let addr = ready_rx.await.unwrap()[0];
+        let sims = start_sims(addr, 3, ardupilot, 20.0);
+        let summary = tokio::time::timeout(Duration::from_secs(90), bridge)
+            .await
+            .expect("the bridge finishes")
+            .unwrap()
+            .unwrap();
+        let events = log.lock().unwrap().clone();
+        assert!(
+            summary.all_visited,
+            "ardupilot={ardupilot}: {:?}",
+            names(&events)
+        );
+        let mut visited: Vec<String> = summary.visited.iter().map(|(t, _, _)| t.clone()).collect();
+        visited.sort();
+        assert_eq!(
+            visited,
+            vec!["t1", "t2", "t3", "t4", "t5"],
+            "each target reached exactly once"
+        );
+        assert_eq!(
+            names(&events)
+                .iter()
+                .filter(|n| **n == "mission_started")
+                .count(),
+            3
+        );
+        // Every target appears in exactly one uploaded mission, and every leg avoids the zone.
+        let frame = LocalFrame::new(ORIGIN);
+        let zone = mavfleet::geometry::ObstacleSet::new(
+            vec![mavfleet::geometry::Polygon::rect(80.0, 10.0, 110.0, 70.0).unwrap()],
+            0.0,
+            0.3,
+        );
+        let mut target_hits = vec![0; targets.len()];
+        for s in &sims.states {
+            let snap = s.lock().unwrap().clone().unwrap();
+            let pts: Vec<mavfleet::geometry::Point> = snap
+                .mission
+                .iter()
+                .filter(|it| it.command == 16 && it.seq > 0 && (it.x != 0 || it.y != 0))
+                .map(|it| {
+                    let e = frame.to_enu(LatLonAlt::new(
+                        it.x as f64 / 1e7,
+                        it.y as f64 / 1e7,
+                        ORIGIN.alt_m,
+                    ));
+                    mavfleet::geometry::Point::new(e.x, e.y)
+                })
+                .collect();
+            for w in pts.windows(2) {
+                assert!(
+                    zone.segment_is_free(w[0], w[1]) || (w[0] - w[1]).norm() < 0.5,
+                    "leg {w:?} crosses the zone"
+                );
+            }
+            for p in &pts {
+                for (k, t) in targets.iter().enumerate() {
+                    if (p.x - t.0).abs() < 0.05 && (p.y - t.1).abs() < 0.05 {
+                        target_hits[k] += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(target_hits, vec![1; targets.len()], "ardupilot={ardupilot}");
+        let _ = sims.stop.send(true);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
+    let targets: Vec<(f64, f64)> = (0..6)
+        .map(|k| (300.0 + 40.0 * (k % 3) as f64, 60.0 * (k / 3) as f64))
+        .collect();
+    let doc = parse_document(
+        &fleet_file(3, &targets, ""),
+        std::path::Path::new("fleet.toml"),
+    )
+    .unwrap();
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let (lose_tx, lose_rx) = std::sync::mpsc::channel::<()>();
+    let bridge = tokio::spawn(run(
+        doc,
+        move |e| {
+            if matches!(e.kind, EventKind::MissionStarted { .. }) {
+                let _ = lose_tx.send(());
+            }
+            sink.lock().unwrap().push(e.clone());
+        },
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx.await.unwrap()[0];
+    let sims = start_sims(addr, 3, false, 10.0);
+    // Silence vehicle 2 once all three missions have started (mid-mission: the targets are 350 m away).
+    let controls = sims.controls.clone();
+    tokio::task::spawn_blocking(move || {
+        for _ in 0..3 {
+            lose_rx.recv().unwrap();
+        }
+        controls[1].silent.store(true, Ordering::Relaxed);
+    });
+    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
+        .await
+        .expect("finishes")
+        .unwrap()
+        .unwrap();
+    let events = log.lock().unwrap().clone();
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert!(
+        summary.visited.iter().all(|(_, v, _)| v != "uav2"),
+        "the lost vehicle visited nothing: {:?}",
+        summary.visited
+    );
+    let lost = events
+        .iter()
+        .position(
+            |e| matches!(&e.kind, EventKind::VehicleLost { vehicle, .. } if vehicle == "uav2"),
+        )
+        .expect("loss detected");
+    let replan = events
+        .iter()
+        .position(|e| matches!(&e.kind, EventKind::Replan { .. }))
+        .expect("replanned");
+    assert!(replan > lost);
+    // The replan gives every unvisited target to exactly one survivor.
+    let EventKind::Plan { vehicles, .. } = &events[replan - 1].kind else {
+        panic!("{:?}", events[replan - 1])
+    };
+    let mut given: Vec<&String> = vehicles.iter().flat_map(|(_, t)| t).collect();
+    given.sort();
+    let before = given.len();
+    given.dedup();
+    assert_eq!(given.len(), before, "no target twice");
+    assert!(vehicles.iter().all(|(v, _)| v != "uav2"));
+    let lost_at = events[lost].t;
+    let replanned_at = events[replan].t;
+    assert!(
+        replanned_at - lost_at < 2.0,
+        "replan within 2 s of the loss"
+    );
+    let _ = sims.stop.send(true);
+}
