@@ -79,6 +79,11 @@ pub enum EventKind {
     AllTargetsVisited {
         mission_time: f64,
     },
+    /// A link failed and is being reopened.
+    LinkError {
+        link: usize,
+        error: String,
+    },
 }
 
 impl EventKind {
@@ -99,6 +104,7 @@ impl EventKind {
             EventKind::VehicleReturned { .. } => "vehicle_returned",
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",
+            EventKind::LinkError { .. } => "link_error",
         }
     }
 }

@@ -8,7 +8,7 @@ use std::net::SocketAddr;
 use tokio::sync::{mpsc, oneshot};
 
 use super::core::Bridge;
-use super::events::Event;
+use super::events::{Event, EventKind};
 use crate::io::scenario_file::Document;
 use crate::link::{self, Identity, LinkEvent, LinkHandle};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
@@ -55,6 +55,7 @@ pub async fn run(
         .collect();
     drop(tx);
     let mut ready = ready;
+    let started = tokio::time::Instant::now();
     let mut opened = vec![false; links.len()];
     tokio::pin!(shutdown);
     loop {
@@ -75,7 +76,8 @@ pub async fn run(
                 }
                 Some(LinkEvent::Error { link, error }) => {
                     // The link task reopens itself; the fleet goes on on the other links.
-                    eprintln!("link {link}: {error} (reopening)");
+                    let t = started.elapsed().as_secs_f64();
+                    on_event(&Event { t, kind: EventKind::LinkError { link, error } });
                 }
                 None => break,
             },

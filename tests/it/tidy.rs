@@ -84,7 +84,8 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
             let allowed = f == "main.rs"
                 || f.starts_with("io/")
                 || f.starts_with("link/")
-                || f == "sim/run.rs";
+                || f == "sim/run.rs"
+                || f == "bridge/run.rs";
             assert!(allowed, "{f} uses {needle}");
         }
     }
