@@ -5,6 +5,7 @@
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
 pub mod bench;
 pub mod bridge;
+pub mod demo;
 pub mod geodesy;
 pub mod geometry;
 pub mod io;

@@ -43,10 +43,22 @@ enum Command {
         #[arg(long, value_name = "OUT.svg")]
         svg: Option<PathBuf>,
     },
-    /// Plan the embedded 6x12 scenario with the MILP and the greedy baseline, and draw it.
+    /// The whole system: the bridge flies the embedded 6x12 scenario with six simulated
+    /// vehicles over loopback UDP, loses one mid-mission, replans, and draws the flown tracks.
     Demo {
         #[arg(long, value_name = "OUT.svg", default_value = "demo.svg")]
         svg: PathBuf,
+        /// Write the bridge's events as JSON lines.
+        #[arg(long, value_name = "FILE")]
+        events: Option<PathBuf>,
+    },
+    /// Run the bridge on a fleet file until Ctrl-C.
+    Bridge {
+        #[arg(long, value_name = "FLEET.toml")]
+        config: PathBuf,
+        /// Write every event as a JSON line.
+        #[arg(long, value_name = "FILE")]
+        events: Option<PathBuf>,
     },
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
     Sim {
@@ -155,7 +167,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Demo { svg: out } => {
+        Command::Demo { svg: out, events } => {
             let path = Path::new("configs/paper_6x12.toml (embedded)");
             let s =
                 scenario_file::parse(DEMO_SCENARIO, path).map_err(|e| InputError(e.to_string()))?;
@@ -176,22 +188,107 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 path,
             )?;
             println!(
-                "MILP allocation ({} vehicles, {} waypoints, {} zones):",
-                s.vehicles.len(),
-                s.waypoints.len(),
-                s.zones.len()
-            );
-            print!("{}", report::summary(&s, &milp));
-            println!("\ngreedy baseline:");
-            print!("{}", report::summary(&s, &greedy));
-            println!(
-                "\nMILP J {:.3} vs greedy J {:.3}: greedy is {:.1}% worse",
+                "offline plan of the 6x12 scenario: MILP J {:.3} ({} columns, {:.1} ms) vs greedy J {:.3} ({:+.1}%)",
                 milp.objective,
+                milp.stats.columns,
+                milp.stats.total_ms,
                 greedy.objective,
                 100.0 * (greedy.objective - milp.objective) / milp.objective
             );
-            write(&out, &svg::render(&s, &milp, &plan::obstacles(&s)))?;
-            println!("wrote {}", out.display());
+            let opts = mavfleet::demo::DemoOptions::default();
+            println!(
+                "flying it: 6 simulated ArduPilot-like vehicles over loopback UDP, scale {} m, {} m/s, speed-up {}x; {} goes silent after {} targets\n",
+                opts.scale,
+                opts.speed_m_s,
+                opts.speedup,
+                opts.lose.as_ref().map_or("none", |l| l.0.as_str()),
+                opts.lose.as_ref().map_or(0, |l| l.1)
+            );
+            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            let report = rt
+                .block_on(mavfleet::demo::run(&s, opts))
+                .context("running the demo")?;
+            for e in &report.events {
+                println!("{}", mavfleet::io::events::summary_line(e));
+            }
+            if let Some(file) = events {
+                let lines: Vec<String> = report
+                    .events
+                    .iter()
+                    .map(mavfleet::io::events::to_json_line)
+                    .collect();
+                write(&file, &(lines.join("\n") + "\n"))?;
+            }
+            let visited: Vec<(String, String)> = report
+                .events
+                .iter()
+                .filter_map(|e| match &e.kind {
+                    mavfleet::bridge::events::EventKind::TargetReached { vehicle, target } => {
+                        Some((target.clone(), vehicle.clone()))
+                    }
+                    _ => None,
+                })
+                .collect();
+            let title = format!(
+                "mavfleet demo: {} of {} targets visited{}",
+                visited.len(),
+                report.scenario.waypoints.len(),
+                report.lost.as_ref().map_or(String::new(), |(v, _)| format!(
+                    ", {v} lost and its targets re-allocated"
+                ))
+            );
+            write(
+                &out,
+                &svg::render_tracks(
+                    &report.scenario,
+                    &report.tracks,
+                    report.lost.as_ref(),
+                    &visited,
+                    &title,
+                ),
+            )?;
+            println!("\n{title}\nwrote {}", out.display());
+            if report.all_visited {
+                Ok(())
+            } else {
+                anyhow::bail!("the demo ended before every target was visited")
+            }
+        }
+        Command::Bridge { config, events } => {
+            let doc =
+                scenario_file::load_document(&config).map_err(|e| InputError(e.to_string()))?;
+            if doc.bridge.is_none() {
+                return Err(InputError(format!(
+                    "{}: a fleet file needs a [bridge] table",
+                    config.display()
+                ))
+                .into());
+            }
+            let mut log = match &events {
+                Some(p) => Some(
+                    std::fs::File::create(p)
+                        .with_context(|| format!("creating {}", p.display()))?,
+                ),
+                None => None,
+            };
+            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            let summary = rt.block_on(mavfleet::bridge::run::run(
+                doc,
+                move |e| {
+                    println!("{}", mavfleet::io::events::summary_line(e));
+                    if let Some(f) = log.as_mut() {
+                        use std::io::Write;
+                        // A full disk must not stop the fleet: the event still went to stdout.
+                        let _ = writeln!(f, "{}", mavfleet::io::events::to_json_line(e));
+                    }
+                },
+                async {
+                    let _ = tokio::signal::ctrl_c().await;
+                },
+                false,
+                None,
+            ))?;
+            println!("stopped: {} targets visited", summary.visited.len());
             Ok(())
         }
         Command::Sim {

@@ -237,3 +237,147 @@ fn esc(s: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
 }
+
+/// The demo's picture: zones, each vehicle's flown track in its colour, targets (with the
+/// vehicle that reached them), and where the lost vehicle went silent.
+pub fn render_tracks(
+    scenario: &Scenario,
+    tracks: &[(String, Vec<Point>)],
+    lost: Option<&(String, Point)>,
+    visited: &[(String, String)],
+    title: &str,
+) -> String {
+    let mut pts: Vec<Point> = scenario.vehicles.iter().map(|v| v.start).collect();
+    pts.extend(scenario.waypoints.iter().map(|w| w.pos));
+    pts.extend(
+        scenario
+            .zones
+            .iter()
+            .flat_map(|z| z.polygon.vertices().iter().copied()),
+    );
+    pts.extend(tracks.iter().flat_map(|(_, t)| t.iter().copied()));
+    let (mut lo, mut hi) = (pts[0], pts[0]);
+    for p in &pts {
+        lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    let span = (hi.x - lo.x).max(hi.y - lo.y).max(1e-9);
+    let pad = 0.06 * span;
+    let w_px = 720.0;
+    let scale = w_px / (hi.x - lo.x + 2.0 * pad).max(span * 0.2);
+    let h_px = (hi.y - lo.y + 2.0 * pad) * scale + 40.0;
+    let tx = |p: Point| {
+        (
+            (p.x - lo.x + pad) * scale,
+            (hi.y + pad - p.y) * scale + 40.0,
+        )
+    };
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{:.0}" font-family="sans-serif" font-size="12">"#,
+        w_px + 300.0,
+        h_px.max(300.0)
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="10" y="22" font-size="15">{}</text>"#,
+        esc(title)
+    );
+    for z in &scenario.zones {
+        let d: Vec<String> = z
+            .polygon
+            .vertices()
+            .iter()
+            .map(|&p| tx(p))
+            .map(|(x, y)| format!("{x:.1},{y:.1}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            r##"<polygon points="{}" fill="#c8c8c8" stroke="#555555"/>"##,
+            d.join(" ")
+        );
+    }
+    for (i, (_, t)) in tracks.iter().enumerate() {
+        if t.len() < 2 {
+            continue;
+        }
+        let d: Vec<String> = t
+            .iter()
+            .map(|&p| tx(p))
+            .map(|(x, y)| format!("{x:.1},{y:.1}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2"/>"#,
+            d.join(" "),
+            PALETTE[i % PALETTE.len()]
+        );
+    }
+    for w in &scenario.waypoints {
+        let (x, y) = tx(w.pos);
+        let by = visited
+            .iter()
+            .find(|(t, _)| t == &w.id)
+            .map_or("not reached", |(_, v)| v.as_str());
+        let _ = writeln!(
+            s,
+            r#"<path d="M{:.1},{:.1}L{:.1},{:.1}M{:.1},{:.1}L{:.1},{:.1}" stroke="black" stroke-width="2.5"/>"#,
+            x - 6.0,
+            y - 6.0,
+            x + 6.0,
+            y + 6.0,
+            x - 6.0,
+            y + 6.0,
+            x + 6.0,
+            y - 6.0
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}">{} ({})</text>"#,
+            x + 8.0,
+            y - 6.0,
+            esc(&w.id),
+            esc(by)
+        );
+    }
+    for (i, v) in scenario.vehicles.iter().enumerate() {
+        let (x, y) = tx(v.start);
+        let _ = writeln!(
+            s,
+            r#"<circle cx="{x:.1}" cy="{y:.1}" r="7" fill="{}" stroke="black"/>"#,
+            PALETTE[i % PALETTE.len()]
+        );
+    }
+    if let Some((id, p)) = lost {
+        let (x, y) = tx(*p);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="11" fill="none" stroke="#d00" stroke-width="3"/><text x="{:.1}" y="{:.1}" fill="#d00">{} lost here</text>"##,
+            x + 13.0,
+            y + 4.0,
+            esc(id)
+        );
+    }
+    let lx = w_px + 70.0;
+    let _ = writeln!(
+        s,
+        r#"<text x="{lx}" y="50" font-weight="bold">flown tracks</text>"#
+    );
+    for (i, (id, _)) in tracks.iter().enumerate() {
+        let ly = 68.0 + 18.0 * i as f64;
+        let _ = writeln!(
+            s,
+            r#"<line x1="{lx}" y1="{:.0}" x2="{:.0}" y2="{:.0}" stroke="{}" stroke-width="3"/><text x="{:.0}" y="{ly}">{}</text>"#,
+            ly - 4.0,
+            lx + 20.0,
+            ly - 4.0,
+            PALETTE[i % PALETTE.len()],
+            lx + 26.0,
+            esc(id)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}

@@ -85,7 +85,8 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
                 || f.starts_with("io/")
                 || f.starts_with("link/")
                 || f == "sim/run.rs"
-                || f == "bridge/run.rs";
+                || f == "bridge/run.rs"
+                || f == "demo.rs";
             assert!(allowed, "{f} uses {needle}");
         }
     }

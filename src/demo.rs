@@ -1,0 +1,244 @@
+//! `mavfleet demo`: the whole system on one machine. Six simulated vehicles (real MAVLink over
+//! loopback UDP) and the bridge fly the embedded 6x12 scenario, scaled to hundreds of metres
+//! around a default origin and sped up; one vehicle goes silent mid-mission, the bridge
+//! re-allocates its unvisited targets, and the run ends when every target is visited. An I/O
+//! edge like the binaries: it owns sockets, tasks and the clock.
+
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use nalgebra::Vector3;
+use tokio::sync::{oneshot, watch};
+
+use crate::bridge::events::{Event, EventKind};
+use crate::geodesy::{LatLonAlt, LocalFrame};
+use crate::geometry::{Point, Polygon};
+use crate::io::scenario_file::{Coordinates, Document};
+use crate::link::LinkAddress;
+use crate::scenario::{BridgeSettings, FleetVehicle, OnFinish, Scenario, Waypoint, Zone};
+use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
+
+/// ArduPilot's default SITL home (CMAC, Canberra).
+pub const DEMO_ORIGIN: LatLonAlt = LatLonAlt::new(-35.363_261, 149.165_230, 584.0);
+
+/// Knobs of the demo, with the defaults the CLI uses.
+#[derive(Debug, Clone)]
+pub struct DemoOptions {
+    /// Metres per scenario unit.
+    pub scale: f64,
+    pub speed_m_s: f64,
+    pub speedup: f64,
+    /// Vehicle to silence, after this many targets have been reached.
+    pub lose: Option<(String, usize)>,
+    /// Hard limit on the run (real seconds).
+    pub timeout: Duration,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        Self {
+            scale: 25.0,
+            speed_m_s: 10.0,
+            speedup: 25.0,
+            lose: Some(("multi1".into(), 3)),
+            timeout: Duration::from_secs(180),
+        }
+    }
+}
+
+/// What happened, for the timeline and the picture.
+pub struct DemoReport {
+    pub scenario: Scenario,
+    pub events: Vec<Event>,
+    /// Per vehicle: sampled positions (local frame).
+    pub tracks: Vec<(String, Vec<Point>)>,
+    /// The silenced vehicle and where it was then.
+    pub lost: Option<(String, Point)>,
+    pub all_visited: bool,
+}
+
+fn scaled(s: &Scenario, k: f64) -> Scenario {
+    let p = |q: Point| q * k;
+    Scenario {
+        planner: s.planner.clone(),
+        vehicles: s
+            .vehicles
+            .iter()
+            .map(|v| crate::scenario::Vehicle {
+                start: p(v.start),
+                ..v.clone()
+            })
+            .collect(),
+        waypoints: s
+            .waypoints
+            .iter()
+            .map(|w| Waypoint {
+                pos: p(w.pos),
+                ..w.clone()
+            })
+            .collect(),
+        zones: s
+            .zones
+            .iter()
+            .map(|z| Zone {
+                id: z.id.clone(),
+                polygon: Polygon::new(z.polygon.vertices().iter().map(|&v| p(v)).collect())
+                    .unwrap_or_else(|_| z.polygon.clone()),
+            })
+            .collect(),
+    }
+}
+
+/// Runs the demo on `scenario` (local coordinates, as in configs/paper_6x12.toml).
+pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<DemoReport> {
+    let s = scaled(scenario, opts.scale);
+    let frame = LocalFrame::new(DEMO_ORIGIN);
+    let mut planner = s.planner.clone();
+    // Missions are a few hundred metres long: the paper-scale time limit is ample.
+    planner.time_limit_s = planner.time_limit_s.min(10.0);
+    let doc = Document {
+        planner,
+        coordinates: Coordinates::Local,
+        origin: Some(DEMO_ORIGIN),
+        bridge: Some(BridgeSettings {
+            links: vec![LinkAddress::UdpIn(([127, 0, 0, 1], 0).into())],
+            system_id: crate::scenario::DEFAULT_BRIDGE_SYSTEM_ID,
+            heartbeat_timeout_s: 1.5,
+            startup_timeout_s: 10.0,
+            altitude_m: 30.0,
+            on_finish: OnFinish::Rtl,
+            start: true,
+            upload_fence: true,
+            step_timeout_s: 0.5,
+            retries: 5,
+            target_type: None,
+        }),
+        vehicles: s
+            .vehicles
+            .iter()
+            .enumerate()
+            .map(|(i, v)| FleetVehicle {
+                id: v.id.clone(),
+                system_id: Some(i as u8 + 1),
+                start: None,
+                speed: opts.speed_m_s,
+                capabilities: v.capabilities.clone(),
+            })
+            .collect(),
+        waypoints: s.waypoints.clone(),
+        zones: s.zones.clone(),
+    };
+
+    let events: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let controls: Vec<Arc<SimControl>> = s
+        .vehicles
+        .iter()
+        .map(|_| Arc::new(SimControl::default()))
+        .collect();
+    let states: Vec<Arc<Mutex<Option<SimSnapshot>>>> =
+        s.vehicles.iter().map(|_| Arc::default()).collect();
+    let lose_index = opts
+        .lose
+        .as_ref()
+        .and_then(|(id, _)| s.vehicles.iter().position(|v| &v.id == id));
+    let lost_at: Arc<Mutex<Option<Point>>> = Arc::default();
+
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let sink = events.clone();
+    let (ctl, st, lost) = (controls.clone(), states.clone(), lost_at.clone());
+    let lose_after = opts.lose.as_ref().map_or(usize::MAX, |(_, n)| *n);
+    let mut reached = 0;
+    let on_event = move |e: &Event| {
+        if matches!(e.kind, EventKind::TargetReached { .. }) {
+            reached += 1;
+            if let (true, Some(i)) = (reached == lose_after, lose_index) {
+                ctl[i].silent.store(true, Ordering::Relaxed);
+                if let Some(snap) = st[i].lock().ok().and_then(|s| s.clone()) {
+                    if let Ok(mut l) = lost.lock() {
+                        *l = Some(Point::new(snap.position_enu[0], snap.position_enu[1]));
+                    }
+                }
+            }
+        }
+        if let Ok(mut v) = sink.lock() {
+            v.push(e.clone());
+        }
+    };
+    let bridge = tokio::spawn(crate::bridge::run::run(
+        doc,
+        on_event,
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx
+        .await
+        .map_err(|_| std::io::Error::other("the bridge did not open its link"))?[0];
+
+    let (stop, stop_rx) = watch::channel(false);
+    for (i, v) in s.vehicles.iter().enumerate() {
+        let home = frame.to_geodetic(Vector3::new(v.start.x, v.start.y, 0.0));
+        let mut cfg = SimConfig::new(
+            i as u8 + 1,
+            LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
+        );
+        cfg.speed_m_s = opts.speed_m_s;
+        cfg.speedup = opts.speedup;
+        cfg.ardupilot = true;
+        tokio::spawn(spawn_udp(
+            cfg,
+            SimLink {
+                connect: addr,
+                loss: 0.0,
+                seed: 1,
+            },
+            controls[i].clone(),
+            states[i].clone(),
+            stop_rx.clone(),
+        ));
+    }
+
+    // Sample the simulated positions for the picture (the sims' homes differ: shift to the frame).
+    let offsets: Vec<Point> = s.vehicles.iter().map(|v| v.start).collect();
+    let mut tracks: Vec<Vec<Point>> = vec![Vec::new(); s.vehicles.len()];
+    let summary = tokio::time::timeout(opts.timeout, async {
+        let mut bridge = bridge;
+        let mut tick = tokio::time::interval(Duration::from_millis(50));
+        loop {
+            tokio::select! {
+                r = &mut bridge => return r,
+                _ = tick.tick() => {
+                    for (i, st) in states.iter().enumerate() {
+                        if controls[i].silent.load(Ordering::Relaxed) {
+                            continue;
+                        }
+                        if let Some(snap) = st.lock().ok().and_then(|s| s.clone()) {
+                            tracks[i].push(offsets[i] + Point::new(snap.position_enu[0], snap.position_enu[1]));
+                        }
+                    }
+                }
+            }
+        }
+    })
+    .await;
+    let _ = stop.send(true);
+    let all_visited = matches!(&summary, Ok(Ok(Ok(r))) if r.all_visited);
+    let lost = lose_index.and_then(|i| {
+        let at = lost_at.lock().ok().and_then(|l| *l).map(|p| offsets[i] + p);
+        at.map(|p| (s.vehicles[i].id.clone(), p))
+    });
+    let events = events.lock().map(|e| e.clone()).unwrap_or_default();
+    Ok(DemoReport {
+        tracks: s
+            .vehicles
+            .iter()
+            .map(|v| v.id.clone())
+            .zip(tracks)
+            .collect(),
+        scenario: s,
+        events,
+        lost,
+        all_visited,
+    })
+}

@@ -1,0 +1,190 @@
+//! The bridge's event log as JSON lines (one object per decision, with `t` in seconds and
+//! `event` naming it), and the one-line human summary printed beside it.
+
+use serde_json::{json, Value};
+
+use crate::bridge::events::{Event, EventKind};
+
+/// One JSON line (without the newline).
+pub fn to_json_line(e: &Event) -> String {
+    let mut v = match &e.kind {
+        EventKind::VehicleDiscovered {
+            vehicle,
+            system,
+            autopilot,
+        } => json!({"vehicle": vehicle, "system_id": system, "autopilot": autopilot}),
+        EventKind::VehicleIgnored { system } => json!({"system_id": system}),
+        EventKind::VehicleMissing { vehicle } => json!({"vehicle": vehicle}),
+        EventKind::Plan {
+            trigger,
+            vehicles,
+            mission_time,
+            objective,
+            solve_ms,
+            latency_ms,
+        } => json!({
+            "trigger": trigger,
+            "assignments": vehicles.iter().map(|(v, t)| json!({"vehicle": v, "targets": t})).collect::<Vec<_>>(),
+            "mission_time": mission_time, "objective": objective, "solve_ms": solve_ms, "latency_ms": latency_ms,
+        }),
+        EventKind::PlanFailed { trigger, reason } => json!({"trigger": trigger, "reason": reason}),
+        EventKind::UploadStarted {
+            vehicle,
+            kind,
+            items,
+        } => json!({"vehicle": vehicle, "mission_type": kind, "items": items}),
+        EventKind::UploadDone {
+            vehicle,
+            kind,
+            latency_ms,
+        } => json!({"vehicle": vehicle, "mission_type": kind, "latency_ms": latency_ms}),
+        EventKind::UploadFailed {
+            vehicle,
+            kind,
+            reason,
+            attempt,
+            final_attempt,
+        } => {
+            json!({"vehicle": vehicle, "mission_type": kind, "reason": reason, "attempt": attempt, "final": final_attempt})
+        }
+        EventKind::CommandFailed {
+            vehicle,
+            command,
+            result,
+            attempt,
+            final_attempt,
+        } => {
+            json!({"vehicle": vehicle, "command": command, "result": result, "attempt": attempt, "final": final_attempt})
+        }
+        EventKind::MissionStarted { vehicle, first_seq } => {
+            json!({"vehicle": vehicle, "first_seq": first_seq})
+        }
+        EventKind::TargetReached { vehicle, target } => {
+            json!({"vehicle": vehicle, "target": target})
+        }
+        EventKind::VehicleLost { vehicle, unvisited } => {
+            json!({"vehicle": vehicle, "unvisited": unvisited})
+        }
+        EventKind::VehicleReturned { vehicle } => json!({"vehicle": vehicle}),
+        EventKind::Replan {
+            trigger,
+            latency_ms,
+        } => json!({"trigger": trigger, "latency_ms": latency_ms}),
+        EventKind::AllTargetsVisited { mission_time } => json!({"mission_time": mission_time}),
+        EventKind::LinkError { link, error } => json!({"link": link, "error": error}),
+    };
+    if let Value::Object(m) = &mut v {
+        m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
+        m.insert("event".into(), json!(e.kind.name()));
+    }
+    v.to_string()
+}
+
+/// A short line for people.
+pub fn summary_line(e: &Event) -> String {
+    let what = match &e.kind {
+        EventKind::VehicleDiscovered {
+            vehicle,
+            system,
+            autopilot,
+        } => format!("{vehicle} (system {system}, {autopilot})"),
+        EventKind::VehicleIgnored { system } => format!("system {system} is not in the fleet file"),
+        EventKind::VehicleMissing { vehicle } => {
+            format!("{vehicle} did not report a position in time; planning without it")
+        }
+        EventKind::Plan {
+            trigger,
+            vehicles,
+            mission_time,
+            latency_ms,
+            ..
+        } => {
+            let a: Vec<String> = vehicles
+                .iter()
+                .map(|(v, t)| {
+                    format!(
+                        "{v}: {}",
+                        if t.is_empty() {
+                            "-".into()
+                        } else {
+                            t.join(",")
+                        }
+                    )
+                })
+                .collect();
+            format!("[{trigger}] est. mission time {mission_time:.1} s, planned in {latency_ms:.1} ms; {}", a.join("  "))
+        }
+        EventKind::PlanFailed { trigger, reason } => format!("[{trigger}] {reason}"),
+        EventKind::UploadStarted {
+            vehicle,
+            kind,
+            items,
+        } => format!("{vehicle}: {kind} of {items} items"),
+        EventKind::UploadDone {
+            vehicle,
+            kind,
+            latency_ms,
+        } => format!("{vehicle}: {kind} accepted after {latency_ms:.0} ms"),
+        EventKind::UploadFailed {
+            vehicle,
+            kind,
+            reason,
+            attempt,
+            final_attempt,
+        } => {
+            format!(
+                "{vehicle}: {kind} attempt {attempt} failed: {reason}{}",
+                if *final_attempt { " (giving up)" } else { "" }
+            )
+        }
+        EventKind::CommandFailed {
+            vehicle,
+            result,
+            attempt,
+            final_attempt,
+            ..
+        } => {
+            format!(
+                "{vehicle}: attempt {attempt}: {result}{}",
+                if *final_attempt { " (giving up)" } else { "" }
+            )
+        }
+        EventKind::MissionStarted { vehicle, first_seq } => {
+            format!("{vehicle} from item {first_seq}")
+        }
+        EventKind::TargetReached { vehicle, target } => format!("{target} by {vehicle}"),
+        EventKind::VehicleLost { vehicle, unvisited } => {
+            format!("{vehicle}; unvisited: {}", unvisited.join(","))
+        }
+        EventKind::VehicleReturned { vehicle } => vehicle.clone(),
+        EventKind::Replan {
+            trigger,
+            latency_ms,
+        } => format!("{trigger} in {latency_ms:.1} ms"),
+        EventKind::AllTargetsVisited { mission_time } => format!("after {mission_time:.1} s"),
+        EventKind::LinkError { link, error } => format!("link {link}: {error} (reopening)"),
+    };
+    format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_lines_carry_time_name_and_fields() {
+        let e = Event {
+            t: 1.23456,
+            kind: EventKind::TargetReached {
+                vehicle: "uav1".into(),
+                target: "t3".into(),
+            },
+        };
+        let v: Value = serde_json::from_str(&to_json_line(&e)).unwrap();
+        assert_eq!(v["event"], "target_reached");
+        assert_eq!(v["t"], 1.235);
+        assert_eq!(v["vehicle"], "uav1");
+        assert_eq!(v["target"], "t3");
+        assert!(summary_line(&e).contains("t3 by uav1"));
+    }
+}
