@@ -269,3 +269,34 @@ async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
     );
     let _ = sims.stop.send(true);
 }
+
+/// The README's main job: the demo flies all 12 targets, losing one vehicle on the way.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_demo_visits_every_target_despite_the_lost_vehicle() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/paper_6x12.toml"
+    ))
+    .unwrap();
+    let s =
+        mavfleet::io::scenario_file::parse(&text, std::path::Path::new("paper_6x12.toml")).unwrap();
+    let report = mavfleet::demo::run(&s, mavfleet::demo::DemoOptions::default())
+        .await
+        .unwrap();
+    let kinds = names(&report.events);
+    assert!(report.all_visited, "{kinds:?}");
+    assert!(
+        kinds.contains(&"vehicle_lost") && kinds.contains(&"replan"),
+        "{kinds:?}"
+    );
+    let reached: Vec<&String> = report
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::TargetReached { vehicle, .. } => Some(vehicle),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(reached.len(), 12, "every target once");
+    assert!(report.lost.is_some());
+}

@@ -269,3 +269,24 @@ rect = [58.0, 40.0, 60.0, 60.0]
 "#;
     assert_rejected(&walled, &["waypoint 'trapped'", "unreachable"]);
 }
+
+#[test]
+fn bridge_rejects_bad_fleet_files_with_exit_2_before_opening_links() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_scenario(dir.path(), BASE);
+    let out = mavfleet(&["bridge", "--config", p.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("[bridge] table"));
+    let bad = BASE.replace(
+        "[planner]",
+        "[bridge]\nlinks = [\"udpin:0.0.0.0:99999\"]\n[planner]",
+    );
+    let p = write_scenario(dir.path(), &bad);
+    let out = mavfleet(&["bridge", "--config", p.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("scenario.toml") && err.contains("[bridge] links"),
+        "{err}"
+    );
+}
