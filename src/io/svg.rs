@@ -16,6 +16,55 @@ const TYPE_COLOURS: [&str; 6] = [
     "#000000", "#b8860b", "#008b8b", "#8b008b", "#556b2f", "#a52a2a",
 ];
 
+/// The drawing area: fits `points` into `width` pixels (north up) below a 40 px title band.
+struct Canvas {
+    lo: Point,
+    hi: Point,
+    pad: f64,
+    scale: f64,
+    span: f64,
+}
+
+impl Canvas {
+    fn fit(points: &[Point], width: f64) -> Self {
+        let (mut lo, mut hi) = (points[0], points[0]);
+        for p in points {
+            lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
+            hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
+        }
+        let span = (hi.x - lo.x).max(hi.y - lo.y).max(1e-9);
+        let pad = 0.06 * span;
+        let scale = width / (hi.x - lo.x + 2.0 * pad).max(span * 0.2);
+        Self {
+            lo,
+            hi,
+            pad,
+            scale,
+            span,
+        }
+    }
+
+    fn height(&self) -> f64 {
+        (self.hi.y - self.lo.y + 2.0 * self.pad) * self.scale + 40.0
+    }
+
+    fn tx(&self, p: Point) -> (f64, f64) {
+        (
+            (p.x - self.lo.x + self.pad) * self.scale,
+            (self.hi.y + self.pad - p.y) * self.scale + 40.0,
+        )
+    }
+
+    /// An SVG points list for a polyline or polygon.
+    fn points(&self, ps: &[Point]) -> String {
+        ps.iter()
+            .map(|&p| self.tx(p))
+            .map(|(x, y)| format!("{x:.1},{y:.1}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+}
+
 /// Renders `plan` of `scenario` as an SVG document.
 pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> String {
     let mut pts: Vec<Point> = scenario.vehicles.iter().map(|v| v.start).collect();
@@ -26,23 +75,11 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             .flat_map(|p| p.vertices().iter().copied()),
     );
     pts.extend(plan.vehicles.iter().flat_map(|v| v.path.iter().copied()));
-    let (mut lo, mut hi) = (pts[0], pts[0]);
-    for p in &pts {
-        lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
-        hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
-    }
-    let span = (hi.x - lo.x).max(hi.y - lo.y).max(1e-9);
-    let pad = 0.06 * span;
     let (w_px, legend_px) = (720.0, 260.0);
-    let scale = w_px / (hi.x - lo.x + 2.0 * pad).max(span * 0.2);
-    let h_px = (hi.y - lo.y + 2.0 * pad) * scale + 40.0;
-    let tx = |p: Point| {
-        (
-            (p.x - lo.x + pad) * scale,
-            (hi.y + pad - p.y) * scale + 40.0,
-        )
-    };
-    let unit = span / 60.0 * scale;
+    let canvas = Canvas::fit(&pts, w_px);
+    let h_px = canvas.height();
+    let tx = |p: Point| canvas.tx(p);
+    let unit = canvas.span / 60.0 * canvas.scale;
 
     let mut s = String::new();
     let _ = writeln!(
@@ -61,12 +98,8 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         plan.objective
     );
     let poly = |s: &mut String, vs: &[Point], style: &str| {
-        let d: Vec<String> = vs
-            .iter()
-            .map(|&p| tx(p))
-            .map(|(x, y)| format!("{x:.1},{y:.1}"))
-            .collect();
-        let _ = writeln!(s, r#"<polygon points="{}" {style}/>"#, d.join(" "));
+        let d = canvas.points(vs);
+        let _ = writeln!(s, r#"<polygon points="{}" {style}/>"#, d);
     };
     if scenario.planner.margin > 0.0 {
         for piece in obstacles.pieces() {
@@ -95,16 +128,11 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         if vp.path.len() < 2 {
             continue;
         }
-        let d: Vec<String> = vp
-            .path
-            .iter()
-            .map(|&p| tx(p))
-            .map(|(x, y)| format!("{x:.1},{y:.1}"))
-            .collect();
+        let d = canvas.points(&vp.path);
         let _ = writeln!(
             s,
             r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2"/>"#,
-            d.join(" "),
+            d,
             PALETTE[i % PALETTE.len()]
         );
     }
@@ -256,22 +284,10 @@ pub fn render_tracks(
             .flat_map(|z| z.polygon.vertices().iter().copied()),
     );
     pts.extend(tracks.iter().flat_map(|(_, t)| t.iter().copied()));
-    let (mut lo, mut hi) = (pts[0], pts[0]);
-    for p in &pts {
-        lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
-        hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
-    }
-    let span = (hi.x - lo.x).max(hi.y - lo.y).max(1e-9);
-    let pad = 0.06 * span;
     let w_px = 720.0;
-    let scale = w_px / (hi.x - lo.x + 2.0 * pad).max(span * 0.2);
-    let h_px = (hi.y - lo.y + 2.0 * pad) * scale + 40.0;
-    let tx = |p: Point| {
-        (
-            (p.x - lo.x + pad) * scale,
-            (hi.y + pad - p.y) * scale + 40.0,
-        )
-    };
+    let canvas = Canvas::fit(&pts, w_px);
+    let h_px = canvas.height();
+    let tx = |p: Point| canvas.tx(p);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -286,32 +302,22 @@ pub fn render_tracks(
         esc(title)
     );
     for z in &scenario.zones {
-        let d: Vec<String> = z
-            .polygon
-            .vertices()
-            .iter()
-            .map(|&p| tx(p))
-            .map(|(x, y)| format!("{x:.1},{y:.1}"))
-            .collect();
+        let d = canvas.points(z.polygon.vertices());
         let _ = writeln!(
             s,
             r##"<polygon points="{}" fill="#c8c8c8" stroke="#555555"/>"##,
-            d.join(" ")
+            d
         );
     }
     for (i, (_, t)) in tracks.iter().enumerate() {
         if t.len() < 2 {
             continue;
         }
-        let d: Vec<String> = t
-            .iter()
-            .map(|&p| tx(p))
-            .map(|(x, y)| format!("{x:.1},{y:.1}"))
-            .collect();
+        let d = canvas.points(t);
         let _ = writeln!(
             s,
             r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2"/>"#,
-            d.join(" "),
+            d,
             PALETTE[i % PALETTE.len()]
         );
     }
