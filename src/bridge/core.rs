@@ -23,7 +23,10 @@ use crate::io::scenario_file::{Coordinates, Document};
 use crate::mavlink::command::{CommandCall, CommandOutcome};
 use crate::mavlink::dialect::{self, MavAutopilot, MavCmd, MavResult};
 use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
-use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
+use crate::mavlink::items::{
+    fence_items, fence_regions, FenceRegion, MissionItem, CMD_NAV_WAYPOINT,
+};
+use crate::mavlink::server::{MissionServer, ServerConfig, ServerEvent};
 use crate::mavlink::transfer::{Transfer, Upload};
 use crate::mavlink::{
     Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER,
@@ -37,6 +40,10 @@ const MODE_GUIDED: f32 = 4.0;
 const MAX_ATTEMPTS: u32 = 8;
 /// Back-off after a refused upload or arm, times the attempt number.
 const BACKOFF: Duration = Duration::from_millis(500);
+/// Least clearance the bridge keeps from every zone, whatever `[planner] margin` says: corner
+/// points on a zone's edge would otherwise land up to a centimetre inside it once rounded to
+/// the 1e-7 degree integers of MISSION_ITEM_INT.
+pub const MIN_CLEARANCE_M: f64 = 1.0;
 /// GLOBAL_POSITION_INT interval requested from every vehicle (5 Hz).
 const POSITION_INTERVAL_US: f32 = 200_000.0;
 
@@ -116,6 +123,10 @@ pub struct Bridge {
     /// The zones as exclusion fence items, uploaded after each mission when configured.
     fence: Vec<MissionItem>,
     ignored: Vec<u8>,
+    /// Answers operators' fence and mission uploads addressed to the bridge.
+    server: MissionServer,
+    /// Operator targets received so far (to number new ones).
+    received_targets: usize,
     replan_due: Option<(String, Instant)>,
     out: VecDeque<(u8, Msg)>,
     events: VecDeque<Event>,
@@ -171,6 +182,13 @@ impl Bridge {
             zones: doc.zones.clone(),
             fence: Vec::new(),
             ignored: Vec::new(),
+            server: MissionServer::new(ServerConfig {
+                me,
+                retry,
+                legacy_requests: false,
+                home_slot: false,
+            }),
+            received_targets: 0,
             replan_due: None,
             out: VecDeque::new(),
             events: VecDeque::new(),
@@ -241,6 +259,7 @@ impl Bridge {
         }
         t.extend(self.fleet.poll_timeout());
         t.extend(self.replan_due.as_ref().map(|(_, at)| *at));
+        t.extend(self.server.poll_timeout());
         for v in &self.vehicles {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
             match &v.step {
@@ -264,10 +283,13 @@ impl Bridge {
         if let Some(ev) = self.fleet.on_frame(link, system, component, msg, now) {
             self.on_fleet_event(ev, msg, now);
         }
+        let from = Endpoint::new(system, component);
         let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+            // Not a fleet vehicle: perhaps an operator's ground station talking to us.
+            self.server.handle_message(from, msg, now);
+            self.after_server(now);
             return;
         };
-        let from = Endpoint::new(system, component);
         match msg {
             Msg::GLOBAL_POSITION_INT(p) if p.lat != 0 || p.lon != 0 => {
                 // Zero lat/lon means "no GPS yet" on ArduPilot: ignored.
@@ -296,6 +318,8 @@ impl Bridge {
     }
 
     pub fn handle_timeout(&mut self, now: Instant) {
+        self.server.handle_timeout(now);
+        self.after_server(now);
         for ev in self.fleet.check(now) {
             self.on_fleet_event(ev, &Msg::default_heartbeat(), now);
         }
@@ -414,6 +438,163 @@ impl Bridge {
         }
     }
 
+    /// Sends the server's replies and acts on completed operator uploads.
+    fn after_server(&mut self, now: Instant) {
+        while let Some(m) = self.server.poll_transmit() {
+            if let Some(to) = crate::mavlink::target_system(&m) {
+                self.out.push_back((to, m));
+            }
+        }
+        while let Some(ev) = self.server.poll_event() {
+            let ServerEvent::PlanReplaced { kind, from, .. } = ev else {
+                continue;
+            };
+            let items = self.server.items(kind).to_vec();
+            match kind {
+                MissionKind::Fence => self.on_fence(from.system, &items, now),
+                MissionKind::Mission => self.on_new_targets(from.system, &items, now),
+                MissionKind::Rally => {}
+            }
+        }
+    }
+
+    /// A raw document point for a geodetic degE7 position.
+    fn raw_point(&mut self, lat_e7: i32, lon_e7: i32) -> Point {
+        let (lat, lon) = (e7_to_deg(lat_e7), e7_to_deg(lon_e7));
+        match self.doc.coordinates {
+            Coordinates::Wgs84 => Point::new(lon, lat),
+            Coordinates::Local => {
+                // Without a frame yet, the first geodetic position received becomes the origin.
+                let frame = *self
+                    .frame
+                    .get_or_insert_with(|| LocalFrame::new(LatLonAlt::new(lat, lon, 0.0)));
+                let e = frame.to_enu(LatLonAlt::new(lat, lon, frame.origin().alt_m));
+                Point::new(e.x, e.y)
+            }
+        }
+    }
+
+    /// A new fence replaces the zone set; the remaining work is re-planned around it.
+    fn on_fence(&mut self, from_system: u8, items: &[MissionItem], now: Instant) {
+        let regions = match fence_regions(items) {
+            Ok(r) => r,
+            Err(e) => {
+                self.emit(
+                    now,
+                    EventKind::PlanFailed {
+                        trigger: "fence_received".into(),
+                        reason: e.to_string(),
+                    },
+                );
+                return;
+            }
+        };
+        let mut zones = Vec::new();
+        for (k, r) in regions.iter().enumerate() {
+            let vertices: Vec<Point> = match r {
+                FenceRegion::Polygon {
+                    inclusion: false,
+                    vertices,
+                } => vertices
+                    .iter()
+                    .map(|&(la, lo)| self.raw_point(la, lo))
+                    .collect(),
+                FenceRegion::Circle {
+                    inclusion: false,
+                    centre,
+                    radius_m,
+                } => {
+                    // A circumscribed 16-gon keeps at least the radius everywhere.
+                    let c = self.raw_point(centre.0, centre.1);
+                    let local = self.doc.coordinates == Coordinates::Local;
+                    let steps = 16;
+                    let r_out =
+                        f64::from(*radius_m) / (std::f64::consts::PI / f64::from(steps)).cos();
+                    (0..steps)
+                        .map(|j| {
+                            let a = std::f64::consts::TAU * f64::from(j) / f64::from(steps);
+                            let (de, dn) = (r_out * a.cos(), r_out * a.sin());
+                            if local {
+                                Point::new(c.x + de, c.y + dn)
+                            } else {
+                                // Metres to degrees near the centre (raw wgs84 points are (lon, lat)).
+                                let m_per_deg_lat = 111_320.0;
+                                let m_per_deg_lon = m_per_deg_lat * c.y.to_radians().cos();
+                                Point::new(c.x + de / m_per_deg_lon, c.y + dn / m_per_deg_lat)
+                            }
+                        })
+                        .collect()
+                }
+                // Inclusion regions bound the flight area; the planner only avoids exclusions.
+                _ => continue,
+            };
+            match crate::geometry::Polygon::new(vertices) {
+                Ok(polygon) => zones.push(Zone {
+                    id: format!("fence{}", k + 1),
+                    polygon,
+                }),
+                Err(e) => {
+                    self.emit(
+                        now,
+                        EventKind::PlanFailed {
+                            trigger: "fence_received".into(),
+                            reason: format!("fence region {}: {e}", k + 1),
+                        },
+                    );
+                    return;
+                }
+            }
+        }
+        let names = zones.iter().map(|z| z.id.clone()).collect();
+        self.zones = zones;
+        self.emit(
+            now,
+            EventKind::FenceReceived {
+                from_system,
+                zones: names,
+            },
+        );
+        if self.planned && !self.done {
+            self.replan_due = Some(("fence_received".into(), now));
+        }
+    }
+
+    /// Waypoints uploaded to the bridge become new targets.
+    fn on_new_targets(&mut self, from_system: u8, items: &[MissionItem], now: Instant) {
+        let mut ids = Vec::new();
+        for it in items
+            .iter()
+            .filter(|it| it.command == CMD_NAV_WAYPOINT && (it.x != 0 || it.y != 0))
+        {
+            self.received_targets += 1;
+            let id = format!("op{}", self.received_targets);
+            let pos = self.raw_point(it.x, it.y);
+            self.targets.push(Target {
+                waypoint: Waypoint {
+                    id: id.clone(),
+                    pos,
+                    kind: self.settings.target_type.clone(),
+                },
+                visited: None,
+            });
+            ids.push(id);
+        }
+        if ids.is_empty() {
+            return;
+        }
+        self.done = false;
+        self.emit(
+            now,
+            EventKind::TargetsReceived {
+                from_system,
+                targets: ids,
+            },
+        );
+        if self.planned {
+            self.replan_due = Some(("targets_received".into(), now));
+        }
+    }
+
     fn on_reached(&mut self, i: usize, seq: u16, now: Instant) {
         let Some(m) = &self.vehicles[i].mission else {
             return;
@@ -469,15 +650,17 @@ impl Bridge {
         let usable: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.vehicles[i].alive && self.vehicles[i].position.is_some())
             .collect();
-        let open: Vec<usize> = (0..self.targets.len())
+        let mut open: Vec<usize> = (0..self.targets.len())
             .filter(|&t| self.targets[t].visited.is_none())
             .collect();
         let position_local = |p: LatLonAlt| {
             let e = frame.to_enu(LatLonAlt::new(p.lat_deg, p.lon_deg, frame.origin().alt_m));
             Point::new(e.x, e.y)
         };
+        let mut planner = self.doc.planner.clone();
+        planner.margin = planner.margin.max(MIN_CLEARANCE_M);
         let scenario = Scenario {
-            planner: self.doc.planner.clone(),
+            planner,
             vehicles: usable
                 .iter()
                 .map(|&i| {
@@ -522,6 +705,25 @@ impl Bridge {
                 })
                 .collect(),
         };
+        // Targets a new fence put inside a zone are reported and kept for a later plan.
+        let obstacles = plan::obstacles(&scenario);
+        let blocked: Vec<usize> = (0..scenario.waypoints.len())
+            .filter(|&k| {
+                obstacles.classify(scenario.waypoints[k].pos) != crate::geometry::PointClass::Free
+            })
+            .collect();
+        let mut scenario = scenario;
+        for &k in blocked.iter().rev() {
+            let w = scenario.waypoints.remove(k);
+            open.remove(k);
+            self.emit(
+                now,
+                EventKind::TargetBlocked {
+                    target: w.id,
+                    reason: "inside a no-fly zone or its margin".into(),
+                },
+            );
+        }
         if scenario.vehicles.is_empty() {
             self.emit(
                 now,

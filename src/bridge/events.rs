@@ -79,6 +79,21 @@ pub enum EventKind {
     AllTargetsVisited {
         mission_time: f64,
     },
+    /// An operator uploaded a fence to the bridge: the new zone set.
+    FenceReceived {
+        from_system: u8,
+        zones: Vec<String>,
+    },
+    /// An operator uploaded waypoints to the bridge: new targets.
+    TargetsReceived {
+        from_system: u8,
+        targets: Vec<String>,
+    },
+    /// A target left out of a plan (inside a zone, or no vehicle can reach it); kept for later.
+    TargetBlocked {
+        target: String,
+        reason: String,
+    },
     /// A link failed and is being reopened.
     LinkError {
         link: usize,
@@ -105,6 +120,9 @@ impl EventKind {
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",
             EventKind::LinkError { .. } => "link_error",
+            EventKind::FenceReceived { .. } => "fence_received",
+            EventKind::TargetsReceived { .. } => "targets_received",
+            EventKind::TargetBlocked { .. } => "target_blocked",
         }
     }
 }

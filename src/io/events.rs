@@ -72,6 +72,14 @@ pub fn to_json_line(e: &Event) -> String {
         } => json!({"trigger": trigger, "latency_ms": latency_ms}),
         EventKind::AllTargetsVisited { mission_time } => json!({"mission_time": mission_time}),
         EventKind::LinkError { link, error } => json!({"link": link, "error": error}),
+        EventKind::FenceReceived { from_system, zones } => {
+            json!({"from_system": from_system, "zones": zones})
+        }
+        EventKind::TargetsReceived {
+            from_system,
+            targets,
+        } => json!({"from_system": from_system, "targets": targets}),
+        EventKind::TargetBlocked { target, reason } => json!({"target": target, "reason": reason}),
     };
     if let Value::Object(m) = &mut v {
         m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
@@ -163,6 +171,18 @@ pub fn summary_line(e: &Event) -> String {
         } => format!("{trigger} in {latency_ms:.1} ms"),
         EventKind::AllTargetsVisited { mission_time } => format!("after {mission_time:.1} s"),
         EventKind::LinkError { link, error } => format!("link {link}: {error} (reopening)"),
+        EventKind::FenceReceived { from_system, zones } => format!(
+            "from system {from_system}: {} zone(s) {}",
+            zones.len(),
+            zones.join(",")
+        ),
+        EventKind::TargetsReceived {
+            from_system,
+            targets,
+        } => format!("from system {from_system}: {}", targets.join(",")),
+        EventKind::TargetBlocked { target, reason } => {
+            format!("{target}: {reason} (kept for later)")
+        }
     };
     format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())
 }

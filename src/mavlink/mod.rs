@@ -28,6 +28,12 @@ pub const COMP_AUTOPILOT: u8 = 1;
 /// MAV_COMP_ID_MISSIONPLANNER: the component a ground station speaks from.
 pub const COMP_MISSIONPLANNER: u8 = 190;
 
+/// The system a message is addressed to (`None` for broadcasts without target fields).
+pub fn target_system(msg: &Msg) -> Option<u8> {
+    use mavlink::Message;
+    msg.target_system_id()
+}
+
 /// One side of a conversation: a MAVLink system and component.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Endpoint {

@@ -300,3 +300,159 @@ async fn the_demo_visits_every_target_despite_the_lost_vehicle() {
     assert_eq!(reached.len(), 12, "every target once");
     assert!(report.lost.is_some());
 }
+
+/// An operator's ground station (system 250) that talks to the bridge over its own link.
+async fn operator(
+    bridge_addr: std::net::SocketAddr,
+) -> (
+    mavfleet::link::LinkHandle,
+    tokio::sync::mpsc::UnboundedReceiver<mavfleet::link::LinkEvent>,
+) {
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    let me = mavfleet::link::Identity {
+        system: 250,
+        component: 190,
+        heartbeat: Some(Duration::from_secs(1)),
+    };
+    let l = mavfleet::link::spawn(9, mavfleet::link::LinkAddress::UdpOut(bridge_addr), me, tx);
+    assert!(matches!(
+        rx.recv().await,
+        Some(mavfleet::link::LinkEvent::Opened { .. })
+    ));
+    (l, rx)
+}
+
+fn geodetic_e7(e: f64, n: f64) -> (i32, i32) {
+    let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(e, n, 0.0));
+    (
+        mavfleet::geodesy::deg_to_e7(g.lat_deg),
+        mavfleet::geodesy::deg_to_e7(g.lon_deg),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone() {
+    use mavfleet::mavlink::items::{fence_items, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
+    use mavfleet::mavlink::transfer::{Outcome, Upload};
+    use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig};
+    let targets: Vec<(f64, f64)> = (0..4).map(|k| (380.0, 50.0 * k as f64)).collect();
+    let doc = parse_document(
+        &fleet_file(3, &targets, ""),
+        std::path::Path::new("fleet.toml"),
+    )
+    .unwrap();
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let (started_tx, started_rx) = tokio::sync::mpsc::unbounded_channel::<()>();
+    let bridge = tokio::spawn(run(
+        doc,
+        move |e| {
+            if matches!(e.kind, EventKind::MissionStarted { .. }) {
+                let _ = started_tx.send(());
+            }
+            sink.lock().unwrap().push(e.clone());
+        },
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx.await.unwrap()[0];
+    let sims = start_sims(addr, 3, false, 5.0);
+    let mut started_rx = started_rx;
+    for _ in 0..3 {
+        started_rx.recv().await.unwrap();
+    }
+    // A wall across every straight path to the targets.
+    let wall = [
+        (150.0, -150.0),
+        (200.0, -150.0),
+        (200.0, 300.0),
+        (150.0, 300.0),
+    ];
+    let fence = fence_items(&[FenceRegion::Polygon {
+        vertices: wall.iter().map(|&(e, n)| geodetic_e7(e, n)).collect(),
+        inclusion: false,
+    }]);
+    let (op, mut op_events) = operator(addr).await;
+    let bridge_ep = Endpoint::new(245, 190);
+    let retry = RetryConfig {
+        step_timeout: Duration::from_millis(300),
+        retries: 5,
+    };
+    let mut up = Upload::new(
+        Endpoint::new(250, 190),
+        bridge_ep,
+        MissionKind::Fence,
+        fence,
+        retry,
+        std::time::Instant::now(),
+    );
+    let r = mavfleet::link::session::run_transfer(&mut up, &op, 245, &mut op_events).await;
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+    // Two new targets as NAV_WAYPOINTs.
+    let new: Vec<MissionItem> = [(380.0, 250.0), (300.0, 260.0)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(e, n))| {
+            let (la, lo) = geodetic_e7(e, n);
+            MissionItem::global(i as u16, CMD_NAV_WAYPOINT, la, lo, 20.0)
+        })
+        .collect();
+    let mut up = Upload::new(
+        Endpoint::new(250, 190),
+        bridge_ep,
+        MissionKind::Mission,
+        new,
+        retry,
+        std::time::Instant::now(),
+    );
+    let r = mavfleet::link::session::run_transfer(&mut up, &op, 245, &mut op_events).await;
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+
+    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
+        .await
+        .expect("finishes")
+        .unwrap()
+        .unwrap();
+    let events = log.lock().unwrap().clone();
+    let kinds = names(&events);
+    assert!(summary.all_visited, "{kinds:?}");
+    assert!(
+        kinds.contains(&"fence_received") && kinds.contains(&"targets_received"),
+        "{kinds:?}"
+    );
+    let mut visited: Vec<String> = summary.visited.iter().map(|(t, _, _)| t.clone()).collect();
+    visited.sort();
+    assert_eq!(visited, vec!["op1", "op2", "t1", "t2", "t3", "t4"]);
+    // The missions the vehicles hold now avoid the new zone on every leg.
+    let zone = mavfleet::geometry::ObstacleSet::new(
+        vec![mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap()],
+        0.0,
+        0.3,
+    );
+    let frame = LocalFrame::new(ORIGIN);
+    for s in &sims.states {
+        let snap = s.lock().unwrap().clone().unwrap();
+        let pts: Vec<mavfleet::geometry::Point> = snap
+            .mission
+            .iter()
+            .filter(|it| it.command == 16 && (it.x != 0 || it.y != 0))
+            .map(|it| {
+                let e = frame.to_enu(LatLonAlt::new(
+                    it.x as f64 / 1e7,
+                    it.y as f64 / 1e7,
+                    ORIGIN.alt_m,
+                ));
+                mavfleet::geometry::Point::new(e.x, e.y)
+            })
+            .collect();
+        for w in pts.windows(2) {
+            assert!(
+                zone.segment_is_free(w[0], w[1]),
+                "leg {w:?} crosses the operator's zone"
+            );
+        }
+    }
+    let _ = sims.stop.send(true);
+}
