@@ -113,6 +113,8 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             step_timeout_s: 0.5,
             retries: 5,
             target_type: None,
+            attempts: 8,
+            backoff_s: 0.5,
         }),
         vehicles: s
             .vehicles

@@ -126,6 +126,10 @@ pub struct BridgeSettings {
     pub retries: u32,
     /// Type given to targets uploaded by an operator; `None` = untyped (any vehicle).
     pub target_type: Option<String>,
+    /// Attempts at a refused upload or command before the vehicle is given up. Default 8.
+    pub attempts: u32,
+    /// Back-off after a refusal, times the attempt number. Default 0.5 s.
+    pub backoff_s: f64,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

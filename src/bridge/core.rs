@@ -36,10 +36,6 @@ use crate::scenario::{BridgeSettings, Scenario, Vehicle, Waypoint, Zone};
 
 /// ArduCopter's GUIDED mode number, used with DO_SET_MODE before arming.
 const MODE_GUIDED: f32 = 4.0;
-/// Attempts at an upload or an arm before the vehicle is reported as failed.
-const MAX_ATTEMPTS: u32 = 8;
-/// Back-off after a refused upload or arm, times the attempt number.
-const BACKOFF: Duration = Duration::from_millis(500);
 /// Least clearance the bridge keeps from every zone, whatever `[planner] margin` says: corner
 /// points on a zone's edge would otherwise land up to a centimetre inside it once rounded to
 /// the 1e-7 degree integers of MISSION_ITEM_INT.
@@ -99,6 +95,8 @@ struct VehicleState {
     assigned: Vec<usize>,
     step: Step,
     attempts: u32,
+    /// Refused its mission or start too often: left out of plans until it is lost and returns.
+    given_up: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -159,6 +157,7 @@ impl Bridge {
                 assigned: Vec::new(),
                 step: Step::Idle,
                 attempts: 0,
+                given_up: false,
             })
             .collect();
         let targets = doc
@@ -301,7 +300,30 @@ impl Bridge {
                 ));
                 v.airborne = p.relative_alt > 1000;
             }
-            Msg::MISSION_ITEM_REACHED(r) => self.on_reached(i, r.seq, now),
+            // Only for the mission we started: reports about an older mission's items must not
+            // mark the new mission's targets.
+            Msg::MISSION_ITEM_REACHED(r) if matches!(self.vehicles[i].step, Step::Flying) => {
+                self.on_reached(i, r.seq, now)
+            }
+            // MISSION_CURRENT (1 Hz) backs up a lost MISSION_ITEM_REACHED: every target item
+            // before the current one has been passed.
+            Msg::MISSION_CURRENT(c)
+                if matches!(self.vehicles[i].step, Step::Flying)
+                    && self.vehicles[i]
+                        .mission
+                        .as_ref()
+                        .is_some_and(|m| usize::from(c.total) == m.items.len()) =>
+            {
+                let passed: Vec<u16> = self.vehicles[i]
+                    .mission
+                    .iter()
+                    .flat_map(|m| m.target_seqs.iter().map(|&(_, s)| s))
+                    .filter(|&s| s < c.seq)
+                    .collect();
+                for s in passed {
+                    self.on_reached(i, s, now);
+                }
+            }
             _ => {}
         }
         let v = &mut self.vehicles[i];
@@ -431,6 +453,7 @@ impl Bridge {
                 if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
                     // Re-admitted at the next replan.
                     self.vehicles[i].alive = true;
+                    self.vehicles[i].given_up = false;
                     let vehicle = self.vehicles[i].id.clone();
                     self.emit(now, EventKind::VehicleReturned { vehicle });
                 }
@@ -648,7 +671,11 @@ impl Bridge {
         self.fence = zones_as_fence(coords, &frame, &self.zones);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
         let usable: Vec<usize> = (0..self.vehicles.len())
-            .filter(|&i| self.vehicles[i].alive && self.vehicles[i].position.is_some())
+            .filter(|&i| {
+                self.vehicles[i].alive
+                    && !self.vehicles[i].given_up
+                    && self.vehicles[i].position.is_some()
+            })
             .collect();
         let mut open: Vec<usize> = (0..self.targets.len())
             .filter(|&t| self.targets[t].visited.is_none())
@@ -1034,16 +1061,19 @@ impl Bridge {
         now: Instant,
         upload: bool,
     ) {
+        let backoff_s = self.settings.backoff_s;
+        let max_attempts = self.settings.attempts;
         let v = &mut self.vehicles[i];
         v.attempts += 1;
         let attempt = v.attempts;
-        let final_attempt = attempt >= MAX_ATTEMPTS || !v.alive;
+        let final_attempt = attempt >= max_attempts || !v.alive;
         let vehicle = v.id.clone();
         if final_attempt {
             v.step = Step::Failed;
         } else {
+            let backoff = Duration::from_secs_f64(backoff_s * f64::from(attempt));
             v.step = Step::Backoff {
-                until: now + BACKOFF * attempt,
+                until: now + backoff,
                 next: Box::new(what.clone()),
             };
         }
@@ -1051,6 +1081,11 @@ impl Bridge {
             Pending::Upload(k) => k.as_str(),
             Pending::Command(_) => "command",
         };
+        if final_attempt && self.vehicles[i].alive && !self.done {
+            // A vehicle that never takes its mission must not keep targets: re-allocate them.
+            self.vehicles[i].given_up = true;
+            self.replan_due = Some((format!("gave_up:{vehicle}"), now));
+        }
         if upload {
             self.emit(
                 now,

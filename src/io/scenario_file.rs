@@ -79,6 +79,8 @@ struct BridgeDoc {
     step_timeout_s: Option<f64>,
     retries: Option<i64>,
     target_type: Option<String>,
+    attempts: Option<i64>,
+    backoff_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -496,6 +498,11 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         step_timeout_s: positive("step_timeout_s", b.step_timeout_s, 1.5)?,
         retries,
         target_type: b.target_type,
+        attempts: match b.attempts.unwrap_or(8) {
+            a if (1..=1000).contains(&a) => a as u32,
+            a => return Err(invalid("attempts", format!("must be 1..1000, got {a}"))),
+        },
+        backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
     })
 }
 

@@ -57,6 +57,16 @@ struct Sims {
 }
 
 fn start_sims(addr: std::net::SocketAddr, n: usize, ardupilot: bool, speedup: f64) -> Sims {
+    start_sims_with(addr, n, speedup, 0.0, |_, cfg| cfg.ardupilot = ardupilot)
+}
+
+fn start_sims_with(
+    addr: std::net::SocketAddr,
+    n: usize,
+    speedup: f64,
+    loss: f64,
+    tweak: impl Fn(usize, &mut SimConfig),
+) -> Sims {
     let frame = LocalFrame::new(ORIGIN);
     let (stop, rx) = watch::channel(false);
     let mut controls = Vec::new();
@@ -69,7 +79,7 @@ fn start_sims(addr: std::net::SocketAddr, n: usize, ardupilot: bool, speedup: f6
             LatLonAlt::new(home.lat_deg, home.lon_deg, ORIGIN.alt_m),
         );
         cfg.speedup = speedup;
-        cfg.ardupilot = ardupilot;
+        tweak(v, &mut cfg);
         let control = Arc::new(SimControl::default());
         let state = Arc::new(Mutex::new(None));
         controls.push(control.clone());
@@ -78,7 +88,7 @@ fn start_sims(addr: std::net::SocketAddr, n: usize, ardupilot: bool, speedup: f6
             cfg,
             SimLink {
                 connect: addr,
-                loss: 0.0,
+                loss,
                 seed: 7,
             },
             control,
@@ -455,4 +465,152 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
         }
     }
     let _ = sims.stop.send(true);
+}
+
+/// Runs the bridge on `text` with vehicles started by `start` once its port is known; returns
+/// the summary and the events.
+async fn fly(
+    text: String,
+    start: impl FnOnce(std::net::SocketAddr) -> Option<Sims>,
+) -> (mavfleet::bridge::run::RunSummary, Vec<Event>, Option<Sims>) {
+    let doc = parse_document(&text, std::path::Path::new("fleet.toml")).unwrap();
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let bridge = tokio::spawn(run(
+        doc,
+        move |e| sink.lock().unwrap().push(e.clone()),
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx.await.unwrap()[0];
+    let sims = start(addr);
+    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
+        .await
+        .expect("finishes")
+        .unwrap()
+        .unwrap();
+    let events = log.lock().unwrap().clone();
+    (summary, events, sims)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_that_never_appears_is_reported_and_the_others_fly_its_share() {
+    let targets = [(120.0, 0.0), (140.0, 60.0), (100.0, 120.0), (160.0, -40.0)];
+    let text =
+        fleet_file(3, &targets, "").replace("startup_timeout_s = 10.0", "startup_timeout_s = 1.0");
+    let (summary, events, sims) = fly(text, |addr| Some(start_sims(addr, 2, false, 20.0))).await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert!(events
+        .iter()
+        .any(|e| matches!(&e.kind, EventKind::VehicleMissing { vehicle } if vehicle == "uav3")));
+    assert!(summary.visited.iter().all(|(_, v, _)| v != "uav3"));
+    let _ = sims.map(|s| s.stop.send(true));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_that_refuses_every_upload_is_given_up_and_its_targets_reallocated() {
+    let targets = [
+        (120.0, 0.0),
+        (140.0, 60.0),
+        (100.0, 120.0),
+        (160.0, -40.0),
+        (130.0, 90.0),
+    ];
+    let text = fleet_file(3, &targets, "").replace(
+        "step_timeout_s = 0.3\n",
+        "step_timeout_s = 0.3\nattempts = 3\nbackoff_s = 0.05\n",
+    );
+    let (summary, events, sims) = fly(text, |addr| {
+        Some(start_sims_with(addr, 3, 20.0, 0.0, |v, cfg| {
+            if v == 1 {
+                // uav2 answers every MISSION_COUNT with NO_SPACE, forever.
+                cfg.ardupilot = true;
+                cfg.uploads_refused_for = Duration::from_secs(1_000_000);
+            }
+        }))
+    })
+    .await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    let failures: Vec<&EventKind> = events
+        .iter()
+        .map(|e| &e.kind)
+        .filter(|k| matches!(k, EventKind::UploadFailed { vehicle, .. } if vehicle == "uav2"))
+        .collect();
+    assert_eq!(failures.len(), 3, "three attempts: {failures:?}");
+    assert!(
+        matches!(failures[2], EventKind::UploadFailed { final_attempt: true, reason, .. } if reason.contains("NO_SPACE"))
+    );
+    assert!(events.iter().any(
+        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "gave_up:uav2")
+    ));
+    assert!(summary.visited.iter().all(|(_, v, _)| v != "uav2"));
+    let _ = sims.map(|s| s.stop.send(true));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_fleet_completes_over_a_link_losing_twenty_percent_of_messages() {
+    let targets = [(120.0, 0.0), (140.0, 60.0), (100.0, 120.0), (160.0, -40.0)];
+    let (summary, events, sims) = fly(fleet_file(3, &targets, ""), |addr| {
+        Some(start_sims_with(addr, 3, 10.0, 0.2, |_, _| {}))
+    })
+    .await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    let dropped: u64 = sims
+        .as_ref()
+        .unwrap()
+        .controls
+        .iter()
+        .map(|c| c.dropped_in.load(Ordering::Relaxed) + c.dropped_out.load(Ordering::Relaxed))
+        .sum();
+    assert!(dropped > 20, "loss was injected ({dropped} dropped)");
+    let _ = sims.map(|s| s.stop.send(true));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_bridge_flies_pymavlink_vehicles() {
+    let python = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    assert!(python.exists(), "run scripts/setup.sh first");
+    let targets = [(120.0, 0.0), (140.0, 60.0), (100.0, 120.0)];
+    let mut child = None;
+    let (summary, events, _) = fly(fleet_file(3, &targets, ""), |addr| {
+        // "=" keeps argparse from reading the negative latitude as an option.
+        let home = format!(
+            "--home={},{},{}",
+            ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m
+        );
+        child = Some(
+            tokio::process::Command::new(&python)
+                .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/sitl/vehicle.py"))
+                .args([
+                    "--system-id",
+                    "1",
+                    "--count",
+                    "3",
+                    "--connect",
+                    &format!("udpout:{addr}"),
+                    &home,
+                    "--speedup",
+                    "10",
+                ])
+                .stdout(std::process::Stdio::null())
+                .kill_on_drop(true)
+                .spawn()
+                .unwrap(),
+        );
+        None
+    })
+    .await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert_eq!(
+        names(&events)
+            .iter()
+            .filter(|n| **n == "mission_started")
+            .count(),
+        3
+    );
+    if let Some(mut c) = child {
+        c.kill().await.ok();
+    }
 }
