@@ -4,6 +4,7 @@
 //! # Layout
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
 pub mod bench;
+pub mod bench_bridge;
 pub mod bridge;
 pub mod demo;
 pub mod geodesy;

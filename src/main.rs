@@ -95,6 +95,9 @@ enum Command {
         /// Fewer repetitions and smaller instances.
         #[arg(long)]
         quick: bool,
+        /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
+        #[arg(long)]
+        bridge: bool,
     },
 }
 
@@ -370,10 +373,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             });
             Ok(())
         }
-        Command::Bench { quick } => {
+        Command::Bench { quick, bridge } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
             print!("{}", mavfleet::bench::run(&s, quick));
+            if bridge {
+                let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+                println!();
+                print!(
+                    "{}",
+                    rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }))
+                );
+            }
             Ok(())
         }
     }

@@ -86,7 +86,8 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
                 || f.starts_with("link/")
                 || f == "sim/run.rs"
                 || f == "bridge/run.rs"
-                || f == "demo.rs";
+                || f == "demo.rs"
+                || f == "bench_bridge.rs";
             assert!(allowed, "{f} uses {needle}");
         }
     }
