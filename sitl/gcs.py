@@ -6,6 +6,10 @@ downloads both back, and prints one JSON line with what it sent, what it read ba
 they match. Exit code 0 when both round trips are exact.
 
     python3 sitl/gcs.py --target-system N [--items 50] [--polygons 3] [--timeout 30]
+    python3 sitl/gcs.py --target-system 245 --target-component 190 --fence-only="LAT,LON;LAT,LON;LAT,LON..."
+
+With --fence-only it uploads one exclusion polygon with the given vertices (degrees) and exits
+(an operator changing the no-fly zones of a bridge).
 """
 import argparse
 import json
@@ -50,10 +54,10 @@ class Gcs:
                 return msg
         return None
 
-    def upload(self, target, mtype, items):
+    def upload(self, target, mtype, items, comp=1):
         c = self.conn.mav
         for attempt in range(6):
-            c.mission_count_send(target, 1, len(items), mtype)
+            c.mission_count_send(target, comp, len(items), mtype)
             sent = set()
             while True:
                 msg = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], target)
@@ -66,7 +70,7 @@ class Gcs:
                 if msg.mission_type != mtype:
                     continue
                 seq, frame, cmd, p1, x, y, z = items[msg.seq]
-                c.mission_item_int_send(target, 1, seq, frame, cmd, 0, 1, p1, 0.0, 0.0, 0.0, x, y, z, mtype)
+                c.mission_item_int_send(target, comp, seq, frame, cmd, 0, 1, p1, 0.0, 0.0, 0.0, x, y, z, mtype)
                 sent.add(msg.seq)
         return False
 
@@ -106,7 +110,22 @@ def main():
     ap.add_argument("--items", type=int, default=50)
     ap.add_argument("--polygons", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=30.0)
+    ap.add_argument("--target-component", type=int, default=1)
+    ap.add_argument("--connect", help="udpout:HOST:PORT instead of listening on a free port")
+    ap.add_argument("--fence-only", metavar="LAT,LON;LAT,LON;...")
     a = ap.parse_args()
+    if a.fence_only:
+        conn = mavutil.mavlink_connection(a.connect, source_system=GCS_SYS, source_component=GCS_COMP)
+        g = Gcs.__new__(Gcs)
+        g.conn, g.deadline = conn, time.monotonic() + a.timeout
+        verts = [tuple(float(v) for v in p.split(",")) for p in a.fence_only.split(";")]
+        items = [(i, m.MAV_FRAME_GLOBAL_INT, m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, float(len(verts)),
+                  int(round(la * 1e7)), int(round(lo * 1e7)), 0.0) for i, (la, lo) in enumerate(verts)]
+        # A heartbeat first, so the bridge knows where to answer.
+        conn.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)
+        ok = g.upload(a.target_system, m.MAV_MISSION_TYPE_FENCE, items, comp=a.target_component)
+        print(json.dumps({"ok": bool(ok)}), flush=True)
+        return 0 if ok else 1
     g = Gcs(a.timeout)
     print("PORT %d" % g.conn.port.getsockname()[1], flush=True)
     if g.recv(["HEARTBEAT"], a.target_system, step=a.timeout) is None:

@@ -614,3 +614,108 @@ async fn the_bridge_flies_pymavlink_vehicles() {
         c.kill().await.ok();
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_new_zone() {
+    let python = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    assert!(python.exists(), "run scripts/setup.sh first");
+    let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 60.0 * k as f64)).collect();
+    let doc = parse_document(
+        &fleet_file(3, &targets, ""),
+        std::path::Path::new("fleet.toml"),
+    )
+    .unwrap();
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let (started_tx, mut started_rx) = tokio::sync::mpsc::unbounded_channel::<()>();
+    let bridge = tokio::spawn(run(
+        doc,
+        move |e| {
+            if matches!(e.kind, EventKind::MissionStarted { .. }) {
+                let _ = started_tx.send(());
+            }
+            sink.lock().unwrap().push(e.clone());
+        },
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx.await.unwrap()[0];
+    let sims = start_sims(addr, 3, true, 5.0);
+    for _ in 0..3 {
+        started_rx.recv().await.unwrap();
+    }
+    let frame = LocalFrame::new(ORIGIN);
+    let corner = |e: f64, n: f64| {
+        let g = frame.to_geodetic(Vector3::new(e, n, 0.0));
+        format!("{:.7},{:.7}", g.lat_deg, g.lon_deg)
+    };
+    let wall = [
+        corner(150.0, -150.0),
+        corner(200.0, -150.0),
+        corner(200.0, 300.0),
+        corner(150.0, 300.0),
+    ];
+    let out = tokio::process::Command::new(&python)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/sitl/gcs.py"))
+        .args([
+            "--target-system",
+            "245",
+            "--target-component",
+            "190",
+            "--connect",
+            &format!("udpout:{addr}"),
+            "--timeout",
+            "20",
+        ])
+        // "=" keeps argparse from reading the negative latitude as an option.
+        .arg(format!("--fence-only={}", wall.join(";")))
+        .output()
+        .await
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{} {}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
+        .await
+        .expect("finishes")
+        .unwrap()
+        .unwrap();
+    let events = log.lock().unwrap().clone();
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert!(events.iter().any(
+        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "fence_received")
+    ));
+    let zone = mavfleet::geometry::ObstacleSet::new(
+        vec![mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap()],
+        0.0,
+        0.3,
+    );
+    for s in &sims.states {
+        let snap = s.lock().unwrap().clone().unwrap();
+        let pts: Vec<mavfleet::geometry::Point> = snap
+            .mission
+            .iter()
+            .filter(|it| it.command == 16 && it.seq > 0)
+            .map(|it| {
+                let e = frame.to_enu(LatLonAlt::new(
+                    it.x as f64 / 1e7,
+                    it.y as f64 / 1e7,
+                    ORIGIN.alt_m,
+                ));
+                mavfleet::geometry::Point::new(e.x, e.y)
+            })
+            .collect();
+        for w in pts.windows(2) {
+            assert!(
+                zone.segment_is_free(w[0], w[1]),
+                "leg {w:?} crosses the zone uploaded by pymavlink"
+            );
+        }
+    }
+    let _ = sims.stop.send(true);
+}
