@@ -271,6 +271,25 @@ async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
     given.dedup();
     assert_eq!(given.len(), before, "no target twice");
     assert!(vehicles.iter().all(|(v, _)| v != "uav2"));
+    // Exactly the unvisited targets: nothing visited is flown again, nothing is dropped.
+    let reached_before: Vec<String> = events[..replan]
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::TargetReached { target, .. } => Some(target.clone()),
+            _ => None,
+        })
+        .collect();
+    let mut expected: Vec<String> = (1..=targets.len()).map(|k| format!("t{k}")).filter(|t| !reached_before.contains(t)).collect();
+    expected.sort();
+    let given: Vec<String> = given.into_iter().cloned().collect();
+    assert_eq!(given, expected);
+    // Every survivor holds its new mission within heartbeat_timeout_s + 2 s of the silence.
+    let acked_by = events[replan..]
+        .iter()
+        .filter(|e| matches!(&e.kind, EventKind::UploadDone { kind: "mission", .. }))
+        .map(|e| e.t)
+        .fold(0.0, f64::max);
+    assert!(acked_by - events[lost].t < 2.0, "survivors acknowledged by {acked_by}");
     let lost_at = events[lost].t;
     let replanned_at = events[replan].t;
     assert!(
