@@ -27,7 +27,7 @@ use crate::mavlink::items::{
     fence_items, fence_regions, FenceRegion, MissionItem, CMD_NAV_WAYPOINT,
 };
 use crate::mavlink::server::{MissionServer, ServerConfig, ServerEvent};
-use crate::mavlink::transfer::{Transfer, Upload};
+use crate::mavlink::transfer::{Download, Outcome, Transfer, Upload};
 use crate::mavlink::{
     Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER,
 };
@@ -48,6 +48,12 @@ enum Step {
     Idle,
     Upload {
         engine: Upload,
+        kind: MissionKind,
+        started: Instant,
+    },
+    /// Reading the plan back to compare it with what was uploaded.
+    Verify {
+        engine: Download,
         kind: MissionKind,
         started: Instant,
     },
@@ -263,6 +269,7 @@ impl Bridge {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
             match &v.step {
                 Step::Upload { engine, .. } => t.extend(engine.poll_timeout()),
+                Step::Verify { engine, .. } => t.extend(engine.poll_timeout()),
                 Step::Command { call, .. } => t.extend(call.poll_timeout()),
                 Step::Backoff { until, .. } => t.push(*until),
                 _ => {}
@@ -332,6 +339,7 @@ impl Bridge {
         }
         match &mut v.step {
             Step::Upload { engine, .. } => engine.handle_message(from, msg, now),
+            Step::Verify { engine, .. } => engine.handle_message(from, msg, now),
             Step::Command { call, .. } => call.handle_message(from, msg),
             _ => {}
         }
@@ -352,6 +360,7 @@ impl Bridge {
             }
             match &mut v.step {
                 Step::Upload { engine, .. } => engine.handle_timeout(now),
+                Step::Verify { engine, .. } => engine.handle_timeout(now),
                 Step::Command { call, .. } => call.handle_timeout(now),
                 _ => {}
             }
@@ -927,6 +936,11 @@ impl Bridge {
                         self.out.push_back((system, m));
                     }
                 }
+                Step::Verify { engine, .. } => {
+                    while let Some(m) = engine.poll_transmit() {
+                        self.out.push_back((system, m));
+                    }
+                }
                 Step::Command { call, .. } => {
                     while let Some(m) = call.poll_transmit() {
                         self.out.push_back((system, m));
@@ -942,6 +956,7 @@ impl Bridge {
 
     /// Handles the end of the current step; true when a new step began (to flush it too).
     fn step_finished(&mut self, i: usize, now: Instant) -> bool {
+        let (me, retry) = (self.me, self.retry);
         let v = &mut self.vehicles[i];
         let vehicle = v.id.clone();
         match &v.step {
@@ -956,6 +971,55 @@ impl Bridge {
                 };
                 match outcome {
                     Ok(_) => {
+                        // Read the plan back: an accepted upload is not proof of what was stored
+                        // (ArduPilot's mission uploads are not atomic).
+                        let target = Endpoint::new(v.system, COMP_AUTOPILOT);
+                        let engine = Download::new(me, target, kind, retry, now);
+                        v.step = Step::Verify {
+                            engine,
+                            kind,
+                            started,
+                        };
+                    }
+                    Err(e) => {
+                        self.retry_or_fail(i, Pending::Upload(kind), e.to_string(), now, true)
+                    }
+                }
+                true
+            }
+            Step::Verify {
+                engine,
+                kind,
+                started,
+            } => {
+                let (kind, started) = (*kind, *started);
+                let Some(outcome) = engine.outcome().cloned() else {
+                    return false;
+                };
+                let expected: &[MissionItem] = match kind {
+                    MissionKind::Fence => &self.fence,
+                    _ => v.mission.as_ref().map_or(&[], |m| &m.items),
+                };
+                // ArduPilot reports home at seq 0 of a mission, not what we sent there.
+                let skip = usize::from(
+                    kind == MissionKind::Mission
+                        && v.autopilot == Some(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA),
+                );
+                let verified = match outcome {
+                    Ok(Outcome::Items(got)) => {
+                        let same = got.len() == expected.len()
+                            && got.iter().zip(expected).skip(skip).all(|(a, b)| a == b);
+                        same.then_some(true)
+                    }
+                    // A vehicle that cannot be read back is trusted on its acknowledgement.
+                    _ => Some(false),
+                };
+                match verified {
+                    None => {
+                        let reason = "the plan read back differs from the upload".to_string();
+                        self.retry_or_fail(i, Pending::Upload(kind), reason, now, true);
+                    }
+                    Some(verified) => {
                         v.attempts = 0;
                         let latency_ms = (now - started).as_secs_f64() * 1e3;
                         self.emit(
@@ -964,6 +1028,7 @@ impl Bridge {
                                 vehicle,
                                 kind: kind.as_str(),
                                 latency_ms,
+                                verified,
                             },
                         );
                         let next = match kind {
@@ -975,9 +1040,6 @@ impl Bridge {
                             _ => self.start_stage(i),
                         };
                         self.then(i, next, now);
-                    }
-                    Err(e) => {
-                        self.retry_or_fail(i, Pending::Upload(kind), e.to_string(), now, true)
                     }
                 }
                 true

@@ -38,10 +38,12 @@ pub enum EventKind {
         kind: &'static str,
         items: usize,
     },
+    /// Accepted; `verified` when the plan read back equals the upload.
     UploadDone {
         vehicle: String,
         kind: &'static str,
         latency_ms: f64,
+        verified: bool,
     },
     UploadFailed {
         vehicle: String,

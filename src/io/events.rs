@@ -37,7 +37,10 @@ pub fn to_json_line(e: &Event) -> String {
             vehicle,
             kind,
             latency_ms,
-        } => json!({"vehicle": vehicle, "mission_type": kind, "latency_ms": latency_ms}),
+            verified,
+        } => {
+            json!({"vehicle": vehicle, "mission_type": kind, "latency_ms": latency_ms, "verified": verified})
+        }
         EventKind::UploadFailed {
             vehicle,
             kind,
@@ -132,7 +135,15 @@ pub fn summary_line(e: &Event) -> String {
             vehicle,
             kind,
             latency_ms,
-        } => format!("{vehicle}: {kind} accepted after {latency_ms:.0} ms"),
+            verified,
+        } => format!(
+            "{vehicle}: {kind} accepted{} after {latency_ms:.0} ms",
+            if *verified {
+                " and read back identical"
+            } else {
+                " (not read back)"
+            }
+        ),
         EventKind::UploadFailed {
             vehicle,
             kind,

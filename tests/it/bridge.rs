@@ -160,6 +160,19 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
                 .count(),
             3
         );
+        // Every upload was read back and compared (ArduPilot's home slot excepted).
+        let done: Vec<bool> = events
+            .iter()
+            .filter_map(|e| match &e.kind {
+                EventKind::UploadDone { verified, .. } => Some(*verified),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            done,
+            vec![true; 6],
+            "mission and fence for each of three vehicles, verified"
+        );
         // Every target appears in exactly one uploaded mission, and every leg avoids the zone.
         let frame = LocalFrame::new(ORIGIN);
         let zone = mavfleet::geometry::ObstacleSet::new(
@@ -279,17 +292,31 @@ async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
             _ => None,
         })
         .collect();
-    let mut expected: Vec<String> = (1..=targets.len()).map(|k| format!("t{k}")).filter(|t| !reached_before.contains(t)).collect();
+    let mut expected: Vec<String> = (1..=targets.len())
+        .map(|k| format!("t{k}"))
+        .filter(|t| !reached_before.contains(t))
+        .collect();
     expected.sort();
     let given: Vec<String> = given.into_iter().cloned().collect();
     assert_eq!(given, expected);
     // Every survivor holds its new mission within heartbeat_timeout_s + 2 s of the silence.
     let acked_by = events[replan..]
         .iter()
-        .filter(|e| matches!(&e.kind, EventKind::UploadDone { kind: "mission", .. }))
+        .filter(|e| {
+            matches!(
+                &e.kind,
+                EventKind::UploadDone {
+                    kind: "mission",
+                    ..
+                }
+            )
+        })
         .map(|e| e.t)
         .fold(0.0, f64::max);
-    assert!(acked_by - events[lost].t < 2.0, "survivors acknowledged by {acked_by}");
+    assert!(
+        acked_by - events[lost].t < 2.0,
+        "survivors acknowledged by {acked_by}"
+    );
     let lost_at = events[lost].t;
     let replanned_at = events[replan].t;
     assert!(
