@@ -275,6 +275,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => None,
             };
             let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<Vec<std::net::SocketAddr>>();
+            rt.spawn(async move {
+                if let Ok(addrs) = ready_rx.await {
+                    let list: Vec<String> = addrs.iter().map(|a| a.to_string()).collect();
+                    println!(
+                        "bridge ready, links open on {}; Ctrl-C stops",
+                        list.join(", ")
+                    );
+                }
+            });
             let summary = rt.block_on(mavfleet::bridge::run::run(
                 doc,
                 move |e| {
@@ -289,7 +299,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     let _ = tokio::signal::ctrl_c().await;
                 },
                 false,
-                None,
+                Some(ready_tx),
             ))?;
             println!("stopped: {} targets visited", summary.visited.len());
             Ok(())

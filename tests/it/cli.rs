@@ -290,3 +290,47 @@ fn bridge_rejects_bad_fleet_files_with_exit_2_before_opening_links() {
         "{err}"
     );
 }
+
+#[test]
+fn bridge_stops_cleanly_on_ctrl_c() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = BASE
+        .replace(
+            "[planner]",
+            "[bridge]\nlinks = [\"udpin:127.0.0.1:0\"]\n[planner]",
+        )
+        .replace("id = \"uav1\"", "id = \"uav1\"\nsystem_id = 1")
+        .replace("id = \"uav2\"", "id = \"uav2\"\nsystem_id = 2");
+    let p = write_scenario(dir.path(), &text);
+    let events = dir.path().join("events.jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mavfleet"))
+        .args([
+            "bridge",
+            "--config",
+            p.to_str().unwrap(),
+            "--events",
+            events.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the bridge to say its links are open (its Ctrl-C handler is installed by then).
+    use std::io::BufRead;
+    let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    assert!(line.starts_with("bridge ready"), "{line}");
+    // SAFETY: sending SIGINT to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stdout, &mut rest).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(rest.contains("stopped: 0 targets visited"), "{rest}");
+}
