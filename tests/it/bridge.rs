@@ -765,3 +765,93 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     }
     let _ = sims.stop.send(true);
 }
+
+/// Waits until the event `name` has been seen `count` times.
+async fn wait_for(
+    rx: &mut tokio::sync::mpsc::UnboundedReceiver<&'static str>,
+    name: &'static str,
+    count: usize,
+) {
+    let mut seen = 0;
+    while let Some(n) = rx.recv().await {
+        if n == name {
+            seen += 1;
+            if seen == count {
+                return;
+            }
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
+    use mavfleet::mavlink::items::{MissionItem, CMD_NAV_WAYPOINT};
+    use mavfleet::mavlink::transfer::{Outcome, Upload};
+    use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig};
+    let targets: Vec<(f64, f64)> = (0..3).map(|k| (400.0, 60.0 * k as f64)).collect();
+    let doc = parse_document(
+        &fleet_file(3, &targets, ""),
+        std::path::Path::new("fleet.toml"),
+    )
+    .unwrap();
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<&'static str>();
+    let bridge = tokio::spawn(run(
+        doc,
+        move |e| {
+            let _ = tx.send(e.kind.name());
+            sink.lock().unwrap().push(e.clone());
+        },
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx.await.unwrap()[0];
+    let sims = start_sims(addr, 3, false, 4.0);
+    wait_for(&mut rx, "mission_started", 3).await;
+    sims.controls[1].silent.store(true, Ordering::Relaxed);
+    wait_for(&mut rx, "vehicle_lost", 1).await;
+    sims.controls[1].silent.store(false, Ordering::Relaxed);
+    wait_for(&mut rx, "vehicle_returned", 1).await;
+    // A new target triggers the next replan, which must include the returned vehicle.
+    let (op, mut op_events) = operator(addr).await;
+    let (la, lo) = geodetic_e7(-40.0, 60.0);
+    let items = vec![MissionItem::global(0, CMD_NAV_WAYPOINT, la, lo, 20.0)];
+    let retry = RetryConfig {
+        step_timeout: Duration::from_millis(300),
+        retries: 5,
+    };
+    let mut up = Upload::new(
+        Endpoint::new(250, 190),
+        Endpoint::new(245, 190),
+        MissionKind::Mission,
+        items,
+        retry,
+        std::time::Instant::now(),
+    );
+    let r = mavfleet::link::session::run_transfer(&mut up, &op, 245, &mut op_events).await;
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
+        .await
+        .expect("finishes")
+        .unwrap()
+        .unwrap();
+    let events = log.lock().unwrap().clone();
+    assert!(summary.all_visited, "{:?}", names(&events));
+    let plan = events
+        .iter()
+        .find_map(|e| match &e.kind {
+            EventKind::Plan {
+                trigger, vehicles, ..
+            } if trigger == "targets_received" => Some(vehicles.clone()),
+            _ => None,
+        })
+        .expect("a replan for the new target");
+    assert!(
+        plan.iter().any(|(v, _)| v == "uav2"),
+        "uav2 is back in the plan: {plan:?}"
+    );
+    let _ = sims.stop.send(true);
+}
