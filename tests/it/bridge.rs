@@ -103,6 +103,34 @@ fn start_sims_with(
     }
 }
 
+/// Waypoint positions (local frame) of the mission a simulated vehicle holds.
+fn mission_points(snap: &SimSnapshot) -> Vec<mavfleet::geometry::Point> {
+    let frame = LocalFrame::new(ORIGIN);
+    snap.mission
+        .iter()
+        .filter(|it| it.command == 16 && (it.x != 0 || it.y != 0))
+        .map(|it| {
+            let e = frame.to_enu(LatLonAlt::new(
+                it.x as f64 / 1e7,
+                it.y as f64 / 1e7,
+                ORIGIN.alt_m,
+            ));
+            mavfleet::geometry::Point::new(e.x, e.y)
+        })
+        .collect()
+}
+
+/// Every leg of every mission the vehicles hold avoids `zone`.
+fn assert_missions_avoid(sims: &Sims, zone: mavfleet::geometry::Polygon, what: &str) {
+    let zone = mavfleet::geometry::ObstacleSet::new(vec![zone], 0.0, 0.3);
+    for s in &sims.states {
+        let pts = mission_points(&s.lock().unwrap().clone().unwrap());
+        for w in pts.windows(2) {
+            assert!(zone.segment_is_free(w[0], w[1]), "leg {w:?} crosses {what}");
+        }
+    }
+}
+
 fn names(events: &[Event]) -> Vec<&'static str> {
     events.iter().map(|e| e.kind.name()).collect()
 }
@@ -174,7 +202,6 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
             "mission and fence for each of three vehicles, verified"
         );
         // Every target appears in exactly one uploaded mission, and every leg avoids the zone.
-        let frame = LocalFrame::new(ORIGIN);
         let zone = mavfleet::geometry::ObstacleSet::new(
             vec![mavfleet::geometry::Polygon::rect(80.0, 10.0, 110.0, 70.0).unwrap()],
             0.0,
@@ -183,19 +210,7 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         let mut target_hits = vec![0; targets.len()];
         for s in &sims.states {
             let snap = s.lock().unwrap().clone().unwrap();
-            let pts: Vec<mavfleet::geometry::Point> = snap
-                .mission
-                .iter()
-                .filter(|it| it.command == 16 && it.seq > 0 && (it.x != 0 || it.y != 0))
-                .map(|it| {
-                    let e = frame.to_enu(LatLonAlt::new(
-                        it.x as f64 / 1e7,
-                        it.y as f64 / 1e7,
-                        ORIGIN.alt_m,
-                    ));
-                    mavfleet::geometry::Point::new(e.x, e.y)
-                })
-                .collect();
+            let pts = mission_points(&snap);
             for w in pts.windows(2) {
                 assert!(
                     zone.segment_is_free(w[0], w[1]) || (w[0] - w[1]).norm() < 0.5,
@@ -482,34 +497,8 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     visited.sort();
     assert_eq!(visited, vec!["op1", "op2", "t1", "t2", "t3", "t4"]);
     // The missions the vehicles hold now avoid the new zone on every leg.
-    let zone = mavfleet::geometry::ObstacleSet::new(
-        vec![mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap()],
-        0.0,
-        0.3,
-    );
-    let frame = LocalFrame::new(ORIGIN);
-    for s in &sims.states {
-        let snap = s.lock().unwrap().clone().unwrap();
-        let pts: Vec<mavfleet::geometry::Point> = snap
-            .mission
-            .iter()
-            .filter(|it| it.command == 16 && (it.x != 0 || it.y != 0))
-            .map(|it| {
-                let e = frame.to_enu(LatLonAlt::new(
-                    it.x as f64 / 1e7,
-                    it.y as f64 / 1e7,
-                    ORIGIN.alt_m,
-                ));
-                mavfleet::geometry::Point::new(e.x, e.y)
-            })
-            .collect();
-        for w in pts.windows(2) {
-            assert!(
-                zone.segment_is_free(w[0], w[1]),
-                "leg {w:?} crosses the operator's zone"
-            );
-        }
-    }
+    let zone = mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap();
+    assert_missions_avoid(&sims, zone, "the operator's zone");
     let _ = sims.stop.send(true);
 }
 
@@ -736,33 +725,8 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     assert!(events.iter().any(
         |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "fence_received")
     ));
-    let zone = mavfleet::geometry::ObstacleSet::new(
-        vec![mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap()],
-        0.0,
-        0.3,
-    );
-    for s in &sims.states {
-        let snap = s.lock().unwrap().clone().unwrap();
-        let pts: Vec<mavfleet::geometry::Point> = snap
-            .mission
-            .iter()
-            .filter(|it| it.command == 16 && it.seq > 0)
-            .map(|it| {
-                let e = frame.to_enu(LatLonAlt::new(
-                    it.x as f64 / 1e7,
-                    it.y as f64 / 1e7,
-                    ORIGIN.alt_m,
-                ));
-                mavfleet::geometry::Point::new(e.x, e.y)
-            })
-            .collect();
-        for w in pts.windows(2) {
-            assert!(
-                zone.segment_is_free(w[0], w[1]),
-                "leg {w:?} crosses the zone uploaded by pymavlink"
-            );
-        }
-    }
+    let zone = mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap();
+    assert_missions_avoid(&sims, zone, "the zone uploaded by pymavlink");
     let _ = sims.stop.send(true);
 }
 
