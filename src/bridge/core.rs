@@ -679,7 +679,7 @@ impl Bridge {
         let coords = self.doc.coordinates;
         self.fence = zones_as_fence(coords, &frame, &self.zones);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
-        let usable: Vec<usize> = (0..self.vehicles.len())
+        let mut usable: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| {
                 self.vehicles[i].alive
                     && !self.vehicles[i].given_up
@@ -760,6 +760,23 @@ impl Bridge {
                 },
             );
         }
+        // A vehicle a new fence encloses cannot be planned for: reported and left out.
+        let stuck: Vec<usize> = (0..scenario.vehicles.len())
+            .filter(|&k| {
+                obstacles.classify(scenario.vehicles[k].start) != crate::geometry::PointClass::Free
+            })
+            .collect();
+        for &k in stuck.iter().rev() {
+            let v = scenario.vehicles.remove(k);
+            usable.remove(k);
+            self.emit(
+                now,
+                EventKind::VehicleBlocked {
+                    vehicle: v.id,
+                    reason: "inside a no-fly zone or its margin".into(),
+                },
+            );
+        }
         if scenario.vehicles.is_empty() {
             self.emit(
                 now,
@@ -815,7 +832,8 @@ impl Bridge {
                 altitude_m: self.settings.altitude_m as f32,
                 on_finish: self.settings.on_finish,
                 home_slot: ardupilot,
-                takeoff: !self.vehicles[i].airborne,
+                // A grounded vehicle without targets gets only its finish: no takeoff, no start.
+                takeoff: !self.vehicles[i].airborne && !vp.waypoints.is_empty(),
             };
             let built = mission::build(&frame, &path, &targets, way_home.as_deref(), spec);
             summary.push((
@@ -1096,7 +1114,8 @@ impl Bridge {
 
     /// The first start command for vehicle i, or `None` when the bridge does not start missions.
     fn start_stage(&self, i: usize) -> Option<Pending> {
-        if !self.settings.start {
+        let v = &self.vehicles[i];
+        if !self.settings.start || (!v.airborne && v.assigned.is_empty()) {
             return None;
         }
         // In flight a new mission must be pointed at its first item explicitly, or the autopilot

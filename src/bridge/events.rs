@@ -96,6 +96,11 @@ pub enum EventKind {
         target: String,
         reason: String,
     },
+    /// A vehicle left out of a plan (its position is inside a zone).
+    VehicleBlocked {
+        vehicle: String,
+        reason: String,
+    },
     /// A link failed and is being reopened.
     LinkError {
         link: usize,
@@ -122,6 +127,7 @@ impl EventKind {
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",
             EventKind::LinkError { .. } => "link_error",
+            EventKind::VehicleBlocked { .. } => "vehicle_blocked",
             EventKind::FenceReceived { .. } => "fence_received",
             EventKind::TargetsReceived { .. } => "targets_received",
             EventKind::TargetBlocked { .. } => "target_blocked",

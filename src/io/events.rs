@@ -83,6 +83,9 @@ pub fn to_json_line(e: &Event) -> String {
             targets,
         } => json!({"from_system": from_system, "targets": targets}),
         EventKind::TargetBlocked { target, reason } => json!({"target": target, "reason": reason}),
+        EventKind::VehicleBlocked { vehicle, reason } => {
+            json!({"vehicle": vehicle, "reason": reason})
+        }
     };
     if let Value::Object(m) = &mut v {
         m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
@@ -193,6 +196,9 @@ pub fn summary_line(e: &Event) -> String {
         } => format!("from system {from_system}: {}", targets.join(",")),
         EventKind::TargetBlocked { target, reason } => {
             format!("{target}: {reason} (kept for later)")
+        }
+        EventKind::VehicleBlocked { vehicle, reason } => {
+            format!("{vehicle}: {reason} (left out of this plan)")
         }
     };
     format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())

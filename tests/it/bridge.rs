@@ -819,3 +819,30 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
     );
     let _ = sims.stop.send(true);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_without_targets_gets_only_its_finish_and_stays_on_the_ground() {
+    // One target right next to uav1's home: uav2 has nothing to do.
+    let (summary, events, sims) = fly(fleet_file(2, &[(-40.0, 0.0)], ""), |addr| {
+        Some(start_sims(addr, 2, false, 10.0))
+    })
+    .await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert_eq!(
+        names(&events)
+            .iter()
+            .filter(|n| **n == "mission_started")
+            .count(),
+        1
+    );
+    let sims = sims.unwrap();
+    let snap = sims.states[1].lock().unwrap().clone().unwrap();
+    let commands: Vec<u16> = snap.mission.iter().map(|it| it.command).collect();
+    assert_eq!(
+        commands,
+        vec![mavfleet::mavlink::items::CMD_NAV_LOITER_UNLIM],
+        "only the finish"
+    );
+    assert!(!snap.armed);
+    let _ = sims.stop.send(true);
+}
