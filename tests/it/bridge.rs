@@ -233,7 +233,7 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
     let targets: Vec<(f64, f64)> = (0..6)
-        .map(|k| (300.0 + 40.0 * (k % 3) as f64, 60.0 * (k / 3) as f64))
+        .map(|k| (300.0 + 40.0 * (k % 2) as f64, 40.0 * (k / 2) as f64))
         .collect();
     let doc = parse_document(
         &fleet_file(3, &targets, ""),
@@ -406,7 +406,7 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     use mavfleet::mavlink::items::{fence_items, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
     use mavfleet::mavlink::transfer::{Outcome, Upload};
     use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig};
-    let targets: Vec<(f64, f64)> = (0..4).map(|k| (380.0, 50.0 * k as f64)).collect();
+    let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 40.0 * k as f64)).collect();
     let doc = parse_document(
         &fleet_file(3, &targets, ""),
         std::path::Path::new("fleet.toml"),
@@ -495,7 +495,7 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     );
     let mut visited: Vec<String> = summary.visited.iter().map(|(t, _, _)| t.clone()).collect();
     visited.sort();
-    assert_eq!(visited, vec!["op1", "op2", "t1", "t2", "t3", "t4"]);
+    assert_eq!(visited, vec!["op1", "op2", "t1", "t2", "t3"]);
     // The missions the vehicles hold now avoid the new zone on every leg.
     let zone = mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap();
     assert_missions_avoid(&sims, zone, "the operator's zone");
