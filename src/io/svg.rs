@@ -26,8 +26,10 @@ struct Canvas {
 }
 
 impl Canvas {
+    /// `points` is never empty: every scenario has at least one vehicle start.
     fn fit(points: &[Point], width: f64) -> Self {
-        let (mut lo, mut hi) = (points[0], points[0]);
+        let first = points.first().copied().unwrap_or(Point::new(0.0, 0.0));
+        let (mut lo, mut hi) = (first, first);
         for p in points {
             lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
             hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));

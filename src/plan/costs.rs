@@ -268,6 +268,7 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
             let (mut cur_mask, mut cur_p, mut cur_level) = (mask, best_p, li);
             while cur_level > 0 {
                 let lv = &levels[cur_level];
+                // Every prefix of a kept state is in its level: it was the predecessor that won.
                 let si = lv.index[&cur_mask];
                 let q = lv.pred[si * lv.k + cur_p] as usize;
                 let end = order[order.len() - 1];
