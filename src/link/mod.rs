@@ -159,6 +159,7 @@ impl Ctx<'_> {
 
     /// Decodes what arrived; returns the senders' system ids seen. Err when nobody listens.
     fn deliver(&self, decoder: &mut Decoder, bytes: &[u8]) -> Result<Vec<u8>, ()> {
+        let before = decoder.stats();
         decoder.push(bytes);
         let mut systems = Vec::new();
         while let Some(frame) = decoder.next_frame() {
@@ -170,8 +171,9 @@ impl Ctx<'_> {
                 })
                 .map_err(|_| ())?;
         }
+        // A link may run one decoder per peer; the handle shows the link's total.
         if let Ok(mut s) = self.handle.stats.lock() {
-            *s = decoder.stats();
+            s.add_progress(before, decoder.stats());
         }
         Ok(systems)
     }
@@ -254,7 +256,6 @@ async fn udp_loop(
     let mut by_system: HashMap<u8, SocketAddr> = HashMap::new();
     let mut peers: Vec<SocketAddr> = fixed.into_iter().collect();
     let mut decoders: HashMap<SocketAddr, Decoder> = HashMap::new();
-    let mut totals = DecodeStats::default();
     loop {
         tokio::select! {
             r = socket.recv_from(&mut buf) => {
@@ -271,17 +272,7 @@ async fn udp_loop(
                     peers.push(from);
                 }
                 let d = decoders.entry(from).or_default();
-                let before = d.stats();
                 let Ok(systems) = ctx.deliver(d, &buf[..n]) else { return Ok(()) };
-                let after = d.stats();
-                totals.frames += after.frames - before.frames;
-                totals.bad_crc += after.bad_crc - before.bad_crc;
-                totals.unknown_id += after.unknown_id - before.unknown_id;
-                totals.malformed += after.malformed - before.malformed;
-                totals.junk_bytes += after.junk_bytes - before.junk_bytes;
-                if let Ok(mut s) = ctx.handle.stats.lock() {
-                    *s = totals;
-                }
                 for sys in systems {
                     by_system.insert(sys, from);
                 }

@@ -35,6 +35,17 @@ pub struct DecodeStats {
     pub junk_bytes: u64,
 }
 
+impl DecodeStats {
+    /// Adds what a decoder counted between two of its snapshots (several decoders, one total).
+    pub fn add_progress(&mut self, before: DecodeStats, after: DecodeStats) {
+        self.frames += after.frames - before.frames;
+        self.bad_crc += after.bad_crc - before.bad_crc;
+        self.unknown_id += after.unknown_id - before.unknown_id;
+        self.malformed += after.malformed - before.malformed;
+        self.junk_bytes += after.junk_bytes - before.junk_bytes;
+    }
+}
+
 /// Incremental decoder: `push` bytes, then take frames with `next_frame`.
 #[derive(Debug, Default)]
 pub struct Decoder {
