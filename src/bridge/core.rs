@@ -70,6 +70,46 @@ enum Step {
     Failed,
 }
 
+/// The protocol engine a step runs, driven the same way whatever it is.
+impl Step {
+    fn poll_timeout(&self) -> Option<Instant> {
+        match self {
+            Step::Upload { engine, .. } => engine.poll_timeout(),
+            Step::Verify { engine, .. } => engine.poll_timeout(),
+            Step::Command { call, .. } => call.poll_timeout(),
+            Step::Backoff { until, .. } => Some(*until),
+            Step::Idle | Step::Flying | Step::Failed => None,
+        }
+    }
+
+    fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
+        match self {
+            Step::Upload { engine, .. } => engine.handle_message(from, msg, now),
+            Step::Verify { engine, .. } => engine.handle_message(from, msg, now),
+            Step::Command { call, .. } => call.handle_message(from, msg),
+            _ => {}
+        }
+    }
+
+    fn handle_timeout(&mut self, now: Instant) {
+        match self {
+            Step::Upload { engine, .. } => engine.handle_timeout(now),
+            Step::Verify { engine, .. } => engine.handle_timeout(now),
+            Step::Command { call, .. } => call.handle_timeout(now),
+            _ => {}
+        }
+    }
+
+    fn poll_transmit(&mut self) -> Option<Msg> {
+        match self {
+            Step::Upload { engine, .. } => engine.poll_transmit(),
+            Step::Verify { engine, .. } => engine.poll_transmit(),
+            Step::Command { call, .. } => call.poll_transmit(),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 enum Pending {
     Upload(MissionKind),
@@ -267,13 +307,7 @@ impl Bridge {
         t.extend(self.server.poll_timeout());
         for v in &self.vehicles {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
-            match &v.step {
-                Step::Upload { engine, .. } => t.extend(engine.poll_timeout()),
-                Step::Verify { engine, .. } => t.extend(engine.poll_timeout()),
-                Step::Command { call, .. } => t.extend(call.poll_timeout()),
-                Step::Backoff { until, .. } => t.push(*until),
-                _ => {}
-            }
+            t.extend(v.step.poll_timeout());
         }
         t.into_iter().min()
     }
@@ -337,12 +371,7 @@ impl Bridge {
         if let Some(c) = v.stream.as_mut() {
             c.handle_message(from, msg);
         }
-        match &mut v.step {
-            Step::Upload { engine, .. } => engine.handle_message(from, msg, now),
-            Step::Verify { engine, .. } => engine.handle_message(from, msg, now),
-            Step::Command { call, .. } => call.handle_message(from, msg),
-            _ => {}
-        }
+        v.step.handle_message(from, msg, now);
         self.advance(i, now);
         self.maybe_plan(now);
     }
@@ -358,12 +387,7 @@ impl Bridge {
             if let Some(c) = v.stream.as_mut() {
                 c.handle_timeout(now);
             }
-            match &mut v.step {
-                Step::Upload { engine, .. } => engine.handle_timeout(now),
-                Step::Verify { engine, .. } => engine.handle_timeout(now),
-                Step::Command { call, .. } => call.handle_timeout(now),
-                _ => {}
-            }
+            v.step.handle_timeout(now);
             self.advance(i, now);
         }
         if !self.planned && now >= self.startup_until {
@@ -948,23 +972,8 @@ impl Bridge {
         }
         loop {
             let system = self.vehicles[i].system;
-            match &mut self.vehicles[i].step {
-                Step::Upload { engine, .. } => {
-                    while let Some(m) = engine.poll_transmit() {
-                        self.out.push_back((system, m));
-                    }
-                }
-                Step::Verify { engine, .. } => {
-                    while let Some(m) = engine.poll_transmit() {
-                        self.out.push_back((system, m));
-                    }
-                }
-                Step::Command { call, .. } => {
-                    while let Some(m) = call.poll_transmit() {
-                        self.out.push_back((system, m));
-                    }
-                }
-                _ => {}
+            while let Some(m) = self.vehicles[i].step.poll_transmit() {
+                self.out.push_back((system, m));
             }
             if !self.step_finished(i, now) {
                 return;

@@ -131,6 +131,56 @@ fn assert_missions_avoid(sims: &Sims, zone: mavfleet::geometry::Polygon, what: &
     }
 }
 
+/// A bridge running on a fleet file: its task, its event log, a stream of event names (to wait
+/// on) and the address of its link.
+struct Running {
+    bridge: tokio::task::JoinHandle<
+        Result<mavfleet::bridge::run::RunSummary, mavfleet::bridge::run::BridgeError>,
+    >,
+    log: Arc<Mutex<Vec<Event>>>,
+    names: tokio::sync::mpsc::UnboundedReceiver<&'static str>,
+    addr: std::net::SocketAddr,
+}
+
+async fn start_bridge(text: &str) -> Running {
+    let doc = parse_document(text, std::path::Path::new("fleet.toml")).unwrap();
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let (tx, names) = tokio::sync::mpsc::unbounded_channel();
+    let on_event = move |e: &Event| {
+        let _ = tx.send(e.kind.name());
+        sink.lock().unwrap().push(e.clone());
+    };
+    let bridge = tokio::spawn(run(
+        doc,
+        on_event,
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+    ));
+    let addr = ready_rx.await.unwrap()[0];
+    Running {
+        bridge,
+        log,
+        names,
+        addr,
+    }
+}
+
+impl Running {
+    /// Waits (at most two minutes) for the bridge to visit every target and stop.
+    async fn finish(self) -> (mavfleet::bridge::run::RunSummary, Vec<Event>) {
+        let summary = tokio::time::timeout(Duration::from_secs(120), self.bridge)
+            .await
+            .expect("finishes")
+            .unwrap()
+            .unwrap();
+        let events = self.log.lock().unwrap().clone();
+        (summary, events)
+    }
+}
+
 fn names(events: &[Event]) -> Vec<&'static str> {
     events.iter().map(|e| e.kind.name()).collect()
 }
@@ -235,43 +285,13 @@ async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
     let targets: Vec<(f64, f64)> = (0..6)
         .map(|k| (300.0 + 40.0 * (k % 2) as f64, 40.0 * (k / 2) as f64))
         .collect();
-    let doc = parse_document(
-        &fleet_file(3, &targets, ""),
-        std::path::Path::new("fleet.toml"),
-    )
-    .unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let (lose_tx, lose_rx) = std::sync::mpsc::channel::<()>();
-    let bridge = tokio::spawn(run(
-        doc,
-        move |e| {
-            if matches!(e.kind, EventKind::MissionStarted { .. }) {
-                let _ = lose_tx.send(());
-            }
-            sink.lock().unwrap().push(e.clone());
-        },
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
+    let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
+    let addr = running.addr;
     let sims = start_sims(addr, 3, false, 10.0);
     // Silence vehicle 2 once all three missions have started (mid-mission: the targets are 350 m away).
-    let controls = sims.controls.clone();
-    tokio::task::spawn_blocking(move || {
-        for _ in 0..3 {
-            lose_rx.recv().unwrap();
-        }
-        controls[1].silent.store(true, Ordering::Relaxed);
-    });
-    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
-        .await
-        .expect("finishes")
-        .unwrap()
-        .unwrap();
-    let events = log.lock().unwrap().clone();
+    wait_for(&mut running.names, "mission_started", 3).await;
+    sims.controls[1].silent.store(true, Ordering::Relaxed);
+    let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert!(
         summary.visited.iter().all(|(_, v, _)| v != "uav2"),
@@ -407,33 +427,10 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     use mavfleet::mavlink::transfer::{Outcome, Upload};
     use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig};
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 40.0 * k as f64)).collect();
-    let doc = parse_document(
-        &fleet_file(3, &targets, ""),
-        std::path::Path::new("fleet.toml"),
-    )
-    .unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let (started_tx, started_rx) = tokio::sync::mpsc::unbounded_channel::<()>();
-    let bridge = tokio::spawn(run(
-        doc,
-        move |e| {
-            if matches!(e.kind, EventKind::MissionStarted { .. }) {
-                let _ = started_tx.send(());
-            }
-            sink.lock().unwrap().push(e.clone());
-        },
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
+    let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
+    let addr = running.addr;
     let sims = start_sims(addr, 3, false, 5.0);
-    let mut started_rx = started_rx;
-    for _ in 0..3 {
-        started_rx.recv().await.unwrap();
-    }
+    wait_for(&mut running.names, "mission_started", 3).await;
     // A wall across every straight path to the targets.
     let wall = [
         (150.0, -150.0),
@@ -481,12 +478,7 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     let r = mavfleet::link::session::run_transfer(&mut up, &op, 245, &mut op_events).await;
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
 
-    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
-        .await
-        .expect("finishes")
-        .unwrap()
-        .unwrap();
-    let events = log.lock().unwrap().clone();
+    let (summary, events) = running.finish().await;
     let kinds = names(&events);
     assert!(summary.all_visited, "{kinds:?}");
     assert!(
@@ -508,25 +500,9 @@ async fn fly(
     text: String,
     start: impl FnOnce(std::net::SocketAddr) -> Option<Sims>,
 ) -> (mavfleet::bridge::run::RunSummary, Vec<Event>, Option<Sims>) {
-    let doc = parse_document(&text, std::path::Path::new("fleet.toml")).unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let bridge = tokio::spawn(run(
-        doc,
-        move |e| sink.lock().unwrap().push(e.clone()),
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
-    let sims = start(addr);
-    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
-        .await
-        .expect("finishes")
-        .unwrap()
-        .unwrap();
-    let events = log.lock().unwrap().clone();
+    let running = start_bridge(&text).await;
+    let sims = start(running.addr);
+    let (summary, events) = running.finish().await;
     (summary, events, sims)
 }
 
@@ -655,32 +631,10 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     let python = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
     assert!(python.exists(), "run scripts/setup.sh first");
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 60.0 * k as f64)).collect();
-    let doc = parse_document(
-        &fleet_file(3, &targets, ""),
-        std::path::Path::new("fleet.toml"),
-    )
-    .unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let (started_tx, mut started_rx) = tokio::sync::mpsc::unbounded_channel::<()>();
-    let bridge = tokio::spawn(run(
-        doc,
-        move |e| {
-            if matches!(e.kind, EventKind::MissionStarted { .. }) {
-                let _ = started_tx.send(());
-            }
-            sink.lock().unwrap().push(e.clone());
-        },
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
+    let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
+    let addr = running.addr;
     let sims = start_sims(addr, 3, true, 5.0);
-    for _ in 0..3 {
-        started_rx.recv().await.unwrap();
-    }
+    wait_for(&mut running.names, "mission_started", 3).await;
     let frame = LocalFrame::new(ORIGIN);
     let corner = |e: f64, n: f64| {
         let g = frame.to_geodetic(Vector3::new(e, n, 0.0));
@@ -715,12 +669,7 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
-        .await
-        .expect("finishes")
-        .unwrap()
-        .unwrap();
-    let events = log.lock().unwrap().clone();
+    let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert!(events.iter().any(
         |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "fence_received")
@@ -753,32 +702,14 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
     use mavfleet::mavlink::transfer::{Outcome, Upload};
     use mavfleet::mavlink::{Endpoint, MissionKind, RetryConfig};
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (400.0, 60.0 * k as f64)).collect();
-    let doc = parse_document(
-        &fleet_file(3, &targets, ""),
-        std::path::Path::new("fleet.toml"),
-    )
-    .unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<&'static str>();
-    let bridge = tokio::spawn(run(
-        doc,
-        move |e| {
-            let _ = tx.send(e.kind.name());
-            sink.lock().unwrap().push(e.clone());
-        },
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
+    let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
+    let addr = running.addr;
     let sims = start_sims(addr, 3, false, 4.0);
-    wait_for(&mut rx, "mission_started", 3).await;
+    wait_for(&mut running.names, "mission_started", 3).await;
     sims.controls[1].silent.store(true, Ordering::Relaxed);
-    wait_for(&mut rx, "vehicle_lost", 1).await;
+    wait_for(&mut running.names, "vehicle_lost", 1).await;
     sims.controls[1].silent.store(false, Ordering::Relaxed);
-    wait_for(&mut rx, "vehicle_returned", 1).await;
+    wait_for(&mut running.names, "vehicle_returned", 1).await;
     // A new target triggers the next replan, which must include the returned vehicle.
     let (op, mut op_events) = operator(addr).await;
     let (la, lo) = geodetic_e7(-40.0, 60.0);
@@ -797,12 +728,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
     );
     let r = mavfleet::link::session::run_transfer(&mut up, &op, 245, &mut op_events).await;
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
-    let summary = tokio::time::timeout(Duration::from_secs(120), bridge)
-        .await
-        .expect("finishes")
-        .unwrap()
-        .unwrap();
-    let events = log.lock().unwrap().clone();
+    let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     let plan = events
         .iter()
