@@ -35,6 +35,8 @@ pub fn open_config(alpha: f64) -> PlannerConfig {
         mip_gap: crate::io::scenario_file::DEFAULT_MIP_GAP,
         time_limit_s: crate::io::scenario_file::DEFAULT_TIME_LIMIT_S,
         arc_step_deg: crate::io::scenario_file::DEFAULT_ARC_STEP_DEG,
+        wait: crate::scenario::WaitMode::Loiter,
+        detail: None,
     }
 }
 
@@ -87,6 +89,7 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
                 start,
                 speed: rng.gen_range(0.8..1.5),
                 capabilities,
+                dynamics: crate::scenario::Dynamics::default(),
             }
         })
         .collect();
@@ -114,6 +117,7 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
         vehicles,
         waypoints,
         zones,
+        timing: Vec::new(),
     }
 }
 

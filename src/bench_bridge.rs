@@ -93,6 +93,7 @@ async fn fifty(n: usize) -> String {
             start: None,
             speed: 10.0,
             capabilities: None,
+            dynamics: crate::scenario::Dynamics::default(),
         })
         .collect();
     let waypoints: Vec<Waypoint> = (0..n)
@@ -124,6 +125,7 @@ async fn fifty(n: usize) -> String {
         vehicles,
         waypoints,
         zones: Vec::new(),
+        timing: Vec::new(),
     };
     // (missions acknowledged, plan time, last acknowledgement time)
     type Progress = (usize, Option<f64>, Option<f64>);

@@ -87,6 +87,7 @@ fn scaled(s: &Scenario, k: f64) -> Scenario {
                     .unwrap_or_else(|_| z.polygon.clone()),
             })
             .collect(),
+        timing: s.timing.clone(),
     }
 }
 
@@ -126,10 +127,12 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
                 start: None,
                 speed: opts.speed_m_s,
                 capabilities: v.capabilities.clone(),
+                dynamics: v.dynamics,
             })
             .collect(),
         waypoints: s.waypoints.clone(),
         zones: s.zones.clone(),
+        timing: s.timing.clone(),
     };
 
     let events: Arc<Mutex<Vec<Event>>> = Arc::default();

@@ -5,8 +5,8 @@ use std::fmt::Write;
 use crate::plan::Plan;
 use crate::scenario::Scenario;
 
-/// A table: per vehicle its waypoints in order and finish time; then mission time, J, method
-/// and timings.
+/// A table: per vehicle its waypoints in order with arrival times (and any start delay or
+/// wait), its finish time; then mission time, J, method and timings.
 pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
     let mut s = String::new();
     let id_w = scenario
@@ -25,14 +25,24 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
         let wps: Vec<String> = vp
             .waypoints
             .iter()
-            .zip(&vp.arrivals)
-            .map(|(&w, t)| format!("{} ({t:.2})", scenario.waypoints[w].id))
+            .zip(vp.arrivals.iter().zip(&vp.loiter))
+            .map(|(&w, (t, l))| {
+                let wait = if *l > 0.0 {
+                    format!(", waits {l:.2}")
+                } else {
+                    String::new()
+                };
+                format!("{} ({t:.2}{wait})", scenario.waypoints[w].id)
+            })
             .collect();
-        let list = if wps.is_empty() {
+        let mut list = if wps.is_empty() {
             "-".to_owned()
         } else {
             wps.join(" -> ")
         };
+        if vp.start_delay > 0.0 {
+            list = format!("start +{:.2}: {list}", vp.start_delay);
+        }
         let _ = writeln!(s, "{:<id_w$}  {:>8.2}  {list}", v.id, vp.finish_time);
     }
     let _ = writeln!(

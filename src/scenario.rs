@@ -26,6 +26,69 @@ pub struct PlannerConfig {
     pub time_limit_s: f64,
     /// Largest angle one chord of a rounded, inflated zone corner spans (degrees).
     pub arc_step_deg: f64,
+    /// How vehicles may wait to meet timing constraints.
+    pub wait: WaitMode,
+    /// Detailed trajectories, deconfliction and loop A; `None` = allocation only.
+    pub detail: Option<DetailConfig>,
+}
+
+/// How the timing MILP lets a vehicle wait.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitMode {
+    /// The paper's formulation (its Eqs. 5 to 9): a vehicle may only delay its start (VT_p).
+    /// The two waypoints of a constraint with a positive gap then need two vehicles.
+    StartDelay,
+    /// The generalisation: a start delay plus a loiter at any constrained waypoint, so one
+    /// vehicle may serve both ends of a constraint. Never worse than `StartDelay`.
+    Loiter,
+}
+
+impl WaitMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WaitMode::StartDelay => "start_delay",
+            WaitMode::Loiter => "loiter",
+        }
+    }
+}
+
+/// How conflicts between timed trajectories are resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Deconfliction {
+    /// Report conflicts only.
+    None,
+    /// Delay the start of one vehicle of each conflicting pair until the pair is separated.
+    Delay,
+    /// Give conflicting vehicles different altitude layers `altitude_step` apart.
+    Altitude,
+}
+
+impl Deconfliction {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Deconfliction::None => "none",
+            Deconfliction::Delay => "delay",
+            Deconfliction::Altitude => "altitude",
+        }
+    }
+}
+
+/// Options of the detailed-trajectory stage (loops A and B). Defaults in `io::scenario_file`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetailConfig {
+    /// Time step of the trajectories (seconds); `None` = the longest estimated completion
+    /// time / 100.
+    pub dt: Option<f64>,
+    /// Minimum distance between any two vehicles (metres); `None` = no separation check.
+    pub separation: Option<f64>,
+    pub deconfliction: Deconfliction,
+    /// Vertical distance between altitude layers (metres); `None` = `separation`.
+    pub altitude_step: Option<f64>,
+    /// Loop A runs when a detailed completion time differs from its estimate by more than this
+    /// fraction.
+    pub replan_tolerance: f64,
+    /// How many of the best allocations loop A re-evaluates with detailed times.
+    pub replan_candidates: usize,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +99,28 @@ pub struct Vehicle {
     pub speed: f64,
     /// Waypoint types this vehicle can serve; `None` = every type.
     pub capabilities: Option<Vec<String>>,
+    pub dynamics: Dynamics,
+}
+
+/// What a vehicle's airframe allows; used by the detailed trajectories.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dynamics {
+    /// Largest acceleration (m/s²), > 0.
+    pub max_accel: f64,
+    /// Fixed-wing: the tightest turn radius (metres); `None` = a multirotor that may hover.
+    pub min_turn_radius: Option<f64>,
+}
+
+/// ArduCopter's default waypoint acceleration (WPNAV_ACCEL = 250 cm/s²).
+pub const DEFAULT_MAX_ACCEL: f64 = 2.5;
+
+impl Default for Dynamics {
+    fn default() -> Self {
+        Self {
+            max_accel: DEFAULT_MAX_ACCEL,
+            min_turn_radius: None,
+        }
+    }
 }
 
 impl Vehicle {
@@ -68,12 +153,34 @@ pub struct Zone {
     pub polygon: Polygon,
 }
 
+/// The earlier end of a timing constraint.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TimingFirst {
+    /// A waypoint of the scenario, by id.
+    Waypoint(String),
+    /// A fixed mission time (seconds), e.g. when the bridge replans after `first` was visited.
+    At(f64),
+}
+
+/// "`first` is visited at least `gap` (and at most `max_gap`) before `then`".
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimingConstraint {
+    /// How the constraint is named in messages (e.g. "timing 1 (wp4 -> wp1)").
+    pub label: String,
+    pub first: TimingFirst,
+    /// A waypoint id.
+    pub then: String,
+    pub gap: f64,
+    pub max_gap: Option<f64>,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     pub planner: PlannerConfig,
     pub vehicles: Vec<Vehicle>,
     pub waypoints: Vec<Waypoint>,
     pub zones: Vec<Zone>,
+    pub timing: Vec<TimingConstraint>,
 }
 
 /// A vehicle of a fleet file: the planning data plus its MAVLink system id; its start comes
@@ -86,6 +193,7 @@ pub struct FleetVehicle {
     pub start: Option<Point>,
     pub speed: f64,
     pub capabilities: Option<Vec<String>>,
+    pub dynamics: Dynamics,
 }
 
 impl FleetVehicle {

@@ -733,6 +733,7 @@ impl Bridge {
                             .unwrap_or(Point::new(0.0, 0.0)),
                         speed: fv.speed,
                         capabilities: fv.capabilities.clone(),
+                        dynamics: fv.dynamics,
                     }
                 })
                 .collect(),
@@ -764,6 +765,7 @@ impl Bridge {
                     }
                 })
                 .collect(),
+            timing: Vec::new(),
         };
         // Targets a new fence put inside a zone are reported and kept for a later plan.
         let obstacles = plan::obstacles(&scenario);

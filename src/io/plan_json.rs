@@ -20,6 +20,11 @@ struct VehicleDoc<'a> {
     id: &'a str,
     waypoints: Vec<&'a str>,
     finish_time: f64,
+    /// Straight-line travel time without waiting.
+    travel_time: f64,
+    start_delay: f64,
+    /// Waypoint id -> seconds waited there (only waypoints with a wait).
+    loiter: serde_json::Map<String, serde_json::Value>,
     arrivals: serde_json::Map<String, serde_json::Value>,
     path: Vec<[f64; 2]>,
 }
@@ -49,6 +54,15 @@ pub fn to_json(scenario: &Scenario, plan: &Plan) -> String {
                 .map(|&w| scenario.waypoints[w].id.as_str())
                 .collect(),
             finish_time: vp.finish_time,
+            travel_time: vp.travel_time,
+            start_delay: vp.start_delay,
+            loiter: vp
+                .waypoints
+                .iter()
+                .zip(&vp.loiter)
+                .filter(|(_, &l)| l > 0.0)
+                .map(|(&w, &l)| (scenario.waypoints[w].id.clone(), serde_json::Value::from(l)))
+                .collect(),
             arrivals: vp
                 .waypoints
                 .iter()

@@ -2,7 +2,11 @@
 //! [`Scenario`]. Every error names the file, the entry and the reason.
 //!
 //! Defaults: `n_max` = all waypoints, no `t_max`, `margin` = 0, `every_vehicle_used` = false,
-//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30, `arc_step_deg` = 15.
+//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30, `arc_step_deg` = 15,
+//! `wait` = "loiter", `trajectories` = true, `dt` = longest estimate / 100, no `separation`,
+//! `deconflict` = "delay", `altitude_step` = `separation`, `replan_tolerance` = 0.05,
+//! `replan_candidates` = 3; per vehicle `max_accel` = 2.5 m/s² (ArduCopter's WPNAV_ACCEL) and
+//! no `min_turn_radius` (a multirotor).
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -13,8 +17,9 @@ use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::scenario::{
-    BridgeSettings, FleetVehicle, OnFinish, PlannerConfig, Scenario, Vehicle, Waypoint, Zone,
-    DEFAULT_BRIDGE_SYSTEM_ID,
+    BridgeSettings, Deconfliction, DetailConfig, Dynamics, FleetVehicle, OnFinish, PlannerConfig,
+    Scenario, TimingConstraint, TimingFirst, Vehicle, WaitMode, Waypoint, Zone,
+    DEFAULT_BRIDGE_SYSTEM_ID, DEFAULT_MAX_ACCEL,
 };
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
@@ -23,6 +28,8 @@ pub const DEFAULT_MIP_GAP: f64 = 1e-6;
 pub const DEFAULT_TIME_LIMIT_S: f64 = 30.0;
 /// Default chord angle for rounded corners of inflated zones.
 pub const DEFAULT_ARC_STEP_DEG: f64 = 15.0;
+/// Default relative difference between detailed and estimated times that triggers loop A.
+pub const DEFAULT_REPLAN_TOLERANCE: f64 = 0.05;
 
 /// A scenario file that cannot be used, with where and why.
 #[derive(Debug, thiserror::Error)]
@@ -55,6 +62,17 @@ struct ScenarioDoc {
     waypoint: Vec<WaypointDoc>,
     #[serde(default)]
     nfz: Vec<ZoneDoc>,
+    #[serde(default)]
+    timing: Vec<TimingDoc>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TimingDoc {
+    first: String,
+    then: String,
+    gap: f64,
+    max_gap: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -95,6 +113,14 @@ struct PlannerDoc {
     mip_gap: Option<f64>,
     time_limit_s: Option<f64>,
     arc_step_deg: Option<f64>,
+    wait: Option<String>,
+    trajectories: Option<bool>,
+    dt: Option<f64>,
+    separation: Option<f64>,
+    deconflict: Option<String>,
+    altitude_step: Option<f64>,
+    replan_tolerance: Option<f64>,
+    replan_candidates: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -105,6 +131,8 @@ struct VehicleDoc {
     start: Option<[f64; 2]>,
     speed: f64,
     capabilities: Option<Vec<String>>,
+    max_accel: Option<f64>,
+    min_turn_radius: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -211,6 +239,7 @@ pub struct Document {
     pub waypoints: Vec<Waypoint>,
     /// Zones with raw vertices.
     pub zones: Vec<Zone>,
+    pub timing: Vec<TimingConstraint>,
 }
 
 impl Document {
@@ -233,6 +262,7 @@ impl Document {
                     start,
                     speed: v.speed,
                     capabilities: v.capabilities.clone(),
+                    dynamics: v.dynamics,
                 })
                 .collect(),
             waypoints: self
@@ -252,6 +282,7 @@ impl Document {
                     polygon: local_polygon(&z.polygon),
                 })
                 .collect(),
+            timing: self.timing.clone(),
         }
     }
 }
@@ -359,12 +390,15 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
                 "a fleet file needs a system_id for every vehicle".into(),
             ));
         }
+        let dynamics =
+            dynamics(v.max_accel, v.min_turn_radius).map_err(|r| invalid(entry.clone(), r))?;
         vehicles.push(FleetVehicle {
             id: v.id,
             system_id,
             start,
             speed: v.speed,
             capabilities: v.capabilities,
+            dynamics,
         });
     }
     if let Some(b) = &bridge {
@@ -434,6 +468,48 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
         zones.push(Zone { id: z.id, polygon });
     }
 
+    let waypoint_ids: HashSet<&str> = waypoints.iter().map(|w| w.id.as_str()).collect();
+    let mut timing = Vec::new();
+    for (i, t) in doc.timing.into_iter().enumerate() {
+        let label = format!("timing {} ({} -> {})", i + 1, t.first, t.then);
+        let entry = format!("[[timing]] entry {} ({} -> {})", i + 1, t.first, t.then);
+        for id in [&t.first, &t.then] {
+            if !waypoint_ids.contains(id.as_str()) {
+                return Err(invalid(entry, format!("'{id}' is not a waypoint id")));
+            }
+        }
+        if t.first == t.then {
+            return Err(invalid(
+                entry,
+                "first and then are the same waypoint".into(),
+            ));
+        }
+        if !t.gap.is_finite() {
+            return Err(invalid(
+                entry,
+                format!("gap must be a finite number, got {}", t.gap),
+            ));
+        }
+        if let Some(m) = t.max_gap {
+            if !(m.is_finite() && m >= t.gap) {
+                return Err(invalid(
+                    entry,
+                    format!(
+                        "max_gap must be a finite number >= gap ({}), got {m}",
+                        t.gap
+                    ),
+                ));
+            }
+        }
+        timing.push(TimingConstraint {
+            label,
+            first: TimingFirst::Waypoint(t.first),
+            then: t.then,
+            gap: t.gap,
+            max_gap: t.max_gap,
+        });
+    }
+
     Ok(Document {
         planner,
         coordinates,
@@ -442,6 +518,28 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
         vehicles,
         waypoints,
         zones,
+        timing,
+    })
+}
+
+/// A vehicle's dynamics with their defaults.
+fn dynamics(max_accel: Option<f64>, min_turn_radius: Option<f64>) -> Result<Dynamics, String> {
+    let max_accel = max_accel.unwrap_or(DEFAULT_MAX_ACCEL);
+    if !(max_accel.is_finite() && max_accel > 0.0) {
+        return Err(format!(
+            "max_accel must be a positive number, got {max_accel}"
+        ));
+    }
+    if let Some(r) = min_turn_radius {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!(
+                "min_turn_radius must be a positive number, got {r}"
+            ));
+        }
+    }
+    Ok(Dynamics {
+        max_accel,
+        min_turn_radius,
     })
 }
 
@@ -541,6 +639,50 @@ fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static str, String)
         arc_step_deg: match p.arc_step_deg.unwrap_or(DEFAULT_ARC_STEP_DEG) {
             a if a.is_finite() && a > 0.0 && a <= 90.0 => a,
             a => return Err(("arc_step_deg", format!("must be in (0, 90], got {a}"))),
+        },
+        wait: match p.wait.as_deref().unwrap_or("loiter") {
+            "loiter" => WaitMode::Loiter,
+            "start_delay" => WaitMode::StartDelay,
+            other => {
+                return Err((
+                    "wait",
+                    format!("must be \"loiter\" or \"start_delay\", got \"{other}\""),
+                ))
+            }
+        },
+        detail: if p.trajectories.unwrap_or(true) {
+            Some(DetailConfig {
+                dt: p.dt.map(|d| positive("dt", d)).transpose()?,
+                separation: p
+                    .separation
+                    .map(|d| positive("separation", d))
+                    .transpose()?,
+                deconfliction: match p.deconflict.as_deref().unwrap_or("delay") {
+                    "delay" => Deconfliction::Delay,
+                    "altitude" => Deconfliction::Altitude,
+                    "none" => Deconfliction::None,
+                    other => {
+                        return Err((
+                            "deconflict",
+                            format!("must be delay, altitude or none, got \"{other}\""),
+                        ))
+                    }
+                },
+                altitude_step: p
+                    .altitude_step
+                    .map(|d| positive("altitude_step", d))
+                    .transpose()?,
+                replan_tolerance: finite_nonneg(
+                    "replan_tolerance",
+                    p.replan_tolerance.unwrap_or(DEFAULT_REPLAN_TOLERANCE),
+                )?,
+                replan_candidates: match p.replan_candidates.unwrap_or(3) {
+                    n if (1..=50).contains(&n) => n as usize,
+                    n => return Err(("replan_candidates", format!("must be 1..50, got {n}"))),
+                },
+            })
+        } else {
+            None
         },
     })
 }

@@ -13,6 +13,21 @@
 //! it is handed to HiGHS as a starting incumbent, and every column with
 //! c_j * (1 + alpha / N_V) > U is left out, because any allocation using it has J > U.
 //!
+//! Timing constraints (the paper's Eqs. 5 to 10) add a start delay VT_p per vehicle and an
+//! arrival time TOA_i per constrained waypoint. With `WaitMode::StartDelay` TOA_i is tied to the
+//! chosen column by the paper's big-M pair per (vehicle, waypoint):
+//! |TOA_i - VT_p - sum_j t_ij x_j| <= M (1 - sum_{j of p visiting i} x_j).
+//! With `WaitMode::Loiter` a loiter L_i at each constrained waypoint delays everything after it
+//! on the same vehicle, so the tie is written per column (the arrival depends on which earlier
+//! waypoints the column visits): |TOA_i - VT_p - sum_{m before i in j} L_m - t_ij| <= M (1 - x_j),
+//! and the vehicle's share of the loiters, LP_pi >= L_i - M (1 - y_pi), enters its completion
+//! time. The cost is J4 = t̄ + alpha / N_V (sum_j c_j x_j + sum_p VT_p + sum LP), with t̄ above
+//! every vehicle's delay + completion + loiters. Every M is computed from the data: no schedule
+//! that minimises J needs a time later than D = (K + 1) c_max + sum over constraints of their
+//! |gap|, |max_gap| and fixed times (a longest path through at most K constraint edges and K + 1
+//! stretches of one vehicle's route), so the variables are bounded by D and M follows from the
+//! bounds of the terms it must cancel.
+//!
 //! This is the only module that names the `highs` crate.
 
 use std::time::Instant;
@@ -20,6 +35,8 @@ use std::time::Instant;
 use highs::{HighsModelStatus, RowProblem, Sense};
 
 use super::costs::Column;
+use super::timing::{First, Schedule, TimingRow};
+use crate::scenario::WaitMode;
 
 /// Inputs of one solve: the columns and the sizes they index into.
 pub struct AllocationModel<'a> {
@@ -31,7 +48,22 @@ pub struct AllocationModel<'a> {
     pub mip_gap: f64,
     pub time_limit_s: f64,
     /// A feasible choice (column index or empty, per vehicle) to start from and prune with.
-    pub incumbent: Option<Vec<Option<usize>>>,
+    pub incumbent: Option<Incumbent>,
+    /// Timing constraints and how vehicles may wait for them; empty rows = none.
+    pub timing: &'a [TimingRow],
+    pub wait: WaitMode,
+    /// Earliest start per vehicle (deconfliction delays); empty = 0 for all.
+    pub min_start: &'a [f64],
+    /// Allocations the solve must not return (loop A asks for the next best ones).
+    pub exclude: &'a [Vec<Option<usize>>],
+}
+
+/// A known feasible allocation with its schedule and objective.
+#[derive(Debug, Clone)]
+pub struct Incumbent {
+    pub choice: Vec<Option<usize>>,
+    pub schedule: Schedule,
+    pub objective: f64,
 }
 
 /// What HiGHS reported.
@@ -64,21 +96,12 @@ pub enum AllocError {
     Solver(String),
 }
 
-/// J of a choice of columns.
-fn objective_of(model: &AllocationModel, choice: &[Option<usize>]) -> f64 {
-    let costs: Vec<f64> = choice
-        .iter()
-        .map(|c| c.map_or(0.0, |j| model.columns[j].cost))
-        .collect();
-    super::objective(&costs, model.alpha)
-}
-
 /// Builds the MILP and solves it with HiGHS.
 pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     let started = Instant::now();
     let nv = model.vehicles as f64;
     let weight = model.alpha / nv;
-    let upper = model.incumbent.as_ref().map(|inc| objective_of(model, inc));
+    let upper = model.incumbent.as_ref().map(|inc| inc.objective);
     // Relative slack so rounding never prunes a column of an optimal allocation.
     let keep = |c: &Column| upper.is_none_or(|u| c.cost * (1.0 + weight) <= u * (1.0 + 1e-9));
     let kept: Vec<usize> = (0..model.columns.len())
@@ -114,9 +137,37 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     for row in &per_waypoint {
         pb.add_row(1.0..=1.0, row.iter().map(|&(x, _)| (x, 1.0)));
     }
-    for row in per_vehicle.iter().chain(&per_waypoint) {
+    let timed = TimedVars::add(&mut pb, model, &kept, &xs, weight);
+    for (v, row) in per_vehicle.iter().enumerate() {
+        let bound = std::iter::once((tbar, 1.0))
+            .chain(row.iter().map(|&(x, cost)| (x, -cost)))
+            .chain(timed.waits_of(v).map(|c| (c, -1.0)));
+        pb.add_row(0.0.., bound);
+    }
+    for row in &per_waypoint {
         let bound = std::iter::once((tbar, 1.0)).chain(row.iter().map(|&(x, cost)| (x, -cost)));
         pb.add_row(0.0.., bound);
+    }
+    for choice in model.exclude {
+        let mut vars = Vec::new();
+        for (v, c) in choice.iter().enumerate() {
+            let var = match c {
+                Some(j) => kept.binary_search(j).ok().map(|k| xs[k]),
+                None => empties[v],
+            };
+            match var {
+                Some(x) => vars.push((x, 1.0)),
+                // A choice the model cannot express is excluded already.
+                None => {
+                    vars.clear();
+                    break;
+                }
+            }
+        }
+        if !vars.is_empty() {
+            let most = vars.len() as f64 - 1.0;
+            pb.add_row(..=most, vars);
+        }
     }
 
     let n_cols = pb.num_cols();
@@ -135,14 +186,12 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     m.set_option("mip_detect_symmetry", false);
     if let Some(inc) = &model.incumbent {
         let mut start = vec![0.0; n_cols];
-        let mut max = 0.0f64;
-        for (v, choice) in inc.iter().enumerate() {
+        for (v, choice) in inc.choice.iter().enumerate() {
             match choice {
                 Some(j) => {
                     if let Ok(k) = kept.binary_search(j) {
                         start[xs[k].index()] = 1.0;
                     }
-                    max = max.max(model.columns[*j].cost);
                 }
                 None => {
                     if let Some(e) = empties[v] {
@@ -151,7 +200,8 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
                 }
             }
         }
-        start[tbar.index()] = max;
+        start[tbar.index()] = inc.schedule.finish.iter().copied().fold(0.0, f64::max);
+        timed.fill_start(&mut start, model, inc);
         // A rejected start only costs the head start; the solve itself is unaffected.
         let _ = m.try_set_solution(Some(&start), None, None, None);
     }
@@ -184,11 +234,195 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         ));
     }
     Ok(Allocation {
-        objective: objective_of(model, &chosen),
+        objective: solved.objective_value(),
         chosen,
         status,
         gap: solved.mip_gap(),
         columns_in_model: kept.len(),
         solve_ms: started.elapsed().as_secs_f64() * 1e3,
     })
+}
+
+/// The timing variables of the model (none without constraints).
+struct TimedVars {
+    /// VT_p per vehicle.
+    delay: Vec<Option<highs::Col>>,
+    /// TOA_i per constrained waypoint.
+    toa: Vec<Option<highs::Col>>,
+    /// L_i per constrained waypoint (loiter mode).
+    loiter: Vec<Option<highs::Col>>,
+    /// LP_pi: vehicle p's share of L_i, per vehicle.
+    share: Vec<Vec<(usize, highs::Col)>>,
+}
+
+impl TimedVars {
+    fn add(
+        pb: &mut RowProblem,
+        model: &AllocationModel,
+        kept: &[usize],
+        xs: &[highs::Col],
+        weight: f64,
+    ) -> Self {
+        let (nv, nw) = (model.vehicles, model.waypoints);
+        let mut vars = TimedVars {
+            delay: vec![None; nv],
+            toa: vec![None; nw],
+            loiter: vec![None; nw],
+            share: vec![Vec::new(); nv],
+        };
+        let delayed = model.min_start.iter().any(|&m| m > 0.0);
+        if model.timing.is_empty() && !delayed {
+            return vars;
+        }
+        let c_max = kept
+            .iter()
+            .map(|&j| model.columns[j].cost)
+            .fold(0.0, f64::max);
+        let d = horizon(model.timing, model.min_start, c_max);
+        for (p, slot) in vars.delay.iter_mut().enumerate() {
+            let lo = model.min_start.get(p).copied().unwrap_or(0.0).max(0.0);
+            *slot = Some(pb.add_column(weight, lo..=d.max(lo)));
+        }
+        let mut constrained = vec![false; nw];
+        for r in model.timing {
+            for w in r.waypoints() {
+                constrained[w] = true;
+            }
+        }
+        for w in (0..nw).filter(|&w| constrained[w]) {
+            vars.toa[w] = Some(pb.add_column(0.0, 0.0..=d + c_max));
+            if model.wait == WaitMode::Loiter {
+                vars.loiter[w] = Some(pb.add_column(0.0, 0.0..=d));
+            }
+        }
+        // Columns of each vehicle that visit each constrained waypoint.
+        let mut visiting: Vec<Vec<Vec<usize>>> = vec![vec![Vec::new(); nw]; nv];
+        for (k, &j) in kept.iter().enumerate() {
+            let c = &model.columns[j];
+            for &w in c.waypoints.iter().filter(|&&w| constrained[w]) {
+                visiting[c.vehicle][w].push(k);
+            }
+        }
+        for (p, columns_of_p) in visiting.iter().enumerate() {
+            let Some(vt) = vars.delay[p] else { continue };
+            for (w, ks) in columns_of_p.iter().enumerate() {
+                let Some(toa) = vars.toa[w] else {
+                    continue;
+                };
+                if ks.is_empty() {
+                    continue;
+                }
+                match model.wait {
+                    WaitMode::StartDelay => {
+                        // The paper's pair: TOA_w - VT_p - sum t_wj x_j within M (1 - y_pw).
+                        let m = d + c_max;
+                        let arrival = |k: &usize| {
+                            let c = &model.columns[kept[*k]];
+                            let pos = c.waypoints.iter().position(|&x| x == w).unwrap_or(0);
+                            c.arrivals[pos]
+                        };
+                        let base = [(toa, 1.0), (vt, -1.0)];
+                        let up = base
+                            .iter()
+                            .copied()
+                            .chain(ks.iter().map(|k| (xs[*k], m - arrival(k))));
+                        pb.add_row(..=m, up);
+                        let down = base
+                            .iter()
+                            .copied()
+                            .chain(ks.iter().map(|k| (xs[*k], -m - arrival(k))));
+                        pb.add_row(-m.., down);
+                    }
+                    WaitMode::Loiter => {
+                        for &k in ks {
+                            let c = &model.columns[kept[k]];
+                            let pos = c.waypoints.iter().position(|&x| x == w).unwrap_or(0);
+                            let earlier: Vec<highs::Col> = c.waypoints[..pos]
+                                .iter()
+                                .filter_map(|&e| vars.loiter[e])
+                                .collect();
+                            let m = (earlier.len() as f64 + 1.0) * d + c_max;
+                            let t = c.arrivals[pos];
+                            let terms = |sign: f64| {
+                                [(toa, 1.0), (vt, -1.0)]
+                                    .into_iter()
+                                    .chain(earlier.iter().map(|&l| (l, -1.0)))
+                                    .chain(std::iter::once((xs[k], sign * m)))
+                            };
+                            pb.add_row(..=t + m, terms(1.0));
+                            pb.add_row(t - m.., terms(-1.0));
+                        }
+                        if let Some(l) = vars.loiter[w] {
+                            // LP_pw >= L_w - D (1 - y_pw).
+                            let lp = pb.add_column(weight, 0.0..=d);
+                            let row = [(lp, 1.0), (l, -1.0)]
+                                .into_iter()
+                                .chain(ks.iter().map(|k| (xs[*k], -d)));
+                            pb.add_row(-d.., row);
+                            vars.share[p].push((w, lp));
+                        }
+                    }
+                }
+            }
+        }
+        for r in model.timing {
+            let Some(b) = vars.toa[r.then] else { continue };
+            let max = r.max_gap.unwrap_or(f64::INFINITY);
+            match r.first {
+                First::Waypoint(a) => {
+                    if let Some(a) = vars.toa[a] {
+                        pb.add_row(r.gap..=max, [(b, 1.0), (a, -1.0)]);
+                    }
+                }
+                First::At(t) => pb.add_row(t + r.gap..=t + max, [(b, 1.0)]),
+            }
+        }
+        vars
+    }
+
+    /// The delay and loiter variables that add to vehicle p's completion time.
+    fn waits_of(&self, p: usize) -> impl Iterator<Item = highs::Col> + '_ {
+        self.delay[p]
+            .into_iter()
+            .chain(self.share[p].iter().map(|&(_, c)| c))
+    }
+
+    /// The incumbent's timing values, so HiGHS starts from a complete feasible point.
+    fn fill_start(&self, start: &mut [f64], model: &AllocationModel, inc: &Incumbent) {
+        let s = &inc.schedule;
+        for (p, choice) in inc.choice.iter().enumerate() {
+            if let Some(vt) = self.delay[p] {
+                start[vt.index()] = s.start_delay[p];
+            }
+            let Some(j) = choice else { continue };
+            let c = &model.columns[*j];
+            for (k, &w) in c.waypoints.iter().enumerate() {
+                if let Some(toa) = self.toa[w] {
+                    start[toa.index()] = s.arrivals[p][k];
+                }
+                if let Some(l) = self.loiter[w] {
+                    start[l.index()] = s.loiter[p][k];
+                }
+                if let Some(&(_, lp)) = self.share[p].iter().find(|(x, _)| *x == w) {
+                    start[lp.index()] = s.loiter[p][k];
+                }
+            }
+        }
+    }
+}
+
+/// D: no time of an optimal schedule exceeds it (see the module doc).
+fn horizon(rows: &[TimingRow], min_start: &[f64], c_max: f64) -> f64 {
+    let constants: f64 = rows
+        .iter()
+        .map(|r| {
+            let fixed = match r.first {
+                First::At(t) => t.abs(),
+                First::Waypoint(_) => 0.0,
+            };
+            r.gap.abs() + r.max_gap.map_or(0.0, f64::abs) + fixed
+        })
+        .sum();
+    let start = min_start.iter().copied().fold(0.0, f64::max);
+    (rows.len() as f64 + 1.0) * c_max + constants + start
 }

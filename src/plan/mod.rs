@@ -6,6 +6,7 @@ pub mod alloc;
 pub mod costs;
 mod diagnose;
 pub mod greedy;
+pub mod timing;
 
 use std::time::Instant;
 
@@ -62,10 +63,16 @@ impl PlanStatus {
 pub struct VehiclePlan {
     /// Waypoint indices in visiting order.
     pub waypoints: Vec<usize>,
-    /// Arrival time at each waypoint, from the mission start.
+    /// Arrival time at each waypoint, from the mission start, with delays and loiters.
     pub arrivals: Vec<f64>,
-    /// Length of `path` divided by the speed.
+    /// Completion time from the mission start: start delay + travel + loiters.
     pub finish_time: f64,
+    /// Length of `path` divided by the speed (the straight-line estimate, no waiting).
+    pub travel_time: f64,
+    /// Time the vehicle waits before it starts (timing constraints).
+    pub start_delay: f64,
+    /// Time waited at each waypoint after arriving, in visiting order.
+    pub loiter: Vec<f64>,
     /// The flown polyline: start, zone corners, waypoints (and back to start if asked); empty
     /// when the vehicle has no waypoint.
     pub path: Vec<Point>,
@@ -129,6 +136,17 @@ pub enum PlanError {
     },
     #[error("no feasible allocation: {reason}")]
     Infeasible { reason: String },
+    #[error("{constraint}: '{waypoint}' is not a waypoint of the scenario")]
+    TimingUnknownWaypoint {
+        constraint: String,
+        waypoint: String,
+    },
+    #[error("timing cannot be met: {}; {reason}", constraints.join(", "))]
+    TimingInfeasible {
+        /// Labels of the constraints involved (a minimal set that is infeasible together).
+        constraints: Vec<String>,
+        reason: String,
+    },
     #[error("MILP solver failed: {0}")]
     Solver(String),
 }
@@ -353,7 +371,8 @@ pub fn cost_tables(scenario: &Scenario) -> Result<Times<'_>, PlanError> {
     Ok(Times::new(scenario, &obstacles))
 }
 
-/// Plans a scenario: shortest paths, cost estimation, allocation, polylines.
+/// Plans a scenario: shortest paths, cost estimation, allocation with timing, polylines, and
+/// (when `[planner]` asks for them) detailed trajectories, deconfliction and loop A.
 pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanError> {
     let started = Instant::now();
     let obstacles = obstacles(scenario);
@@ -373,6 +392,13 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
             });
         }
     }
+    let rows = timing::rows(scenario)?;
+    if let Some(cycle) = timing::contradictions(&rows, scenario.waypoints.len()) {
+        return Err(PlanError::TimingInfeasible {
+            constraints: labels(&rows, &cycle),
+            reason: "they contradict each other whatever the allocation (their gaps form a cycle that cannot hold)".into(),
+        });
+    }
     let geometry_ms = ms(started);
 
     let cost_started = Instant::now();
@@ -384,94 +410,263 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
     let cost_ms = ms(cost_started);
 
     let solve_started = Instant::now();
-    let p = &scenario.planner;
-    let (orders, status, gap): (Vec<Column>, PlanStatus, Option<f64>) = match options.method {
-        Method::Milp => {
-            let incumbent = greedy_incumbent(&times, scenario, &columns);
-            let model = alloc::AllocationModel {
-                columns: &columns,
-                vehicles: nv,
-                waypoints: scenario.waypoints.len(),
-                alpha: p.alpha,
-                every_vehicle_used: p.every_vehicle_used,
-                mip_gap: p.mip_gap,
-                time_limit_s: p.time_limit_s,
-                incumbent,
-            };
-            let allocation = alloc::solve(&model).map_err(|e| match e {
-                alloc::AllocError::Infeasible => PlanError::Infeasible {
-                    reason: diagnose::why_infeasible(scenario, &times, &columns),
-                },
-                alloc::AllocError::Solver(s) => PlanError::Solver(s),
-            })?;
-            let orders = allocation
-                .chosen
-                .iter()
-                .enumerate()
-                .map(|(v, c)| match c {
-                    Some(j) => columns[*j].clone(),
-                    None => times.column(v, &[]),
+    let ctx = Context {
+        scenario,
+        times: &times,
+        columns: &columns,
+        rows: &rows,
+    };
+    let allocated = ctx.allocate(options.method, &[])?;
+    let solve_ms = ms(solve_started);
+    let mut plan = ctx.to_plan(options.method, &allocated);
+    plan.stats = PlanStats {
+        columns: columns.len(),
+        geometry_ms,
+        cost_ms,
+        solve_ms,
+        total_ms: ms(started),
+        gap: allocated.gap,
+    };
+    Ok(plan)
+}
+
+/// What one allocation stage needs, shared by the first solve and the re-solves of loop A.
+struct Context<'a> {
+    scenario: &'a Scenario,
+    times: &'a Times<'a>,
+    columns: &'a [Column],
+    rows: &'a [timing::TimingRow],
+}
+
+/// An allocation with its earliest schedule.
+struct Allocated {
+    /// One route per vehicle (travel times without waiting); empty when unused.
+    routes: Vec<Column>,
+    /// Column index per vehicle (MILP only; `None` = empty option).
+    #[allow(dead_code)] // read by loop A
+    choice: Vec<Option<usize>>,
+    schedule: timing::Schedule,
+    status: PlanStatus,
+    gap: Option<f64>,
+}
+
+impl Context<'_> {
+    /// Allocates with the MILP (excluding `exclude`) or the greedy baseline, then schedules.
+    fn allocate(
+        &self,
+        method: Method,
+        exclude: &[Vec<Option<usize>>],
+    ) -> Result<Allocated, PlanError> {
+        let p = &self.scenario.planner;
+        let nv = self.scenario.vehicles.len();
+        match method {
+            Method::Milp => {
+                let allocation = self.solve(self.rows, exclude)?;
+                let routes: Vec<Column> = allocation
+                    .chosen
+                    .iter()
+                    .enumerate()
+                    .map(|(v, c)| match c {
+                        Some(j) => self.columns[*j].clone(),
+                        None => self.times.column(v, &[]),
+                    })
+                    .collect();
+                // The MILP met every constraint, so its allocation has a schedule; the exact one
+                // is recomputed here, free of the big-M rows' round-off.
+                let schedule = timing::schedule(&routes, self.rows, p.wait, &[]).map_err(|u| {
+                    PlanError::Solver(format!(
+                        "the MILP's allocation violates {}",
+                        labels(self.rows, &u.constraints).join(", ")
+                    ))
+                })?;
+                let status = match allocation.status {
+                    SolveStatus::Optimal => PlanStatus::Optimal,
+                    SolveStatus::TimeLimit => PlanStatus::TimeLimit,
+                };
+                Ok(Allocated {
+                    routes,
+                    choice: allocation.chosen,
+                    schedule,
+                    status,
+                    gap: Some(allocation.gap),
                 })
-                .collect();
-            let status = match allocation.status {
-                SolveStatus::Optimal => PlanStatus::Optimal,
-                SolveStatus::TimeLimit => PlanStatus::TimeLimit,
-            };
-            (orders, status, Some(allocation.gap))
-        }
-        Method::Greedy => {
-            let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
-            let orders = greedy::allocate(&times, n_max, p.t_max, p.alpha, p.every_vehicle_used)
-                .map_err(|left| {
-                    let ids: Vec<&str> = left
-                        .iter()
-                        .map(|&w| scenario.waypoints[w].id.as_str())
-                        .collect();
-                    PlanError::Infeasible {
-                        reason: format!(
+            }
+            Method::Greedy => {
+                let n_max = p.n_max.unwrap_or(self.scenario.waypoints.len());
+                let routes =
+                    greedy::allocate(self.times, n_max, p.t_max, p.alpha, p.every_vehicle_used)
+                        .map_err(|left| {
+                            let ids: Vec<&str> = left
+                                .iter()
+                                .map(|&w| self.scenario.waypoints[w].id.as_str())
+                                .collect();
+                            PlanError::Infeasible {
+                                reason: format!(
                         "the greedy heuristic could not place waypoint(s) {} within n_max/t_max",
                         ids.join(", ")
                     ),
+                            }
+                        })?;
+                if p.every_vehicle_used && routes.iter().any(|c| c.waypoints.is_empty()) {
+                    return Err(PlanError::Infeasible {
+                        reason: "the greedy heuristic left a vehicle without waypoints (every_vehicle_used)".into(),
+                    });
+                }
+                let schedule = timing::schedule(&routes, self.rows, p.wait, &[]).map_err(|u| {
+                    PlanError::TimingInfeasible {
+                        constraints: labels(self.rows, &u.constraints),
+                        reason: "the greedy allocation cannot meet them by waiting (the MILP may)"
+                            .into(),
                     }
                 })?;
-            if p.every_vehicle_used && orders.iter().any(|c| c.waypoints.is_empty()) {
-                return Err(PlanError::Infeasible {
-                    reason:
-                        "the greedy heuristic left a vehicle without waypoints (every_vehicle_used)"
-                            .into(),
-                });
+                Ok(Allocated {
+                    routes,
+                    choice: vec![None; nv],
+                    schedule,
+                    status: PlanStatus::Heuristic,
+                    gap: None,
+                })
             }
-            (orders, PlanStatus::Heuristic, None)
         }
-    };
-    let solve_ms = ms(solve_started);
+    }
 
-    let vehicles: Vec<VehiclePlan> = orders
-        .iter()
-        .enumerate()
-        .map(|(v, c)| VehiclePlan {
-            waypoints: c.waypoints.clone(),
-            arrivals: c.arrivals.clone(),
-            finish_time: c.cost,
-            path: times.polyline(v, &c.waypoints),
+    /// One MILP solve with the given timing rows; infeasibility is explained in the user's terms.
+    fn solve(
+        &self,
+        rows: &[timing::TimingRow],
+        exclude: &[Vec<Option<usize>>],
+    ) -> Result<alloc::Allocation, PlanError> {
+        let p = &self.scenario.planner;
+        let model = alloc::AllocationModel {
+            columns: self.columns,
+            vehicles: self.scenario.vehicles.len(),
+            waypoints: self.scenario.waypoints.len(),
+            alpha: p.alpha,
+            every_vehicle_used: p.every_vehicle_used,
+            mip_gap: p.mip_gap,
+            time_limit_s: p.time_limit_s,
+            incumbent: if exclude.is_empty() {
+                self.greedy_incumbent(rows)
+            } else {
+                None
+            },
+            timing: rows,
+            wait: p.wait,
+            min_start: &[],
+            exclude,
+        };
+        match alloc::solve(&model) {
+            Ok(a) => Ok(a),
+            Err(alloc::AllocError::Solver(s)) => Err(PlanError::Solver(s)),
+            Err(alloc::AllocError::Infeasible) if !exclude.is_empty() => {
+                Err(PlanError::Infeasible {
+                    reason: "no further allocation exists".into(),
+                })
+            }
+            Err(alloc::AllocError::Infeasible) if rows.is_empty() => Err(PlanError::Infeasible {
+                reason: diagnose::why_infeasible(self.scenario, self.times, self.columns),
+            }),
+            Err(alloc::AllocError::Infeasible) => Err(self.explain_timing(rows)),
+        }
+    }
+
+    /// Names a minimal set of timing constraints that no allocation meets together (a deletion
+    /// filter: drop each constraint whose removal keeps the model infeasible).
+    fn explain_timing(&self, rows: &[timing::TimingRow]) -> PlanError {
+        if let Err(e) = self.solve(&[], &[]) {
+            return e;
+        }
+        let mut needed: Vec<usize> = (0..rows.len()).collect();
+        let mut k = 0;
+        while k < needed.len() {
+            let trial: Vec<timing::TimingRow> = needed
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| i != k)
+                .map(|(_, &r)| rows[r].clone())
+                .collect();
+            if matches!(
+                self.solve(&trial, &[]),
+                Err(PlanError::TimingInfeasible { .. })
+            ) {
+                needed.remove(k);
+            } else {
+                k += 1;
+            }
+        }
+        let hint = match self.scenario.planner.wait {
+            crate::scenario::WaitMode::StartDelay => {
+                " (with wait = \"start_delay\" a vehicle cannot wait between its waypoints; wait = \"loiter\" allows it)"
+            }
+            crate::scenario::WaitMode::Loiter => "",
+        };
+        PlanError::TimingInfeasible {
+            constraints: labels(rows, &needed),
+            reason: format!(
+                "no allocation within the capabilities, n_max and t_max meets them together{hint}"
+            ),
+        }
+    }
+
+    /// The greedy allocation as a MILP start, when it meets every constraint.
+    fn greedy_incumbent(&self, rows: &[timing::TimingRow]) -> Option<alloc::Incumbent> {
+        let p = &self.scenario.planner;
+        let choice = greedy_incumbent(self.times, self.scenario, self.columns)?;
+        let routes: Vec<Column> = choice
+            .iter()
+            .enumerate()
+            .map(|(v, c)| match c {
+                Some(j) => self.columns[*j].clone(),
+                None => self.times.column(v, &[]),
+            })
+            .collect();
+        let schedule = timing::schedule(&routes, rows, p.wait, &[]).ok()?;
+        Some(alloc::Incumbent {
+            objective: objective(&schedule.finish, p.alpha),
+            choice,
+            schedule,
         })
-        .collect();
-    let finish: Vec<f64> = vehicles.iter().map(|v| v.finish_time).collect();
-    Ok(Plan {
-        method: options.method,
-        status,
-        objective: objective(&finish, p.alpha),
-        mission_time: finish.iter().copied().fold(0.0, f64::max),
-        vehicles,
-        stats: PlanStats {
-            columns: columns.len(),
-            geometry_ms,
-            cost_ms,
-            solve_ms,
-            total_ms: ms(started),
-            gap,
-        },
-    })
+    }
+
+    /// The plan of an allocation (statistics left empty for the caller).
+    fn to_plan(&self, method: Method, a: &Allocated) -> Plan {
+        let s = &a.schedule;
+        let vehicles: Vec<VehiclePlan> = a
+            .routes
+            .iter()
+            .enumerate()
+            .map(|(v, c)| VehiclePlan {
+                waypoints: c.waypoints.clone(),
+                arrivals: s.arrivals[v].clone(),
+                finish_time: s.finish[v],
+                travel_time: c.cost,
+                start_delay: s.start_delay[v],
+                loiter: s.loiter[v].clone(),
+                path: self.times.polyline(v, &c.waypoints),
+            })
+            .collect();
+        let finish: Vec<f64> = vehicles.iter().map(|v| v.finish_time).collect();
+        Plan {
+            method,
+            status: a.status,
+            objective: objective(&finish, self.scenario.planner.alpha),
+            mission_time: finish.iter().copied().fold(0.0, f64::max),
+            vehicles,
+            stats: PlanStats {
+                columns: self.columns.len(),
+                geometry_ms: 0.0,
+                cost_ms: 0.0,
+                solve_ms: 0.0,
+                total_ms: 0.0,
+                gap: a.gap,
+            },
+        }
+    }
+}
+
+/// The labels of constraints by index.
+fn labels(rows: &[timing::TimingRow], which: &[usize]) -> Vec<String> {
+    which.iter().map(|&i| rows[i].label.clone()).collect()
 }
 
 /// The greedy allocation expressed as columns (each greedy set with its best order), when

@@ -334,3 +334,114 @@ fn bridge_stops_cleanly_on_ctrl_c() {
     );
     assert!(rest.contains("stopped: 0 targets visited"), "{rest}");
 }
+
+#[test]
+fn timing_case_reports_delays_and_loiters_in_json() {
+    let dir = tempfile::tempdir().unwrap();
+    // One vehicle must see w1 5 s before w2, which is 1 s further on: it waits 4 s at w1;
+    // a second vehicle's w3 must come 3 s after w2, so it starts late.
+    let text = r#"
+[planner]
+alpha = 0.1
+n_max = 2
+[[vehicle]]
+id = "a"
+start = [0.0, 0.0]
+speed = 1.0
+capabilities = ["x"]
+[[vehicle]]
+id = "b"
+start = [0.0, 20.0]
+speed = 1.0
+capabilities = ["y"]
+[[waypoint]]
+id = "w1"
+pos = [10.0, 0.0]
+type = "x"
+[[waypoint]]
+id = "w2"
+pos = [11.0, 0.0]
+type = "x"
+[[waypoint]]
+id = "w3"
+pos = [4.0, 20.0]
+type = "y"
+[[timing]]
+first = "w1"
+then = "w2"
+gap = 5.0
+[[timing]]
+first = "w2"
+then = "w3"
+gap = 3.0
+max_gap = 4.0
+"#;
+    let p = write_scenario(dir.path(), text);
+    let json = dir.path().join("p.json");
+    let out = mavfleet(&[
+        "plan",
+        p.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let v = &doc["vehicles"];
+    let near = |x: &serde_json::Value, y: f64| (x.as_f64().unwrap() - y).abs() < 1e-6;
+    assert!(near(&v[0]["start_delay"], 0.0));
+    assert!(near(&v[0]["loiter"]["w1"], 4.0), "{}", v[0]);
+    assert!(near(&v[0]["arrivals"]["w2"], 15.0));
+    assert!(near(&v[0]["finish_time"], 15.0));
+    assert!(near(&v[0]["travel_time"], 11.0));
+    // w3 at 18 or later: b flies 4 s, so it starts 14 s late.
+    assert!(near(&v[1]["start_delay"], 14.0), "{}", v[1]);
+    assert!(near(&v[1]["arrivals"]["w3"], 18.0));
+    assert!(v[1]["loiter"].as_object().unwrap().is_empty());
+    // objective = max finish + alpha / N_V * sum of finish times.
+    assert!(near(&doc["objective"], 18.0 + 0.05 * (15.0 + 18.0)));
+
+    // The paper's formulation cannot wait between w1 and w2 on one vehicle.
+    let strict = text.replace("n_max = 2", "n_max = 2\nwait = \"start_delay\"");
+    assert_rejected(&strict, &["timing 1 (w1 -> w2)", "start_delay", "loiter"]);
+}
+
+#[test]
+fn infeasible_or_malformed_timing_is_named() {
+    let timing = |body: &str| format!("{BASE}\n[[timing]]\n{body}\n");
+    assert_rejected(
+        &format!(
+            "{}\n[[timing]]\nfirst = \"wp2\"\nthen = \"wp1\"\ngap = 1.0\n",
+            timing("first = \"wp1\"\nthen = \"wp2\"\ngap = 1.0")
+        ),
+        &["timing 1 (wp1 -> wp2)", "timing 2 (wp2 -> wp1)", "cycle"],
+    );
+    assert_rejected(
+        &timing("first = \"wp1\"\nthen = \"wp9\"\ngap = 1.0"),
+        &["[[timing]] entry 1", "'wp9' is not a waypoint id"],
+    );
+    assert_rejected(
+        &timing("first = \"wp1\"\nthen = \"wp2\"\ngap = 3.0\nmax_gap = 1.0"),
+        &["[[timing]] entry 1", "max_gap"],
+    );
+    assert_rejected(
+        &timing("first = \"wp1\"\nthen = \"wp1\"\ngap = 3.0"),
+        &["same waypoint"],
+    );
+    assert_rejected(
+        &timing("first = \"wp1\"\nthen = \"wp2\"\ngap = 3.0\nslack = 1.0"),
+        &["unknown field `slack`"],
+    );
+    assert_rejected(
+        &BASE.replace("speed = 2.0", "speed = 2.0\nmax_accel = -1.0"),
+        &["vehicle 'uav2'", "max_accel"],
+    );
+    assert_rejected(
+        &BASE.replace("alpha = 0.1", "alpha = 0.1\nwait = \"hover\""),
+        &["[planner] wait"],
+    );
+}

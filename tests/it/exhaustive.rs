@@ -4,6 +4,7 @@
 
 use mavfleet::bench::{open_config, random_scenario, RandomShape};
 use mavfleet::plan::{self, CostMethod, Method, PlanError, PlanOptions};
+use mavfleet::scenario::{TimingConstraint, TimingFirst, WaitMode};
 
 use crate::support::{check_plan, exhaustive_optimum};
 
@@ -169,4 +170,89 @@ pos = [9.0, 0.0]
     assert_eq!(g.vehicles[1].waypoints, vec![2]);
     assert_eq!(g.vehicles[0].arrivals, vec![1.0, 2.0]);
     assert_eq!(g.objective, 2.0);
+}
+
+/// A random instance with one to three timing constraints (some with a window, some chained).
+fn timed_instance(seed: u64) -> mavfleet::scenario::Scenario {
+    use rand::{Rng, SeedableRng};
+    let mut s = instance(seed);
+    // Each combination keeps one best order (the paper's columns). Returning to the start makes
+    // an order and its reverse cost the same, and which of the two the planner keeps would
+    // decide the timing; without the return, ties have probability zero.
+    s.planner.return_to_start = false;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1000 + seed);
+    s.planner.wait = if seed.is_multiple_of(2) {
+        WaitMode::Loiter
+    } else {
+        WaitMode::StartDelay
+    };
+    let nw = s.waypoints.len();
+    for k in 0..1 + (seed % 3) as usize {
+        let a = rng.gen_range(0..nw);
+        let b = (a + 1 + rng.gen_range(0..nw - 1)) % nw;
+        let gap = rng.gen_range(0.0..30.0);
+        let max_gap = rng.gen_bool(0.3).then(|| gap + rng.gen_range(0.0..10.0));
+        s.timing.push(TimingConstraint {
+            label: format!("timing {}", k + 1),
+            first: TimingFirst::Waypoint(s.waypoints[a].id.clone()),
+            then: s.waypoints[b].id.clone(),
+            gap,
+            max_gap,
+        });
+    }
+    s
+}
+
+#[test]
+fn timed_milp_matches_exhaustive_search_and_meets_every_constraint() {
+    let (mut planned, mut infeasible, mut delayed) = (0, 0, 0);
+    for seed in 0..40 {
+        let s = timed_instance(seed);
+        let reference = exhaustive_optimum(&s);
+        match plan::plan(&s, &MILP) {
+            Ok(p) => {
+                let best = reference.unwrap_or_else(|| {
+                    panic!("seed {seed}: MILP found a plan the enumeration did not")
+                });
+                assert!(
+                    (p.objective - best).abs() <= 1e-6 * best.max(1.0),
+                    "seed {seed}: milp {} vs exhaustive {best}",
+                    p.objective
+                );
+                // check_plan verifies every constraint on the reported arrivals.
+                check_plan(&s, &p);
+                if p.vehicles
+                    .iter()
+                    .any(|v| v.start_delay > 0.0 || v.loiter.iter().any(|&l| l > 0.0))
+                {
+                    delayed += 1;
+                }
+                planned += 1;
+            }
+            Err(PlanError::TimingInfeasible { constraints, .. }) => {
+                assert!(
+                    reference.is_none(),
+                    "seed {seed}: MILP infeasible but enumeration found {reference:?}"
+                );
+                assert!(!constraints.is_empty());
+                infeasible += 1;
+            }
+            Err(PlanError::Infeasible { .. } | PlanError::Unreachable { .. }) => {
+                assert!(reference.is_none(), "seed {seed}");
+            }
+            Err(e) => panic!("seed {seed}: {e}"),
+        }
+    }
+    assert!(
+        planned >= 25,
+        "most timed instances are feasible ({planned})"
+    );
+    assert!(
+        delayed >= 10,
+        "the constraints make vehicles wait ({delayed})"
+    );
+    assert!(
+        infeasible >= 1,
+        "some instances are infeasible ({infeasible})"
+    );
 }

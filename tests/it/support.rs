@@ -5,16 +5,17 @@ use std::collections::HashMap;
 
 use mavfleet::geometry::Point;
 use mavfleet::plan::{self, Plan};
-use mavfleet::scenario::Scenario;
+use mavfleet::scenario::{Scenario, WaitMode};
 
 /// The optimum of J over every assignment of waypoints to capable vehicles and every order,
 /// by plain enumeration (no DP, no MILP). `None` when no assignment is feasible.
 pub fn exhaustive_optimum(s: &Scenario) -> Option<f64> {
     let times = plan::cost_tables(s).ok()?;
+    let rows = plan::timing::rows(s).ok()?;
     let nv = s.vehicles.len();
     let nw = s.waypoints.len();
     let n_max = s.planner.n_max.unwrap_or(nw);
-    let mut memo: HashMap<(usize, u64), f64> = HashMap::new();
+    let mut memo: HashMap<(usize, u64), Route> = HashMap::new();
     let mut best = f64::INFINITY;
     let mut assign = vec![0usize; nw];
     loop {
@@ -35,17 +36,20 @@ pub fn exhaustive_optimum(s: &Scenario) -> Option<f64> {
                     ok = false;
                     break;
                 }
-                let t = *memo
+                let route = memo
                     .entry((v, set))
-                    .or_insert_with(|| best_order_time(&times, s, v, set));
-                if !t.is_finite() || s.planner.t_max.is_some_and(|tm| t > tm) {
+                    .or_insert_with(|| best_order(&times, s, v, set))
+                    .clone();
+                if !route.2.is_finite() || s.planner.t_max.is_some_and(|tm| route.2 > tm) {
                     ok = false;
                     break;
                 }
-                finish.push(t);
+                finish.push(route);
             }
             if ok {
-                best = best.min(plan::objective(&finish, s.planner.alpha));
+                if let Some(f) = earliest_finish(&finish, &rows, s.planner.wait) {
+                    best = best.min(plan::objective(&f, s.planner.alpha));
+                }
             }
         }
         // Next assignment (odometer).
@@ -65,24 +69,98 @@ pub fn exhaustive_optimum(s: &Scenario) -> Option<f64> {
     best.is_finite().then_some(best)
 }
 
+/// A vehicle's order, its arrival times without waiting, and its completion time.
+type Route = (Vec<usize>, Vec<f64>, f64);
+
 /// Fastest order for vehicle v over the waypoint set `set`, by trying every permutation.
-fn best_order_time(times: &plan::Times, s: &Scenario, v: usize, set: u64) -> f64 {
+fn best_order(times: &plan::Times, s: &Scenario, v: usize, set: u64) -> Route {
     let wps: Vec<usize> = (0..64).filter(|b| set & (1 << b) != 0).collect();
     if wps.is_empty() {
-        return 0.0;
+        return (Vec::new(), Vec::new(), 0.0);
     }
-    let mut best = f64::INFINITY;
+    let mut best = (Vec::new(), Vec::new(), f64::INFINITY);
     permute(&mut wps.clone(), 0, &mut |order| {
         let mut t = times.from_start(v, order[0]);
+        let mut arrivals = vec![t];
         for w in order.windows(2) {
             t += times.between(v, w[0], w[1]);
+            arrivals.push(t);
         }
         if s.planner.return_to_start {
             t += times.back(v, order[order.len() - 1]);
         }
-        best = best.min(t);
+        if t < best.2 {
+            best = (order.to_vec(), arrivals, t);
+        }
     });
     best
+}
+
+/// The earliest finish times of fixed routes under timing constraints, by plain relaxation on
+/// arrival times (independent of the planner's longest-path schedule): while a constraint is
+/// violated, make its later end arrive later; a start delay shifts the whole route, a loiter
+/// only what follows it, and only as much as the route's travel times require. `None` when
+/// waiting cannot satisfy them.
+pub fn earliest_finish(
+    routes: &[Route],
+    rows: &[plan::timing::TimingRow],
+    mode: WaitMode,
+) -> Option<Vec<f64>> {
+    use plan::timing::First;
+    let mut arr: Vec<Vec<f64>> = routes.iter().map(|r| r.1.clone()).collect();
+    let find = |w: usize| {
+        routes
+            .iter()
+            .enumerate()
+            .find_map(|(p, r)| r.0.iter().position(|&x| x == w).map(|k| (p, k)))
+    };
+    let push = |arr: &mut Vec<Vec<f64>>, (p, k): (usize, usize), by: f64| match mode {
+        WaitMode::StartDelay => arr[p].iter_mut().for_each(|a| *a += by),
+        WaitMode::Loiter => {
+            arr[p][k] += by;
+            for i in k + 1..arr[p].len() {
+                let travel = routes[p].1[i] - routes[p].1[i - 1];
+                arr[p][i] = arr[p][i].max(arr[p][i - 1] + travel);
+            }
+        }
+    };
+    // Like Bellman-Ford, a pass per arrival time (plus one) reaches the least solution when
+    // there is one; still changing after that means the constraints cannot all hold.
+    let passes = 2 + arr.iter().map(Vec::len).sum::<usize>();
+    for _ in 0..passes {
+        let mut changed = false;
+        for r in rows {
+            let b = find(r.then)?;
+            let (ta, a) = match r.first {
+                First::Waypoint(w) => {
+                    let a = find(w)?;
+                    (arr[a.0][a.1], Some(a))
+                }
+                First::At(t) => (t, None),
+            };
+            let tb = arr[b.0][b.1];
+            if tb - ta < r.gap - 1e-9 {
+                push(&mut arr, b, r.gap - (tb - ta));
+                changed = true;
+            } else if let Some(m) = r.max_gap.filter(|&m| tb - ta > m + 1e-9) {
+                push(&mut arr, a?, tb - ta - m);
+                changed = true;
+            }
+        }
+        if !changed {
+            return Some(
+                routes
+                    .iter()
+                    .zip(&arr)
+                    .map(|(r, a)| match a.last() {
+                        None => 0.0,
+                        Some(&last) => last + r.2 - r.1[r.1.len() - 1],
+                    })
+                    .collect(),
+            );
+        }
+    }
+    None
 }
 
 fn permute(v: &mut Vec<usize>, k: usize, f: &mut dyn FnMut(&[usize])) {
@@ -151,6 +229,8 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
             assert_eq!(*vp.path.last().unwrap(), s.vehicles[v].start);
         }
         let speed = s.vehicles[v].speed;
+        // Time at the end of the path so far: the start delay, travel and the waits so far.
+        let mut waited = vp.start_delay;
         let mut length = 0.0;
         let mut next = 0;
         if vp.path[0] == s.waypoints[vp.waypoints[0]].pos {
@@ -170,12 +250,14 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
                 }
             }
             if next < vp.waypoints.len() && seg[1] == s.waypoints[vp.waypoints[next]].pos {
-                let t = length / speed;
+                let t = length / speed + waited;
                 assert!(
                     (t - vp.arrivals[next]).abs() < 1e-6,
                     "arrival {t} vs {}",
                     vp.arrivals[next]
                 );
+                assert!(vp.loiter[next] >= 0.0);
+                waited += vp.loiter[next];
                 next += 1;
             }
         }
@@ -184,7 +266,43 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
             vp.waypoints.len(),
             "every waypoint is a vertex of the path, in order"
         );
-        assert!((length / speed - vp.finish_time).abs() < 1e-6);
+        assert!((length / speed + waited - vp.finish_time).abs() < 1e-6);
+        assert!((length / speed - vp.travel_time).abs() < 1e-6);
+        if s.planner.wait == WaitMode::StartDelay {
+            assert!(
+                vp.loiter.iter().all(|&l| l == 0.0),
+                "start_delay mode never loiters"
+            );
+        }
+    }
+    // Every timing constraint holds on the reported arrival times.
+    let rows = plan::timing::rows(s).unwrap();
+    let arrival = |w: usize| {
+        p.vehicles
+            .iter()
+            .find_map(|vp| {
+                vp.waypoints
+                    .iter()
+                    .position(|&x| x == w)
+                    .map(|k| vp.arrivals[k])
+            })
+            .unwrap()
+    };
+    for r in &rows {
+        let a = match r.first {
+            plan::timing::First::Waypoint(w) => arrival(w),
+            plan::timing::First::At(t) => t,
+        };
+        let d = arrival(r.then) - a;
+        assert!(
+            d >= r.gap - 1e-6,
+            "{} is violated: {d} < {}",
+            r.label,
+            r.gap
+        );
+        if let Some(m) = r.max_gap {
+            assert!(d <= m + 1e-6, "{} is violated: {d} > {m}", r.label);
+        }
     }
     assert!(
         seen.iter().all(|&c| c == 1),
