@@ -105,6 +105,38 @@ impl ObstacleSet {
         out
     }
 
+    /// True when the convex polygon `corners` (counter-clockwise; it may be degenerate, e.g. a
+    /// segment) has no point in the open interior of the union. Its edges must be free legs;
+    /// then a piece could only overlap it by lying inside it (a piece vertex or edge midpoint
+    /// strictly inside) or by containing it (its centroid inside the piece).
+    pub fn convex_region_is_free(&self, corners: &[Point]) -> bool {
+        let n = corners.len();
+        if n == 0 {
+            return true;
+        }
+        for i in 0..n {
+            if !self.segment_is_free(corners[i], corners[(i + 1) % n]) {
+                return false;
+            }
+        }
+        let strictly_inside = |p: Point| {
+            n >= 3
+                && (0..n).all(|i| orient(corners[i], corners[(i + 1) % n], p) == Orientation::Left)
+        };
+        for (piece, _) in &self.pieces {
+            for (a, b) in piece.edges() {
+                if strictly_inside(a) || strictly_inside(a.lerp(b, 0.5)) {
+                    return false;
+                }
+            }
+        }
+        let centroid = corners.iter().fold(Point::new(0.0, 0.0), |s, &p| s + p) * (1.0 / n as f64);
+        !self
+            .pieces
+            .iter()
+            .any(|(piece, _)| piece.locate(centroid) == Location::Inside)
+    }
+
     /// True when the closed segment a-b has no point in the open interior of the union.
     pub fn segment_is_free(&self, a: Point, b: Point) -> bool {
         if a == b {

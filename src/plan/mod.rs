@@ -3,10 +3,12 @@
 //! Pure and synchronous: `plan(&Scenario, &PlanOptions) -> Result<Plan, PlanError>`.
 
 pub mod alloc;
+pub mod corridor;
 pub mod costs;
 mod diagnose;
 pub mod greedy;
 pub mod timing;
+pub mod trajectory;
 
 use std::time::Instant;
 
