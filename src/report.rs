@@ -54,6 +54,9 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
         plan.status.as_str(),
         plan.stats.columns
     );
+    if let Some(d) = &plan.detail {
+        detail_summary(&mut s, scenario, plan, d, id_w);
+    }
     let gap = plan
         .stats
         .gap
@@ -64,4 +67,91 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
         plan.stats.geometry_ms, plan.stats.cost_ms, plan.stats.solve_ms, plan.stats.total_ms
     );
     s
+}
+
+/// The detailed stage: per vehicle the trajectory's time against the estimate, then conflicts,
+/// their resolution and loop A.
+fn detail_summary(
+    s: &mut String,
+    scenario: &Scenario,
+    plan: &Plan,
+    d: &crate::plan::detail::DetailReport,
+    id_w: usize,
+) {
+    let _ = writeln!(
+        s,
+        "detailed trajectories (dt {:.3}):\n{:<id_w$}  {:>8}  {:>8}  {:>8}  notes",
+        d.dt, "vehicle", "estimate", "detailed", "finish"
+    );
+    for ((v, vp), vd) in scenario
+        .vehicles
+        .iter()
+        .zip(&plan.vehicles)
+        .zip(&d.vehicles)
+    {
+        let Some(vd) = vd else { continue };
+        let mut notes = Vec::new();
+        if vd.start_delay > 0.0 {
+            notes.push(format!("start +{:.2}", vd.start_delay));
+        }
+        let waits: f64 = vd.loiter.iter().sum();
+        if waits > 0.0 {
+            notes.push(format!("waits {waits:.2}"));
+        }
+        if vd.altitude_offset > 0.0 {
+            notes.push(format!("altitude +{:.1} m", vd.altitude_offset));
+        }
+        if let Some(f) = &vd.failure {
+            notes.push(format!("NOT FEASIBLE ({f}); straight-line timing used"));
+        }
+        let _ = writeln!(
+            s,
+            "{:<id_w$}  {:>8.2}  {:>8.2}  {:>8.2}  {}",
+            v.id,
+            vp.travel_time,
+            vd.travel_time,
+            vd.finish_time,
+            notes.join(", ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "detailed mission time {:.2}   J {:.3}   largest deviation from the estimate {:.1}%",
+        d.mission_time,
+        d.objective,
+        d.deviation * 100.0
+    );
+    if let Some(sep) = d.separation {
+        let name = |v: usize| scenario.vehicles[v].id.as_str();
+        let _ = writeln!(
+            s,
+            "separation {sep:.2}: {} conflict(s) found, {} left after {} (J {:+.3})",
+            d.conflicts_found.len(),
+            d.conflicts.len(),
+            d.deconfliction.as_str(),
+            d.cost_increase
+        );
+        for c in &d.conflicts {
+            let _ = writeln!(
+                s,
+                "  conflict {} / {}: {:.2} apart at ({:.1}, {:.1}), t {:.2}..{:.2}",
+                name(c.vehicles.0),
+                name(c.vehicles.1),
+                c.distance,
+                c.position.x,
+                c.position.y,
+                c.from,
+                c.until
+            );
+        }
+    }
+    if let Some(a) = &d.loop_a {
+        let _ = writeln!(
+            s,
+            "loop A: {} allocations judged by detailed J, kept #{} (J {:.3} better than the estimate's optimum)",
+            a.candidates,
+            a.chosen + 1,
+            a.improvement
+        );
+    }
 }

@@ -111,7 +111,11 @@ mod tests {
         // A leg running along the top edge of a square zone: no room below, full room above.
         let zone = Polygon::rect(0.0, -4.0, 4.0, 0.0).unwrap();
         let obstacles = ObstacleSet::new(vec![zone], 0.0, 0.3);
-        let cs = corridors(&[Point::new(0.0, 0.0), Point::new(4.0, 0.0)], &obstacles, 2.0);
+        let cs = corridors(
+            &[Point::new(0.0, 0.0), Point::new(4.0, 0.0)],
+            &obstacles,
+            2.0,
+        );
         let c = &cs[0];
         assert_eq!((c.left, c.right), (2.0, 0.0));
         assert!(c.back > 0.0 && c.ahead > 0.0);

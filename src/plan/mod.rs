@@ -5,6 +5,7 @@
 pub mod alloc;
 pub mod corridor;
 pub mod costs;
+pub mod detail;
 mod diagnose;
 pub mod greedy;
 pub mod timing;
@@ -102,6 +103,8 @@ pub struct Plan {
     /// One entry per scenario vehicle, in scenario order.
     pub vehicles: Vec<VehiclePlan>,
     pub stats: PlanStats,
+    /// Trajectories, detailed times, conflicts and loop A (when `[planner]` asks for them).
+    pub detail: Option<detail::DetailReport>,
 }
 
 /// Why a scenario cannot be planned. Entries are named by their scenario ids.
@@ -421,6 +424,49 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
     let allocated = ctx.allocate(options.method, &[])?;
     let solve_ms = ms(solve_started);
     let mut plan = ctx.to_plan(options.method, &allocated);
+    if let Some(config) = &scenario.planner.detail {
+        let estimates: Vec<f64> = allocated.routes.iter().map(|c| c.cost).collect();
+        let input = detail::DetailInput {
+            scenario,
+            obstacles: &obstacles,
+            rows: &rows,
+            config,
+            dt: detail::time_step(config, &estimates),
+        };
+        let first = detail::evaluate(&input, &plan_routes(&allocated, &plan))
+            .map_err(|e| detail_error(e, &rows))?;
+        let first_objective = first.objective;
+        let mut best = (first.objective, plan, first, 0usize);
+        let mut candidates = 1;
+        if best.2.deviation > config.replan_tolerance && options.method == Method::Milp {
+            // Loop A: the next best allocations by estimate, judged by detailed J.
+            let mut excluded = vec![allocated.choice.clone()];
+            while candidates < config.replan_candidates {
+                let Ok(next) = ctx.allocate(Method::Milp, &excluded) else {
+                    break;
+                };
+                excluded.push(next.choice.clone());
+                candidates += 1;
+                let next_plan = ctx.to_plan(Method::Milp, &next);
+                let Ok(d) = detail::evaluate(&input, &plan_routes(&next, &next_plan)) else {
+                    continue;
+                };
+                if d.objective < best.0 - 1e-9 {
+                    best = (d.objective, next_plan, d, candidates - 1);
+                }
+            }
+        }
+        let (kept_objective, chosen, mut report, rank) = best;
+        if candidates > 1 {
+            report.loop_a = Some(detail::LoopA {
+                candidates,
+                chosen: rank,
+                improvement: first_objective - kept_objective,
+            });
+        }
+        plan = chosen;
+        plan.detail = Some(report);
+    }
     plan.stats = PlanStats {
         columns: columns.len(),
         geometry_ms,
@@ -445,7 +491,6 @@ struct Allocated {
     /// One route per vehicle (travel times without waiting); empty when unused.
     routes: Vec<Column>,
     /// Column index per vehicle (MILP only; `None` = empty option).
-    #[allow(dead_code)] // read by loop A
     choice: Vec<Option<usize>>,
     schedule: timing::Schedule,
     status: PlanStatus,
@@ -649,6 +694,7 @@ impl Context<'_> {
             .collect();
         let finish: Vec<f64> = vehicles.iter().map(|v| v.finish_time).collect();
         Plan {
+            detail: None,
             method,
             status: a.status,
             objective: objective(&finish, self.scenario.planner.alpha),
@@ -663,6 +709,27 @@ impl Context<'_> {
                 gap: a.gap,
             },
         }
+    }
+}
+
+/// The allocation's routes with their flown polylines, for the detailed stage.
+fn plan_routes<'a>(a: &'a Allocated, plan: &'a Plan) -> Vec<detail::Route<'a>> {
+    a.routes
+        .iter()
+        .zip(&plan.vehicles)
+        .map(|(column, vp)| detail::Route {
+            column,
+            path: &vp.path,
+        })
+        .collect()
+}
+
+fn detail_error(e: detail::DetailError, _rows: &[timing::TimingRow]) -> PlanError {
+    match e {
+        detail::DetailError::Timing { constraints } => PlanError::TimingInfeasible {
+            constraints,
+            reason: "the detailed trajectories' arrival times cannot meet them by waiting".into(),
+        },
     }
 }
 

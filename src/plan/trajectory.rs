@@ -353,9 +353,7 @@ fn solve_at(input: &TrajectoryInput, base: &[f64], scale: f64) -> Option<Traject
 fn reference_heading(input: &TrajectoryInput, vsteps: &[usize], k: usize) -> Point {
     let path = input.path;
     let legs = path.len() - 1;
-    let leg = (0..legs)
-        .find(|&l| k <= vsteps[l + 1])
-        .unwrap_or(legs - 1);
+    let leg = (0..legs).find(|&l| k <= vsteps[l + 1]).unwrap_or(legs - 1);
     let dir = |l: usize| unit(path[l + 1] - path[l]);
     if leg == 0 {
         return dir(0);
