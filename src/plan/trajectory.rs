@@ -328,9 +328,15 @@ fn solve_at(input: &TrajectoryInput, base: &[f64], scale: f64) -> Option<Traject
         return None;
     }
     let x = &solver.solution.x;
-    let positions: Vec<Point> = (0..=n)
+    let mut positions: Vec<Point> = (0..=n)
         .map(|k| Point::new(x[p(k, 0)], x[p(k, 1)]))
         .collect();
+    // Equality-constrained points come back within the solver's tolerance (~1e-13 here); give
+    // them their exact values so that "starts at its start" and "hits its waypoint" hold as ==.
+    positions[0] = start;
+    for &stop in input.stops {
+        positions[vsteps[stop]] = input.path[stop];
+    }
     let velocities: Vec<Point> = (0..=n)
         .map(|k| Point::new(x[v(k, 0)], x[v(k, 1)]))
         .collect();

@@ -3,6 +3,7 @@
 mod bridge;
 mod cli;
 mod configs;
+mod detail;
 mod exhaustive;
 mod interop;
 mod mavlink_links;

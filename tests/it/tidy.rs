@@ -50,6 +50,11 @@ fn only_the_allocation_model_names_highs() {
 }
 
 #[test]
+fn only_the_trajectory_model_names_clarabel() {
+    assert_eq!(files_naming("clarabel::"), vec!["plan/trajectory.rs"]);
+}
+
+#[test]
 fn serde_stays_in_the_io_layer() {
     for f in files_naming("serde") {
         assert!(f.starts_with("io/"), "{f} uses serde");
