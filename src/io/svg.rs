@@ -1,12 +1,17 @@
 //! A picture of a plan like the paper's figures: zones (and their clearance outline), vehicles
 //! as circles, waypoints as crosses by type, each vehicle's path in its own colour, a legend
-//! with capabilities, and the mission time. Hand-written SVG: no drawing dependency.
+//! with capabilities, and the mission time. With a detailed stage: each trajectory (dashed),
+//! timing constraints as purple arrows with their gaps, start delays and waits in the legend,
+//! conflicts as red (left) or orange (resolved) circles of the separation's size, and an
+//! animation that replays the timed trajectories in ten seconds (SMIL, any browser).
+//! Hand-written SVG: no drawing dependency.
 
 use std::fmt::Write;
 
 use crate::geometry::{ObstacleSet, Point};
+use crate::plan::detail::{DetailReport, Timeline};
 use crate::plan::Plan;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, TimingFirst};
 
 const PALETTE: [&str; 10] = [
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
@@ -91,13 +96,20 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         h_px.max(300.0)
     );
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let detailed = plan.detail.as_ref().map_or(String::new(), |d| {
+        format!("; detailed {:.2}, J = {:.2}", d.mission_time, d.objective)
+    });
     let _ = writeln!(
         s,
-        r#"<text x="10" y="22" font-size="15">{} plan ({}): mission time {:.2}, J = {:.2}</text>"#,
+        r#"<text x="10" y="22" font-size="15">{} plan ({}): mission time {:.2}, J = {:.2}{detailed}</text>"#,
         plan.method.as_str(),
         plan.status.as_str(),
         plan.mission_time,
         plan.objective
+    );
+    let _ = writeln!(
+        s,
+        r##"<defs><marker id="arrow" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="7" markerHeight="7" orient="auto"><path d="M0,0L10,5L0,10z" fill="#7b2cbf"/></marker></defs>"##
     );
     let poly = |s: &mut String, vs: &[Point], style: &str| {
         let d = canvas.points(vs);
@@ -138,6 +150,10 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             PALETTE[i % PALETTE.len()]
         );
     }
+    if let Some(d) = &plan.detail {
+        detail_layers(&mut s, &canvas, d);
+    }
+    timing_arrows(&mut s, &canvas, scenario);
     let kinds = kinds(scenario);
     for w in &scenario.waypoints {
         let (x, y) = tx(w.pos);
@@ -204,6 +220,33 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             esc(&caps),
             vp.finish_time
         );
+        let d = plan.detail.as_ref().and_then(|d| d.vehicles[i].as_ref());
+        let (delay, waits) = match d {
+            Some(d) => (d.start_delay, d.loiter.iter().sum::<f64>()),
+            None => (vp.start_delay, vp.loiter.iter().sum::<f64>()),
+        };
+        let mut notes = Vec::new();
+        if delay > 0.0 {
+            notes.push(format!("start +{delay:.2}"));
+        }
+        if waits > 0.0 {
+            notes.push(format!("waits {waits:.2}"));
+        }
+        if let Some(d) = d {
+            notes.push(format!("detailed {:.2}", d.finish_time));
+            if d.altitude_offset > 0.0 {
+                notes.push(format!("+{:.0} m", d.altitude_offset));
+            }
+        }
+        if !notes.is_empty() {
+            ly += 15.0;
+            let _ = writeln!(
+                s,
+                r##"<text x="{:.0}" y="{ly}" font-size="11" fill="#444">{}</text>"##,
+                lx + 26.0,
+                esc(&notes.join(", "))
+            );
+        }
     }
     ly += 28.0;
     let _ = writeln!(
@@ -231,6 +274,90 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
     }
     s.push_str("</svg>\n");
     s
+}
+
+/// Trajectories (dashed), conflicts, and the replay animation.
+fn detail_layers(s: &mut String, canvas: &Canvas, d: &DetailReport) {
+    for (i, vd) in d.vehicles.iter().enumerate() {
+        let Some(vd) = vd else { continue };
+        let _ = writeln!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.2" stroke-dasharray="5 3" opacity="0.8"/>"#,
+            canvas.points(&vd.trajectory.positions),
+            PALETTE[i % PALETTE.len()]
+        );
+    }
+    let r = d.separation.unwrap_or(0.0) / 2.0 * canvas.scale;
+    for (conflicts, colour, what) in [
+        (&d.conflicts_found, "#ff9f1c", "resolved"),
+        (&d.conflicts, "#d00000", "conflict"),
+    ] {
+        // A conflict left unresolved is drawn once, in red.
+        let shown = conflicts
+            .iter()
+            .filter(|c| what == "conflict" || !d.conflicts.contains(c));
+        for c in shown {
+            let (x, y) = canvas.tx(c.position);
+            let _ = writeln!(
+                s,
+                r#"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="none" stroke="{colour}" stroke-width="2"/><text x="{:.1}" y="{:.1}" fill="{colour}" font-size="11">{what} t {:.1}..{:.1}</text>"#,
+                r.max(4.0),
+                x + r.max(4.0) + 2.0,
+                y,
+                c.from,
+                c.until
+            );
+        }
+    }
+    // Replay: one dot per vehicle, sampled uniformly in mission time so a linear animation
+    // keeps the timing (delays and waits included).
+    let end = d.mission_time.max(1e-9);
+    const FRAMES: usize = 200;
+    for (i, vd) in d.vehicles.iter().enumerate() {
+        let Some(vd) = vd else { continue };
+        let line = Timeline::of(vd);
+        let values: Vec<String> = (0..=FRAMES)
+            .map(|k| {
+                let (x, y) = canvas.tx(line.at(end * k as f64 / FRAMES as f64));
+                format!("{x:.1},{y:.1}")
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            r#"<circle r="5" fill="{}" stroke="white" opacity="0"><set attributeName="opacity" to="1" begin="0s"/><animateMotion dur="10s" repeatCount="indefinite" calcMode="linear" values="{}"/></circle>"#,
+            PALETTE[i % PALETTE.len()],
+            values.join(";")
+        );
+    }
+}
+
+/// Each "first before then" constraint as an arrow from first to then, labelled with its gap.
+fn timing_arrows(s: &mut String, canvas: &Canvas, scenario: &Scenario) {
+    let pos = |id: &str| {
+        scenario
+            .waypoints
+            .iter()
+            .find(|w| w.id == id)
+            .map(|w| w.pos)
+    };
+    for t in &scenario.timing {
+        let (TimingFirst::Waypoint(first), Some(b)) = (&t.first, pos(&t.then)) else {
+            continue;
+        };
+        let Some(a) = pos(first) else { continue };
+        let ((x1, y1), (x2, y2)) = (canvas.tx(a), canvas.tx(b));
+        let label = match t.max_gap {
+            Some(m) => format!("{:.1}..{m:.1} before", t.gap),
+            None => format!("≥ {:.1} before", t.gap),
+        };
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#7b2cbf" stroke-width="1.5" stroke-dasharray="2 3" marker-end="url(#arrow)"/><text x="{:.1}" y="{:.1}" fill="#7b2cbf" font-size="11">{}</text>"##,
+            (x1 + x2) / 2.0 + 4.0,
+            (y1 + y2) / 2.0 - 4.0,
+            esc(&label)
+        );
+    }
 }
 
 fn kinds(scenario: &Scenario) -> Vec<String> {

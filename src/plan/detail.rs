@@ -447,18 +447,44 @@ pub struct Timeline<'a> {
 
 impl<'a> Timeline<'a> {
     pub fn new(t: &'a Trajectory, v: usize, sched: &timing::Schedule, altitude: f64) -> Self {
-        let times = t.stop_times();
-        let holds = sched.loiter[v]
+        Self::from_parts(
+            t,
+            sched.start_delay[v],
+            &sched.loiter[v],
+            sched.finish[v],
+            altitude,
+        )
+    }
+
+    /// The timeline of a vehicle's detailed plan.
+    pub fn of(d: &'a VehicleDetail) -> Self {
+        Self::from_parts(
+            &d.trajectory,
+            d.start_delay,
+            &d.loiter,
+            d.finish_time,
+            d.altitude_offset,
+        )
+    }
+
+    fn from_parts(
+        t: &'a Trajectory,
+        start_delay: f64,
+        loiter: &[f64],
+        finish: f64,
+        altitude: f64,
+    ) -> Self {
+        let holds = loiter
             .iter()
-            .zip(&times)
+            .zip(t.stop_times())
             .filter(|(&l, _)| l > 0.0)
-            .map(|(&l, &tau)| (tau, l))
+            .map(|(&l, tau)| (tau, l))
             .collect();
         Self {
             trajectory: t,
-            start_delay: sched.start_delay[v],
+            start_delay,
             holds,
-            finish: sched.finish[v],
+            finish,
             altitude,
         }
     }

@@ -445,3 +445,78 @@ fn infeasible_or_malformed_timing_is_named() {
         &["[planner] wait"],
     );
 }
+
+#[test]
+fn svg_and_json_show_timing_delays_conflicts_and_trajectories() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, text: Option<&str>| {
+        let src = match text {
+            Some(t) => {
+                let p = dir.path().join(format!("{name}.toml"));
+                std::fs::write(&p, t).unwrap();
+                p.display().to_string()
+            }
+            None => config(name),
+        };
+        let svg = dir.path().join(format!("{name}.svg"));
+        let json = dir.path().join(format!("{name}.json"));
+        let out = mavfleet(&[
+            "plan",
+            &src,
+            "--svg",
+            svg.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let doc: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        (
+            std::fs::read_to_string(&svg).unwrap(),
+            doc,
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
+    };
+
+    let (svg, doc, stdout) = run("timing_3x4.toml", None);
+    assert!(svg.contains("≥ 5.0 before"), "the constraint is drawn");
+    assert!(svg.contains("marker-end=\"url(#arrow)\""));
+    assert!(
+        svg.contains("stroke-dasharray=\"5 3\""),
+        "trajectories are drawn"
+    );
+    assert!(svg.contains("animateMotion"));
+    assert!(stdout.contains("detailed trajectories"));
+    let d = &doc["detail"];
+    assert!(d["mission_time"].as_f64().unwrap() >= doc["mission_time"].as_f64().unwrap());
+    let states = d["vehicles"][0]["states"].as_array().unwrap();
+    assert!(states.len() > 10 && states[0].as_array().unwrap().len() == 4);
+
+    // Crossing paths without resolution: the conflict is drawn and listed.
+    let text = std::fs::read_to_string(config("crossing_2x2.toml"))
+        .unwrap()
+        .replace("deconflict = \"delay\"", "deconflict = \"none\"");
+    let (svg, doc, stdout) = run("crossing_none", Some(&text));
+    assert!(svg.contains(">conflict t "), "a conflict circle is drawn");
+    assert_eq!(doc["detail"]["conflicts"].as_array().unwrap().len(), 1);
+    assert_eq!(doc["detail"]["conflicts"][0]["vehicles"][0], "uav1");
+    assert!(stdout.contains("conflict uav1 / uav2"), "{stdout}");
+
+    // Resolved by a delay: drawn as resolved, the delay is in the legend and the JSON.
+    let (svg, doc, _) = run("crossing_2x2.toml", None);
+    assert!(svg.contains(">resolved t "));
+    assert!(svg.contains("start +"));
+    assert!(doc["detail"]["conflicts"].as_array().unwrap().is_empty());
+    assert!(doc["detail"]["cost_increase"].as_f64().unwrap() > 0.0);
+    let delays: Vec<f64> = doc["detail"]["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["start_delay"].as_f64().unwrap())
+        .collect();
+    assert!(delays.iter().any(|&x| x > 0.0));
+}
