@@ -32,7 +32,9 @@ use crate::mavlink::{
     Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER,
 };
 use crate::plan::{self, CostMethod, Method, PlanOptions};
-use crate::scenario::{BridgeSettings, Scenario, Vehicle, Waypoint, Zone};
+use crate::scenario::{
+    BridgeSettings, Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone,
+};
 
 /// ArduCopter's GUIDED mode number, used with DO_SET_MODE before arming.
 const MODE_GUIDED: f32 = 4.0;
@@ -672,6 +674,40 @@ impl Bridge {
         }
     }
 
+    /// The document's timing constraints for a plan of the `open` targets made at `now`, whose
+    /// time 0 is `now`: a constraint whose later end was visited is met and dropped; one whose
+    /// earlier end was visited becomes "not before that visit + gap" (a fixed time, negative
+    /// once it lies in the past); one naming a target that is not open (blocked by a fence) is
+    /// left out with that target. Visit times are the bridge's clock (wall time): against a
+    /// simulator running faster than real time the fixed times are conservative.
+    fn open_timing(&self, open: &[usize], now: Instant) -> Vec<TimingConstraint> {
+        let elapsed = (now - self.started).as_secs_f64();
+        let find = |id: &str| self.targets.iter().position(|t| t.waypoint.id == id);
+        let is_open = |t: usize| open.contains(&t);
+        self.doc
+            .timing
+            .iter()
+            .filter_map(|c| {
+                let then = find(&c.then)?;
+                if !is_open(then) {
+                    return None;
+                }
+                let first = match &c.first {
+                    TimingFirst::Waypoint(id) => {
+                        let a = find(id)?;
+                        match &self.targets[a].visited {
+                            Some((_, at)) => TimingFirst::At(at - elapsed),
+                            None if is_open(a) => TimingFirst::Waypoint(id.clone()),
+                            None => return None,
+                        }
+                    }
+                    TimingFirst::At(t) => TimingFirst::At(t - elapsed),
+                };
+                Some(TimingConstraint { first, ..c.clone() })
+            })
+            .collect()
+    }
+
     /// Plans once every configured vehicle reports a position.
     fn maybe_plan(&mut self, now: Instant) {
         if !self.planned && self.vehicles.iter().all(|v| v.position.is_some()) {
@@ -765,7 +801,7 @@ impl Bridge {
                     }
                 })
                 .collect(),
-            timing: Vec::new(),
+            timing: self.open_timing(&open, now),
         };
         // Targets a new fence put inside a zone are reported and kept for a later plan.
         let obstacles = plan::obstacles(&scenario);
@@ -786,6 +822,16 @@ impl Bridge {
                 },
             );
         }
+        // A constraint on a blocked target waits with that target for a later plan.
+        let planned_ids: Vec<String> = scenario.waypoints.iter().map(|w| w.id.clone()).collect();
+        scenario.timing.retain(|c| {
+            let named = |id: &String| planned_ids.contains(id);
+            named(&c.then)
+                && match &c.first {
+                    TimingFirst::Waypoint(id) => named(id),
+                    TimingFirst::At(_) => true,
+                }
+        });
         // A vehicle a new fence encloses cannot be planned for: reported and left out.
         let stuck: Vec<usize> = (0..scenario.vehicles.len())
             .filter(|&k| {
@@ -844,10 +890,17 @@ impl Bridge {
             } else {
                 vp.path.clone()
             };
-            let targets: Vec<(usize, Point)> = vp
+            // The detailed stage's waits and altitude layer, when it ran, else the allocation's.
+            let detail = p.detail.as_ref().and_then(|d| d.vehicles[k].as_ref());
+            let (start_delay, waits, layer) = match detail {
+                Some(d) => (d.start_delay, d.loiter.as_slice(), d.altitude_offset),
+                None => (vp.start_delay, vp.loiter.as_slice(), 0.0),
+            };
+            let targets: Vec<(usize, Point, f32)> = vp
                 .waypoints
                 .iter()
-                .map(|&w| (open[w], scenario.waypoints[w].pos))
+                .zip(waits)
+                .map(|(&w, &wait)| (open[w], scenario.waypoints[w].pos, wait as f32))
                 .collect();
             let last = *path.last().unwrap_or(&start);
             let home = self.vehicles[i].home.unwrap_or(start);
@@ -855,7 +908,8 @@ impl Bridge {
             let ardupilot =
                 self.vehicles[i].autopilot == Some(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
             let spec = MissionSpec {
-                altitude_m: self.settings.altitude_m as f32,
+                altitude_m: (self.settings.altitude_m + layer) as f32,
+                start_delay_s: start_delay as f32,
                 on_finish: self.settings.on_finish,
                 home_slot: ardupilot,
                 // A grounded vehicle without targets gets only its finish: no takeoff, no start.
@@ -870,7 +924,7 @@ impl Bridge {
                     .collect(),
             ));
             let v = &mut self.vehicles[i];
-            v.assigned = targets.iter().map(|(t, _)| *t).collect();
+            v.assigned = targets.iter().map(|(t, _, _)| *t).collect();
             v.mission = Some(built);
             v.attempts = 0;
             self.begin(i, Pending::Upload(MissionKind::Mission), now);

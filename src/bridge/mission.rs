@@ -1,5 +1,7 @@
-//! Turns one vehicle's planned path into MISSION_ITEM_INT items: takeoff, every corner point
-//! of its path around the zones, its targets, and the finish behaviour. With RTL the corner
+//! Turns one vehicle's planned path into MISSION_ITEM_INT items: takeoff, a start delay
+//! (NAV_DELAY) when timing constraints need one, every corner point of its path around the
+//! zones, its targets (each followed by a NAV_LOITER_TIME at the target when the plan waits
+//! there), and the finish behaviour. With RTL the corner
 //! points of the way home are flown first, so the autopilot's final straight RTL leg does not
 //! cross a zone. Pure: plan data and a frame in, items out.
 
@@ -8,8 +10,8 @@ use nalgebra::Vector3;
 use crate::geodesy::{deg_to_e7, LocalFrame};
 use crate::geometry::Point;
 use crate::mavlink::items::{
-    MissionItem, CMD_NAV_LAND, CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF,
-    CMD_NAV_WAYPOINT,
+    MissionItem, CMD_NAV_DELAY, CMD_NAV_LAND, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_MISSION,
 };
 use crate::scenario::OnFinish;
 
@@ -22,6 +24,8 @@ pub struct MissionSpec {
     pub home_slot: bool,
     /// Start with a NAV_TAKEOFF item (vehicles on the ground).
     pub takeoff: bool,
+    /// Seconds to wait (hovering after takeoff, or in place) before flying the path.
+    pub start_delay_s: f32,
 }
 
 /// A mission and what its items mean.
@@ -35,12 +39,12 @@ pub struct BuiltMission {
 }
 
 /// Builds the mission for a path (`path[0]` is the vehicle's position) whose vertices include
-/// the targets `targets` (index, position) in order; `way_home` is the polyline from the last
+/// the targets `targets` (index, position, seconds to wait there) in order; `way_home` is the polyline from the last
 /// point back to home (used with RTL; its interior corners become waypoints).
 pub fn build(
     frame: &LocalFrame,
     path: &[Point],
-    targets: &[(usize, Point)],
+    targets: &[(usize, Point, f32)],
     way_home: Option<&[Point]>,
     spec: MissionSpec,
 ) -> BuiltMission {
@@ -64,12 +68,24 @@ pub fn build(
     if spec.takeoff {
         push(&mut items, CMD_NAV_TAKEOFF, None, alt);
     }
+    if spec.start_delay_s > 0.0 {
+        let seq = push(&mut items, CMD_NAV_DELAY, None, 0.0);
+        let it = &mut items[usize::from(seq)];
+        it.frame = FRAME_MISSION;
+        // param1 seconds; -1 leaves the time-of-day fields unused.
+        (it.param1, it.param2, it.param3, it.param4) = (spec.start_delay_s, -1.0, -1.0, -1.0);
+    }
     let mut target_seqs = Vec::new();
     let mut next = 0;
     for &p in path.iter().skip(1) {
         let seq = push(&mut items, CMD_NAV_WAYPOINT, Some(p), alt);
         if next < targets.len() && targets[next].1 == p {
             target_seqs.push((targets[next].0, seq));
+            let wait = targets[next].2;
+            if wait > 0.0 {
+                let hold = push(&mut items, CMD_NAV_LOITER_TIME, Some(p), alt);
+                items[usize::from(hold)].param1 = wait;
+            }
             next += 1;
         }
     }
@@ -115,7 +131,10 @@ mod tests {
             Point::new(100.0, 0.0),
             Point::new(100.0, 80.0),
         ];
-        let targets = [(3, Point::new(100.0, 0.0)), (0, Point::new(100.0, 80.0))];
+        let targets = [
+            (3, Point::new(100.0, 0.0), 0.0),
+            (0, Point::new(100.0, 80.0), 0.0),
+        ];
         let home = [
             Point::new(100.0, 80.0),
             Point::new(40.0, 60.0),
@@ -126,6 +145,7 @@ mod tests {
             on_finish: OnFinish::Rtl,
             home_slot: true,
             takeoff: true,
+            start_delay_s: 0.0,
         };
         let m = build(&frame(), &path, &targets, Some(&home), spec);
         let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
@@ -158,10 +178,59 @@ mod tests {
             on_finish: OnFinish::Loiter,
             home_slot: false,
             takeoff: false,
+            start_delay_s: 0.0,
         };
         let m = build(&frame(), &[Point::new(5.0, 5.0)], &[], None, spec);
         assert_eq!(m.items.len(), 1);
         assert_eq!(m.items[0].command, CMD_NAV_LOITER_UNLIM);
         assert!(m.target_seqs.is_empty());
+    }
+
+    #[test]
+    fn a_start_delay_and_a_wait_become_nav_delay_and_loiter_time() {
+        let path = [
+            Point::new(0.0, 0.0),
+            Point::new(50.0, 0.0),
+            Point::new(50.0, 50.0),
+        ];
+        let targets = [
+            (0, Point::new(50.0, 0.0), 4.5),
+            (1, Point::new(50.0, 50.0), 0.0),
+        ];
+        let spec = MissionSpec {
+            altitude_m: 40.0,
+            on_finish: OnFinish::Loiter,
+            home_slot: true,
+            takeoff: true,
+            start_delay_s: 7.0,
+        };
+        let m = build(&frame(), &path, &targets, None, spec);
+        let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
+        assert_eq!(
+            cmds,
+            vec![
+                CMD_NAV_WAYPOINT,
+                CMD_NAV_TAKEOFF,
+                CMD_NAV_DELAY,
+                CMD_NAV_WAYPOINT,
+                CMD_NAV_LOITER_TIME,
+                CMD_NAV_WAYPOINT,
+                CMD_NAV_LOITER_UNLIM
+            ]
+        );
+        assert_eq!((m.items[2].param1, m.items[2].param2), (7.0, -1.0));
+        assert_eq!(m.items[4].param1, 4.5);
+        assert_eq!((m.items[4].x, m.items[4].y), (m.items[3].x, m.items[3].y));
+        // The target is reached on arrival (its waypoint), before the wait.
+        assert_eq!(m.target_seqs, vec![(0, 3), (1, 5)]);
+        let positional = m
+            .items
+            .iter()
+            .skip(1)
+            .filter(|i| i.command != CMD_NAV_DELAY);
+        assert!(
+            positional.into_iter().all(|i| i.z == 40.0),
+            "the layer's altitude"
+        );
     }
 }

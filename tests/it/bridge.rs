@@ -772,3 +772,66 @@ async fn a_vehicle_without_targets_gets_only_its_finish_and_stays_on_the_ground(
     assert!(!snap.armed);
     let _ = sims.stop.send(true);
 }
+
+/// Seconds (bridge clock) at which each target was visited.
+fn visit_time(summary: &mavfleet::bridge::run::RunSummary, target: &str) -> (String, f64) {
+    summary
+        .visited
+        .iter()
+        .find(|(t, _, _)| t == target)
+        .map(|(_, v, at)| (v.clone(), *at))
+        .unwrap_or_else(|| panic!("{target} not visited: {:?}", summary.visited))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn timing_constraints_make_vehicles_wait_for_real_and_are_replanned_after_a_loss() {
+    // t1 must be visited at least 40 s before t2; one target per vehicle (n_max = 1), so uav2
+    // waits after takeoff with a NAV_DELAY. At speedup 20, 40 s of vehicle time is 2 s here.
+    let timing = "[[timing]]\nfirst = \"t1\"\nthen = \"t2\"\ngap = 40.0\n";
+    let text = fleet_file(2, &[(100.0, 0.0), (100.0, 40.0)], timing)
+        .replace("alpha = 0.1\n", "alpha = 0.1\nn_max = 1\n");
+    for lose_uav2 in [false, true] {
+        let mut running = start_bridge(&text).await;
+        let sims = start_sims(running.addr, 2, true, 20.0);
+        if lose_uav2 {
+            // uav2 goes silent while it waits: uav1 must take t2, still 40 s after t1.
+            wait_for(&mut running.names, "target_reached", 1).await;
+            sims.controls[1].silent.store(true, Ordering::Relaxed);
+        }
+        let (summary, events) = running.finish().await;
+        assert!(summary.all_visited, "{:?}", names(&events));
+        let (v1, at1) = visit_time(&summary, "t1");
+        let (v2, at2) = visit_time(&summary, "t2");
+        assert_eq!(v1, "uav1");
+        assert!(
+            at2 - at1 >= 1.5,
+            "lose_uav2={lose_uav2}: t2 {at2} only {} s after t1 {at1}",
+            at2 - at1
+        );
+        let delay_of = |k: usize| {
+            let snap = sims.states[k].lock().unwrap().clone().unwrap();
+            snap.mission
+                .iter()
+                .find(|it| it.command == 93)
+                .map(|it| it.param1)
+        };
+        if lose_uav2 {
+            assert_eq!(v2, "uav1", "the survivor takes t2");
+            assert!(
+                events
+                    .iter()
+                    .any(|e| matches!(e.kind, EventKind::Replan { .. })),
+                "{:?}",
+                names(&events)
+            );
+            let d = delay_of(0).expect("uav1's new mission waits with NAV_DELAY");
+            assert!(d > 20.0, "delay {d}");
+        } else {
+            assert_eq!(v2, "uav2");
+            let d = delay_of(1).expect("uav2's mission starts with a NAV_DELAY");
+            assert!((30.0..=45.0).contains(&d), "delay {d}");
+            assert!(delay_of(0).is_none());
+        }
+        let _ = sims.stop.send(true);
+    }
+}
