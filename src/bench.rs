@@ -272,3 +272,134 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
     }
     out
 }
+
+/// The README's results table: per shipped scenario, MILP against greedy (J and the
+/// percentage), estimated and detailed mission times, and conflicts found / left.
+pub fn scenarios_table(scenarios: &[(String, Scenario)]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "## shipped scenarios (alpha as in each file)");
+    let _ = writeln!(
+        out,
+        "| scenario | milp J | greedy J | greedy worse by | mission time (estimate) | mission time (detailed) | greedy detailed | conflicts found / left |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
+    for (name, s) in scenarios {
+        let opts = |method| PlanOptions {
+            method,
+            costs: CostMethod::Dp,
+        };
+        match (
+            plan::plan(s, &opts(Method::Milp)),
+            plan::plan(s, &opts(Method::Greedy)),
+        ) {
+            (Ok(m), Ok(g)) => {
+                let detailed = |p: &plan::Plan| {
+                    p.detail
+                        .as_ref()
+                        .map_or("-".to_owned(), |d| format!("{:.2}", d.mission_time))
+                };
+                let conflicts = m.detail.as_ref().map_or("-".to_owned(), |d| {
+                    match d.separation {
+                        Some(_) => format!("{} / {}", d.conflicts_found.len(), d.conflicts.len()),
+                        None => "not checked".to_owned(),
+                    }
+                });
+                let _ = writeln!(
+                    out,
+                    "| {name} | {:.3} | {:.3} | {:+.1}% | {:.2} | {} | {} | {conflicts} |",
+                    m.objective,
+                    g.objective,
+                    100.0 * (g.objective - m.objective) / m.objective,
+                    m.mission_time,
+                    detailed(&m),
+                    detailed(&g),
+                );
+            }
+            (m, g) => {
+                let _ = writeln!(
+                    out,
+                    "| {name} | {:?} | {:?} | | | | | |",
+                    m.err(),
+                    g.err()
+                );
+            }
+        }
+    }
+    out.push('\n');
+    out
+}
+
+/// Time of the detailed stage (trajectories, then separation check and resolution) per
+/// vehicle, on the shipped scenarios and on random ones with a separation to keep.
+pub fn detail_bench(scenarios: &[(String, Scenario)], quick: bool) -> String {
+    let mut out = String::new();
+    let runs = if quick { 3 } else { 7 };
+    let _ = writeln!(
+        out,
+        "\n## detailed stage: trajectories and deconfliction (median of {runs})"
+    );
+    let _ = writeln!(
+        out,
+        "| scenario | vehicles flying | trajectories ms | per vehicle ms | deconfliction ms | per vehicle ms | conflicts found / left |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let mut cases: Vec<(String, Scenario)> = scenarios.to_vec();
+    let sizes: &[(usize, usize)] = if quick { &[(6, 12)] } else { &[(6, 12), (8, 16), (12, 24)] };
+    for &(nv, nw) in sizes {
+        let mut cfg = open_config(0.1);
+        cfg.n_max = Some(3);
+        cfg.detail = Some(crate::scenario::DetailConfig {
+            dt: None,
+            separation: Some(3.0),
+            deconfliction: crate::scenario::Deconfliction::Delay,
+            altitude_step: None,
+            replan_tolerance: crate::io::scenario_file::DEFAULT_REPLAN_TOLERANCE,
+            replan_candidates: 1,
+        });
+        let shape = RandomShape {
+            vehicles: nv,
+            waypoints: nw,
+            zones: nv / 2,
+            types: 0,
+            size: 100.0,
+        };
+        cases.push((format!("random {nv}x{nw}"), random_scenario(7, shape, cfg)));
+    }
+    let milp = PlanOptions {
+        method: Method::Milp,
+        costs: CostMethod::Dp,
+    };
+    for (name, s) in &cases {
+        let mut samples = Vec::new();
+        for _ in 0..runs {
+            if let Ok(p) = plan::plan(s, &milp) {
+                if let Some(d) = p.detail {
+                    samples.push(d);
+                }
+            }
+        }
+        if samples.is_empty() {
+            continue;
+        }
+        let median = |f: &dyn Fn(&crate::plan::detail::DetailReport) -> f64| {
+            let mut v: Vec<f64> = samples.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let d = &samples[0];
+        let flying = d.vehicles.iter().filter(|v| v.is_some()).count().max(1) as f64;
+        let traj = median(&|d| d.trajectory_ms);
+        let dec = median(&|d| d.deconflict_ms);
+        let conflicts = match d.separation {
+            Some(_) => format!("{} / {}", d.conflicts_found.len(), d.conflicts.len()),
+            None => "not checked".to_owned(),
+        };
+        let _ = writeln!(
+            out,
+            "| {name} | {flying} | {traj:.1} | {:.1} | {dec:.2} | {:.3} | {conflicts} |",
+            traj / flying,
+            dec / flying
+        );
+    }
+    out
+}

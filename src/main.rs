@@ -15,6 +15,14 @@ use mavfleet::scenario::Scenario;
 
 /// The embedded default scenario (the paper-shaped 6 vehicle / 12 waypoint case).
 const DEMO_SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
+/// The shipped scenarios the benchmark tabulates (README's results table).
+const SHIPPED: [(&str, &str); 5] = [
+    ("basic_3x4", include_str!("../configs/basic_3x4.toml")),
+    ("heterogeneous_3x4", include_str!("../configs/heterogeneous_3x4.toml")),
+    ("timing_3x4", include_str!("../configs/timing_3x4.toml")),
+    ("paper_6x12", DEMO_SCENARIO),
+    ("crossing_2x2", include_str!("../configs/crossing_2x2.toml")),
+];
 
 #[derive(Parser)]
 #[command(
@@ -386,7 +394,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench { quick, bridge } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
+            let mut shipped = Vec::new();
+            for (name, text) in SHIPPED {
+                let path = format!("configs/{name}.toml");
+                let scenario = scenario_file::parse(text, Path::new(&path))
+                    .map_err(|e| InputError(e.to_string()))?;
+                shipped.push((name.to_owned(), scenario));
+            }
+            print!("{}", mavfleet::bench::scenarios_table(&shipped));
             print!("{}", mavfleet::bench::run(&s, quick));
+            print!("{}", mavfleet::bench::detail_bench(&shipped, quick));
             if bridge {
                 let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
                 println!();
