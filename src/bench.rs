@@ -151,7 +151,15 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
     let total = median_ms(runs, || {
         let _ = plan::plan(paper_6x12, &milp);
     });
-    let _ = writeln!(out, "milp plan: {total:.2} ms");
+    let mut allocation_only = paper_6x12.clone();
+    allocation_only.planner.detail = None;
+    let alloc_ms = median_ms(runs, || {
+        let _ = plan::plan(&allocation_only, &milp);
+    });
+    let _ = writeln!(
+        out,
+        "milp plan: {total:.2} ms with the detailed stage, {alloc_ms:.2} ms without (trajectories = false)"
+    );
     match (
         plan::plan(paper_6x12, &milp),
         plan::plan(paper_6x12, &greedy),
@@ -298,12 +306,13 @@ pub fn scenarios_table(scenarios: &[(String, Scenario)]) -> String {
                         .as_ref()
                         .map_or("-".to_owned(), |d| format!("{:.2}", d.mission_time))
                 };
-                let conflicts = m.detail.as_ref().map_or("-".to_owned(), |d| {
-                    match d.separation {
+                let conflicts = m
+                    .detail
+                    .as_ref()
+                    .map_or("-".to_owned(), |d| match d.separation {
                         Some(_) => format!("{} / {}", d.conflicts_found.len(), d.conflicts.len()),
                         None => "not checked".to_owned(),
-                    }
-                });
+                    });
                 let _ = writeln!(
                     out,
                     "| {name} | {:.3} | {:.3} | {:+.1}% | {:.2} | {} | {} | {conflicts} |",
@@ -316,12 +325,7 @@ pub fn scenarios_table(scenarios: &[(String, Scenario)]) -> String {
                 );
             }
             (m, g) => {
-                let _ = writeln!(
-                    out,
-                    "| {name} | {:?} | {:?} | | | | | |",
-                    m.err(),
-                    g.err()
-                );
+                let _ = writeln!(out, "| {name} | {:?} | {:?} | | | | | |", m.err(), g.err());
             }
         }
     }
@@ -344,7 +348,11 @@ pub fn detail_bench(scenarios: &[(String, Scenario)], quick: bool) -> String {
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|");
     let mut cases: Vec<(String, Scenario)> = scenarios.to_vec();
-    let sizes: &[(usize, usize)] = if quick { &[(6, 12)] } else { &[(6, 12), (8, 16), (12, 24)] };
+    let sizes: &[(usize, usize)] = if quick {
+        &[(6, 12)]
+    } else {
+        &[(6, 12), (8, 16), (12, 24)]
+    };
     for &(nv, nw) in sizes {
         let mut cfg = open_config(0.1);
         cfg.n_max = Some(3);

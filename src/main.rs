@@ -18,7 +18,10 @@ const DEMO_SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
 /// The shipped scenarios the benchmark tabulates (README's results table).
 const SHIPPED: [(&str, &str); 5] = [
     ("basic_3x4", include_str!("../configs/basic_3x4.toml")),
-    ("heterogeneous_3x4", include_str!("../configs/heterogeneous_3x4.toml")),
+    (
+        "heterogeneous_3x4",
+        include_str!("../configs/heterogeneous_3x4.toml"),
+    ),
     ("timing_3x4", include_str!("../configs/timing_3x4.toml")),
     ("paper_6x12", DEMO_SCENARIO),
     ("crossing_2x2", include_str!("../configs/crossing_2x2.toml")),

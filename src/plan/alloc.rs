@@ -14,7 +14,8 @@
 //! c_j * (1 + alpha / N_V) > U is left out, because any allocation using it has J > U.
 //!
 //! Timing constraints (the paper's Eqs. 5 to 10) add a start delay VT_p per vehicle and an
-//! arrival time TOA_i per constrained waypoint. With `WaitMode::StartDelay` TOA_i is tied to the
+//! arrival time TOA_i per constrained waypoint (the time it is visited; without loiters the
+//! vehicle leaves at once, so it is also the departure time the issue calls WT_i). With `WaitMode::StartDelay` TOA_i is tied to the
 //! chosen column by the paper's big-M pair per (vehicle, waypoint):
 //! |TOA_i - VT_p - sum_j t_ij x_j| <= M (1 - sum_{j of p visiting i} x_j).
 //! With `WaitMode::Loiter` a loiter L_i at each constrained waypoint delays everything after it

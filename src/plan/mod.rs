@@ -433,8 +433,8 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
             config,
             dt: detail::time_step(config, &estimates),
         };
-        let first = detail::evaluate(&input, &plan_routes(&allocated, &plan))
-            .map_err(|e| detail_error(e, &rows))?;
+        let first =
+            detail::evaluate(&input, &plan_routes(&allocated, &plan)).map_err(detail_error)?;
         let first_objective = first.objective;
         let mut best = (first.objective, plan, first, 0usize);
         let mut candidates = 1;
@@ -724,7 +724,7 @@ fn plan_routes<'a>(a: &'a Allocated, plan: &'a Plan) -> Vec<detail::Route<'a>> {
         .collect()
 }
 
-fn detail_error(e: detail::DetailError, _rows: &[timing::TimingRow]) -> PlanError {
+fn detail_error(e: detail::DetailError) -> PlanError {
     match e {
         detail::DetailError::Timing { constraints } => PlanError::TimingInfeasible {
             constraints,

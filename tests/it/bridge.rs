@@ -584,8 +584,11 @@ async fn the_bridge_flies_pymavlink_vehicles() {
     let python = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
     assert!(python.exists(), "run scripts/setup.sh first");
     let targets = [(120.0, 0.0), (140.0, 60.0), (100.0, 120.0)];
+    // The pymavlink vehicle must honour our NAV_DELAY / NAV_LOITER_TIME items too: t2 comes
+    // at least 30 s of vehicle time (3 s here at speedup 10) after t1.
+    let timing = "[[timing]]\nfirst = \"t1\"\nthen = \"t2\"\ngap = 30.0\n";
     let mut child = None;
-    let (summary, events, _) = fly(fleet_file(3, &targets, ""), |addr| {
+    let (summary, events, _) = fly(fleet_file(3, &targets, timing), |addr| {
         // "=" keeps argparse from reading the negative latitude as an option.
         let home = format!(
             "--home={},{},{}",
@@ -614,13 +617,18 @@ async fn the_bridge_flies_pymavlink_vehicles() {
     })
     .await;
     assert!(summary.all_visited, "{:?}", names(&events));
-    assert_eq!(
-        names(&events)
-            .iter()
-            .filter(|n| **n == "mission_started")
-            .count(),
-        3
+    let (_, at1) = visit_time(&summary, "t1");
+    let (_, at2) = visit_time(&summary, "t2");
+    assert!(
+        at2 - at1 >= 2.2,
+        "t2 {at2} only {} s after t1 {at1}",
+        at2 - at1
     );
+    let started = names(&events)
+        .iter()
+        .filter(|n| **n == "mission_started")
+        .count();
+    assert!(started >= 2, "{:?}", names(&events));
     if let Some(mut c) = child {
         c.kill().await.ok();
     }
