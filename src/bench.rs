@@ -90,6 +90,7 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
                 speed: rng.gen_range(0.8..1.5),
                 capabilities,
                 dynamics: crate::scenario::Dynamics::default(),
+                velocity: Point::new(0.0, 0.0),
             }
         })
         .collect();
@@ -306,13 +307,7 @@ pub fn scenarios_table(scenarios: &[(String, Scenario)]) -> String {
                         .as_ref()
                         .map_or("-".to_owned(), |d| format!("{:.2}", d.mission_time))
                 };
-                let conflicts = m
-                    .detail
-                    .as_ref()
-                    .map_or("-".to_owned(), |d| match d.separation {
-                        Some(_) => format!("{} / {}", d.conflicts_found.len(), d.conflicts.len()),
-                        None => "not checked".to_owned(),
-                    });
+                let conflicts = m.detail.as_ref().map_or("-".to_owned(), conflict_summary);
                 let _ = writeln!(
                     out,
                     "| {name} | {:.3} | {:.3} | {:+.1}% | {:.2} | {} | {} | {conflicts} |",
@@ -398,10 +393,7 @@ pub fn detail_bench(scenarios: &[(String, Scenario)], quick: bool) -> String {
         let flying = d.vehicles.iter().filter(|v| v.is_some()).count().max(1) as f64;
         let traj = median(&|d| d.trajectory_ms);
         let dec = median(&|d| d.deconflict_ms);
-        let conflicts = match d.separation {
-            Some(_) => format!("{} / {}", d.conflicts_found.len(), d.conflicts.len()),
-            None => "not checked".to_owned(),
-        };
+        let conflicts = conflict_summary(d);
         let _ = writeln!(
             out,
             "| {name} | {flying} | {traj:.1} | {:.1} | {dec:.2} | {:.3} | {conflicts} |",
@@ -410,4 +402,12 @@ pub fn detail_bench(scenarios: &[(String, Scenario)], quick: bool) -> String {
         );
     }
     out
+}
+
+/// "found / left", or "not checked" without a separation.
+fn conflict_summary(d: &crate::plan::detail::DetailReport) -> String {
+    match d.separation {
+        Some(_) => format!("{} / {}", d.conflicts_found.len(), d.conflicts.len()),
+        None => "not checked".to_owned(),
+    }
 }

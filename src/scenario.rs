@@ -100,6 +100,8 @@ pub struct Vehicle {
     /// Waypoint types this vehicle can serve; `None` = every type.
     pub capabilities: Option<Vec<String>>,
     pub dynamics: Dynamics,
+    /// Velocity at the start (east, north, m/s): zero in files, the reported one in the bridge.
+    pub velocity: Point,
 }
 
 /// What a vehicle's airframe allows; used by the detailed trajectories.

@@ -134,6 +134,8 @@ struct VehicleState {
     alive: bool,
     autopilot: Option<MavAutopilot>,
     position: Option<LatLonAlt>,
+    /// Last reported ground velocity (east, north, m/s).
+    velocity: Point,
     airborne: bool,
     /// Where it was when first planned (its home), local frame.
     home: Option<Point>,
@@ -198,6 +200,7 @@ impl Bridge {
                 alive: false,
                 autopilot: None,
                 position: None,
+                velocity: Point::new(0.0, 0.0),
                 airborne: false,
                 home: None,
                 stream: None,
@@ -342,6 +345,8 @@ impl Bridge {
                     f64::from(p.relative_alt) / 1000.0,
                 ));
                 v.airborne = p.relative_alt > 1000;
+                // GLOBAL_POSITION_INT: vx north, vy east, cm/s.
+                v.velocity = Point::new(f64::from(p.vy) / 100.0, f64::from(p.vx) / 100.0);
             }
             // Only for the mission we started: reports about an older mission's items must not
             // mark the new mission's targets.
@@ -770,6 +775,7 @@ impl Bridge {
                         speed: fv.speed,
                         capabilities: fv.capabilities.clone(),
                         dynamics: fv.dynamics,
+                        velocity: self.vehicles[i].velocity,
                     }
                 })
                 .collect(),

@@ -263,6 +263,7 @@ impl Document {
                     speed: v.speed,
                     capabilities: v.capabilities.clone(),
                     dynamics: v.dynamics,
+                    velocity: Point::new(0.0, 0.0),
                 })
                 .collect(),
             waypoints: self

@@ -358,6 +358,7 @@ fn fly(input: &DetailInput, v: usize, route: &Route, holds: &[usize]) -> Option<
         corridors: &cs,
         stops: &stop_list,
         hold: &hold,
+        start_velocity: vehicle.velocity,
         speed: vehicle.speed,
         dynamics: vehicle.dynamics,
         dt: input.dt,

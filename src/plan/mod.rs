@@ -509,15 +509,7 @@ impl Context<'_> {
         match method {
             Method::Milp => {
                 let allocation = self.solve(self.rows, exclude)?;
-                let routes: Vec<Column> = allocation
-                    .chosen
-                    .iter()
-                    .enumerate()
-                    .map(|(v, c)| match c {
-                        Some(j) => self.columns[*j].clone(),
-                        None => self.times.column(v, &[]),
-                    })
-                    .collect();
+                let routes = self.routes_of(&allocation.chosen);
                 // The MILP met every constraint, so its allocation has a schedule; the exact one
                 // is recomputed here, free of the big-M rows' round-off.
                 let schedule = timing::schedule(&routes, self.rows, p.wait, &[]).map_err(|u| {
@@ -655,18 +647,23 @@ impl Context<'_> {
         }
     }
 
-    /// The greedy allocation as a MILP start, when it meets every constraint.
-    fn greedy_incumbent(&self, rows: &[timing::TimingRow]) -> Option<alloc::Incumbent> {
-        let p = &self.scenario.planner;
-        let choice = greedy_incumbent(self.times, self.scenario, self.columns)?;
-        let routes: Vec<Column> = choice
+    /// One route per vehicle for a choice of columns (`None` = the empty route).
+    fn routes_of(&self, choice: &[Option<usize>]) -> Vec<Column> {
+        choice
             .iter()
             .enumerate()
             .map(|(v, c)| match c {
                 Some(j) => self.columns[*j].clone(),
                 None => self.times.column(v, &[]),
             })
-            .collect();
+            .collect()
+    }
+
+    /// The greedy allocation as a MILP start, when it meets every constraint.
+    fn greedy_incumbent(&self, rows: &[timing::TimingRow]) -> Option<alloc::Incumbent> {
+        let p = &self.scenario.planner;
+        let choice = greedy_incumbent(self.times, self.scenario, self.columns)?;
+        let routes = self.routes_of(&choice);
         let schedule = timing::schedule(&routes, rows, p.wait, &[]).ok()?;
         Some(alloc::Incumbent {
             objective: objective(&schedule.finish, p.alpha),

@@ -36,6 +36,8 @@ pub struct TrajectoryInput<'a> {
     pub stops: &'a [usize],
     /// Per stop: the vehicle must be at rest there (it loiters).
     pub hold: &'a [bool],
+    /// Velocity at the start (limited to `speed`); zero = at rest.
+    pub start_velocity: Point,
     pub speed: f64,
     pub dynamics: Dynamics,
     pub dt: f64,
@@ -144,9 +146,9 @@ fn leg_durations(input: &TrajectoryInput) -> Vec<f64> {
     let (v, path) = (input.speed, input.path);
     let a = effective_accel(input);
     let mut out: Vec<f64> = path.windows(2).map(|l| l[0].dist(l[1]) / v).collect();
-    if input.dynamics.min_turn_radius.is_none() {
-        out[0] += v / (2.0 * a);
-    }
+    // Reaching full speed along the first leg from the initial velocity.
+    let along = initial_velocity(input).dot(unit(path[1] - path[0]));
+    out[0] += (v - along).max(0.0).powi(2) / (2.0 * a * v);
     for k in 1..path.len() - 1 {
         let (d0, d1) = (unit(path[k] - path[k - 1]), unit(path[k + 1] - path[k]));
         let turn = d0.cross(d1).atan2(d0.dot(d1)).abs();
@@ -173,6 +175,22 @@ fn unit(p: Point) -> Point {
     } else {
         Point::new(1.0, 0.0)
     }
+}
+
+/// The start velocity, limited to the top speed; a fixed-wing that reports less than v_min
+/// (e.g. none at all) is taken to fly at v_min along the first leg.
+fn initial_velocity(input: &TrajectoryInput) -> Point {
+    let mut v = input.start_velocity;
+    if v.norm() > input.speed {
+        v = v * (input.speed / v.norm());
+    }
+    if input.dynamics.min_turn_radius.is_some() {
+        let v_min = input.speed * input.search.min_speed_fraction;
+        if v.norm() < v_min {
+            v = unit(input.path[1] - input.path[0]) * v_min;
+        }
+    }
+    v
 }
 
 /// The acceleration bound: max_accel, and for fixed-wing v_min² / R as well.
@@ -230,7 +248,6 @@ fn solve_at(input: &TrajectoryInput, base: &[f64], scale: f64) -> Option<Traject
     let vars = 4 * (n + 1) + 2 * n;
     let fixed_wing = input.dynamics.min_turn_radius.is_some();
     let v_min = input.speed * input.search.min_speed_fraction;
-    let first_dir = unit(input.path[1] - input.path[0]);
     let mut rows = Rows {
         triplets: (Vec::new(), Vec::new(), Vec::new()),
         b: Vec::new(),
@@ -238,11 +255,7 @@ fn solve_at(input: &TrajectoryInput, base: &[f64], scale: f64) -> Option<Traject
 
     // Equalities (zero cone).
     let start = input.path[0];
-    let v0 = if fixed_wing {
-        first_dir * v_min
-    } else {
-        Point::new(0.0, 0.0)
-    };
+    let v0 = initial_velocity(input);
     for (c, (pc, vc)) in [(start.x, v0.x), (start.y, v0.y)].into_iter().enumerate() {
         rows.row(&[(p(0, c), 1.0)], pc);
         rows.row(&[(v(0, c), 1.0)], vc);
@@ -337,9 +350,10 @@ fn solve_at(input: &TrajectoryInput, base: &[f64], scale: f64) -> Option<Traject
     for &stop in input.stops {
         positions[vsteps[stop]] = input.path[stop];
     }
-    let velocities: Vec<Point> = (0..=n)
+    let mut velocities: Vec<Point> = (0..=n)
         .map(|k| Point::new(x[v(k, 0)], x[v(k, 1)]))
         .collect();
+    velocities[0] = v0;
     // "Almost solved" may sit slightly outside a corridor; only accept what is inside to 1e-6.
     let inside = input.corridors.iter().enumerate().all(|(leg, c)| {
         (vsteps[leg]..=vsteps[leg + 1].min(n)).all(|k| c.contains(positions[k], 1e-6))
@@ -393,6 +407,7 @@ mod tests {
             corridors,
             stops,
             hold,
+            start_velocity: Point::new(0.0, 0.0),
             speed: 2.0,
             dynamics,
             dt: 0.25,
@@ -501,5 +516,31 @@ mod tests {
         let k = t.stop_steps[0];
         assert!(t.velocities[k].norm() < 1e-6);
         assert!(t.positions[k].dist(path[1]) < 1e-6);
+    }
+
+    #[test]
+    fn a_vehicle_already_moving_keeps_its_velocity_at_the_start() {
+        let path = [Point::new(0.0, 0.0), Point::new(20.0, 0.0)];
+        let obstacles = ObstacleSet::new(Vec::new(), 0.0, 0.3);
+        let cs = corridors(&path, &obstacles, 2.0);
+        let d = Dynamics {
+            max_accel: 1.0,
+            min_turn_radius: None,
+        };
+        let stops = [1];
+        let hold = [false];
+        let at_rest = fastest(&input(&path, &cs, &stops, &hold, d)).unwrap();
+        let mut moving = input(&path, &cs, &stops, &hold, d);
+        moving.start_velocity = Point::new(2.0, 0.0);
+        let t = fastest(&moving).unwrap();
+        assert_eq!(t.velocities[0], Point::new(2.0, 0.0));
+        // Already at full speed: about 10 s instead of 11.
+        assert!(
+            t.duration() < at_rest.duration() - 0.5,
+            "{} vs {}",
+            t.duration(),
+            at_rest.duration()
+        );
+        check_dynamics(&t, 2.0, 1.0);
     }
 }
