@@ -491,14 +491,38 @@ impl Bridge {
             }
             FleetEvent::Returned { system } => {
                 if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
-                    // Re-admitted at the next replan.
+                    // Re-admitted at the next replan; at once when some open target has no
+                    // live vehicle (e.g. every vehicle seemed lost at the same time).
                     self.vehicles[i].alive = true;
                     self.vehicles[i].given_up = false;
                     let vehicle = self.vehicles[i].id.clone();
-                    self.emit(now, EventKind::VehicleReturned { vehicle });
+                    self.emit(
+                        now,
+                        EventKind::VehicleReturned {
+                            vehicle: vehicle.clone(),
+                        },
+                    );
+                    if self.planned && !self.done && self.replan_due.is_none() && self.orphaned() {
+                        self.replan_due = Some((format!("vehicle_returned:{vehicle}"), now));
+                    }
                 }
             }
         }
+    }
+
+    /// True when an unvisited target is assigned to no live vehicle other than the returned ones
+    /// (a vehicle that returns keeps nothing: its old assignment may have been handed on).
+    fn orphaned(&self) -> bool {
+        (0..self.targets.len())
+            .filter(|&t| self.targets[t].visited.is_none())
+            .any(|t| {
+                !self.vehicles.iter().any(|v| {
+                    v.alive
+                        && !v.given_up
+                        && v.assigned.contains(&t)
+                        && !matches!(v.step, Step::Idle)
+                })
+            })
     }
 
     /// Sends the server's replies and acts on completed operator uploads.

@@ -61,6 +61,9 @@ pub async fn run(
     loop {
         let deadline = bridge.poll_timeout().map(tokio::time::Instant::from_std);
         tokio::select! {
+            // Frames first: after a long synchronous step (a replan) the queue holds the
+            // heartbeats that arrived meanwhile, and they must count before any timeout does.
+            biased;
             _ = &mut shutdown => break,
             ev = events.recv() => match ev {
                 Some(LinkEvent::Frame { link, frame }) => {

@@ -584,11 +584,11 @@ impl Context<'_> {
             every_vehicle_used: p.every_vehicle_used,
             mip_gap: p.mip_gap,
             time_limit_s: p.time_limit_s,
-            incumbent: if exclude.is_empty() {
-                self.greedy_incumbent(rows)
-            } else {
-                None
-            },
+            // Greedy's allocation is a valid start (and its J a valid pruning bound) unless it is
+            // one of the excluded ones: then the next best is no worse than it.
+            incumbent: self
+                .greedy_incumbent(rows)
+                .filter(|inc| !exclude.contains(&inc.choice)),
             timing: rows,
             wait: p.wait,
             min_start: &[],

@@ -119,7 +119,9 @@ pub fn fastest(input: &TrajectoryInput) -> Result<Trajectory, TrajectoryError> {
             break t;
         }
         lo = scale;
-        scale *= 1.25;
+        // Fine steps where the answer usually is, coarse ones beyond (an infeasible case must
+        // not cost many large solves).
+        scale *= if scale < 2.0 { 1.25 } else { 2.0 };
         if scale > s.max_scale {
             return Err(TrajectoryError::Infeasible {
                 max_scale: s.max_scale,
@@ -177,20 +179,17 @@ fn unit(p: Point) -> Point {
     }
 }
 
-/// The start velocity, limited to the top speed; a fixed-wing that reports less than v_min
-/// (e.g. none at all) is taken to fly at v_min along the first leg.
+/// The start velocity used: its component along the first leg, between 0 (and v_min for a
+/// fixed-wing) and the top speed. The sideways and backward parts are dropped: the first leg's
+/// corridor may have no room for them (a leg along a zone edge has none), and a vehicle that
+/// must turn first would make every time scale infeasible.
 fn initial_velocity(input: &TrajectoryInput) -> Point {
-    let mut v = input.start_velocity;
-    if v.norm() > input.speed {
-        v = v * (input.speed / v.norm());
-    }
-    if input.dynamics.min_turn_radius.is_some() {
-        let v_min = input.speed * input.search.min_speed_fraction;
-        if v.norm() < v_min {
-            v = unit(input.path[1] - input.path[0]) * v_min;
-        }
-    }
-    v
+    let d = unit(input.path[1] - input.path[0]);
+    let floor = match input.dynamics.min_turn_radius {
+        Some(_) => input.speed * input.search.min_speed_fraction,
+        None => 0.0,
+    };
+    d * input.start_velocity.dot(d).clamp(floor, input.speed)
 }
 
 /// The acceleration bound: max_accel, and for fixed-wing v_min² / R as well.
@@ -531,9 +530,13 @@ mod tests {
         let hold = [false];
         let at_rest = fastest(&input(&path, &cs, &stops, &hold, d)).unwrap();
         let mut moving = input(&path, &cs, &stops, &hold, d);
-        moving.start_velocity = Point::new(2.0, 0.0);
+        moving.start_velocity = Point::new(2.0, 0.5);
         let t = fastest(&moving).unwrap();
-        assert_eq!(t.velocities[0], Point::new(2.0, 0.0));
+        assert_eq!(
+            t.velocities[0],
+            Point::new(2.0, 0.0),
+            "along the leg, at most the top speed"
+        );
         // Already at full speed: about 10 s instead of 11.
         assert!(
             t.duration() < at_rest.duration() - 0.5,

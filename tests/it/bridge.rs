@@ -843,3 +843,39 @@ async fn timing_constraints_make_vehicles_wait_for_real_and_are_replanned_after_
         let _ = sims.stop.send(true);
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again() {
+    // Both vehicles go silent mid-mission (a ground-side outage): the replan fails with nobody
+    // left, and when they are heard again their targets have no live vehicle, so the bridge
+    // replans at once instead of waiting for another trigger.
+    let targets = [(400.0, 0.0), (400.0, 60.0)];
+    let mut running = start_bridge(&fleet_file(2, &targets, "")).await;
+    let sims = start_sims(running.addr, 2, false, 4.0);
+    wait_for(&mut running.names, "mission_started", 2).await;
+    for c in &sims.controls {
+        c.silent.store(true, Ordering::Relaxed);
+    }
+    wait_for(&mut running.names, "vehicle_lost", 2).await;
+    for c in &sims.controls {
+        c.silent.store(false, Ordering::Relaxed);
+    }
+    let (summary, events) = running.finish().await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(&e.kind, EventKind::PlanFailed { .. })),
+        "{:?}",
+        names(&events)
+    );
+    assert!(
+        events.iter().any(|e| matches!(
+            &e.kind,
+            EventKind::Replan { trigger, .. } if trigger.starts_with("vehicle_returned:")
+        )),
+        "{:?}",
+        names(&events)
+    );
+    let _ = sims.stop.send(true);
+}
