@@ -146,12 +146,15 @@ fn detail_summary(
         }
     }
     if let Some(a) = &d.loop_a {
+        let gain = match a.improvement {
+            Some(g) => format!("J {g:.3} better than the estimate's optimum"),
+            None => "the estimate's optimum could not meet the timing in detail".to_owned(),
+        };
         let _ = writeln!(
             s,
-            "loop A: {} allocations judged by detailed J, kept #{} (J {:.3} better than the estimate's optimum)",
+            "loop A: {} allocations judged by detailed J, kept #{} ({gain})",
             a.candidates,
-            a.chosen + 1,
-            a.improvement
+            a.chosen + 1
         );
     }
 }

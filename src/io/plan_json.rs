@@ -51,7 +51,8 @@ struct ConflictDoc<'a> {
 struct LoopADoc {
     candidates: usize,
     chosen: usize,
-    improvement: f64,
+    /// null when the estimate's optimum had no detailed plan (timing not met).
+    improvement: Option<f64>,
 }
 
 #[derive(Serialize)]

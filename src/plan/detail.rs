@@ -81,8 +81,9 @@ pub struct LoopA {
     pub candidates: usize,
     /// Rank of the kept allocation among them (0 = the MILP's optimum).
     pub chosen: usize,
-    /// Detailed J of the MILP's optimum minus detailed J of the kept allocation.
-    pub improvement: f64,
+    /// Detailed J of the MILP's optimum minus detailed J of the kept allocation; `None` when
+    /// the optimum's detailed times could not meet the timing constraints at all.
+    pub improvement: Option<f64>,
 }
 
 /// A timing or trajectory problem the detailed stage could not get round.
@@ -219,6 +220,13 @@ pub fn evaluate(input: &DetailInput, routes: &[Route]) -> Result<DetailReport, D
                         }
                         None => break,
                     }
+                    conflicts = find_conflicts(&timelines(&sched, &offsets), sep, step);
+                }
+                // What delays could not separate (e.g. a path over another's waiting place)
+                // gets altitude layers, so the resolved plan keeps the separation.
+                if !conflicts.is_empty() {
+                    let layer = input.config.altitude_step.unwrap_or(sep);
+                    offsets = altitude_layers(routes.len(), &conflicts, layer);
                     conflicts = find_conflicts(&timelines(&sched, &offsets), sep, step);
                 }
             }

@@ -433,39 +433,7 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
             config,
             dt: detail::time_step(config, &estimates),
         };
-        let first =
-            detail::evaluate(&input, &plan_routes(&allocated, &plan)).map_err(detail_error)?;
-        let first_objective = first.objective;
-        let mut best = (first.objective, plan, first, 0usize);
-        let mut candidates = 1;
-        if best.2.deviation > config.replan_tolerance && options.method == Method::Milp {
-            // Loop A: the next best allocations by estimate, judged by detailed J.
-            let mut excluded = vec![allocated.choice.clone()];
-            while candidates < config.replan_candidates {
-                let Ok(next) = ctx.allocate(Method::Milp, &excluded) else {
-                    break;
-                };
-                excluded.push(next.choice.clone());
-                candidates += 1;
-                let next_plan = ctx.to_plan(Method::Milp, &next);
-                let Ok(d) = detail::evaluate(&input, &plan_routes(&next, &next_plan)) else {
-                    continue;
-                };
-                if d.objective < best.0 - 1e-9 {
-                    best = (d.objective, next_plan, d, candidates - 1);
-                }
-            }
-        }
-        let (kept_objective, chosen, mut report, rank) = best;
-        if candidates > 1 {
-            report.loop_a = Some(detail::LoopA {
-                candidates,
-                chosen: rank,
-                improvement: first_objective - kept_objective,
-            });
-        }
-        plan = chosen;
-        plan.detail = Some(report);
+        plan = loop_a(&ctx, &input, options.method, &allocated, plan)?;
     }
     plan.stats = PlanStats {
         columns: columns.len(),
@@ -476,6 +444,71 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
         gap: allocated.gap,
     };
     Ok(plan)
+}
+
+/// The detailed stage on the allocation, and loop A: when a detailed time is off by more than
+/// the tolerance, or when the allocation's detailed times cannot meet the timing constraints,
+/// the next best allocations by estimate are judged by their detailed J and the best is kept.
+fn loop_a(
+    ctx: &Context,
+    input: &detail::DetailInput,
+    method: Method,
+    allocated: &Allocated,
+    plan: Plan,
+) -> Result<Plan, PlanError> {
+    let config = input.config;
+    let first = detail::evaluate(input, &plan_routes(allocated, &plan));
+    let first_objective = first.as_ref().map_or(f64::INFINITY, |d| d.objective);
+    let needed = match &first {
+        Ok(d) => d.deviation > config.replan_tolerance,
+        Err(_) => true,
+    };
+    let mut failure = None;
+    let mut best = match first {
+        Ok(d) => Some((d.objective, plan, d, 0usize)),
+        Err(e) => {
+            failure = Some(detail_error(e));
+            None
+        }
+    };
+    let mut candidates = 1;
+    if needed && method == Method::Milp {
+        let mut excluded = vec![allocated.choice.clone()];
+        while candidates
+            < config
+                .replan_candidates
+                .max(if best.is_none() { 2 } else { 1 })
+        {
+            let Ok(next) = ctx.allocate(Method::Milp, &excluded) else {
+                break;
+            };
+            excluded.push(next.choice.clone());
+            candidates += 1;
+            let next_plan = ctx.to_plan(Method::Milp, &next);
+            let Ok(d) = detail::evaluate(input, &plan_routes(&next, &next_plan)) else {
+                continue;
+            };
+            if best.as_ref().is_none_or(|b| d.objective < b.0 - 1e-9) {
+                best = Some((d.objective, next_plan, d, candidates - 1));
+            }
+        }
+    }
+    let Some((kept_objective, mut chosen, mut report, rank)) = best else {
+        return Err(failure.unwrap_or_else(|| PlanError::Infeasible {
+            reason: "no allocation has a detailed plan".into(),
+        }));
+    };
+    if candidates > 1 {
+        report.loop_a = Some(detail::LoopA {
+            candidates,
+            chosen: rank,
+            improvement: first_objective
+                .is_finite()
+                .then(|| first_objective - kept_objective),
+        });
+    }
+    chosen.detail = Some(report);
+    Ok(chosen)
 }
 
 /// What one allocation stage needs, shared by the first solve and the re-solves of loop A.

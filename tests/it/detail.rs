@@ -275,7 +275,7 @@ pos = [10.0, 2.0]
     let a = d.loop_a.as_ref().expect("loop A ran");
     assert!(a.candidates >= 2);
     assert!(a.chosen > 0, "a later allocation won: {a:?}");
-    assert!(a.improvement > 0.0);
+    assert!(a.improvement.is_some_and(|x| x > 0.0));
     assert_eq!(p.vehicles[1].waypoints, vec![1], "uav2 takes w2");
 
     // Without loop A (tolerance above any deviation) the estimate's optimum is kept.
@@ -287,4 +287,53 @@ pos = [10.0, 2.0]
     assert!(q.detail.as_ref().unwrap().loop_a.is_none());
     assert_eq!(q.vehicles[0].waypoints.len(), 2);
     assert!(q.detail.as_ref().unwrap().objective > d.objective);
+}
+
+#[test]
+fn an_allocation_whose_detailed_times_break_a_window_gives_way_to_the_next() {
+    // By straight lines uav1 serves a then b, 5.1 apart, inside the 5..5.2 window; flown, the
+    // right-angle turn at a takes longer than 5.2, and start delays cannot shorten it, so loop
+    // A takes the next allocation (uav2 serves b, its start delayed to fit the window).
+    let text = r#"
+[planner]
+alpha = 0.1
+wait = "start_delay"
+[[vehicle]]
+id = "uav1"
+start = [0.0, 0.0]
+speed = 1.0
+[[vehicle]]
+id = "uav2"
+start = [10.0, 20.0]
+speed = 1.0
+[[waypoint]]
+id = "a"
+pos = [10.0, 0.0]
+[[waypoint]]
+id = "b"
+pos = [10.0, 5.1]
+[[timing]]
+first = "a"
+then = "b"
+gap = 5.0
+max_gap = 5.2
+"#;
+    let s = parse(text);
+    let p = plan::plan(&s, &MILP).unwrap();
+    check_detail(&s, &p);
+    let d = p.detail.as_ref().unwrap();
+    let a = d.loop_a.as_ref().expect("loop A ran");
+    assert!(a.chosen > 0 && a.improvement.is_none(), "{a:?}");
+    assert_eq!(p.vehicles[1].waypoints, vec![1], "uav2 takes b");
+    // Without a second vehicle no allocation has a detailed plan: a named timing error.
+    let single = text.replace(
+        "[[vehicle]]\nid = \"uav2\"\nstart = [10.0, 20.0]\nspeed = 1.0\n",
+        "",
+    );
+    match plan::plan(&parse(&single), &MILP) {
+        Err(plan::PlanError::TimingInfeasible { constraints, .. }) => {
+            assert_eq!(constraints, vec!["timing 1 (a -> b)".to_owned()])
+        }
+        other => panic!("{other:?}"),
+    }
 }
