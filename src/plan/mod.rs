@@ -504,7 +504,7 @@ fn loop_a(
             chosen: rank,
             improvement: first_objective
                 .is_finite()
-                .then(|| first_objective - kept_objective),
+                .then_some(first_objective - kept_objective),
         });
     }
     chosen.detail = Some(report);
