@@ -591,14 +591,12 @@ fn separate_pair(
     let wait = input.scenario.planner.wait;
     let horizon = detailed.iter().map(|c| c.cost).sum::<f64>() + conflict.until;
     let mut best: Option<(f64, Vec<f64>, timing::Schedule)> = None;
+    let current = timing::schedule(detailed, input.rows, wait, min_start).ok()?;
     for x in [a, b] {
         let mut delay = input.dt;
         while delay <= horizon {
             let mut m = min_start.to_vec();
-            let base = timing::schedule(detailed, input.rows, wait, min_start)
-                .ok()?
-                .start_delay[x];
-            m[x] = base + delay;
+            m[x] = current.start_delay[x] + delay;
             let Ok(s) = timing::schedule(detailed, input.rows, wait, &m) else {
                 break;
             };
