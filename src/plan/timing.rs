@@ -46,16 +46,6 @@ impl TimingRow {
         };
         first.into_iter().chain(std::iter::once(self.then))
     }
-
-    /// True when the arrival times satisfy the constraint (to `tol`).
-    pub fn holds(&self, arrival: impl Fn(usize) -> f64, tol: f64) -> bool {
-        let a = match self.first {
-            First::Waypoint(w) => arrival(w),
-            First::At(t) => t,
-        };
-        let b = arrival(self.then);
-        b - a >= self.gap - tol && self.max_gap.is_none_or(|m| b - a <= m + tol)
-    }
 }
 
 /// Resolves a scenario's constraints to waypoint indices.
