@@ -879,3 +879,55 @@ async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again(
     );
     let _ = sims.stop.send(true);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn crossing_vehicles_fly_on_different_altitude_layers() {
+    // Capabilities force uav1 (home at y = 0) to the north-east target and uav2 (home at
+    // y = 40) to the south-east one: their paths cross mid-way at the same time.
+    let text = fleet_file(2, &[(100.0, 40.0), (100.0, 0.0)], "")
+        .replace(
+            "alpha = 0.1\n",
+            "alpha = 0.1\nseparation = 10.0\ndeconflict = \"altitude\"\naltitude_step = 10.0\n",
+        )
+        .replace(
+            "system_id = 1\n",
+            "system_id = 1\ncapabilities = [\"north\"]\n",
+        )
+        .replace(
+            "system_id = 2\n",
+            "system_id = 2\ncapabilities = [\"south\"]\n",
+        )
+        .replace(
+            "pos = [100.0, 40.0]\n",
+            "pos = [100.0, 40.0]\ntype = \"north\"\n",
+        )
+        .replace(
+            "pos = [100.0, 0.0]\n",
+            "pos = [100.0, 0.0]\ntype = \"south\"\n",
+        );
+    let running = start_bridge(&text).await;
+    let sims = start_sims(running.addr, 2, true, 10.0);
+    let (summary, events) = running.finish().await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    assert_eq!(visit_time(&summary, "t1").0, "uav1");
+    let altitudes: Vec<f32> = sims
+        .states
+        .iter()
+        .map(|s| {
+            let snap = s.lock().unwrap().clone().unwrap();
+            snap.mission
+                .iter()
+                .find(|it| it.seq > 0 && it.command == 16 && it.x != 0)
+                .map(|it| it.z)
+                .unwrap()
+        })
+        .collect();
+    let mut sorted = altitudes.clone();
+    sorted.sort_by(f32::total_cmp);
+    assert_eq!(
+        sorted,
+        vec![20.0, 30.0],
+        "one layer 10 m above the other: {altitudes:?}"
+    );
+    let _ = sims.stop.send(true);
+}
