@@ -59,6 +59,10 @@ pub enum Deconfliction {
     None,
     /// Delay the start of one vehicle of each conflicting pair until the pair is separated.
     Delay,
+    /// Re-plan one trajectory of each conflicting pair so that it yields: it keeps a separation
+    /// behind the other along the other's heading through the encounter (slowing down where
+    /// needed); what cannot be re-planned falls back to delays.
+    Redesign,
     /// Give conflicting vehicles different altitude layers `altitude_step` apart.
     Altitude,
 }
@@ -68,6 +72,7 @@ impl Deconfliction {
         match self {
             Deconfliction::None => "none",
             Deconfliction::Delay => "delay",
+            Deconfliction::Redesign => "redesign",
             Deconfliction::Altitude => "altitude",
         }
     }

@@ -660,12 +660,13 @@ fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static str, String)
                     .transpose()?,
                 deconfliction: match p.deconflict.as_deref().unwrap_or("delay") {
                     "delay" => Deconfliction::Delay,
+                    "redesign" => Deconfliction::Redesign,
                     "altitude" => Deconfliction::Altitude,
                     "none" => Deconfliction::None,
                     other => {
                         return Err((
                             "deconflict",
-                            format!("must be delay, altitude or none, got \"{other}\""),
+                            format!("must be delay, redesign, altitude or none, got \"{other}\""),
                         ))
                     }
                 },

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use super::corridor::corridors;
 use super::costs::Column;
 use super::timing::{self, TimingRow};
-use super::trajectory::{self, SearchSettings, Trajectory, TrajectoryInput};
+use super::trajectory::{self, KeepOut, SearchSettings, Trajectory, TrajectoryInput};
 use crate::geometry::{ObstacleSet, Point};
 use crate::scenario::{Deconfliction, DetailConfig, Scenario, WaitMode};
 
@@ -98,6 +98,35 @@ pub enum DetailError {
 struct Flown {
     trajectory: Trajectory,
     failure: Option<String>,
+    /// The program it solved (to re-plan it around another vehicle); `None` without one.
+    problem: Option<Problem>,
+}
+
+/// One vehicle's trajectory program, owned.
+#[derive(Debug, Clone)]
+struct Problem {
+    path: Vec<Point>,
+    corridors: Vec<super::corridor::Corridor>,
+    stops: Vec<usize>,
+    hold: Vec<bool>,
+    vehicle: crate::scenario::Vehicle,
+}
+
+impl Problem {
+    fn input<'a>(&'a self, dt: f64, keep_out: &'a [KeepOut]) -> TrajectoryInput<'a> {
+        TrajectoryInput {
+            path: &self.path,
+            corridors: &self.corridors,
+            stops: &self.stops,
+            hold: &self.hold,
+            start_velocity: self.vehicle.velocity,
+            keep_out,
+            speed: self.vehicle.speed,
+            dynamics: self.vehicle.dynamics,
+            dt,
+            search: SearchSettings::default(),
+        }
+    }
 }
 
 /// The inputs the detailed stage shares with the allocation.
@@ -182,31 +211,40 @@ pub fn evaluate(input: &DetailInput, routes: &[Route]) -> Result<DetailReport, D
     let mut offsets = vec![0.0; routes.len()];
     let alpha = s.planner.alpha;
     let before = super::objective(&sched.finish, alpha);
-    let timelines = |sched: &timing::Schedule, offsets: &[f64]| -> Vec<Option<Timeline>> {
-        planned
-            .iter()
-            .enumerate()
-            .map(|(v, p)| {
-                p.as_ref()
-                    .map(|f| Timeline::new(&f.trajectory, v, sched, offsets[v]))
-            })
-            .collect()
-    };
     let step = sample_step(input);
     let mut conflicts_found = Vec::new();
     let mut conflicts = Vec::new();
     if let Some(sep) = input.config.separation {
-        conflicts_found = find_conflicts(&timelines(&sched, &offsets), sep, step);
+        conflicts_found = find_conflicts(&timelines(&planned, &sched, &offsets), sep, step);
         conflicts = conflicts_found.clone();
         match input.config.deconfliction {
             Deconfliction::None => {}
             Deconfliction::Altitude => {
                 let layer = input.config.altitude_step.unwrap_or(sep);
                 offsets = altitude_layers(routes.len(), &conflicts, layer);
-                conflicts = find_conflicts(&timelines(&sched, &offsets), sep, step);
+                conflicts = find_conflicts(&timelines(&planned, &sched, &offsets), sep, step);
             }
-            Deconfliction::Delay => {
+            Deconfliction::Delay | Deconfliction::Redesign => {
                 let mut min_start = vec![0.0; routes.len()];
+                if input.config.deconfliction == Deconfliction::Redesign {
+                    // Re-plan one trajectory of the pair to yield to the other (the starts stay
+                    // as planned); what cannot be re-planned goes on to the delays below.
+                    for _ in 0..4 * routes.len() * routes.len() {
+                        let Some(first) = conflicts.first().cloned() else {
+                            break;
+                        };
+                        let Some((x, flown, cols, s2)) = yield_to(
+                            input, &planned, &detailed, &sched, &first, &min_start, sep, step,
+                        ) else {
+                            break;
+                        };
+                        planned[x] = Some(flown);
+                        detailed = cols;
+                        sched = s2;
+                        conflicts =
+                            find_conflicts(&timelines(&planned, &sched, &offsets), sep, step);
+                    }
+                }
                 // Each round separates one pair for good; a bound keeps a pathological case
                 // from looping (what is left is reported).
                 for _ in 0..4 * routes.len() * routes.len() {
@@ -220,14 +258,14 @@ pub fn evaluate(input: &DetailInput, routes: &[Route]) -> Result<DetailReport, D
                         }
                         None => break,
                     }
-                    conflicts = find_conflicts(&timelines(&sched, &offsets), sep, step);
+                    conflicts = find_conflicts(&timelines(&planned, &sched, &offsets), sep, step);
                 }
                 // What delays could not separate (e.g. a path over another's waiting place)
                 // gets altitude layers, so the resolved plan keeps the separation.
                 if !conflicts.is_empty() {
                     let layer = input.config.altitude_step.unwrap_or(sep);
                     offsets = altitude_layers(routes.len(), &conflicts, layer);
-                    conflicts = find_conflicts(&timelines(&sched, &offsets), sep, step);
+                    conflicts = find_conflicts(&timelines(&planned, &sched, &offsets), sep, step);
                 }
             }
         }
@@ -241,6 +279,7 @@ pub fn evaluate(input: &DetailInput, routes: &[Route]) -> Result<DetailReport, D
                 |Flown {
                      trajectory,
                      failure,
+                     ..
                  }| VehicleDetail {
                     travel_time: trajectory.duration(),
                     trajectory,
@@ -288,15 +327,7 @@ fn detailed_columns(routes: &[Route], planned: &[Option<Flown>]) -> Vec<Column> 
         .iter()
         .zip(planned)
         .map(|(r, p)| match p {
-            Some(Flown { trajectory: t, .. }) => {
-                let times = t.stop_times();
-                Column {
-                    vehicle: r.column.vehicle,
-                    waypoints: r.column.waypoints.clone(),
-                    arrivals: times[..r.column.waypoints.len()].to_vec(),
-                    cost: t.duration(),
-                }
-            }
+            Some(Flown { trajectory: t, .. }) => detailed_column(r.column, t),
             None => r.column.clone(),
         })
         .collect()
@@ -357,29 +388,27 @@ fn fly(input: &DetailInput, v: usize, route: &Route, holds: &[usize]) -> Option<
         return Some(Flown {
             trajectory: t,
             failure: None,
+            problem: None,
         });
     }
     let width = corridor_width(vehicle.speed, &vehicle.dynamics);
-    let cs = corridors(&path, input.obstacles, width);
-    let problem = TrajectoryInput {
-        path: &path,
-        corridors: &cs,
-        stops: &stop_list,
-        hold: &hold,
-        start_velocity: vehicle.velocity,
-        speed: vehicle.speed,
-        dynamics: vehicle.dynamics,
-        dt: input.dt,
-        search: SearchSettings::default(),
+    let problem = Problem {
+        corridors: corridors(&path, input.obstacles, width),
+        path,
+        stops: stop_list,
+        hold,
+        vehicle: vehicle.clone(),
     };
-    match trajectory::fastest(&problem) {
+    match trajectory::fastest(&problem.input(input.dt, &[])) {
         Ok(t) => Some(Flown {
             trajectory: t,
             failure: None,
+            problem: Some(problem),
         }),
         Err(e) => Some(Flown {
-            trajectory: straight(&path, &stop_list, vehicle.speed, input.dt),
+            trajectory: straight(&problem.path, &problem.stops, vehicle.speed, input.dt),
             failure: Some(e.to_string()),
+            problem: None,
         }),
     }
 }
@@ -515,6 +544,152 @@ impl<'a> Timeline<'a> {
         }
         tr.positions[k].lerp(tr.positions[k + 1], (x - k as f64).clamp(0.0, 1.0))
     }
+}
+
+/// A route with the arrival and completion times of trajectory `t`.
+fn detailed_column(route: &Column, t: &Trajectory) -> Column {
+    let times = t.stop_times();
+    Column {
+        vehicle: route.vehicle,
+        waypoints: route.waypoints.clone(),
+        arrivals: times[..route.waypoints.len()].to_vec(),
+        cost: t.duration(),
+    }
+}
+
+/// The timelines of every vehicle that flies.
+fn timelines<'a>(
+    planned: &'a [Option<Flown>],
+    sched: &timing::Schedule,
+    offsets: &[f64],
+) -> Vec<Option<Timeline<'a>>> {
+    planned
+        .iter()
+        .enumerate()
+        .map(|(v, p)| {
+            p.as_ref()
+                .map(|f| Timeline::new(&f.trajectory, v, sched, offsets[v]))
+        })
+        .collect()
+}
+
+/// Re-plans one vehicle x of a conflicting pair so that it yields to the other, y, whose
+/// trajectory stays: while y is on x's way (see `behind`) x stays a separation short of it
+/// along x's own heading, a half-plane per sample, so the side is the same all the way through
+/// (a first-order "stay away from y" flips sides as the two cross and made the program
+/// infeasible). Yielding needs time, so the time scale is raised step by step (up to 75%), the
+/// encounter recomputed, and the timing re-met. Returns x, its trajectory, the detailed routes and the schedule when the pair
+/// is separated.
+#[allow(clippy::too_many_arguments)]
+fn yield_to(
+    input: &DetailInput,
+    planned: &[Option<Flown>],
+    detailed: &[Column],
+    sched: &timing::Schedule,
+    conflict: &Conflict,
+    min_start: &[f64],
+    sep: f64,
+    step: f64,
+) -> Option<(usize, Flown, Vec<Column>, timing::Schedule)> {
+    const SLACK: [f64; 7] = [1.0, 1.05, 1.1, 1.2, 1.35, 1.5, 1.75];
+    let (a, b) = conflict.vehicles;
+    let wait = input.scenario.planner.wait;
+    for (x, y) in [(a, b), (b, a)] {
+        let (Some(fx), Some(fy)) = (&planned[x], &planned[y]) else {
+            continue;
+        };
+        let Some(problem) = &fx.problem else {
+            continue;
+        };
+        for factor in SLACK {
+            let scale = fx.trajectory.scale * factor;
+            let mut trajectory = fx.trajectory.clone();
+            let mut new_sched = sched.clone();
+            let mut cols = detailed.to_vec();
+            let mut solved = false;
+            for _ in 0..3 {
+                let other = Timeline::new(&fy.trajectory, y, &new_sched, 0.0);
+                let keep = behind(&trajectory, &other, &new_sched, x, sep);
+                let Some(t) = trajectory::at_scale(&problem.input(input.dt, &keep), scale) else {
+                    break;
+                };
+                trajectory = t;
+                cols[x] = detailed_column(&detailed[x], &trajectory);
+                let Ok(s2) = timing::schedule(&cols, input.rows, wait, min_start) else {
+                    break;
+                };
+                new_sched = s2;
+                let pair = [
+                    Some(Timeline::new(&trajectory, x, &new_sched, 0.0)),
+                    Some(Timeline::new(&fy.trajectory, y, &new_sched, 0.0)),
+                ];
+                if find_conflicts(&pair, sep, step).is_empty() {
+                    solved = true;
+                    break;
+                }
+            }
+            if solved {
+                let flown = Flown {
+                    trajectory,
+                    failure: None,
+                    problem: Some(problem.clone()),
+                };
+                return Some((x, flown, cols, new_sched));
+            }
+        }
+    }
+    None
+}
+
+/// For every movable sample of x while `other` is on x's way (within 1.2 separations of the
+/// line x is flying along, and not yet behind x): stay a separation (plus 2%) before it along
+/// x's own heading, i.e. wait for it to clear.
+fn behind(
+    t: &Trajectory,
+    other: &Timeline,
+    sched: &timing::Schedule,
+    x: usize,
+    sep: f64,
+) -> Vec<KeepOut> {
+    (1..t.positions.len())
+        // The stops are fixed points: they cannot move away.
+        .filter(|k| !t.stop_steps.contains(k))
+        .filter_map(|k| {
+            let at = absolute_time(t, k, sched, x);
+            if at > other.finish {
+                return None;
+            }
+            let q = other.at(at);
+            let v = t.velocities[k];
+            if v.norm() < 1e-9 {
+                return None;
+            }
+            let heading = v * (1.0 / v.norm());
+            let rel = q - t.positions[k];
+            if heading.cross(rel).abs() >= 1.2 * sep || heading.dot(rel) < -sep {
+                return None;
+            }
+            let normal = heading * -1.0;
+            Some(KeepOut {
+                step: k,
+                normal,
+                offset: normal.dot(q) + 1.02 * sep,
+            })
+        })
+        .collect()
+}
+
+/// Absolute time of sample k of vehicle x: its start delay, k steps, and the waits at the
+/// stops it has passed.
+fn absolute_time(t: &Trajectory, k: usize, sched: &timing::Schedule, x: usize) -> f64 {
+    let waits: f64 = t
+        .stop_steps
+        .iter()
+        .zip(&sched.loiter[x])
+        .filter(|(&s, _)| s < k)
+        .map(|(_, &l)| l)
+        .sum();
+    sched.start_delay[x] + k as f64 * t.dt + waits
 }
 
 /// Every pair of timelines closer than `sep` at some sampled time, one entry per interval.

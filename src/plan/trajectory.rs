@@ -43,6 +43,17 @@ pub struct TrajectoryInput<'a> {
     pub dt: f64,
     /// Settings of the search and of the solver.
     pub search: SearchSettings,
+    /// Half-planes some samples must stay in (to keep clear of another vehicle).
+    pub keep_out: &'a [KeepOut],
+}
+
+/// "Sample `step` satisfies normal · p >= offset": a half-plane that keeps the sample clear of
+/// another vehicle's position at that moment (linear, so the program stays a SOCP).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepOut {
+    pub step: usize,
+    pub normal: Point,
+    pub offset: f64,
 }
 
 /// The bisection and the solver's limits; defaults documented in ARCHITECTURE.md.
@@ -140,6 +151,14 @@ pub fn fastest(input: &TrajectoryInput) -> Result<Trajectory, TrajectoryError> {
         }
     }
     Ok(best)
+}
+
+/// The trajectory at a given time scale, e.g. with keep-outs; `None` when infeasible.
+pub fn at_scale(input: &TrajectoryInput, scale: f64) -> Option<Trajectory> {
+    if input.path.len() < 2 || input.stops.is_empty() {
+        return None;
+    }
+    solve_at(input, &leg_durations(input), scale)
 }
 
 /// Estimated duration of each leg: length / speed, plus half the time to turn at each end,
@@ -299,6 +318,12 @@ fn solve_at(input: &TrajectoryInput, base: &[f64], scale: f64) -> Option<Traject
             rows.row(&[(v(k, 0), -u.x), (v(k, 1), -u.y)], -v_min);
         }
     }
+    for k in input.keep_out.iter().filter(|k| k.step <= n) {
+        rows.row(
+            &[(p(k.step, 0), -k.normal.x), (p(k.step, 1), -k.normal.y)],
+            -k.offset,
+        );
+    }
     let nonneg_rows = rows.b.len() - zero_rows;
 
     // Speed and acceleration bounds (second-order cones of dimension 3).
@@ -407,6 +432,7 @@ mod tests {
             stops,
             hold,
             start_velocity: Point::new(0.0, 0.0),
+            keep_out: &[],
             speed: 2.0,
             dynamics,
             dt: 0.25,

@@ -186,6 +186,21 @@ fn crossing_paths_are_found_and_separated_by_a_delay_or_by_altitude() {
     assert!(delays.iter().any(|&x| x > 0.0), "{delays:?}");
     assert!(d.cost_increase > 0.0, "a delay costs time");
 
+    // Redesigned: one vehicle re-plans its trajectory to yield; nobody's start moves.
+    s.planner.detail.as_mut().unwrap().deconfliction = Deconfliction::Redesign;
+    let redesigned = plan::plan(&s, &MILP).unwrap();
+    check_detail(&s, &redesigned);
+    let d = redesigned.detail.as_ref().unwrap();
+    assert!(d.conflicts.is_empty() && d.conflicts_found.len() == 1);
+    assert!(closest_approach(&redesigned, 0, 1) >= sep - 1e-3);
+    let vs: Vec<_> = d.vehicles.iter().map(|v| v.as_ref().unwrap()).collect();
+    assert!(vs.iter().all(|v| v.start_delay == 0.0), "no start moved");
+    let raw_d = raw.detail.as_ref().unwrap();
+    let slower = (0..2)
+        .filter(|&v| vs[v].travel_time > raw_d.vehicles[v].as_ref().unwrap().travel_time + 1e-6)
+        .count();
+    assert_eq!(slower, 1, "exactly one vehicle yields");
+
     s.planner.detail.as_mut().unwrap().deconfliction = Deconfliction::Altitude;
     let layered = plan::plan(&s, &MILP).unwrap();
     let d = layered.detail.as_ref().unwrap();
