@@ -32,32 +32,47 @@ fn instance(seed: u64) -> mavfleet::scenario::Scenario {
     random_scenario(seed, shape, cfg)
 }
 
+/// Plans `s` with the MILP and holds it to the enumeration: the same optimum and every promise
+/// of `check_plan` (timing included) when it plans; no allocation at all when it cannot.
+fn against_exhaustive(
+    seed: u64,
+    s: &mavfleet::scenario::Scenario,
+) -> Result<plan::Plan, PlanError> {
+    let reference = exhaustive_optimum(s);
+    match plan::plan(s, &MILP) {
+        Ok(p) => {
+            let best = reference.unwrap_or_else(|| {
+                panic!("seed {seed}: MILP found a plan the enumeration did not")
+            });
+            assert!(
+                (p.objective - best).abs() <= 1e-6 * best.max(1.0),
+                "seed {seed}: milp {} vs exhaustive {best}",
+                p.objective
+            );
+            check_plan(s, &p);
+            Ok(p)
+        }
+        Err(
+            e @ (PlanError::Infeasible { .. }
+            | PlanError::Unreachable { .. }
+            | PlanError::TimingInfeasible { .. }),
+        ) => {
+            assert!(
+                reference.is_none(),
+                "seed {seed}: MILP infeasible but enumeration found {reference:?}"
+            );
+            Err(e)
+        }
+        Err(e) => panic!("seed {seed}: {e}"),
+    }
+}
+
 #[test]
 fn milp_matches_exhaustive_search_on_random_instances() {
     let mut planned = 0;
     for seed in 0..40 {
-        let s = instance(seed);
-        let reference = exhaustive_optimum(&s);
-        match plan::plan(&s, &MILP) {
-            Ok(p) => {
-                let best = reference.unwrap_or_else(|| {
-                    panic!("seed {seed}: MILP found a plan the enumeration did not")
-                });
-                assert!(
-                    (p.objective - best).abs() <= 1e-6 * best.max(1.0),
-                    "seed {seed}: milp {} vs exhaustive {best}",
-                    p.objective
-                );
-                check_plan(&s, &p);
-                planned += 1;
-            }
-            Err(PlanError::Infeasible { .. } | PlanError::Unreachable { .. }) => {
-                assert!(
-                    reference.is_none(),
-                    "seed {seed}: MILP infeasible but enumeration found {reference:?}"
-                );
-            }
-            Err(e) => panic!("seed {seed}: {e}"),
+        if against_exhaustive(seed, &instance(seed)).is_ok() {
+            planned += 1;
         }
     }
     assert!(
@@ -207,20 +222,8 @@ fn timed_instance(seed: u64) -> mavfleet::scenario::Scenario {
 fn timed_milp_matches_exhaustive_search_and_meets_every_constraint() {
     let (mut planned, mut infeasible, mut delayed) = (0, 0, 0);
     for seed in 0..40 {
-        let s = timed_instance(seed);
-        let reference = exhaustive_optimum(&s);
-        match plan::plan(&s, &MILP) {
+        match against_exhaustive(seed, &timed_instance(seed)) {
             Ok(p) => {
-                let best = reference.unwrap_or_else(|| {
-                    panic!("seed {seed}: MILP found a plan the enumeration did not")
-                });
-                assert!(
-                    (p.objective - best).abs() <= 1e-6 * best.max(1.0),
-                    "seed {seed}: milp {} vs exhaustive {best}",
-                    p.objective
-                );
-                // check_plan verifies every constraint on the reported arrivals.
-                check_plan(&s, &p);
                 if p.vehicles
                     .iter()
                     .any(|v| v.start_delay > 0.0 || v.loiter.iter().any(|&l| l > 0.0))
@@ -230,17 +233,10 @@ fn timed_milp_matches_exhaustive_search_and_meets_every_constraint() {
                 planned += 1;
             }
             Err(PlanError::TimingInfeasible { constraints, .. }) => {
-                assert!(
-                    reference.is_none(),
-                    "seed {seed}: MILP infeasible but enumeration found {reference:?}"
-                );
                 assert!(!constraints.is_empty());
                 infeasible += 1;
             }
-            Err(PlanError::Infeasible { .. } | PlanError::Unreachable { .. }) => {
-                assert!(reference.is_none(), "seed {seed}");
-            }
-            Err(e) => panic!("seed {seed}: {e}"),
+            Err(_) => {}
         }
     }
     assert!(
