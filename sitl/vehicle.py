@@ -2,14 +2,38 @@
 """A simulated MAVLink vehicle built on pymavlink: an implementation independent of our Rust
 code, so that our encoding, CRCs and protocol timing are checked against code nobody here wrote.
 
-Behaves like `mavfleet sim`: HEARTBEAT at 1 Hz, GLOBAL_POSITION_INT at 5 Hz (ArduPilot flavour:
-only after MAV_CMD_SET_MESSAGE_INTERVAL, zero lat/lon until the GPS is ready), MISSION_CURRENT
+Behaves like `mavfleet sim`: HEARTBEAT at 1 Hz, GLOBAL_POSITION_INT at 5 Hz, MISSION_CURRENT
 at 1 Hz, a mission server for MISSION and FENCE (upload and download), COMMAND_LONG for arm,
-takeoff, mission start, set-current, mode and message interval with COMMAND_ACK, and flight of
-the mission at its speed with MISSION_ITEM_REACHED.
+takeoff, mission start, set-current, mode, speed and message interval with COMMAND_ACK, and
+flight of the mission at the cruise speed with MISSION_ITEM_REACHED. DO_CHANGE_SPEED (as a
+mission item or a command) sets the cruise speed from its param2 (m/s, when > 0).
 
     python3 sitl/vehicle.py --system-id N --connect udpout:127.0.0.1:14550 [--home LAT,LON,ALT]
-        [--speed M_S] [--speedup X] [--loss FRACTION] [--seed S] [--count K] [--ardupilot]
+        [--speed M_S] [--speedup X] [--loss FRACTION] [--seed S] [--count K]
+        [--ardupilot | --px4] [--arm-after S] [--position-after S]
+
+Flavours (one spec shared with `mavfleet sim`; the rules live in sitl/flavours.py; delays are
+simulated seconds since boot, message rates real time):
+- generic (no flag): the vehicle as it always was; ArduCopter mode numbers, LOITER at boot.
+- --ardupilot: ArduCopter as observed on a real SITL (research notes sections 9 and 9.1, and
+  AP_Mission.cpp's storage rules): autopilot ARDUPILOTMEGA, STABILIZE at boot; no position
+  until SET_MESSAGE_INTERVAL(33), zero lat/lon and uploads refused with NO_SPACE until the GPS
+  is ready at 2 s; items requested with MISSION_REQUEST; seq 0 is home; missions stored (read
+  back and flown) by AP_Mission's rules (frames 6/5/11 -> 3/0/10, non-positional items without
+  a location, whole-second hold and loiter times, altitudes to the centimetre, current 0 and
+  autocontinue 1); arming FAILED until --arm-after (default 4.8 s) with the boot-time
+  STATUSTEXT reasons, and in AUTO; MISSION_START only with params 0, armed, from a resume index
+  or seq 1, and from the ground only into a NAV_TAKEOFF; DO_SET_MISSION_CURRENT flies to seq
+  in AUTO, else sets the resume index.
+- --px4: PX4 v1.15 SIH as observed (section 9.2): autopilot PX4, custom_mode main << 16 |
+  sub << 24, AUTO/LOITER at boot; position at 5 Hz unasked but none before --position-after
+  (default 30 s); arming TEMPORARILY_REJECTED until --arm-after (default position-after + 2)
+  and an armed vehicle that never climbs disarms itself after 10 s; seq 0 requested with
+  MISSION_REQUEST, later ones with MISSION_REQUEST_INT, seq 0 a real item; a mission whose first
+  positional item is 900 m or more away (MIS_DIST_1WP) cannot be started; read-back as uploaded
+  with `current` on the mission index, fences as GLOBAL_INT; MISSION_START(param1) starts at
+  param1, also in flight; DO_SET_MISSION_CURRENT unsupported (MISSION_SET_CURRENT works); cruise
+  5 m/s by default; the last MISSION_ITEM_REACHED repeated every second until a new mission.
 
 pymavlink's common dialect predates some MAVLink 2 extension fields our Rust dialect has
 (MISSION_COUNT/ACK opaque_id, MISSION_CURRENT ids); receivers zero-fill missing extensions, so
@@ -26,12 +50,15 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+sys.dont_write_bytecode = True  # no sitl/__pycache__ in the work tree from importing flavours
+from flavours import AUTO, FLAVOURS, GUIDED, LAND, LOITER, RTL, Item  # noqa: E402
+
 mavutil.set_dialect("common")
 m = mavutil.mavlink
 
-MODE_AUTO, MODE_GUIDED, MODE_LOITER, MODE_RTL, MODE_LAND = 3, 4, 5, 6, 9
 WGS84_A = 6378137.0
 WGS84_E2 = (1 / 298.257223563) * (2 - 1 / 298.257223563)
+STATUSTEXT_LEN = 50
 
 
 def enu_offset(home, lat, lon):
@@ -50,27 +77,29 @@ def enu_to_latlon(home, e, n):
 
 
 class Vehicle:
-    def __init__(self, sysid, connect, home, speed, speedup, loss, seed, ardupilot):
+    def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour):
         self.sysid = sysid
         self.conn = mavutil.mavlink_connection(connect, source_system=sysid, source_component=1)
         self.home = home
-        self.speed = speed
+        self.flavour = flavour
+        self.speed = flavour.default_speed if speed is None else speed
         self.speedup = speedup
         self.loss = loss
         self.rng = random.Random(seed * 1000 + sysid)
-        self.ardupilot = ardupilot
         self.boot = time.monotonic()
         self.last = self.boot
         self.sim_t = 0.0
         self.pos = [0.0, 0.0, 0.0]
         self.armed = False
-        self.mode = 0 if ardupilot else MODE_LOITER
+        self.mode = flavour.boot_mode
         self.plans = {m.MAV_MISSION_TYPE_MISSION: [], m.MAV_MISSION_TYPE_FENCE: [], m.MAV_MISSION_TYPE_RALLY: []}
         self.rx = None  # upload in progress: dict(src, type, count, items, deadline, retries)
+        self.last_done = None
         self.current = 0
         self.activity = None  # ("mission", seq, hold_until) | ("climb", z) | ("rtl",) | ("land",)
-        self.pos_period = None if ardupilot else 0.2
+        self.pos_period = 0.2 if flavour.streams_position else None
         self.next_hb = self.next_pos = self.next_cur = self.boot
+        self.statustext_id = 0
 
     # --- sending with loss -------------------------------------------------------------
     def send(self, msg):
@@ -78,8 +107,27 @@ class Vehicle:
             return
         self.conn.mav.send(msg)
 
-    def gps_ready(self):
-        return not self.ardupilot or self.sim_t >= 2.0
+    def status(self, severity, text):
+        """STATUSTEXT; a text over 50 bytes goes in MAVLink 2 chunks (id != 0, chunk_seq 0, 1...)."""
+        data = text.encode()
+        if len(data) <= STATUSTEXT_LEN:
+            self.send(m.MAVLink_statustext_message(severity, data, 0, 0))
+            return
+        self.statustext_id = self.statustext_id % 65535 + 1
+        # The last chunk is the one shorter than 50 bytes (an empty one if the text fills them all).
+        for i in range(len(data) // STATUSTEXT_LEN + 1):
+            chunk = data[i * STATUSTEXT_LEN:(i + 1) * STATUSTEXT_LEN]
+            self.send(m.MAVLink_statustext_message(severity, chunk, self.statustext_id, i))
+
+    # --- what flavours see -------------------------------------------------------------
+    def mission(self):
+        return self.plans[m.MAV_MISSION_TYPE_MISSION]
+
+    def latlon(self):
+        return enu_to_latlon(self.home, self.pos[0], self.pos[1])
+
+    def flying_mission(self):
+        return bool(self.activity and self.activity[0] == "mission")
 
     # --- receiving ---------------------------------------------------------------------
     def handle(self, msg):
@@ -107,6 +155,10 @@ class Vehicle:
             for k in kinds:
                 self.plans[k] = []
             self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, msg.mission_type))
+            for k in kinds:
+                self.flavour.upload_complete(self, k)
+        elif t == "MISSION_SET_CURRENT":
+            self.flavour.mission_set_current_msg(self, msg.seq)
         elif t == "COMMAND_LONG":
             self.on_command(src, msg)
 
@@ -114,28 +166,25 @@ class Vehicle:
         if self.rx and self.rx["src"] != src:
             self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_DENIED, msg.mission_type))
             return
-        if self.ardupilot and self.sim_t < 1.0:
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_NO_SPACE, msg.mission_type))
+        refusal = self.flavour.refuse_upload(self)
+        if refusal is not None:
+            self.send(m.MAVLink_mission_ack_message(src[0], src[1], refusal, msg.mission_type))
             return
         if msg.count == 0:
-            self.plans[msg.mission_type] = []
             self.rx = None
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, msg.mission_type))
+            self.complete(src, msg.mission_type, [])
             return
         self.rx = dict(src=src, type=msg.mission_type, count=msg.count, items=[], deadline=time.monotonic() + 1.5, retries=0)
         self.request(src, msg.mission_type, 0)
         self.last_done = None
 
     def request(self, src, mtype, seq):
-        if self.ardupilot:
-            self.send(m.MAVLink_mission_request_message(src[0], src[1], seq, mtype))
-        else:
-            self.send(m.MAVLink_mission_request_int_message(src[0], src[1], seq, mtype))
+        self.send(self.flavour.request(src, mtype, seq))
 
     def on_item(self, src, msg):
         rx = self.rx
         if not rx or rx["src"] != src or rx["type"] != msg.mission_type:
-            done = getattr(self, "last_done", None)
+            done = self.last_done
             if done and done == (src, msg.mission_type, msg.seq + 1):
                 self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, msg.mission_type))
             return
@@ -143,55 +192,50 @@ class Vehicle:
         if msg.seq != expected:
             self.request(src, rx["type"], expected)
             return
-        rx["items"].append(msg)
+        rx["items"].append(Item.from_msg(msg))
         rx["retries"] = 0
         rx["deadline"] = time.monotonic() + 1.5
         if len(rx["items"]) == rx["count"]:
-            self.plans[rx["type"]] = rx["items"]
             self.last_done = (src, rx["type"], rx["count"])
             self.rx = None
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, msg.mission_type))
+            self.complete(src, rx["type"], rx["items"])
         else:
             self.request(src, rx["type"], expected + 1)
+
+    def complete(self, src, mtype, items):
+        """An upload completed: store by the flavour's rules, acknowledge, let the flavour react."""
+        self.plans[mtype] = self.flavour.store(mtype, items)
+        self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, mtype))
+        self.flavour.upload_complete(self, mtype)
 
     def serve(self, src, mtype, seq):
         items = self.plans.get(mtype, [])
         if seq >= len(items):
             self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_INVALID_SEQUENCE, mtype))
             return
-        it = items[seq]
-        x, y, z = it.x, it.y, it.z
-        if self.ardupilot and mtype == m.MAV_MISSION_TYPE_MISSION and seq == 0:
-            x, y = (int(round(self.home[0] * 1e7)), int(round(self.home[1] * 1e7))) if self.gps_ready() else (0, 0)
-            z = self.home[2]
+        it = self.flavour.read_back(self, mtype, seq, items[seq])
         self.send(m.MAVLink_mission_item_int_message(
             src[0], src[1], seq, it.frame, it.command, it.current, it.autocontinue,
-            it.param1, it.param2, it.param3, it.param4, x, y, z, mtype))
+            it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mtype))
 
     def on_command(self, src, c):
         cmd = c.command
         res = m.MAV_RESULT_UNSUPPORTED
         if cmd == m.MAV_CMD_COMPONENT_ARM_DISARM:
-            if c.param1 < 0.5:
-                self.armed, res = False, m.MAV_RESULT_ACCEPTED
-            elif self.ardupilot and self.sim_t < 3.0:
-                res = m.MAV_RESULT_TEMPORARILY_REJECTED
-                self.send(m.MAVLink_statustext_message(m.MAV_SEVERITY_WARNING, b"PreArm: Need Position Estimate", 0, 0))
-            elif self.ardupilot and self.mode == MODE_AUTO:
-                res = m.MAV_RESULT_DENIED
-            else:
-                self.armed, res = True, m.MAV_RESULT_ACCEPTED
+            res = self.disarm() if c.param1 < 0.5 else self.flavour.arm(self)
         elif cmd == m.MAV_CMD_DO_SET_MODE:
-            res = self.set_mode(int(c.param2))
+            res = self.flavour.set_mode(self, c.param1, c.param2, c.param3)
         elif cmd == m.MAV_CMD_NAV_TAKEOFF:
-            if self.armed and self.mode == MODE_GUIDED:
+            if self.armed and self.mode == GUIDED:
                 self.activity, res = ("climb", max(1.0, c.param7)), m.MAV_RESULT_ACCEPTED
             else:
                 res = m.MAV_RESULT_DENIED
         elif cmd == m.MAV_CMD_MISSION_START:
-            res = self.start(int(c.param1))
+            res = self.flavour.mission_start(self, c.param1, c.param2)
         elif cmd == m.MAV_CMD_DO_SET_MISSION_CURRENT:
-            self.set_current(int(c.param1))
+            res = self.flavour.set_mission_current(self, int(c.param1) if math.isfinite(c.param1) else -1)
+        elif cmd == m.MAV_CMD_DO_CHANGE_SPEED:
+            self.change_speed(c.param2)
             res = m.MAV_RESULT_ACCEPTED
         elif cmd == m.MAV_CMD_SET_MESSAGE_INTERVAL:
             if int(c.param1) == 33:
@@ -199,39 +243,46 @@ class Vehicle:
                 res = m.MAV_RESULT_ACCEPTED
         self.send(m.MAVLink_command_ack_message(cmd, res, 0, 0, src[0], src[1]))
 
-    def set_mode(self, mode):
-        if mode == MODE_AUTO:
-            return self.start(0)
-        if mode in (MODE_GUIDED, MODE_LOITER):
-            self.mode = mode
-            if self.activity and self.activity[0] in ("mission", "rtl"):
-                self.activity = None
-            return m.MAV_RESULT_ACCEPTED
-        if mode == MODE_RTL:
-            self.mode, self.activity = mode, ("rtl",)
-            return m.MAV_RESULT_ACCEPTED
-        if mode == MODE_LAND:
-            self.mode, self.activity = mode, ("land",)
-            return m.MAV_RESULT_ACCEPTED
-        return m.MAV_RESULT_UNSUPPORTED
+    # --- modes and the mission index (used by the flavours) ----------------------------
+    def disarm(self):
+        return self.flavour.disarm(self)
 
-    def start(self, seq):
-        items = self.plans[m.MAV_MISSION_TYPE_MISSION]
-        first = seq if seq else (1 if self.ardupilot else 0)
-        if first >= len(items):
-            return m.MAV_RESULT_DENIED
-        if self.ardupilot:
-            if not self.armed:
-                return m.MAV_RESULT_DENIED
-            if self.pos[2] < 0.5 and items[first].command != m.MAV_CMD_NAV_TAKEOFF:
-                return m.MAV_RESULT_DENIED
-        self.mode = MODE_AUTO
-        self.set_current(first)
-        return m.MAV_RESULT_ACCEPTED
+    def change_speed(self, speed):
+        """DO_CHANGE_SPEED param2: the new cruise speed in m/s; <= 0 (or -1) keeps it."""
+        if math.isfinite(speed) and speed > 0:
+            self.speed = speed
+
+    def stop_flight(self):
+        """Ends whatever the vehicle is doing; a mission flight is interrupted at its item."""
+        a, self.activity = self.activity, None
+        if a and a[0] == "mission":
+            self.flavour.mission_stopped(self, a[1], completed=False)
+
+    def hold(self, mode):
+        """A holding mode (GUIDED, LOITER): stops flying the mission or returning."""
+        self.mode = mode
+        if self.activity and self.activity[0] in ("mission", "rtl"):
+            self.stop_flight()
+
+    def go(self, mode, activity):
+        """A mode with its own activity (RTL, LAND; None = hover): whatever ran before ends."""
+        self.stop_flight()
+        self.mode, self.activity = mode, activity
+
+    def set_index(self, seq):
+        """Points the mission index at seq (without flying) and broadcasts MISSION_CURRENT."""
+        self.current = seq
+        self.send_current()
+
+    def fly_mission(self, seq):
+        self.current = seq
+        self.activity = ("mission", seq, None)
+        self.send_current()
 
     def set_current(self, seq):
+        """The generic rule: the index moves to seq, and in AUTO the vehicle flies there."""
         self.current = seq
-        if self.mode == MODE_AUTO and seq < len(self.plans[m.MAV_MISSION_TYPE_MISSION]):
+        if self.mode == AUTO and seq < len(self.mission()):
             self.activity = ("mission", seq, None)
         self.send_current()
 
@@ -264,14 +315,22 @@ class Vehicle:
                 self.activity = ("land",)
         elif a[0] == "land":
             if self.fly((self.pos[0], self.pos[1], 0.0), dt):
+                # Touchdown: on the ground (not hovering within the 1 m acceptance), disarmed.
+                self.pos[2] = 0.0
                 self.activity, self.armed = None, False
         elif a[0] == "mission":
             self.step_mission(a[1], a[2], dt)
 
+    def end_mission(self, seq, completed, mode=None, activity=None):
+        if mode is not None:
+            self.mode = mode
+        self.activity = activity
+        self.flavour.mission_stopped(self, seq, completed)
+
     def step_mission(self, seq, hold, dt):
-        items = self.plans[m.MAV_MISSION_TYPE_MISSION]
+        items = self.mission()
         if not self.armed or seq >= len(items):
-            self.activity = None
+            self.end_mission(seq, completed=seq >= len(items))
             return
         it = items[seq]
         c = it.command
@@ -290,40 +349,46 @@ class Vehicle:
                 done = self.sim_t >= hold
         elif c == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self.reached(seq)
-            self.mode, self.activity = MODE_RTL, ("rtl",)
+            self.end_mission(seq, True, RTL, ("rtl",))
             return
         elif c == m.MAV_CMD_NAV_LAND:
             self.reached(seq)
-            self.mode, self.activity = MODE_LAND, ("land",)
+            self.end_mission(seq, True, LAND, ("land",))
             return
         elif c == m.MAV_CMD_NAV_LOITER_UNLIM:
             if self.fly(self.item_target(it), dt):
                 self.reached(seq)
-                self.mode, self.activity = MODE_LOITER, None
+                self.end_mission(seq, False, LOITER)
             return
         else:
+            if c == m.MAV_CMD_DO_CHANGE_SPEED:
+                self.change_speed(it.param2)
             done = True
         if done:
             self.reached(seq)
             self.current = seq + 1
             self.send_current()
-            self.activity = ("mission", seq + 1, None) if seq + 1 < len(items) else None
+            if seq + 1 < len(items):
+                self.activity = ("mission", seq + 1, None)
+            else:
+                self.end_mission(seq, completed=True)
 
     def reached(self, seq):
         self.send(m.MAVLink_mission_item_reached_message(seq))
+        self.flavour.reached(self, seq)
 
     # --- periodic ----------------------------------------------------------------------
     def send_current(self):
-        items = self.plans[m.MAV_MISSION_TYPE_MISSION]
+        items = self.mission()
         if not items:
             state = m.MISSION_STATE_NO_MISSION
-        elif self.activity and self.activity[0] == "mission":
+        elif self.flying_mission():
             state = m.MISSION_STATE_ACTIVE
         elif self.current >= len(items):
             state = m.MISSION_STATE_COMPLETE
         else:
             state = m.MISSION_STATE_NOT_STARTED
-        self.send(m.MAVLink_mission_current_message(self.current, len(items), state, int(self.mode == MODE_AUTO)))
+        self.send(m.MAVLink_mission_current_message(self.current, len(items), state, int(self.mode == AUTO)))
 
     def tick(self, now):
         dt_real = now - self.last
@@ -334,6 +399,7 @@ class Vehicle:
             remaining -= dt
             self.sim_t += dt
             self.step(dt)
+        self.flavour.tick(self, now)
         if self.rx and now >= self.rx["deadline"]:
             if self.rx["retries"] >= 5:
                 rx, self.rx = self.rx, None
@@ -345,12 +411,12 @@ class Vehicle:
         if now >= self.next_hb:
             self.next_hb = now + 1.0
             base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (m.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-            autopilot = m.MAV_AUTOPILOT_ARDUPILOTMEGA if self.ardupilot else m.MAV_AUTOPILOT_GENERIC
-            self.send(m.MAVLink_heartbeat_message(m.MAV_TYPE_QUADROTOR, autopilot, base, self.mode,
+            self.send(m.MAVLink_heartbeat_message(m.MAV_TYPE_QUADROTOR, self.flavour.autopilot, base,
+                                                   self.flavour.custom_mode(self.mode),
                                                    m.MAV_STATE_ACTIVE if self.armed else m.MAV_STATE_STANDBY, 3))
-        if self.pos_period and now >= self.next_pos:
+        if self.pos_period and now >= self.next_pos and self.flavour.position_exists(self):
             self.next_pos = now + self.pos_period
-            lat, lon = enu_to_latlon(self.home, self.pos[0], self.pos[1]) if self.gps_ready() else (0.0, 0.0)
+            lat, lon = self.latlon() if self.flavour.gps_ready(self) else (0.0, 0.0)
             self.send(m.MAVLink_global_position_int_message(
                 int(self.sim_t * 1000) & 0xFFFFFFFF, int(round(lat * 1e7)), int(round(lon * 1e7)),
                 int((self.home[2] + self.pos[2]) * 1000), int(self.pos[2] * 1000), 0, 0, 0, 65535))
@@ -359,17 +425,40 @@ class Vehicle:
             self.send_current()
 
 
+def seconds(text):
+    """argparse type: a finite, non-negative number of simulated seconds."""
+    v = float(text)
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError("%r is not a non-negative number of seconds" % text)
+    return v
+
+
+def positive(text):
+    """argparse type: a finite number above zero."""
+    v = float(text)
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError("%r is not a number above zero" % text)
+    return v
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--system-id", type=int, action="append", required=True)
     ap.add_argument("--count", type=int, default=1, help="vehicles from the first --system-id on")
     ap.add_argument("--connect", required=True, help="udpout:HOST:PORT")
     ap.add_argument("--home", default="-35.3632,149.1652,584.0")
-    ap.add_argument("--speed", type=float, default=10.0)
-    ap.add_argument("--speedup", type=float, default=1.0)
+    ap.add_argument("--speed", type=positive, default=None,
+                    help="cruise speed in m/s until a DO_CHANGE_SPEED (default: generic 10, ardupilot 10, px4 5)")
+    ap.add_argument("--speedup", type=positive, default=1.0)
     ap.add_argument("--loss", type=float, default=0.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--ardupilot", action="store_true")
+    flavour = ap.add_mutually_exclusive_group()
+    flavour.add_argument("--ardupilot", action="store_true", help="behave like ArduCopter's SITL")
+    flavour.add_argument("--px4", action="store_true", help="behave like PX4 v1.15's SIH SITL")
+    ap.add_argument("--arm-after", type=seconds, default=None,
+                    help="simulated seconds after boot before arming is accepted (ardupilot 4.8, px4 position-after + 2)")
+    ap.add_argument("--position-after", type=seconds, default=None,
+                    help="px4: simulated seconds after boot before any GLOBAL_POSITION_INT (default 30)")
     a = ap.parse_args()
     if not a.connect.startswith("udpout:"):
         ap.error("--connect must be udpout:HOST:PORT")
@@ -380,10 +469,16 @@ def main():
         ap.error("--home must be LAT,LON,ALT")
     if not 0.0 <= a.loss < 1.0:
         ap.error("--loss must be in [0, 1)")
+    name = "ardupilot" if a.ardupilot else "px4" if a.px4 else "generic"
+    if a.position_after is not None and name != "px4":
+        ap.error("--position-after needs --px4")
+    if a.arm_after is not None and name == "generic":
+        ap.error("--arm-after needs --ardupilot or --px4 (the generic vehicle arms at once)")
     ids = a.system_id if len(a.system_id) > 1 else list(range(a.system_id[0], a.system_id[0] + a.count))
     if any(not 1 <= i <= 254 for i in ids):
         ap.error("system ids must be 1..254")
-    vehicles = [Vehicle(i, a.connect, home, a.speed, a.speedup, a.loss, a.seed, a.ardupilot) for i in ids]
+    vehicles = [Vehicle(i, a.connect, home, a.speed, a.speedup, a.loss, a.seed,
+                        FLAVOURS[name](a.arm_after, a.position_after)) for i in ids]
     socks = {v.conn.port.fileno(): v for v in vehicles}
     print("vehicles %s sending to %s" % (ids, a.connect), flush=True)
     while True:
