@@ -121,6 +121,8 @@ async fn fifty(n: usize) -> String {
             target_type: None,
             attempts: 8,
             backoff_s: 0.5,
+            arm_timeout_s: 60.0,
+            arm_retry_s: 1.0,
         }),
         vehicles,
         waypoints,

@@ -116,6 +116,8 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             target_type: None,
             attempts: 8,
             backoff_s: 0.5,
+            arm_timeout_s: 60.0,
+            arm_retry_s: 0.2,
         }),
         vehicles: s
             .vehicles
@@ -188,9 +190,9 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             i as u8 + 1,
             LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
         );
-        cfg.speed_m_s = opts.speed_m_s;
+        cfg.speed_m_s = Some(opts.speed_m_s);
         cfg.speedup = opts.speedup;
-        cfg.ardupilot = true;
+        cfg.flavour = crate::sim::Flavour::ArduPilot;
         tokio::spawn(spawn_udp(
             cfg,
             SimLink {

@@ -85,9 +85,10 @@ enum Command {
         /// Home position LAT,LON,ALT (degrees, degrees, metres).
         #[arg(long, default_value = "-35.3632,149.1652,584.0")]
         home: String,
-        /// Cruise speed, m/s.
-        #[arg(long, default_value_t = 10.0)]
-        speed: f64,
+        /// The autopilot's own cruise speed, m/s, until a DO_CHANGE_SPEED (default 10; 5 with
+        /// --px4, PX4's MPC_XY_CRUISE).
+        #[arg(long)]
+        speed: Option<f64>,
         /// Simulated seconds per real second.
         #[arg(long, default_value_t = 1.0)]
         speedup: f64,
@@ -97,9 +98,19 @@ enum Command {
         /// Seed of the loss pattern.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Behave like ArduCopter SITL (see README).
-        #[arg(long)]
+        /// Behave like ArduCopter SITL as observed on the wire (see README).
+        #[arg(long, conflicts_with = "px4")]
         ardupilot: bool,
+        /// Behave like PX4 SITL as observed on the wire (see README).
+        #[arg(long)]
+        px4: bool,
+        /// Refuse arming until this many simulated seconds after boot (default: ArduPilot 4.8,
+        /// PX4 the position delay + 2).
+        #[arg(long)]
+        arm_after: Option<f64>,
+        /// PX4: send no position until this many simulated seconds after boot (default 30).
+        #[arg(long, requires = "px4")]
+        position_after: Option<f64>,
     },
     /// Run the planner benchmarks and print their tables.
     Bench {
@@ -325,6 +336,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             loss,
             seed,
             ardupilot,
+            px4,
+            arm_after,
+            position_after,
         } => {
             let remote = match mavfleet::link::LinkAddress::parse(&connect)
                 .map_err(|e| InputError(e.to_string()))?
@@ -339,11 +353,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let home = parse_home(&home)?;
             let positive = |x: f64| x.is_finite() && x > 0.0;
-            if !positive(speed) || !positive(speedup) {
+            if !speed.is_none_or(positive) || !positive(speedup) {
                 return Err(
                     InputError("--speed and --speedup must be positive numbers".into()).into(),
                 );
             }
+            let seconds = |flag: &str, x: Option<f64>| match x {
+                Some(s) if !(s.is_finite() && s >= 0.0) => Err(InputError(format!(
+                    "{flag} {s}: must be a number of seconds >= 0"
+                ))),
+                _ => Ok(x.map(std::time::Duration::from_secs_f64)),
+            };
+            let arm_after = seconds("--arm-after", arm_after)?;
+            let position_after = seconds("--position-after", position_after)?;
+            let flavour = match (ardupilot, px4) {
+                (true, _) => mavfleet::sim::Flavour::ArduPilot,
+                (_, true) => mavfleet::sim::Flavour::Px4,
+                _ => mavfleet::sim::Flavour::Generic,
+            };
             if !(0.0..1.0).contains(&loss) {
                 return Err(InputError(format!("--loss {loss}: must be in [0, 1)")).into());
             }
@@ -366,7 +393,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     let mut cfg = mavfleet::sim::SimConfig::new(*id, home);
                     cfg.speed_m_s = speed;
                     cfg.speedup = speedup;
-                    cfg.ardupilot = ardupilot;
+                    cfg.flavour = flavour;
+                    cfg.arm_after = arm_after;
+                    if let Some(p) = position_after {
+                        cfg.position_after = p;
+                    }
                     let link = mavfleet::sim::SimLink {
                         connect: remote,
                         loss,

@@ -225,7 +225,8 @@ pub struct BridgeSettings {
     pub system_id: u8,
     /// Silence after which a vehicle is lost. Default 3 s.
     pub heartbeat_timeout_s: f64,
-    /// How long to wait for the configured vehicles. Default 20 s.
+    /// How long to wait for the configured vehicles before planning with those present.
+    /// Default 60 s (PX4 reports no position for about 30 s after boot).
     pub startup_timeout_s: f64,
     /// Mission altitude above home. Default 30 m.
     pub altitude_m: f64,
@@ -245,6 +246,11 @@ pub struct BridgeSettings {
     pub attempts: u32,
     /// Back-off after a refusal, times the attempt number. Default 0.5 s.
     pub backoff_s: f64,
+    /// How long arming is retried while the vehicle refuses it (STATUSTEXT reasons are
+    /// logged), before the vehicle is given up. Default 60 s.
+    pub arm_timeout_s: f64,
+    /// Pause between arming attempts. Default 1 s.
+    pub arm_retry_s: f64,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

@@ -1,5 +1,36 @@
 //! Every decision the bridge takes, as plain data. `io::events` writes them as JSON lines.
 
+/// Why the bridge planned. Written `startup`, `vehicle_lost:<id>`, `vehicle_returned:<id>`,
+/// `vehicle_joined:<id>`, `gave_up:<id>`, `fence_received`, `targets_received`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Trigger {
+    Startup,
+    VehicleLost(String),
+    /// A lost vehicle is heard again while some open target has no live vehicle.
+    VehicleReturned(String),
+    /// A configured vehicle first heard after the startup plan, or heard again after it was
+    /// given up.
+    VehicleJoined(String),
+    /// A vehicle refused its mission or its start too often.
+    GaveUp(String),
+    FenceReceived,
+    TargetsReceived,
+}
+
+impl std::fmt::Display for Trigger {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Trigger::Startup => write!(f, "startup"),
+            Trigger::VehicleLost(v) => write!(f, "vehicle_lost:{v}"),
+            Trigger::VehicleReturned(v) => write!(f, "vehicle_returned:{v}"),
+            Trigger::VehicleJoined(v) => write!(f, "vehicle_joined:{v}"),
+            Trigger::GaveUp(v) => write!(f, "gave_up:{v}"),
+            Trigger::FenceReceived => write!(f, "fence_received"),
+            Trigger::TargetsReceived => write!(f, "targets_received"),
+        }
+    }
+}
+
 /// One logged decision, `t` seconds after the bridge started.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {
@@ -22,7 +53,7 @@ pub enum EventKind {
         vehicle: String,
     },
     Plan {
-        trigger: String,
+        trigger: Trigger,
         vehicles: Vec<(String, Vec<String>)>,
         mission_time: f64,
         objective: f64,
@@ -30,7 +61,7 @@ pub enum EventKind {
         latency_ms: f64,
     },
     PlanFailed {
-        trigger: String,
+        trigger: Trigger,
         reason: String,
     },
     UploadStarted {
@@ -75,7 +106,7 @@ pub enum EventKind {
         vehicle: String,
     },
     Replan {
-        trigger: String,
+        trigger: Trigger,
         latency_ms: f64,
     },
     AllTargetsVisited {
@@ -100,6 +131,21 @@ pub enum EventKind {
     VehicleBlocked {
         vehicle: String,
         reason: String,
+    },
+    /// A STATUSTEXT from a fleet vehicle (e.g. why it refuses to arm).
+    VehicleStatus {
+        vehicle: String,
+        /// MAV_SEVERITY name, lower case: "critical", "warning", "info", ...
+        severity: &'static str,
+        text: String,
+    },
+    /// A vehicle that was given up while flying is told to stop its old mission.
+    VehicleHeld {
+        vehicle: String,
+        /// "loiter", "rtl" or "land" (after `[bridge] on_finish`).
+        hold: &'static str,
+        /// The COMMAND_ACK result, or why none came.
+        result: String,
     },
     /// A link failed and is being reopened.
     LinkError {
@@ -131,6 +177,8 @@ impl EventKind {
             EventKind::FenceReceived { .. } => "fence_received",
             EventKind::TargetsReceived { .. } => "targets_received",
             EventKind::TargetBlocked { .. } => "target_blocked",
+            EventKind::VehicleStatus { .. } => "vehicle_status",
+            EventKind::VehicleHeld { .. } => "vehicle_held",
         }
     }
 }

@@ -1,7 +1,9 @@
-//! Turns one vehicle's planned path into MISSION_ITEM_INT items: takeoff, a start delay
-//! (NAV_DELAY) when timing constraints need one, every corner point of its path around the
-//! zones, its targets (each followed by a NAV_LOITER_TIME at the target when the plan waits
-//! there), and the finish behaviour. With RTL the corner
+//! Turns one vehicle's planned path into MISSION_ITEM_INT items: takeoff (at the vehicle's
+//! position: PX4 rejects a whole mission whose takeoff lies at 0, 0), the planned speed
+//! (DO_CHANGE_SPEED: autopilots otherwise fly their own cruise speed and the plan's times do not
+//! hold), a start delay (NAV_DELAY) when timing constraints need one, every corner point of its
+//! path around the zones, its targets (each followed by a NAV_LOITER_TIME at the target when the
+//! plan waits there, in whole seconds, the unit ArduPilot stores), and the finish behaviour. With RTL the corner
 //! points of the way home are flown first, so the autopilot's final straight RTL leg does not
 //! cross a zone. Pure: plan data and a frame in, items out.
 
@@ -10,8 +12,9 @@ use nalgebra::Vector3;
 use crate::geodesy::{deg_to_e7, LocalFrame};
 use crate::geometry::Point;
 use crate::mavlink::items::{
-    MissionItem, CMD_NAV_DELAY, CMD_NAV_LAND, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM,
-    CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_MISSION,
+    MissionItem, CMD_DO_CHANGE_SPEED, CMD_NAV_DELAY, CMD_NAV_LAND, CMD_NAV_LOITER_TIME,
+    CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,
+    FRAME_MISSION,
 };
 use crate::scenario::OnFinish;
 
@@ -26,6 +29,22 @@ pub struct MissionSpec {
     pub takeoff: bool,
     /// Seconds to wait (hovering after takeoff, or in place) before flying the path.
     pub start_delay_s: f32,
+    /// Ground speed the plan assumed, m/s (a DO_CHANGE_SPEED before the path); `None` leaves
+    /// the autopilot's own cruise speed.
+    pub speed_m_s: Option<f32>,
+}
+
+/// DO_CHANGE_SPEED param1: the speed is a ground speed.
+const SPEED_TYPE_GROUND: f32 = 1.0;
+/// DO_CHANGE_SPEED param3: leave the throttle as it is.
+const THROTTLE_UNCHANGED: f32 = -1.0;
+/// Waits within this of a whole second are that second (floating-point noise of the schedule).
+const WHOLE_SECOND_SLACK: f32 = 1e-4;
+
+/// A wait as a NAV_LOITER_TIME stores it: whole seconds, rounded up so that a timing constraint
+/// the wait serves still holds when flown.
+pub fn whole_seconds(wait_s: f32) -> f32 {
+    (wait_s - WHOLE_SECOND_SLACK).ceil().max(0.0)
 }
 
 /// A mission and what its items mean.
@@ -66,7 +85,13 @@ pub fn build(
     }
     let first_seq = items.len() as u16;
     if spec.takeoff {
-        push(&mut items, CMD_NAV_TAKEOFF, None, alt);
+        push(&mut items, CMD_NAV_TAKEOFF, path.first().copied(), alt);
+    }
+    if let Some(speed) = spec.speed_m_s {
+        let seq = push(&mut items, CMD_DO_CHANGE_SPEED, None, 0.0);
+        let it = &mut items[usize::from(seq)];
+        it.frame = FRAME_MISSION;
+        (it.param1, it.param2, it.param3) = (SPEED_TYPE_GROUND, speed, THROTTLE_UNCHANGED);
     }
     if spec.start_delay_s > 0.0 {
         let seq = push(&mut items, CMD_NAV_DELAY, None, 0.0);
@@ -81,7 +106,7 @@ pub fn build(
         let seq = push(&mut items, CMD_NAV_WAYPOINT, Some(p), alt);
         if next < targets.len() && targets[next].1 == p {
             target_seqs.push((targets[next].0, seq));
-            let wait = targets[next].2;
+            let wait = whole_seconds(targets[next].2);
             if wait > 0.0 {
                 let hold = push(&mut items, CMD_NAV_LOITER_TIME, Some(p), alt);
                 items[usize::from(hold)].param1 = wait;
@@ -146,6 +171,7 @@ mod tests {
             home_slot: true,
             takeoff: true,
             start_delay_s: 0.0,
+            speed_m_s: None,
         };
         let m = build(&frame(), &path, &targets, Some(&home), spec);
         let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
@@ -169,6 +195,21 @@ mod tests {
             .enumerate()
             .all(|(i, it)| usize::from(it.seq) == i));
         assert_eq!(m.items[2].z, 30.0);
+        // The takeoff lies where the vehicle is (PX4 rejects a mission whose takeoff is at 0, 0).
+        assert_eq!((m.items[1].x, m.items[1].y), (m.items[0].x, m.items[0].y));
+        assert_ne!(m.items[1].x, 0);
+    }
+
+    #[test]
+    fn waits_round_up_to_whole_seconds() {
+        assert_eq!(whole_seconds(4.2), 5.0);
+        assert_eq!(whole_seconds(5.0), 5.0);
+        assert_eq!(
+            whole_seconds(5.000_01),
+            5.0,
+            "schedule noise is not a second"
+        );
+        assert_eq!(whole_seconds(0.0), 0.0);
     }
 
     #[test]
@@ -179,6 +220,7 @@ mod tests {
             home_slot: false,
             takeoff: false,
             start_delay_s: 0.0,
+            speed_m_s: None,
         };
         let m = build(&frame(), &[Point::new(5.0, 5.0)], &[], None, spec);
         assert_eq!(m.items.len(), 1);
@@ -187,7 +229,7 @@ mod tests {
     }
 
     #[test]
-    fn a_start_delay_and_a_wait_become_nav_delay_and_loiter_time() {
+    fn the_speed_a_start_delay_and_a_wait_become_change_speed_nav_delay_and_loiter_time() {
         let path = [
             Point::new(0.0, 0.0),
             Point::new(50.0, 0.0),
@@ -203,6 +245,7 @@ mod tests {
             home_slot: true,
             takeoff: true,
             start_delay_s: 7.0,
+            speed_m_s: Some(8.0),
         };
         let m = build(&frame(), &path, &targets, None, spec);
         let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
@@ -211,6 +254,7 @@ mod tests {
             vec![
                 CMD_NAV_WAYPOINT,
                 CMD_NAV_TAKEOFF,
+                CMD_DO_CHANGE_SPEED,
                 CMD_NAV_DELAY,
                 CMD_NAV_WAYPOINT,
                 CMD_NAV_LOITER_TIME,
@@ -218,16 +262,22 @@ mod tests {
                 CMD_NAV_LOITER_UNLIM
             ]
         );
-        assert_eq!((m.items[2].param1, m.items[2].param2), (7.0, -1.0));
-        assert_eq!(m.items[4].param1, 4.5);
-        assert_eq!((m.items[4].x, m.items[4].y), (m.items[3].x, m.items[3].y));
+        assert_eq!(
+            (m.items[2].param1, m.items[2].param2, m.items[2].param3),
+            (1.0, 8.0, -1.0),
+            "ground speed 8 m/s, throttle unchanged"
+        );
+        assert_eq!((m.items[3].param1, m.items[3].param2), (7.0, -1.0));
+        // A 4.5 s wait is flown as 5 whole seconds (ArduPilot truncates a fraction away).
+        assert_eq!(m.items[5].param1, 5.0);
+        assert_eq!((m.items[5].x, m.items[5].y), (m.items[4].x, m.items[4].y));
         // The target is reached on arrival (its waypoint), before the wait.
-        assert_eq!(m.target_seqs, vec![(0, 3), (1, 5)]);
+        assert_eq!(m.target_seqs, vec![(0, 4), (1, 6)]);
         let positional = m
             .items
             .iter()
             .skip(1)
-            .filter(|i| i.command != CMD_NAV_DELAY);
+            .filter(|i| i.command != CMD_NAV_DELAY && i.command != CMD_DO_CHANGE_SPEED);
         assert!(
             positional.into_iter().all(|i| i.z == 40.0),
             "the layer's altitude"

@@ -23,11 +23,13 @@ pub fn to_json_line(e: &Event) -> String {
             solve_ms,
             latency_ms,
         } => json!({
-            "trigger": trigger,
+            "trigger": trigger.to_string(),
             "assignments": vehicles.iter().map(|(v, t)| json!({"vehicle": v, "targets": t})).collect::<Vec<_>>(),
             "mission_time": mission_time, "objective": objective, "solve_ms": solve_ms, "latency_ms": latency_ms,
         }),
-        EventKind::PlanFailed { trigger, reason } => json!({"trigger": trigger, "reason": reason}),
+        EventKind::PlanFailed { trigger, reason } => {
+            json!({"trigger": trigger.to_string(), "reason": reason})
+        }
         EventKind::UploadStarted {
             vehicle,
             kind,
@@ -72,7 +74,7 @@ pub fn to_json_line(e: &Event) -> String {
         EventKind::Replan {
             trigger,
             latency_ms,
-        } => json!({"trigger": trigger, "latency_ms": latency_ms}),
+        } => json!({"trigger": trigger.to_string(), "latency_ms": latency_ms}),
         EventKind::AllTargetsVisited { mission_time } => json!({"mission_time": mission_time}),
         EventKind::LinkError { link, error } => json!({"link": link, "error": error}),
         EventKind::FenceReceived { from_system, zones } => {
@@ -86,6 +88,16 @@ pub fn to_json_line(e: &Event) -> String {
         EventKind::VehicleBlocked { vehicle, reason } => {
             json!({"vehicle": vehicle, "reason": reason})
         }
+        EventKind::VehicleStatus {
+            vehicle,
+            severity,
+            text,
+        } => json!({"vehicle": vehicle, "severity": severity, "text": text}),
+        EventKind::VehicleHeld {
+            vehicle,
+            hold,
+            result,
+        } => json!({"vehicle": vehicle, "hold": hold, "result": result}),
     };
     if let Value::Object(m) = &mut v {
         m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
@@ -200,6 +212,16 @@ pub fn summary_line(e: &Event) -> String {
         EventKind::VehicleBlocked { vehicle, reason } => {
             format!("{vehicle}: {reason} (left out of this plan)")
         }
+        EventKind::VehicleStatus {
+            vehicle,
+            severity,
+            text,
+        } => format!("{vehicle} [{severity}] {text}"),
+        EventKind::VehicleHeld {
+            vehicle,
+            hold,
+            result,
+        } => format!("{vehicle} told to {hold} instead of its old mission: {result}"),
     };
     format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())
 }

@@ -24,6 +24,14 @@ use crate::scenario::{
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
 pub const DEFAULT_MIP_GAP: f64 = 1e-6;
+/// `[bridge] startup_timeout_s`: long enough for freshly booted PX4s, which report no position
+/// for about 30 s (research notes 9.2); vehicles heard later join at a replan.
+pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 60.0;
+/// `[bridge] arm_timeout_s`: how long a vehicle that refuses arming is asked again (ArduCopter
+/// refuses for seconds after boot, longer on a loaded machine: research notes 9.1).
+pub const DEFAULT_ARM_TIMEOUT_S: f64 = 60.0;
+/// `[bridge] arm_retry_s`: the pause between arming attempts while the vehicle refuses.
+pub const DEFAULT_ARM_RETRY_S: f64 = 1.0;
 /// Default wall-clock limit of one MILP solve.
 pub const DEFAULT_TIME_LIMIT_S: f64 = 30.0;
 /// Default chord angle for rounded corners of inflated zones.
@@ -99,6 +107,8 @@ struct BridgeDoc {
     target_type: Option<String>,
     attempts: Option<i64>,
     backoff_s: Option<f64>,
+    arm_timeout_s: Option<f64>,
+    arm_retry_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -589,7 +599,11 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         links,
         system_id,
         heartbeat_timeout_s: positive("heartbeat_timeout_s", b.heartbeat_timeout_s, 3.0)?,
-        startup_timeout_s: positive("startup_timeout_s", b.startup_timeout_s, 20.0)?,
+        startup_timeout_s: positive(
+            "startup_timeout_s",
+            b.startup_timeout_s,
+            DEFAULT_STARTUP_TIMEOUT_S,
+        )?,
         altitude_m: positive("altitude_m", b.altitude_m, 30.0)?,
         on_finish,
         start: b.start.unwrap_or(true),
@@ -602,6 +616,8 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
             a => return Err(invalid("attempts", format!("must be 1..1000, got {a}"))),
         },
         backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
+        arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
+        arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
     })
 }
 

@@ -7,11 +7,13 @@
 //! code in `link` and the binaries connect these to the world. rust-mavlink types do not leave
 //! this module tree except through `Msg` in the link layer.
 
+pub mod autopilot;
 pub mod codec;
 pub mod command;
 pub mod fleet;
 pub mod heartbeat;
 pub mod items;
+pub mod readback;
 pub mod server;
 pub mod transfer;
 

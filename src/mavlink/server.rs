@@ -3,9 +3,10 @@
 //! and cancelling after the retries), serves downloads, clears. Used by the simulated vehicles
 //! and by the bridge, which accepts fences and targets from an operator's ground station.
 //!
-//! ArduPilot's conventions are options: items requested with the legacy MISSION_REQUEST (40),
-//! seq 0 of a mission reported as home on download, and uploads refused with NO_SPACE for a
-//! while after boot.
+//! Autopilots' conventions are options: items requested with the legacy MISSION_REQUEST (40)
+//! (ArduPilot always, PX4 for seq 0), seq 0 of a mission reported as home on download and uploads
+//! refused with NO_SPACE for a while after boot (ArduPilot), the active item reported `current`
+//! (PX4). Owners that store items in their own form rewrite them through `items_mut`.
 
 use std::collections::{HashMap, VecDeque};
 use std::time::Instant;
@@ -14,13 +15,23 @@ use super::dialect::{self, MavMissionResult};
 use super::items::MissionItem;
 use super::{Endpoint, MissionKind, Msg, RetryConfig};
 
+/// Which message asks for the next item of an upload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ItemRequests {
+    /// MISSION_REQUEST_INT (51), as the spec asks.
+    Int,
+    /// The deprecated MISSION_REQUEST (40) for every item, as ArduPilot does.
+    Legacy,
+    /// MISSION_REQUEST for seq 0 and MISSION_REQUEST_INT after it, as PX4 v1.15 does.
+    LegacyFirst,
+}
+
 /// Behaviour switches of a server.
 #[derive(Debug, Clone, Copy)]
 pub struct ServerConfig {
     pub me: Endpoint,
     pub retry: RetryConfig,
-    /// Request items with MISSION_REQUEST (40) as ArduPilot does, instead of MISSION_REQUEST_INT.
-    pub legacy_requests: bool,
+    pub requests: ItemRequests,
     /// Seq 0 of a mission is the home position on download (ArduPilot).
     pub home_slot: bool,
 }
@@ -69,6 +80,8 @@ pub struct MissionServer {
     last_completed: Option<(Endpoint, MissionKind, u16)>,
     refuse_uploads_until: Option<Instant>,
     home: Option<(i32, i32, f32)>,
+    /// The item reported with `current = 1` on download (PX4 marks its active item).
+    reported_current: Option<(MissionKind, u16)>,
     queue: VecDeque<Msg>,
     events: VecDeque<ServerEvent>,
 }
@@ -82,6 +95,7 @@ impl MissionServer {
             last_completed: None,
             refuse_uploads_until: None,
             home: None,
+            reported_current: None,
             queue: VecDeque::new(),
             events: VecDeque::new(),
         }
@@ -100,6 +114,17 @@ impl MissionServer {
     /// The stored plan of a kind.
     pub fn items(&self, kind: MissionKind) -> &[MissionItem] {
         self.plans.get(&kind).map_or(&[], |p| &p.items)
+    }
+
+    /// The stored plan of a kind, for an owner that stores items in its own form (simulated
+    /// autopilots normalise what they were sent, as the real ones do).
+    pub fn items_mut(&mut self, kind: MissionKind) -> Option<&mut Vec<MissionItem>> {
+        self.plans.get_mut(&kind).map(|p| &mut p.items)
+    }
+
+    /// Downloads report `current = 1` on this item of this kind and 0 on every other item.
+    pub fn report_current(&mut self, current: Option<(MissionKind, u16)>) {
+        self.reported_current = current;
     }
 
     pub fn poll_transmit(&mut self) -> Option<Msg> {
@@ -309,7 +334,12 @@ impl MissionServer {
 
     #[allow(deprecated)]
     fn request(&mut self, to: Endpoint, kind: MissionKind, seq: u16) {
-        let msg = if self.cfg.legacy_requests {
+        let legacy = match self.cfg.requests {
+            ItemRequests::Int => false,
+            ItemRequests::Legacy => true,
+            ItemRequests::LegacyFirst => seq == 0,
+        };
+        let msg = if legacy {
             Msg::MISSION_REQUEST(dialect::MISSION_REQUEST_DATA {
                 seq,
                 target_system: to.system,
@@ -347,6 +377,9 @@ impl MissionServer {
             item.x = lat;
             item.y = lon;
             item.z = alt;
+        }
+        if let Some((k, _)) = self.reported_current.filter(|&(k, _)| k == kind) {
+            item.current = u8::from(self.reported_current == Some((k, seq)));
         }
         if let Some(m) = item.to_msg(to, kind) {
             self.queue.push_back(m);
@@ -414,7 +447,11 @@ mod tests {
         MissionServer::new(ServerConfig {
             me: VEHICLE,
             retry: RETRY,
-            legacy_requests: legacy,
+            requests: if legacy {
+                ItemRequests::Legacy
+            } else {
+                ItemRequests::Int
+            },
             home_slot: legacy,
         })
     }

@@ -107,6 +107,58 @@ pub fn schedule(
     mode: WaitMode,
     min_start: &[f64],
 ) -> Result<Schedule, Unschedulable> {
+    schedule_bounded(routes, rows, mode, min_start, &[])
+}
+
+/// Rounds of [`schedule_in_whole_seconds`] before it gives up making waits whole.
+const WHOLE_WAIT_ROUNDS: usize = 64;
+
+/// The earliest schedule whose loiters are whole seconds (what ArduPilot stores of a
+/// NAV_LOITER_TIME), meeting every constraint: each fractional loiter becomes a lower bound of
+/// the next whole second and the schedule is solved again, until every loiter is whole. The
+/// least solution only grows with its lower bounds, so loiters never shrink between rounds.
+/// Start delays stay fractional (NAV_DELAY keeps them). `None` when no such schedule exists
+/// (a `max_gap` that whole seconds overshoot) or the rounds run out.
+pub fn schedule_in_whole_seconds(
+    routes: &[Column],
+    rows: &[TimingRow],
+    mode: WaitMode,
+    min_start: &[f64],
+) -> Option<Schedule> {
+    let whole = |l: f64| (l - WHOLE_SLACK).ceil().max(0.0);
+    let mut bounds: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..WHOLE_WAIT_ROUNDS {
+        let s = schedule_bounded(routes, rows, mode, min_start, &bounds).ok()?;
+        let is_whole = s
+            .loiter
+            .iter()
+            .flatten()
+            .all(|&l| (l - whole(l)).abs() <= WHOLE_SLACK);
+        if is_whole {
+            return Some(s);
+        }
+        bounds = s
+            .loiter
+            .iter()
+            .map(|ls| ls.iter().map(|&l| whole(l)).collect())
+            .collect();
+    }
+    None
+}
+
+/// Loiters within this of a whole second count as whole (floating-point noise).
+const WHOLE_SLACK: f64 = 1e-6;
+
+/// [`schedule`] with a least loiter per vehicle and waypoint position (`min_loiter[p][k]`;
+/// missing entries are 0; only waypoints with a departure node, i.e. constrained ones in loiter
+/// mode, can wait).
+fn schedule_bounded(
+    routes: &[Column],
+    rows: &[TimingRow],
+    mode: WaitMode,
+    min_start: &[f64],
+    min_loiter: &[Vec<f64>],
+) -> Result<Schedule, Unschedulable> {
     let nv = routes.len();
     let mut constrained = std::collections::HashSet::new();
     for r in rows {
@@ -132,7 +184,12 @@ pub fn schedule(
             if mode == WaitMode::Loiter && constrained.contains(&w) {
                 let dn = nodes;
                 nodes += 1;
-                edges.push((node, dn, t - t0, None));
+                let least = min_loiter
+                    .get(p)
+                    .and_then(|l| l.get(k))
+                    .copied()
+                    .unwrap_or(0.0);
+                edges.push((node, dn, t - t0 + least, None));
                 d.push(Some(dn));
                 node = dn;
                 t0 = t;
@@ -288,6 +345,30 @@ mod tests {
         assert_eq!(s.start_delay, vec![0.0, 3.0]);
         assert_eq!(s.arrivals, vec![vec![4.0], vec![9.0]]);
         assert_eq!(s.finish, vec![4.0, 9.0]);
+    }
+
+    #[test]
+    fn whole_second_waits_are_retimed_so_every_constraint_still_holds() {
+        // Vehicle 0: w0 at 1, w2 at 2; vehicle 1: w3 at 8. w0 at least 4.3 before w2 (a 3.3 s
+        // loiter at w0), w2 at least 3 before w3.
+        let routes = [col(0, &[0, 2], &[1.0, 2.0], 2.0), col(1, &[3], &[8.0], 8.0)];
+        let rows = [row(0, 2, 4.3, None), row(2, 3, 3.0, None)];
+        let exact = schedule(&routes, &rows, WaitMode::Loiter, &[]).unwrap();
+        assert!((exact.loiter[0][0] - 3.3).abs() < 1e-9);
+        assert!((exact.arrivals[1][0] - 8.3).abs() < 1e-9);
+        let s = schedule_in_whole_seconds(&routes, &rows, WaitMode::Loiter, &[]).unwrap();
+        assert_eq!(s.loiter[0], vec![4.0, 0.0], "3.3 s flown as 4 s");
+        // Rounding the loiter alone would leave w3 at 8.3, only 2.3 after w2 at 6: re-timed.
+        assert!((s.arrivals[0][1] - 6.0).abs() < 1e-9);
+        assert!(s.arrivals[1][0] >= s.arrivals[0][1] + 3.0 - 1e-9);
+        assert!(s.arrivals[0][1] >= s.arrivals[0][0] + 4.3 - 1e-9);
+        // A window that whole seconds cannot meet has no such schedule.
+        let tight = [row(0, 2, 4.3, Some(4.5))];
+        assert!(schedule(&routes, &tight, WaitMode::Loiter, &[]).is_ok());
+        assert_eq!(
+            schedule_in_whole_seconds(&routes, &tight, WaitMode::Loiter, &[]),
+            None
+        );
     }
 
     #[test]

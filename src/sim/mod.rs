@@ -1,9 +1,12 @@
-//! Simulated vehicles that speak real MAVLink: a sans-IO vehicle model (`vehicle`) and the
+//! Simulated vehicles that speak real MAVLink: a sans-IO vehicle model (`vehicle`) whose
+//! autopilot behaviour comes from a flavour table (`flavour`: generic, ArduCopter, PX4), and the
 //! UDP runner (`run`) that puts it on a socket with seeded message loss and a silence switch.
 //! Many run in one process for tests and the demo; `mavfleet sim` runs them standalone.
 
+pub mod flavour;
 pub mod run;
 pub mod vehicle;
 
+pub use flavour::Flavour;
 pub use run::{spawn_udp, SimControl, SimLink, SimSnapshot};
 pub use vehicle::{SimConfig, SimVehicle};

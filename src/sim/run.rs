@@ -114,8 +114,11 @@ pub struct SimSnapshot {
     pub fence: Vec<crate::mavlink::items::MissionItem>,
     pub reached: Vec<u16>,
     pub armed: bool,
+    /// HEARTBEAT.custom_mode in the flavour's encoding.
     pub mode: u32,
     pub position_enu: [f64; 3],
+    /// The speed it flies now (its own cruise speed until a DO_CHANGE_SPEED), m/s.
+    pub cruise_m_s: f64,
 }
 
 impl SimSnapshot {
@@ -128,6 +131,7 @@ impl SimSnapshot {
             armed: v.is_armed(),
             mode: v.mode(),
             position_enu: [p.x, p.y, p.z],
+            cruise_m_s: v.cruise_m_s(),
         }
     }
 }

@@ -1,74 +1,82 @@
 //! A simulated multicopter as a sans-IO state machine: HEARTBEAT at 1 Hz, GLOBAL_POSITION_INT
 //! at 5 Hz, MISSION_CURRENT at 1 Hz; a mission server for MISSION and FENCE; COMMAND_LONG for
-//! mode, arm, takeoff, mission start, set-current and message intervals, each answered with
-//! COMMAND_ACK; and flight of the uploaded mission at its speed, reporting
+//! mode, arm, takeoff, mission start, set-current, speed and message intervals, each answered
+//! with COMMAND_ACK; and flight of the uploaded mission at its cruise speed, reporting
 //! MISSION_ITEM_REACHED. Simulated time runs `speedup` times faster than `now`; message rates
 //! stay in real time.
 //!
-//! With `ardupilot` it behaves like the ArduCopter SITL observed on the wire (see the
-//! research notes): no position stream until asked with SET_MESSAGE_INTERVAL, zero
-//! latitude/longitude until the GPS is ready, uploads refused with NO_SPACE just after boot,
-//! arming refused until a position estimate exists, items requested with MISSION_REQUEST,
-//! seq 0 reserved for home, and no AUTO start from the ground without a takeoff item.
-//! Flight modes use ArduCopter's numbers (AUTO 3, GUIDED 4, LOITER 5, RTL 6, LAND 9) in both
-//! flavours.
+//! What differs between an ArduCopter, a PX4 and the generic vehicle is asked of
+//! [`Flavour`](super::flavour::Flavour), which holds every observed behaviour of the real
+//! autopilots and says where it comes from.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 
+use super::flavour::{self, Flavour, Mode};
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
-use crate::mavlink::dialect::{self, MavCmd, MavResult};
+use crate::mavlink::dialect::{self, MavCmd, MavResult, MavSeverity};
 use crate::mavlink::items::{self, MissionItem};
-use crate::mavlink::server::{MissionServer, ServerConfig};
+use crate::mavlink::server::{MissionServer, ServerConfig, ServerEvent};
 use crate::mavlink::{Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT};
-
-pub const MODE_AUTO: u32 = 3;
-pub const MODE_GUIDED: u32 = 4;
-pub const MODE_LOITER: u32 = 5;
-pub const MODE_RTL: u32 = 6;
-pub const MODE_LAND: u32 = 9;
 
 /// Everything that makes one simulated vehicle.
 #[derive(Debug, Clone)]
 pub struct SimConfig {
     pub system_id: u8,
     pub home: LatLonAlt,
-    /// Cruise and climb speed, m/s.
-    pub speed_m_s: f64,
+    /// The autopilot's own cruise (and climb) speed, m/s, flown until a DO_CHANGE_SPEED;
+    /// `None` = the flavour's default (10 m/s; PX4 5 m/s).
+    pub speed_m_s: Option<f64>,
     /// Simulated seconds per real second.
     pub speedup: f64,
-    pub ardupilot: bool,
-    /// ArduPilot flavour: simulated time until the GPS reports a position.
+    pub flavour: Flavour,
+    /// ArduPilot: simulated time until the GPS reports a position (zero latitude/longitude
+    /// before).
     pub gps_ready_after: Duration,
-    /// ArduPilot flavour: simulated time during which uploads get NO_SPACE.
+    /// ArduPilot: simulated time during which uploads get NO_SPACE (the real one refused them
+    /// until its first valid position: 2 s).
     pub uploads_refused_for: Duration,
-    /// ArduPilot flavour: simulated time during which arming is refused.
-    pub arming_refused_for: Duration,
+    /// PX4: simulated time before which no GLOBAL_POSITION_INT is sent at all.
+    pub position_after: Duration,
+    /// Simulated time during which arming is refused; `None` = the flavour's default (none for
+    /// the generic flavour, 4.8 s for ArduPilot, `position_after` + 2 s for PX4).
+    pub arm_after: Option<Duration>,
     /// Distance at which a waypoint counts as reached, m.
     pub acceptance_radius_m: f64,
 }
 
 impl SimConfig {
-    /// Defaults: 10 m/s, real time, 1 m acceptance; ArduPilot delays as observed (GPS after
-    /// 2 s, uploads refused for 1 s, arming refused for 3 s) when the flavour is on.
+    /// A generic vehicle in real time with 1 m acceptance; the flavour's delays are the
+    /// observed ones (ArduPilot GPS after 2 s, PX4 position after 30 s).
     pub fn new(system_id: u8, home: LatLonAlt) -> Self {
         Self {
             system_id,
             home,
-            speed_m_s: 10.0,
+            speed_m_s: None,
             speedup: 1.0,
-            ardupilot: false,
-            gps_ready_after: Duration::from_secs(2),
-            uploads_refused_for: Duration::from_secs(1),
-            arming_refused_for: Duration::from_secs(3),
+            flavour: Flavour::Generic,
+            gps_ready_after: flavour::ARDUPILOT_GPS_READY,
+            uploads_refused_for: flavour::ARDUPILOT_GPS_READY,
+            position_after: Duration::from_secs(30),
+            arm_after: None,
             acceptance_radius_m: 1.0,
         }
     }
+
+    pub fn cruise_m_s(&self) -> f64 {
+        self.speed_m_s
+            .unwrap_or_else(|| self.flavour.default_cruise_m_s())
+    }
+
+    pub fn arm_after(&self) -> Duration {
+        self.arm_after
+            .unwrap_or_else(|| self.flavour.default_arm_after(self.position_after))
+    }
 }
 
-/// What the vehicle is doing with its mission.
+/// What the vehicle is doing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Activity {
     Idle,
@@ -94,36 +102,54 @@ pub struct SimVehicle {
     pos: Vector3<f64>,
     vel: Vector3<f64>,
     armed: bool,
-    mode: u32,
+    /// Simulated time of arming, while the vehicle has not left the ground since (PX4 disarms).
+    armed_on_ground_at: Option<f64>,
+    mode: Mode,
     activity: Activity,
     current_seq: u16,
+    /// ArduPilot: where MISSION_START(0, 0) resumes: the last item the mission was pointed at
+    /// (flown, interrupted or set by DO_SET_MISSION_CURRENT), whatever mission is stored now;
+    /// cleared when a mission completes. This is why a new mission must be pointed at its
+    /// first item before a start in flight.
+    resume_seq: Option<u16>,
+    cruise_m_s: f64,
+    /// PX4: the stored mission passes its checks (first position within 900 m).
+    mission_valid: bool,
     server: MissionServer,
     position_interval: Option<Duration>,
     next_heartbeat: Instant,
     next_position: Instant,
     next_mission_current: Instant,
+    /// PX4 repeats the last reached item about every second.
+    last_reached: Option<(u16, Instant)>,
     queue: VecDeque<Msg>,
+    /// Id of the last chunked STATUSTEXT.
+    status_id: u16,
     /// Mission seqs reached, in order (for tests and logs).
     reached: Vec<u16>,
 }
 
-/// Real-time period of HEARTBEAT and MISSION_CURRENT.
+/// Real-time period of HEARTBEAT and MISSION_CURRENT (and PX4's repeated reached item).
 const ONE_HZ: Duration = Duration::from_secs(1);
 /// Default position stream period (5 Hz).
 const POSITION_PERIOD: Duration = Duration::from_millis(200);
 /// Largest simulated step between updates (keeps waypoint capture exact at high speed-up).
 const MAX_STEP_S: f64 = 0.05;
+/// Heights below this are on the ground, m.
+const GROUND_M: f64 = 0.5;
 
 impl SimVehicle {
     pub fn new(cfg: SimConfig, now: Instant) -> Self {
         let me = Endpoint::new(cfg.system_id, COMP_AUTOPILOT);
+        let flavour = cfg.flavour;
         let mut server = MissionServer::new(ServerConfig {
             me,
             retry: RetryConfig::GROUND_STATION,
-            legacy_requests: cfg.ardupilot,
-            home_slot: cfg.ardupilot,
+            requests: flavour.requests(),
+            home_slot: flavour.home_slot(),
         });
-        if cfg.ardupilot {
+        if flavour == Flavour::ArduPilot {
+            // A mission upload before the first valid position got NO_SPACE.
             server.refuse_uploads_until(now + real(cfg.uploads_refused_for, cfg.speedup));
         }
         Self {
@@ -135,15 +161,23 @@ impl SimVehicle {
             pos: Vector3::zeros(),
             vel: Vector3::zeros(),
             armed: false,
-            mode: if cfg.ardupilot { 0 } else { MODE_LOITER },
+            armed_on_ground_at: None,
+            mode: flavour.boot_mode(),
             activity: Activity::Idle,
             current_seq: 0,
+            resume_seq: None,
+            cruise_m_s: cfg.cruise_m_s(),
+            mission_valid: false,
             server,
-            position_interval: (!cfg.ardupilot).then_some(POSITION_PERIOD),
+            position_interval: flavour
+                .streams_position_unasked()
+                .then_some(POSITION_PERIOD),
             next_heartbeat: now,
             next_position: now,
             next_mission_current: now,
+            last_reached: None,
             queue: VecDeque::new(),
+            status_id: 0,
             reached: Vec::new(),
             cfg,
         }
@@ -162,8 +196,14 @@ impl SimVehicle {
         self.armed
     }
 
+    /// HEARTBEAT.custom_mode in the flavour's encoding.
     pub fn mode(&self) -> u32 {
-        self.mode
+        self.cfg.flavour.custom_mode(self.mode)
+    }
+
+    /// The speed the vehicle flies now, m/s.
+    pub fn cruise_m_s(&self) -> f64 {
+        self.cruise_m_s
     }
 
     /// Mission seqs reached so far, in order.
@@ -191,8 +231,11 @@ impl SimVehicle {
         if self.position_interval.is_some() {
             t = t.min(self.next_position);
         }
-        if self.is_moving() {
+        if self.activity != Activity::Idle || self.armed_on_ground_at.is_some() {
             t = t.min(self.last_update + Duration::from_millis(20));
+        }
+        if let Some((_, at)) = self.last_reached {
+            t = t.min(at);
         }
         if let Some(s) = self.server.poll_timeout() {
             t = t.min(s);
@@ -200,12 +243,26 @@ impl SimVehicle {
         t
     }
 
-    fn is_moving(&self) -> bool {
-        self.activity != Activity::Idle
+    fn since_boot(&self) -> Duration {
+        Duration::from_secs_f64(self.sim_time)
     }
 
+    fn flavour(&self) -> Flavour {
+        self.cfg.flavour
+    }
+
+    /// ArduPilot reports zero latitude/longitude until its GPS is ready.
     fn gps_ready(&self) -> bool {
-        !self.cfg.ardupilot || self.sim_time >= self.cfg.gps_ready_after.as_secs_f64()
+        self.flavour() != Flavour::ArduPilot || self.since_boot() >= self.cfg.gps_ready_after
+    }
+
+    /// PX4 sends no position at all until its estimator has settled.
+    fn position_known(&self) -> bool {
+        self.flavour() != Flavour::Px4 || self.since_boot() >= self.cfg.position_after
+    }
+
+    fn on_ground(&self) -> bool {
+        self.pos.z < GROUND_M
     }
 
     // MISSION_SET_CURRENT is superseded by a command but ground stations still send it.
@@ -213,12 +270,13 @@ impl SimVehicle {
     pub fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
         self.update(now);
         self.server.handle_message(from, msg, now);
+        self.after_server(now);
         match msg {
             Msg::COMMAND_LONG(c) if self.me.accepts(c.target_system, c.target_component) => {
                 self.on_command(from, c)
             }
             Msg::MISSION_SET_CURRENT(s) if self.me.accepts(s.target_system, s.target_component) => {
-                self.set_current(s.seq);
+                self.set_current_by_request(s.seq);
             }
             _ => {}
         }
@@ -227,13 +285,13 @@ impl SimVehicle {
     pub fn handle_timeout(&mut self, now: Instant) {
         self.update(now);
         self.server.handle_timeout(now);
-        while self.server.poll_event().is_some() {}
+        self.after_server(now);
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + ONE_HZ;
             self.queue.push_back(self.heartbeat());
         }
         if let Some(period) = self.position_interval {
-            if now >= self.next_position {
+            if now >= self.next_position && self.position_known() {
                 self.next_position = now + period;
                 self.queue.push_back(self.global_position());
             }
@@ -242,23 +300,110 @@ impl SimVehicle {
             self.next_mission_current = now + ONE_HZ;
             self.queue.push_back(self.mission_current());
         }
+        if let Some((seq, at)) = self.last_reached {
+            if now >= at {
+                self.last_reached = Some((seq, now + ONE_HZ));
+                self.queue.push_back(Msg::MISSION_ITEM_REACHED(
+                    dialect::MISSION_ITEM_REACHED_DATA { seq },
+                ));
+            }
+        }
+    }
+
+    /// Stores completed uploads in the flavour's own form.
+    fn after_server(&mut self, now: Instant) {
+        while let Some(ev) = self.server.poll_event() {
+            let ServerEvent::PlanReplaced { kind, .. } = ev else {
+                continue;
+            };
+            let flavour = self.flavour();
+            if let Some(items) = self.server.items_mut(kind) {
+                for it in items.iter_mut() {
+                    *it = flavour.stored(kind, it);
+                }
+                if flavour == Flavour::Px4 && kind == MissionKind::Fence {
+                    if let Some(first) = items.first_mut() {
+                        first.current = 1;
+                    }
+                }
+            }
+            if kind == MissionKind::Mission {
+                self.on_new_mission(now);
+            }
+        }
+    }
+
+    fn on_new_mission(&mut self, _now: Instant) {
+        if self.flavour() != Flavour::Px4 {
+            return;
+        }
+        // PX4 points a new mission at its first item, checks it and forgets the old progress.
+        self.last_reached = None;
+        self.current_seq = 0;
+        self.server
+            .report_current(Some((MissionKind::Mission, self.current_seq)));
+        self.mission_valid = self.check_px4_mission();
+        if self.mode == Mode::Mission && self.activity != Activity::Idle {
+            self.activity = Activity::Mission {
+                seq: 0,
+                hold_until: None,
+            };
+        }
+    }
+
+    /// PX4's feasibility check: the first position of the mission within 900 m of the vehicle.
+    fn check_px4_mission(&mut self) -> bool {
+        let Some(first) = flavour::first_position(self.mission()).copied() else {
+            return false;
+        };
+        if !self.position_known() {
+            return false;
+        }
+        let here = self
+            .frame
+            .to_geodetic(Vector3::new(self.pos.x, self.pos.y, 0.0));
+        let d = flavour::great_circle_m(
+            (here.lat_deg, here.lon_deg),
+            (f64::from(first.x) / 1e7, f64::from(first.y) / 1e7),
+        );
+        if d > flavour::PX4_FIRST_WAYPOINT_MAX_M {
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                &format!(
+                    "First waypoint too far away: {}m, {} max",
+                    d.round(),
+                    flavour::PX4_FIRST_WAYPOINT_MAX_M
+                ),
+            );
+            return false;
+        }
+        true
     }
 
     fn on_command(&mut self, from: Endpoint, c: &dialect::COMMAND_LONG_DATA) {
         let result = match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm(c.param1 > 0.5),
-            MavCmd::MAV_CMD_DO_SET_MODE => self.set_mode(c.param2 as u32),
+            MavCmd::MAV_CMD_DO_SET_MODE => {
+                match self.flavour().requested_mode(c.param2, c.param3) {
+                    Some(mode) => self.set_mode(mode),
+                    None => MavResult::MAV_RESULT_UNSUPPORTED,
+                }
+            }
             MavCmd::MAV_CMD_NAV_TAKEOFF => {
-                if self.armed && self.mode == MODE_GUIDED {
+                if self.armed && self.mode == Mode::Guided {
                     self.activity = Activity::ClimbTo(f64::from(c.param7).max(1.0));
                     MavResult::MAV_RESULT_ACCEPTED
                 } else {
                     MavResult::MAV_RESULT_DENIED
                 }
             }
-            MavCmd::MAV_CMD_MISSION_START => self.start_mission(c.param1 as u16),
-            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => {
-                self.set_current(c.param1 as u16);
+            MavCmd::MAV_CMD_MISSION_START => self.mission_start(c.param1, c.param2),
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT if self.flavour() == Flavour::Px4 => {
+                MavResult::MAV_RESULT_UNSUPPORTED
+            }
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => self.set_current_by_request(c.param1 as u16),
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED => {
+                self.change_speed(c.param2);
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
@@ -270,8 +415,8 @@ impl SimVehicle {
                     MavResult::MAV_RESULT_UNSUPPORTED
                 }
             }
-            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(MODE_RTL),
-            MavCmd::MAV_CMD_NAV_LAND => self.set_mode(MODE_LAND),
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(Mode::Rtl),
+            MavCmd::MAV_CMD_NAV_LAND => self.set_mode(Mode::Land),
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         self.queue
@@ -285,87 +430,162 @@ impl SimVehicle {
             }));
     }
 
+    fn change_speed(&mut self, speed: f32) {
+        if speed > 0.0 {
+            self.cruise_m_s = f64::from(speed);
+        }
+    }
+
     fn arm(&mut self, arm: bool) -> MavResult {
         if !arm {
             self.armed = false;
+            self.armed_on_ground_at = None;
             return MavResult::MAV_RESULT_ACCEPTED;
         }
-        if self.cfg.ardupilot && self.sim_time < self.cfg.arming_refused_for.as_secs_f64() {
-            self.status_text("PreArm: Need Position Estimate");
-            return MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
+        if self.armed {
+            return MavResult::MAV_RESULT_ACCEPTED;
         }
-        if self.cfg.ardupilot && self.mode == MODE_AUTO {
-            self.status_text("Arm: Mode not armable");
-            return MavResult::MAV_RESULT_DENIED;
+        let refusal = self
+            .flavour()
+            .arming_refusal(self.since_boot(), self.cfg.arm_after());
+        if let Some((result, reason)) = refusal {
+            self.status_text(MavSeverity::MAV_SEVERITY_CRITICAL, reason);
+            if self.flavour() == Flavour::Px4 && !self.position_known() {
+                self.status_text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "Preflight Fail: vertical velocity unstable",
+                );
+            }
+            return result;
+        }
+        if self.flavour() == Flavour::ArduPilot && self.mode == Mode::Mission {
+            self.status_text(MavSeverity::MAV_SEVERITY_CRITICAL, "Arm: Mode not armable");
+            return MavResult::MAV_RESULT_FAILED;
         }
         self.armed = true;
+        self.armed_on_ground_at = self.on_ground().then_some(self.sim_time);
         MavResult::MAV_RESULT_ACCEPTED
     }
 
-    fn set_mode(&mut self, mode: u32) -> MavResult {
+    fn set_mode(&mut self, mode: Mode) -> MavResult {
         match mode {
-            MODE_AUTO => self.start_mission(0),
-            MODE_GUIDED | MODE_LOITER => {
-                self.mode = mode;
+            Mode::Mission => match self.flavour() {
+                Flavour::ArduPilot => self.ardupilot_start_or_resume(),
+                Flavour::Px4 => self.px4_mission_mode(self.current_seq),
+                Flavour::Generic => self.generic_start(0),
+            },
+            Mode::Manual | Mode::Guided | Mode::Hold => {
                 if matches!(
                     self.activity,
                     Activity::Mission { .. } | Activity::ReturnHome
                 ) {
                     self.activity = Activity::Idle;
                 }
+                self.mode = mode;
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            MODE_RTL => {
+            Mode::Rtl => {
                 self.mode = mode;
                 self.activity = Activity::ReturnHome;
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            MODE_LAND => {
+            Mode::Land => {
                 self.mode = mode;
                 self.activity = Activity::Landing;
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            _ => MavResult::MAV_RESULT_UNSUPPORTED,
         }
     }
 
-    /// The first seq a mission starts at: 1 with ArduPilot's home slot, else 0.
-    fn first_seq(&self) -> u16 {
-        u16::from(self.cfg.ardupilot)
+    fn mission_start(&mut self, first: f32, last: f32) -> MavResult {
+        match self.flavour() {
+            Flavour::ArduPilot => {
+                if first != 0.0 || last != 0.0 {
+                    self.status_text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Mission start: first-item/last item not supported",
+                    );
+                    return MavResult::MAV_RESULT_DENIED;
+                }
+                self.ardupilot_start_or_resume()
+            }
+            Flavour::Px4 => self.px4_mission_mode(first.max(0.0) as u16),
+            Flavour::Generic => self.generic_start(first.max(0.0) as u16),
+        }
     }
 
-    fn start_mission(&mut self, from_seq: u16) -> MavResult {
+    /// ArduCopter's MISSION_START(0, 0) / AUTO: armed, a takeoff first when on the ground, then
+    /// resume at the stored index or start at seq 1.
+    fn ardupilot_start_or_resume(&mut self) -> MavResult {
         let n = self.mission().len() as u16;
-        let start = if from_seq == 0 {
-            self.first_seq()
-        } else {
-            from_seq
-        };
-        if start >= n {
+        if !self.armed || n < 2 {
             return MavResult::MAV_RESULT_DENIED;
         }
-        if self.cfg.ardupilot {
-            if !self.armed {
-                return MavResult::MAV_RESULT_DENIED;
-            }
-            let on_ground = self.pos.z < 0.5;
-            let takeoff_first = self
-                .mission()
-                .get(usize::from(start))
-                .is_some_and(|it| it.command == items::CMD_NAV_TAKEOFF);
-            if on_ground && !takeoff_first {
-                self.status_text("Auto: Missing Takeoff Cmd");
-                return MavResult::MAV_RESULT_DENIED;
-            }
+        let from = self.resume_seq.filter(|&s| s >= 1 && s < n).unwrap_or(1);
+        if self.on_ground() && !self.takeoff_first(from) {
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                "Auto: Missing Takeoff Cmd",
+            );
+            return MavResult::MAV_RESULT_DENIED;
         }
-        self.mode = MODE_AUTO;
-        self.set_current(start);
+        self.mode = Mode::Mission;
+        self.set_current(from);
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// ArduPilot's `starts_with_takeoff_cmd`: the first navigation command from `from`, NAV_DELAY
+    /// and DO commands skipped, is a takeoff.
+    fn takeoff_first(&self, from: u16) -> bool {
+        self.mission()
+            .iter()
+            .skip(usize::from(from))
+            .find(|it| it.command <= MAV_CMD_NAV_LAST && it.command != items::CMD_NAV_DELAY)
+            .is_some_and(|it| it.command == items::CMD_NAV_TAKEOFF)
+    }
+
+    /// PX4's mission mode (MISSION_START or DO_SET_MODE AUTO/MISSION) at `seq`.
+    fn px4_mission_mode(&mut self, seq: u16) -> MavResult {
+        if !self.mission_valid || usize::from(seq) >= self.mission().len() {
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                "Mission start denied! No valid mission",
+            );
+            return MavResult::MAV_RESULT_DENIED;
+        }
+        self.mode = Mode::Mission;
+        self.set_current(seq);
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// The common dialect's MISSION_START: at `first` (0 = the first item).
+    fn generic_start(&mut self, first: u16) -> MavResult {
+        if usize::from(first) >= self.mission().len() {
+            return MavResult::MAV_RESULT_DENIED;
+        }
+        self.mode = Mode::Mission;
+        self.set_current(first);
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// DO_SET_MISSION_CURRENT or MISSION_SET_CURRENT: in a flying mission a jump; otherwise the
+    /// item the next start begins at.
+    fn set_current_by_request(&mut self, seq: u16) -> MavResult {
+        if usize::from(seq) >= self.mission().len() {
+            return MavResult::MAV_RESULT_DENIED;
+        }
+        self.set_current(seq);
         MavResult::MAV_RESULT_ACCEPTED
     }
 
     fn set_current(&mut self, seq: u16) {
         self.current_seq = seq;
-        if self.mode == MODE_AUTO && usize::from(seq) < self.mission().len() {
+        self.resume_seq = Some(seq);
+        if self.flavour() == Flavour::Px4 {
+            self.server
+                .report_current(Some((MissionKind::Mission, seq)));
+        }
+        if self.mode == Mode::Mission && usize::from(seq) < self.mission().len() {
             self.activity = Activity::Mission {
                 seq,
                 hold_until: None,
@@ -374,18 +594,30 @@ impl SimVehicle {
         self.queue.push_back(self.mission_current());
     }
 
-    fn status_text(&mut self, text: &str) {
-        let mut bytes = [0u8; 50];
-        for (b, c) in bytes.iter_mut().zip(text.bytes()) {
-            *b = c;
+    /// A STATUSTEXT; a text longer than one message goes out in chunks of one id (MAVLink 2).
+    fn status_text(&mut self, severity: MavSeverity, text: &str) {
+        const CHUNK: usize = 50;
+        let bytes = text.as_bytes();
+        let chunked = bytes.len() > CHUNK;
+        if chunked {
+            self.status_id = self.status_id.wrapping_add(1).max(1);
         }
-        self.queue
-            .push_back(Msg::STATUSTEXT(dialect::STATUSTEXT_DATA {
-                severity: dialect::MavSeverity::MAV_SEVERITY_WARNING,
-                text: bytes.into(),
-                id: 0,
-                chunk_seq: 0,
-            }));
+        // A text of exactly n * 50 bytes ends with an empty chunk, so the end is seen.
+        let chunks = bytes.len() / CHUNK + usize::from(chunked);
+        for k in 0..chunks.max(1) {
+            let part = bytes.get(k * CHUNK..).unwrap_or(&[]);
+            let mut buf = [0u8; CHUNK];
+            for (b, c) in buf.iter_mut().zip(part) {
+                *b = *c;
+            }
+            self.queue
+                .push_back(Msg::STATUSTEXT(dialect::STATUSTEXT_DATA {
+                    severity,
+                    text: buf.into(),
+                    id: if chunked { self.status_id } else { 0 },
+                    chunk_seq: k as u8,
+                }));
+        }
     }
 
     /// Advances the simulation to `now` in bounded steps.
@@ -399,9 +631,9 @@ impl SimVehicle {
             let dt = remaining.min(MAX_STEP_S);
             remaining -= dt;
             self.sim_time += dt;
-            self.step(dt);
+            self.step(dt, now);
         }
-        if self.cfg.ardupilot && self.gps_ready() {
+        if self.flavour() == Flavour::ArduPilot && self.gps_ready() {
             let home = self.cfg.home;
             self.server.set_home(
                 deg_to_e7(home.lat_deg),
@@ -411,7 +643,7 @@ impl SimVehicle {
         }
     }
 
-    fn step(&mut self, dt: f64) {
+    fn step(&mut self, dt: f64, now: Instant) {
         self.vel = Vector3::zeros();
         match self.activity {
             Activity::Idle => {}
@@ -432,11 +664,32 @@ impl SimVehicle {
                     self.armed = false;
                 }
             }
-            Activity::Mission { seq, hold_until } => self.step_mission(seq, hold_until, dt),
+            Activity::Mission { seq, hold_until } => self.step_mission(seq, hold_until, dt, now),
+        }
+        self.auto_disarm();
+    }
+
+    /// PX4 disarms a vehicle that was armed and never took off.
+    fn auto_disarm(&mut self) {
+        let Some(at) = self.armed_on_ground_at else {
+            return;
+        };
+        if !self.on_ground() {
+            self.armed_on_ground_at = None;
+        } else if self.flavour() == Flavour::Px4
+            && self.sim_time - at >= flavour::PX4_PREFLIGHT_DISARM.as_secs_f64()
+        {
+            self.armed = false;
+            self.armed_on_ground_at = None;
+            self.activity = Activity::Idle;
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_INFO,
+                "Disarmed by auto preflight disarming",
+            );
         }
     }
 
-    fn step_mission(&mut self, seq: u16, hold_until: Option<f64>, dt: f64) {
+    fn step_mission(&mut self, seq: u16, hold_until: Option<f64>, dt: f64, now: Instant) {
         if !self.armed {
             self.activity = Activity::Idle;
             return;
@@ -467,49 +720,55 @@ impl SimVehicle {
                 }
             }
             items::CMD_NAV_RETURN_TO_LAUNCH => {
-                self.mark_reached(seq);
-                self.mode = MODE_RTL;
+                self.mark_reached(seq, now);
+                self.mode = Mode::Rtl;
                 self.activity = Activity::ReturnHome;
                 return;
             }
             items::CMD_NAV_LAND => {
-                self.mark_reached(seq);
-                self.mode = MODE_LAND;
+                self.mark_reached(seq, now);
+                self.mode = Mode::Land;
                 self.activity = Activity::Landing;
                 return;
             }
             items::CMD_NAV_LOITER_UNLIM => {
                 if self.fly_towards(target, dt) {
-                    self.mark_reached(seq);
-                    self.mode = MODE_LOITER;
+                    self.mark_reached(seq, now);
+                    self.mode = Mode::Hold;
                     self.activity = Activity::Idle;
                 }
                 return;
             }
-            // Non-navigation items (DO_*) complete at once.
+            items::CMD_DO_CHANGE_SPEED => {
+                self.change_speed(item.param2);
+                true
+            }
+            // Other non-navigation items (DO_*) complete at once.
             _ => true,
         };
         if done {
-            self.mark_reached(seq);
+            self.mark_reached(seq, now);
             let next = seq + 1;
-            self.current_seq = next;
-            self.queue.push_back(self.mission_current());
-            self.activity = if usize::from(next) < self.mission().len() {
-                Activity::Mission {
-                    seq: next,
-                    hold_until: None,
-                }
+            if usize::from(next) < self.mission().len() {
+                self.set_current(next);
             } else {
-                Activity::Idle
-            };
+                // Complete: the next start begins afresh.
+                self.current_seq = next;
+                self.resume_seq = None;
+                self.activity = Activity::Idle;
+                self.queue.push_back(self.mission_current());
+            }
         }
     }
 
-    fn mark_reached(&mut self, seq: u16) {
+    fn mark_reached(&mut self, seq: u16, now: Instant) {
         self.reached.push(seq);
         self.queue.push_back(Msg::MISSION_ITEM_REACHED(
             dialect::MISSION_ITEM_REACHED_DATA { seq },
         ));
+        if self.flavour() == Flavour::Px4 {
+            self.last_reached = Some((seq, now + ONE_HZ));
+        }
     }
 
     /// Where an item is, in our frame; items without a position (0, 0) stay where we are.
@@ -531,12 +790,12 @@ impl SimVehicle {
     fn fly_towards(&mut self, target: Vector3<f64>, dt: f64) -> bool {
         let d = target - self.pos;
         let dist = d.norm();
-        let step = self.cfg.speed_m_s * dt;
+        let step = self.cruise_m_s * dt;
         if dist <= step {
             self.pos = target;
         } else {
             self.pos += d * (step / dist);
-            self.vel = d * (self.cfg.speed_m_s / dist);
+            self.vel = d * (self.cruise_m_s / dist);
         }
         (target - self.pos).norm() <= self.cfg.acceptance_radius_m
     }
@@ -547,13 +806,9 @@ impl SimVehicle {
             base |= dialect::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
         }
         Msg::HEARTBEAT(dialect::HEARTBEAT_DATA {
-            custom_mode: self.mode,
+            custom_mode: self.mode(),
             mavtype: dialect::MavType::MAV_TYPE_QUADROTOR,
-            autopilot: if self.cfg.ardupilot {
-                dialect::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA
-            } else {
-                dialect::MavAutopilot::MAV_AUTOPILOT_GENERIC
-            },
+            autopilot: self.flavour().autopilot(),
             base_mode: base,
             system_status: if self.armed {
                 dialect::MavState::MAV_STATE_ACTIVE
@@ -607,7 +862,7 @@ impl SimVehicle {
             seq: self.current_seq,
             total,
             mission_state: state,
-            mission_mode: u8::from(self.mode == MODE_AUTO),
+            mission_mode: u8::from(self.mode == Mode::Mission),
             mission_id: 0,
             fence_id: 0,
             rally_points_id: 0,
@@ -625,314 +880,14 @@ impl SimVehicle {
     }
 }
 
+/// MAV_CMD_NAV_LAST: commands up to this id are navigation commands (ArduPilot's `is_nav_cmd`).
+const MAV_CMD_NAV_LAST: u16 = 95;
+
 fn real(sim: Duration, speedup: f64) -> Duration {
     Duration::from_secs_f64(sim.as_secs_f64() / speedup.max(1e-9))
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::mavlink::items::{CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT};
-    use crate::mavlink::transfer::{Transfer, Upload};
-
-    const GCS: Endpoint = Endpoint::new(245, 190);
-    const HOME: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
-
-    fn command(cmd: MavCmd, p1: f32, p2: f32, p7: f32, sys: u8) -> Msg {
-        Msg::COMMAND_LONG(dialect::COMMAND_LONG_DATA {
-            param1: p1,
-            param2: p2,
-            param3: 0.0,
-            param4: 0.0,
-            param5: 0.0,
-            param6: 0.0,
-            param7: p7,
-            command: cmd,
-            target_system: sys,
-            target_component: 1,
-            confirmation: 0,
-        })
-    }
-
-    /// Delivers everything between the vehicle and a transfer engine at `now`.
-    fn exchange(v: &mut SimVehicle, t: &mut impl Transfer, now: Instant) {
-        for _ in 0..1000 {
-            let mut moved = false;
-            while let Some(m) = t.poll_transmit() {
-                v.handle_message(GCS, &m, now);
-                moved = true;
-            }
-            while let Some(m) = v.poll_transmit() {
-                t.handle_message(v.me, &m, now);
-                moved = true;
-            }
-            if !moved {
-                return;
-            }
-        }
-    }
-
-    fn acks(v: &mut SimVehicle) -> Vec<(MavCmd, MavResult)> {
-        std::iter::from_fn(|| v.poll_transmit())
-            .filter_map(|m| match m {
-                Msg::COMMAND_ACK(a) => Some((a.command, a.result)),
-                _ => None,
-            })
-            .collect()
-    }
-
-    fn mission(frame: &LocalFrame, home_slot: bool) -> Vec<MissionItem> {
-        let at = |e: f64, n: f64| {
-            let g = frame.to_geodetic(Vector3::new(e, n, 0.0));
-            (deg_to_e7(g.lat_deg), deg_to_e7(g.lon_deg))
-        };
-        let mut items = Vec::new();
-        if home_slot {
-            items.push(MissionItem::global(0, CMD_NAV_WAYPOINT, 0, 0, 0.0));
-        }
-        items.push(MissionItem::global(
-            items.len() as u16,
-            CMD_NAV_TAKEOFF,
-            0,
-            0,
-            20.0,
-        ));
-        let (a, b) = at(100.0, 0.0);
-        items.push(MissionItem::global(
-            items.len() as u16,
-            CMD_NAV_WAYPOINT,
-            a,
-            b,
-            20.0,
-        ));
-        let (a, b) = at(100.0, 100.0);
-        items.push(MissionItem::global(
-            items.len() as u16,
-            CMD_NAV_WAYPOINT,
-            a,
-            b,
-            20.0,
-        ));
-        items.push(MissionItem::global(
-            items.len() as u16,
-            CMD_NAV_RETURN_TO_LAUNCH,
-            0,
-            0,
-            0.0,
-        ));
-        items
-    }
-
-    /// Runs the vehicle for `secs` of real time in 20 ms steps.
-    fn fly(v: &mut SimVehicle, now: &mut Instant, secs: f64) -> Vec<Msg> {
-        let mut out = Vec::new();
-        let end = *now + Duration::from_secs_f64(secs);
-        while *now < end {
-            *now += Duration::from_millis(20);
-            v.handle_timeout(*now);
-            out.extend(std::iter::from_fn(|| v.poll_transmit()));
-        }
-        out
-    }
-
-    #[test]
-    fn flies_an_uploaded_mission_and_reports_every_item() {
-        let t0 = Instant::now();
-        let mut cfg = SimConfig::new(5, HOME);
-        cfg.speedup = 10.0;
-        let mut v = SimVehicle::new(cfg, t0);
-        let frame = LocalFrame::new(HOME);
-        let mut up = Upload::new(
-            GCS,
-            v.me,
-            MissionKind::Mission,
-            mission(&frame, false),
-            RetryConfig::GROUND_STATION,
-            t0,
-        );
-        exchange(&mut v, &mut up, t0);
-        assert!(matches!(up.outcome(), Some(Ok(_))));
-        for (cmd, p1, p2) in [
-            (MavCmd::MAV_CMD_DO_SET_MODE, 1.0, MODE_GUIDED as f32),
-            (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0),
-            (MavCmd::MAV_CMD_MISSION_START, 0.0, 0.0),
-        ] {
-            v.handle_message(GCS, &command(cmd, p1, p2, 0.0, 5), t0);
-            assert_eq!(acks(&mut v), vec![(cmd, MavResult::MAV_RESULT_ACCEPTED)]);
-        }
-        let mut now = t0;
-        // About 20 + 100 + 100 + 141 + 20 m at 10 m/s, 10x faster: under 5 s of real time.
-        let out = fly(&mut v, &mut now, 6.0);
-        assert_eq!(v.reached(), &[0, 1, 2, 3]);
-        let reached: Vec<u16> = out
-            .iter()
-            .filter_map(|m| match m {
-                Msg::MISSION_ITEM_REACHED(r) => Some(r.seq),
-                _ => None,
-            })
-            .collect();
-        assert_eq!(reached, vec![0, 1, 2, 3]);
-        assert!(
-            v.position_enu().norm() < 1.5,
-            "landed at home: {:?}",
-            v.position_enu()
-        );
-        assert!(!v.is_armed(), "disarmed after landing");
-        let positions = out
-            .iter()
-            .filter(|m| matches!(m, Msg::GLOBAL_POSITION_INT(_)))
-            .count();
-        assert!(positions >= 25, "5 Hz position stream: {positions} in 6 s");
-        assert!(
-            out.iter()
-                .filter(|m| matches!(m, Msg::HEARTBEAT(_)))
-                .count()
-                >= 5
-        );
-    }
-
-    #[test]
-    fn ardupilot_flavour_needs_asking_refuses_early_and_needs_a_takeoff_item() {
-        let t0 = Instant::now();
-        let mut cfg = SimConfig::new(6, HOME);
-        cfg.ardupilot = true;
-        let mut v = SimVehicle::new(cfg, t0);
-        let mut now = t0;
-        let out = fly(&mut v, &mut now, 0.5);
-        assert!(
-            !out.iter().any(|m| matches!(m, Msg::GLOBAL_POSITION_INT(_))),
-            "no stream until asked"
-        );
-        v.handle_message(
-            GCS,
-            &command(
-                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                33.0,
-                200_000.0,
-                0.0,
-                6,
-            ),
-            now,
-        );
-        assert_eq!(
-            acks(&mut v),
-            vec![(
-                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                MavResult::MAV_RESULT_ACCEPTED
-            )]
-        );
-        let out = fly(&mut v, &mut now, 0.5);
-        let zero = out
-            .iter()
-            .filter(|m| matches!(m, Msg::GLOBAL_POSITION_INT(p) if p.lat == 0 && p.lon == 0))
-            .count();
-        assert!(zero >= 2, "zero position before the GPS is ready");
-        // Upload at 1 s after boot is refused with NO_SPACE; arming is refused too.
-        let frame = LocalFrame::new(HOME);
-        let mut up = Upload::new(
-            GCS,
-            v.me,
-            MissionKind::Mission,
-            mission(&frame, true),
-            RetryConfig::GROUND_STATION,
-            t0 + Duration::from_millis(900),
-        );
-        exchange(&mut v, &mut up, t0 + Duration::from_millis(900));
-        assert_eq!(up.outcome().unwrap().clone().unwrap_err().denial(), Some(4));
-        v.handle_message(
-            GCS,
-            &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0, 0.0, 6),
-            now,
-        );
-        assert_eq!(
-            acks(&mut v),
-            vec![(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-            )]
-        );
-        let out = fly(&mut v, &mut now, 3.0);
-        assert!(
-            out.iter()
-                .any(|m| matches!(m, Msg::GLOBAL_POSITION_INT(p) if p.lat != 0)),
-            "GPS ready later"
-        );
-        // A mission without a takeoff item does not start from the ground.
-        let mut no_takeoff = mission(&frame, true);
-        no_takeoff.remove(1);
-        for (i, it) in no_takeoff.iter_mut().enumerate() {
-            it.seq = i as u16;
-        }
-        let mut up = Upload::new(
-            GCS,
-            v.me,
-            MissionKind::Mission,
-            no_takeoff,
-            RetryConfig::GROUND_STATION,
-            now,
-        );
-        exchange(&mut v, &mut up, now);
-        assert!(matches!(up.outcome(), Some(Ok(_))));
-        v.handle_message(
-            GCS,
-            &command(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, MODE_GUIDED as f32, 0.0, 6),
-            now,
-        );
-        v.handle_message(
-            GCS,
-            &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0, 0.0, 6),
-            now,
-        );
-        v.handle_message(
-            GCS,
-            &command(MavCmd::MAV_CMD_MISSION_START, 0.0, 0.0, 0.0, 6),
-            now,
-        );
-        let results: Vec<MavResult> = acks(&mut v).into_iter().map(|(_, r)| r).collect();
-        assert_eq!(
-            results,
-            vec![
-                MavResult::MAV_RESULT_ACCEPTED,
-                MavResult::MAV_RESULT_ACCEPTED,
-                MavResult::MAV_RESULT_DENIED
-            ]
-        );
-        // With the takeoff item it starts at seq 1 (seq 0 is home).
-        let mut up = Upload::new(
-            GCS,
-            v.me,
-            MissionKind::Mission,
-            mission(&frame, true),
-            RetryConfig::GROUND_STATION,
-            now,
-        );
-        exchange(&mut v, &mut up, now);
-        v.handle_message(
-            GCS,
-            &command(MavCmd::MAV_CMD_MISSION_START, 0.0, 0.0, 0.0, 6),
-            now,
-        );
-        assert_eq!(
-            acks(&mut v),
-            vec![(
-                MavCmd::MAV_CMD_MISSION_START,
-                MavResult::MAV_RESULT_ACCEPTED
-            )]
-        );
-        fly(&mut v, &mut now, 2.0);
-        assert_eq!(v.reached().first(), Some(&1));
-    }
-
-    #[test]
-    fn commands_for_another_system_are_ignored() {
-        let t0 = Instant::now();
-        let mut v = SimVehicle::new(SimConfig::new(7, HOME), t0);
-        v.handle_message(
-            GCS,
-            &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0, 0.0, 8),
-            t0,
-        );
-        assert!(acks(&mut v).is_empty());
-        assert!(!v.is_armed());
-    }
-}
+mod flavour_tests;
+#[cfg(test)]
+mod tests;

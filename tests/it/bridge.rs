@@ -5,11 +5,11 @@ use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use mavfleet::bridge::events::{Event, EventKind};
+use mavfleet::bridge::events::{Event, EventKind, Trigger};
 use mavfleet::bridge::run::run;
 use mavfleet::geodesy::{LatLonAlt, LocalFrame};
 use mavfleet::io::scenario_file::parse_document;
-use mavfleet::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
+use mavfleet::sim::{spawn_udp, Flavour, SimConfig, SimControl, SimLink, SimSnapshot};
 use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
 
@@ -56,8 +56,8 @@ struct Sims {
     states: Vec<Arc<Mutex<Option<SimSnapshot>>>>,
 }
 
-fn start_sims(addr: std::net::SocketAddr, n: usize, ardupilot: bool, speedup: f64) -> Sims {
-    start_sims_with(addr, n, speedup, 0.0, |_, cfg| cfg.ardupilot = ardupilot)
+fn start_sims(addr: std::net::SocketAddr, n: usize, flavour: Flavour, speedup: f64) -> Sims {
+    start_sims_with(addr, n, speedup, 0.0, |_, cfg| cfg.flavour = flavour)
 }
 
 fn start_sims_with(
@@ -200,7 +200,7 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         std::path::Path::new("fleet.toml"),
     )
     .unwrap();
-    for ardupilot in [false, true] {
+    for flavour in [Flavour::Generic, Flavour::ArduPilot, Flavour::Px4] {
         let (ready_tx, ready_rx) = oneshot::channel();
         let log: Arc<Mutex<Vec<Event>>> = Arc::default();
         let sink = log.clone();
@@ -212,18 +212,14 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
             Some(ready_tx),
         ));
         let addr = ready_rx.await.unwrap()[0];
-        let sims = start_sims(addr, 3, ardupilot, 20.0);
+        let sims = start_sims(addr, 3, flavour, 20.0);
         let summary = tokio::time::timeout(Duration::from_secs(90), bridge)
             .await
             .expect("the bridge finishes")
             .unwrap()
             .unwrap();
         let events = log.lock().unwrap().clone();
-        assert!(
-            summary.all_visited,
-            "ardupilot={ardupilot}: {:?}",
-            names(&events)
-        );
+        assert!(summary.all_visited, "{flavour:?}: {:?}", names(&events));
         let mut visited: Vec<String> = summary.visited.iter().map(|(t, _, _)| t.clone()).collect();
         visited.sort();
         assert_eq!(
@@ -275,7 +271,7 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
                 }
             }
         }
-        assert_eq!(target_hits, vec![1; targets.len()], "ardupilot={ardupilot}");
+        assert_eq!(target_hits, vec![1; targets.len()], "{flavour:?}");
         let _ = sims.stop.send(true);
     }
 }
@@ -287,7 +283,7 @@ async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
         .collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, false, 10.0);
+    let sims = start_sims(addr, 3, Flavour::Generic, 10.0);
     // Silence vehicle 2 once all three missions have started (mid-mission: the targets are 350 m away).
     wait_for(&mut running.names, "mission_started", 3).await;
     sims.controls[1].silent.store(true, Ordering::Relaxed);
@@ -429,7 +425,7 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 40.0 * k as f64)).collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, false, 5.0);
+    let sims = start_sims(addr, 3, Flavour::Generic, 5.0);
     wait_for(&mut running.names, "mission_started", 3).await;
     // A wall across every straight path to the targets.
     let wall = [
@@ -511,7 +507,10 @@ async fn a_vehicle_that_never_appears_is_reported_and_the_others_fly_its_share()
     let targets = [(120.0, 0.0), (140.0, 60.0), (100.0, 120.0), (160.0, -40.0)];
     let text =
         fleet_file(3, &targets, "").replace("startup_timeout_s = 10.0", "startup_timeout_s = 1.0");
-    let (summary, events, sims) = fly(text, |addr| Some(start_sims(addr, 2, false, 20.0))).await;
+    let (summary, events, sims) = fly(text, |addr| {
+        Some(start_sims(addr, 2, Flavour::Generic, 20.0))
+    })
+    .await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert!(events
         .iter()
@@ -537,7 +536,7 @@ async fn a_vehicle_that_refuses_every_upload_is_given_up_and_its_targets_realloc
         Some(start_sims_with(addr, 3, 20.0, 0.0, |v, cfg| {
             if v == 1 {
                 // uav2 answers every MISSION_COUNT with NO_SPACE, forever.
-                cfg.ardupilot = true;
+                cfg.flavour = Flavour::ArduPilot;
                 cfg.uploads_refused_for = Duration::from_secs(1_000_000);
             }
         }))
@@ -554,7 +553,7 @@ async fn a_vehicle_that_refuses_every_upload_is_given_up_and_its_targets_realloc
         matches!(failures[2], EventKind::UploadFailed { final_attempt: true, reason, .. } if reason.contains("NO_SPACE"))
     );
     assert!(events.iter().any(
-        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "gave_up:uav2")
+        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if *trigger == Trigger::GaveUp("uav2".into()))
     ));
     assert!(summary.visited.iter().all(|(_, v, _)| v != "uav2"));
     let _ = sims.map(|s| s.stop.send(true));
@@ -641,7 +640,7 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 60.0 * k as f64)).collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, true, 5.0);
+    let sims = start_sims(addr, 3, Flavour::ArduPilot, 5.0);
     wait_for(&mut running.names, "mission_started", 3).await;
     let frame = LocalFrame::new(ORIGIN);
     let corner = |e: f64, n: f64| {
@@ -680,7 +679,7 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert!(events.iter().any(
-        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "fence_received")
+        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if *trigger == Trigger::FenceReceived)
     ));
     let zone = mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap();
     assert_missions_avoid(&sims, zone, "the zone uploaded by pymavlink");
@@ -712,7 +711,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (400.0, 60.0 * k as f64)).collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, false, 4.0);
+    let sims = start_sims(addr, 3, Flavour::Generic, 4.0);
     wait_for(&mut running.names, "mission_started", 3).await;
     sims.controls[1].silent.store(true, Ordering::Relaxed);
     wait_for(&mut running.names, "vehicle_lost", 1).await;
@@ -743,7 +742,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
         .find_map(|e| match &e.kind {
             EventKind::Plan {
                 trigger, vehicles, ..
-            } if trigger == "targets_received" => Some(vehicles.clone()),
+            } if *trigger == Trigger::TargetsReceived => Some(vehicles.clone()),
             _ => None,
         })
         .expect("a replan for the new target");
@@ -758,7 +757,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
 async fn a_vehicle_without_targets_gets_only_its_finish_and_stays_on_the_ground() {
     // One target right next to uav1's home: uav2 has nothing to do.
     let (summary, events, sims) = fly(fleet_file(2, &[(-40.0, 0.0)], ""), |addr| {
-        Some(start_sims(addr, 2, false, 10.0))
+        Some(start_sims(addr, 2, Flavour::Generic, 10.0))
     })
     .await;
     assert!(summary.all_visited, "{:?}", names(&events));
@@ -800,7 +799,7 @@ async fn timing_constraints_make_vehicles_wait_for_real_and_are_replanned_after_
         .replace("alpha = 0.1\n", "alpha = 0.1\nn_max = 1\n");
     for lose_uav2 in [false, true] {
         let mut running = start_bridge(&text).await;
-        let sims = start_sims(running.addr, 2, true, 20.0);
+        let sims = start_sims(running.addr, 2, Flavour::ArduPilot, 20.0);
         if lose_uav2 {
             // uav2 goes silent while it waits: uav1 must take t2, still 40 s after t1.
             wait_for(&mut running.names, "target_reached", 1).await;
@@ -851,7 +850,7 @@ async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again(
     // replans at once instead of waiting for another trigger.
     let targets = [(400.0, 0.0), (400.0, 60.0)];
     let mut running = start_bridge(&fleet_file(2, &targets, "")).await;
-    let sims = start_sims(running.addr, 2, false, 4.0);
+    let sims = start_sims(running.addr, 2, Flavour::Generic, 4.0);
     wait_for(&mut running.names, "mission_started", 2).await;
     for c in &sims.controls {
         c.silent.store(true, Ordering::Relaxed);
@@ -872,7 +871,7 @@ async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again(
     assert!(
         events.iter().any(|e| matches!(
             &e.kind,
-            EventKind::Replan { trigger, .. } if trigger.starts_with("vehicle_returned:")
+            EventKind::Replan { trigger, .. } if matches!(trigger, Trigger::VehicleReturned(_))
         )),
         "{:?}",
         names(&events)
@@ -906,7 +905,7 @@ async fn crossing_vehicles_fly_on_different_altitude_layers() {
             "pos = [100.0, 0.0]\ntype = \"south\"\n",
         );
     let running = start_bridge(&text).await;
-    let sims = start_sims(running.addr, 2, true, 10.0);
+    let sims = start_sims(running.addr, 2, Flavour::ArduPilot, 10.0);
     let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert_eq!(visit_time(&summary, "t1").0, "uav1");

@@ -52,7 +52,9 @@ pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> F
     let mut controls = Vec::new();
     for &sys in systems {
         let mut cfg = SimConfig::new(sys, HOME);
-        cfg.ardupilot = ardupilot;
+        if ardupilot {
+            cfg.flavour = mavfleet::sim::Flavour::ArduPilot;
+        }
         cfg.speedup = 20.0;
         let control = Arc::new(SimControl::default());
         controls.push(control.clone());

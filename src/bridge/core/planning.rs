@@ -1,0 +1,426 @@
+//! From the live fleet to a planning problem and back: the ready vehicles at their reported
+//! positions, the unvisited targets, the zones and what is left of the timing constraints
+//! become a `Scenario` in the local frame; the plan becomes one mission per vehicle (with the
+//! waits re-timed in the whole seconds an autopilot stores), and the uploads begin.
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+
+use super::pipeline::Pending;
+use super::{Bridge, MIN_CLEARANCE_M};
+use crate::bridge::events::{EventKind, Trigger};
+use crate::bridge::mission::{self, MissionSpec};
+use crate::geodesy::{LatLonAlt, LocalFrame};
+use crate::geometry::{Point, PointClass, Polygon};
+use crate::io::scenario_file::Coordinates;
+use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
+use crate::mavlink::MissionKind;
+use crate::plan::{self, timing, Column, CostMethod, Method, Plan, PlanOptions};
+use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
+
+/// A plan's problem: the scenario and which fleet vehicle and target each entry is.
+struct Problem {
+    scenario: Scenario,
+    /// Fleet vehicle index of each scenario vehicle.
+    vehicles: Vec<usize>,
+    /// Target index of each scenario waypoint.
+    targets: Vec<usize>,
+    frame: LocalFrame,
+}
+
+/// What each vehicle flies of a plan: its start delay, its waits (whole seconds), its layer.
+struct Flown {
+    start_delay: f64,
+    waits: Vec<f64>,
+    layer: f64,
+}
+
+impl Bridge {
+    /// Plans once every configured vehicle is ready (heard, with a position).
+    pub(super) fn maybe_plan(&mut self, now: Instant) {
+        if !self.planned && self.vehicles.iter().all(|v| v.ready()) {
+            self.plan_now(Trigger::Startup, now);
+        }
+    }
+
+    /// Plans the unvisited targets among the ready vehicles and starts their uploads.
+    pub(super) fn plan_now(&mut self, trigger: Trigger, now: Instant) {
+        self.planned = true;
+        let t0 = std::time::Instant::now();
+        let problem = match self.problem(now) {
+            Ok(p) => p,
+            Err(reason) => {
+                self.emit(now, EventKind::PlanFailed { trigger, reason });
+                return;
+            }
+        };
+        let options = PlanOptions {
+            method: Method::Milp,
+            costs: CostMethod::Dp,
+        };
+        let p = match plan::plan(&problem.scenario, &options) {
+            Ok(p) => p,
+            Err(e) => {
+                let reason = e.to_string();
+                self.emit(now, EventKind::PlanFailed { trigger, reason });
+                return;
+            }
+        };
+        let summary = self.assign(&problem, &p, now);
+        let latency_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.emit(
+            now,
+            EventKind::Plan {
+                trigger: trigger.clone(),
+                vehicles: summary,
+                mission_time: p.mission_time,
+                objective: p.objective,
+                solve_ms: p.stats.total_ms,
+                latency_ms,
+            },
+        );
+        if trigger != Trigger::Startup {
+            self.emit(
+                now,
+                EventKind::Replan {
+                    trigger,
+                    latency_ms,
+                },
+            );
+        }
+    }
+
+    /// The planning problem of the live fleet, or why there is none. Targets a new fence put
+    /// inside a zone, and vehicles it encloses, are reported and left out.
+    fn problem(&mut self, now: Instant) -> Result<Problem, String> {
+        if self.frame.is_none() {
+            self.frame = self
+                .vehicles
+                .iter()
+                .find_map(|v| v.position)
+                .map(|p| LocalFrame::new(LatLonAlt::new(p.lat_deg, p.lon_deg, 0.0)));
+        }
+        let frame = self.frame.ok_or("no vehicle reported a position")?;
+        let coords = self.doc.coordinates;
+        self.fence = zones_as_fence(coords, &frame, &self.zones);
+        let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
+        let vehicles: Vec<usize> = (0..self.vehicles.len())
+            .filter(|&i| self.vehicles[i].ready())
+            .collect();
+        let targets: Vec<usize> = (0..self.targets.len())
+            .filter(|&t| self.targets[t].visited.is_none())
+            .collect();
+        let mut planner = self.doc.planner.clone();
+        planner.margin = planner.margin.max(MIN_CLEARANCE_M);
+        let scenario = Scenario {
+            planner,
+            vehicles: vehicles
+                .iter()
+                .map(|&i| {
+                    let fv = &self.doc.vehicles[i];
+                    let v = &self.vehicles[i];
+                    Vehicle {
+                        id: fv.id.clone(),
+                        start: v
+                            .position
+                            .map_or(Point::new(0.0, 0.0), |p| local(&frame, p)),
+                        speed: fv.speed,
+                        capabilities: fv.capabilities.clone(),
+                        dynamics: fv.dynamics,
+                        velocity: v.velocity,
+                    }
+                })
+                .collect(),
+            waypoints: targets
+                .iter()
+                .map(|&t| {
+                    let w = &self.targets[t].waypoint;
+                    Waypoint {
+                        id: w.id.clone(),
+                        pos: raw_to_local(w.pos),
+                        kind: w.kind.clone(),
+                    }
+                })
+                .collect(),
+            zones: self
+                .zones
+                .iter()
+                .map(|z| {
+                    let vs: Vec<Point> = z
+                        .polygon
+                        .vertices()
+                        .iter()
+                        .map(|&p| raw_to_local(p))
+                        .collect();
+                    Zone {
+                        id: z.id.clone(),
+                        polygon: Polygon::new(vs).unwrap_or_else(|_| z.polygon.clone()),
+                    }
+                })
+                .collect(),
+            timing: self.open_timing(&targets, now),
+        };
+        let mut problem = Problem {
+            scenario,
+            vehicles,
+            targets,
+            frame,
+        };
+        self.leave_out_blocked(&mut problem, now);
+        if problem.scenario.vehicles.is_empty() {
+            return Err("no live vehicle with a position".into());
+        }
+        Ok(problem)
+    }
+
+    /// Targets inside a zone (after a new fence) are reported and kept for a later plan, with
+    /// the timing constraints that name them; vehicles inside a zone cannot be planned for.
+    fn leave_out_blocked(&mut self, problem: &mut Problem, now: Instant) {
+        let obstacles = plan::obstacles(&problem.scenario);
+        let free = |p: Point| obstacles.classify(p) == PointClass::Free;
+        let s = &mut problem.scenario;
+        for k in (0..s.waypoints.len()).rev() {
+            if free(s.waypoints[k].pos) {
+                continue;
+            }
+            let w = s.waypoints.remove(k);
+            problem.targets.remove(k);
+            self.emit(
+                now,
+                EventKind::TargetBlocked {
+                    target: w.id,
+                    reason: "inside a no-fly zone or its margin".into(),
+                },
+            );
+        }
+        let planned_ids: Vec<String> = s.waypoints.iter().map(|w| w.id.clone()).collect();
+        s.timing.retain(|c| {
+            let named = |id: &String| planned_ids.contains(id);
+            named(&c.then)
+                && match &c.first {
+                    TimingFirst::Waypoint(id) => named(id),
+                    TimingFirst::At(_) => true,
+                }
+        });
+        for k in (0..s.vehicles.len()).rev() {
+            if free(s.vehicles[k].start) {
+                continue;
+            }
+            let v = s.vehicles.remove(k);
+            problem.vehicles.remove(k);
+            self.emit(
+                now,
+                EventKind::VehicleBlocked {
+                    vehicle: v.id,
+                    reason: "inside a no-fly zone or its margin".into(),
+                },
+            );
+        }
+    }
+
+    /// Builds every planned vehicle's mission from the plan and starts its upload; returns the
+    /// assignment summary (vehicle id, target ids) for the event log.
+    fn assign(&mut self, problem: &Problem, p: &Plan, now: Instant) -> Vec<(String, Vec<String>)> {
+        let s = &problem.scenario;
+        let flown = flown_schedule(s, p);
+        let mut summary = Vec::new();
+        for (k, &i) in problem.vehicles.iter().enumerate() {
+            let vp = &p.vehicles[k];
+            let start = s.vehicles[k].start;
+            let path = if vp.path.is_empty() {
+                vec![start]
+            } else {
+                vp.path.clone()
+            };
+            let targets: Vec<(usize, Point, f32)> = vp
+                .waypoints
+                .iter()
+                .zip(&flown[k].waits)
+                .map(|(&w, &wait)| (problem.targets[w], s.waypoints[w].pos, wait as f32))
+                .collect();
+            let v = &mut self.vehicles[i];
+            let home = *v.home.get_or_insert(start);
+            let last = *path.last().unwrap_or(&start);
+            let way_home = plan::shortest_path(s, last, home);
+            // A grounded vehicle without targets gets only its finish: no takeoff, no start.
+            let takeoff = !v.airborne && !vp.waypoints.is_empty();
+            let spec = MissionSpec {
+                altitude_m: (self.settings.altitude_m + flown[k].layer) as f32,
+                start_delay_s: flown[k].start_delay as f32,
+                on_finish: self.settings.on_finish,
+                home_slot: v.family.home_slot(),
+                takeoff,
+                // The speed the plan's times assume, for everything that flies.
+                speed_m_s: (takeoff || v.airborne).then_some(s.vehicles[k].speed as f32),
+            };
+            let built = mission::build(&problem.frame, &path, &targets, way_home.as_deref(), spec);
+            summary.push((
+                v.id.clone(),
+                vp.waypoints
+                    .iter()
+                    .map(|&w| s.waypoints[w].id.clone())
+                    .collect(),
+            ));
+            v.assigned = targets.iter().map(|(t, _, _)| *t).collect();
+            v.mission = Some(built);
+            v.attempts = 0;
+            v.in_plans = true;
+            self.begin(i, Pending::Upload(MissionKind::Mission), now);
+        }
+        summary
+    }
+
+    /// The document's timing constraints for a plan of the `open` targets made at `now`, whose
+    /// time 0 is `now`: a constraint whose later end was visited is met and dropped; one whose
+    /// earlier end was visited becomes "not before that visit + gap" (a fixed time, negative
+    /// once it lies in the past); one naming a target that is not open (blocked by a fence) is
+    /// left out with that target. Visit times are the bridge's clock (wall time): against a
+    /// simulator running faster than real time the fixed times are conservative.
+    fn open_timing(&self, open: &[usize], now: Instant) -> Vec<TimingConstraint> {
+        let elapsed = (now - self.started).as_secs_f64();
+        let find = |id: &str| self.targets.iter().position(|t| t.waypoint.id == id);
+        let is_open = |t: usize| open.contains(&t);
+        self.doc
+            .timing
+            .iter()
+            .filter_map(|c| {
+                let then = find(&c.then)?;
+                if !is_open(then) {
+                    return None;
+                }
+                let first = match &c.first {
+                    TimingFirst::Waypoint(id) => {
+                        let a = find(id)?;
+                        match &self.targets[a].visited {
+                            Some((_, at)) => TimingFirst::At(at - elapsed),
+                            None if is_open(a) => TimingFirst::Waypoint(id.clone()),
+                            None => return None,
+                        }
+                    }
+                    TimingFirst::At(t) => TimingFirst::At(t - elapsed),
+                };
+                Some(TimingConstraint { first, ..c.clone() })
+            })
+            .collect()
+    }
+}
+
+/// A geodetic position in the local frame (horizontal).
+fn local(frame: &LocalFrame, p: LatLonAlt) -> Point {
+    let e = frame.to_enu(LatLonAlt::new(p.lat_deg, p.lon_deg, frame.origin().alt_m));
+    Point::new(e.x, e.y)
+}
+
+/// Each vehicle's waits as it will fly them. The detailed stage's values when it ran, else the
+/// allocation's; with timing constraints the schedule is solved again with whole-second
+/// loiters (what NAV_LOITER_TIME stores: ArduPilot truncates a fraction away), keeping every
+/// start delay at least as long as planned (deconfliction's delays), so every constraint still
+/// holds as flown. Without such a schedule (a window whole seconds overshoot) the plan's waits
+/// are kept and the mission builder rounds each up.
+fn flown_schedule(s: &Scenario, p: &Plan) -> Vec<Flown> {
+    let planned: Vec<(Flown, &[f64], f64)> = p
+        .vehicles
+        .iter()
+        .enumerate()
+        .map(
+            |(k, vp)| match p.detail.as_ref().and_then(|d| d.vehicles[k].as_ref()) {
+                Some(d) => (
+                    Flown {
+                        start_delay: d.start_delay,
+                        waits: d.loiter.clone(),
+                        layer: d.altitude_offset,
+                    },
+                    d.arrivals.as_slice(),
+                    d.finish_time,
+                ),
+                None => (
+                    Flown {
+                        start_delay: vp.start_delay,
+                        waits: vp.loiter.clone(),
+                        layer: 0.0,
+                    },
+                    vp.arrivals.as_slice(),
+                    vp.finish_time,
+                ),
+            },
+        )
+        .collect();
+    let whole = |w: &f64| *w == mission::whole_seconds(*w as f32) as f64;
+    if planned.iter().all(|(f, _, _)| f.waits.iter().all(whole)) {
+        return planned.into_iter().map(|(f, _, _)| f).collect();
+    }
+    // Travel-only columns: the planned arrivals without the waits before them.
+    let columns: Vec<Column> = planned
+        .iter()
+        .zip(&p.vehicles)
+        .enumerate()
+        .map(|(k, ((f, arrivals, finish), vp))| {
+            let mut waited = f.start_delay;
+            let travel = arrivals
+                .iter()
+                .zip(&f.waits)
+                .map(|(a, w)| {
+                    let t = a - waited;
+                    waited += w;
+                    t
+                })
+                .collect();
+            Column {
+                vehicle: k,
+                waypoints: vp.waypoints.clone(),
+                arrivals: travel,
+                cost: if vp.waypoints.is_empty() {
+                    0.0
+                } else {
+                    finish - waited
+                },
+            }
+        })
+        .collect();
+    let min_start: Vec<f64> = planned.iter().map(|(f, _, _)| f.start_delay).collect();
+    let retimed = timing::rows(s).ok().and_then(|rows| {
+        timing::schedule_in_whole_seconds(&columns, &rows, s.planner.wait, &min_start)
+    });
+    planned
+        .into_iter()
+        .enumerate()
+        .map(|(k, (f, _, _))| match &retimed {
+            Some(r) => Flown {
+                start_delay: r.start_delay[k],
+                waits: r.loiter[k].clone(),
+                layer: f.layer,
+            },
+            None => f,
+        })
+        .collect()
+}
+
+/// The zones of a document as exclusion fence items (geodetic).
+pub fn zones_as_fence(coords: Coordinates, frame: &LocalFrame, zones: &[Zone]) -> Vec<MissionItem> {
+    let regions: Vec<FenceRegion> = zones
+        .iter()
+        .map(|z| FenceRegion::Polygon {
+            vertices: z
+                .polygon
+                .vertices()
+                .iter()
+                .map(|&p| {
+                    let (lat, lon) = match coords {
+                        Coordinates::Wgs84 => (p.y, p.x),
+                        Coordinates::Local => {
+                            let g = frame.to_geodetic(Vector3::new(p.x, p.y, 0.0));
+                            (g.lat_deg, g.lon_deg)
+                        }
+                    };
+                    (
+                        crate::geodesy::deg_to_e7(lat),
+                        crate::geodesy::deg_to_e7(lon),
+                    )
+                })
+                .collect(),
+            inclusion: false,
+        })
+        .collect();
+    fence_items(&regions)
+}
