@@ -14,6 +14,8 @@
 mod operator;
 mod pipeline;
 mod planning;
+#[cfg(test)]
+mod tests;
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};

@@ -219,6 +219,18 @@ impl SimVehicle {
         self.server.items(MissionKind::Fence)
     }
 
+    /// From now until `until` every upload is refused with NO_SPACE (a vehicle that stops
+    /// taking missions).
+    pub fn refuse_uploads_until(&mut self, until: Instant) {
+        self.server.refuse_uploads_until(until);
+    }
+
+    /// The stored plan of a kind, to corrupt it in tests of read-back checks.
+    #[cfg(test)]
+    pub(crate) fn stored_mut(&mut self, kind: MissionKind) -> Option<&mut Vec<MissionItem>> {
+        self.server.items_mut(kind)
+    }
+
     pub fn poll_transmit(&mut self) -> Option<Msg> {
         self.queue
             .pop_front()

@@ -1,0 +1,548 @@
+//! The bridge core driven with explicit instants against in-process simulated vehicles, no
+//! sockets: every message between the two is delivered by the harness, which can drop messages
+//! (seeded), silence a vehicle, boot one late, or hide its heartbeats for a while.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::Bridge;
+use crate::bridge::events::{Event, EventKind, Trigger};
+use crate::geodesy::{LatLonAlt, LocalFrame};
+use crate::io::scenario_file::parse_document;
+use crate::mavlink::items::{CMD_DO_CHANGE_SPEED, CMD_NAV_LOITER_TIME, CMD_NAV_TAKEOFF};
+use crate::mavlink::{MissionKind, Msg, COMP_AUTOPILOT};
+use crate::sim::{Flavour, SimConfig, SimVehicle};
+
+const ORIGIN: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
+/// The harness's time step.
+const STEP: Duration = Duration::from_millis(20);
+
+/// One simulated vehicle as the harness runs it.
+struct Slot {
+    cfg: SimConfig,
+    /// Booted (created) at this time.
+    boot_at: Instant,
+    sim: Option<SimVehicle>,
+    /// Neither sends nor hears anything while set.
+    silent: bool,
+    /// Its HEARTBEATs are lost until then (the rest goes through).
+    no_heartbeats_until: Option<Instant>,
+}
+
+struct Harness {
+    bridge: Bridge,
+    slots: Vec<Slot>,
+    now: Instant,
+    t0: Instant,
+    events: Vec<Event>,
+    loss: f64,
+    rng: ChaCha8Rng,
+    /// Runs on a vehicle after every message it is given (to corrupt what it stores).
+    tamper: Option<fn(usize, &mut SimVehicle)>,
+}
+
+/// A fleet file: `n` vehicles (uav1.. on system ids 1..) at 10 m/s, the targets (local
+/// metres), extra `[bridge]` lines.
+fn fleet(n: usize, targets: &[(f64, f64)], bridge_extra: &str, extra: &str) -> String {
+    let mut s = format!(
+        "coordinates = \"local\"\n[origin]\nlat = {}\nlon = {}\nalt = {}\n[bridge]\n\
+         links = [\"udpin:127.0.0.1:0\"]\nheartbeat_timeout_s = 3.0\naltitude_m = 20.0\n\
+         on_finish = \"loiter\"\nstep_timeout_s = 0.5\n{bridge_extra}\n[planner]\nalpha = 0.1\n\
+         trajectories = false\n",
+        ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m
+    );
+    for v in 1..=n {
+        s += &format!("[[vehicle]]\nid = \"uav{v}\"\nsystem_id = {v}\nspeed = 10.0\n");
+    }
+    for (k, (e, n)) in targets.iter().enumerate() {
+        s += &format!(
+            "[[waypoint]]\nid = \"t{}\"\npos = [{e:.1}, {n:.1}]\n",
+            k + 1
+        );
+    }
+    s + extra
+}
+
+/// Homes 40 m apart along the west edge of the area.
+fn home(v: usize) -> LatLonAlt {
+    let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(-50.0, 40.0 * v as f64, 0.0));
+    LatLonAlt::new(g.lat_deg, g.lon_deg, ORIGIN.alt_m)
+}
+
+impl Harness {
+    fn new(text: &str, flavour: Flavour, n: usize) -> Self {
+        let doc = parse_document(text, std::path::Path::new("fleet.toml")).unwrap();
+        let t0 = Instant::now();
+        let slots = (0..n)
+            .map(|v| {
+                let mut cfg = SimConfig::new(v as u8 + 1, home(v));
+                cfg.flavour = flavour;
+                Slot {
+                    cfg,
+                    boot_at: t0,
+                    sim: None,
+                    silent: false,
+                    no_heartbeats_until: None,
+                }
+            })
+            .collect();
+        Self {
+            bridge: Bridge::new(doc, t0).unwrap(),
+            slots,
+            now: t0,
+            t0,
+            events: Vec::new(),
+            loss: 0.0,
+            rng: ChaCha8Rng::seed_from_u64(11),
+            tamper: None,
+        }
+    }
+
+    fn at(&self, secs: f64) -> Instant {
+        self.t0 + Duration::from_secs_f64(secs)
+    }
+
+    fn lost(&mut self) -> bool {
+        self.loss > 0.0 && self.rng.gen_bool(self.loss)
+    }
+
+    /// Delivers everything queued on both sides, until nothing moves.
+    fn exchange(&mut self) {
+        let me = self.bridge.identity();
+        for _ in 0..10_000 {
+            let mut moved = false;
+            while let Some((system, msg)) = self.bridge.poll_transmit() {
+                moved = true;
+                if self.lost() {
+                    continue;
+                }
+                let (now, tamper) = (self.now, self.tamper);
+                if let Some(k) = self.slots.iter().position(|s| s.cfg.system_id == system) {
+                    let slot = &mut self.slots[k];
+                    if let (Some(sim), false) = (slot.sim.as_mut(), slot.silent) {
+                        sim.handle_message(me, &msg, now);
+                        if let Some(f) = tamper {
+                            f(k, sim);
+                        }
+                    }
+                }
+            }
+            for k in 0..self.slots.len() {
+                while let Some(msg) = self.slots[k].sim.as_mut().and_then(|s| s.poll_transmit()) {
+                    moved = true;
+                    let slot = &self.slots[k];
+                    let hidden = matches!(msg, Msg::HEARTBEAT(_))
+                        && slot.no_heartbeats_until.is_some_and(|t| self.now < t);
+                    let (silent, system) = (slot.silent, slot.cfg.system_id);
+                    if silent || hidden || self.lost() {
+                        continue;
+                    }
+                    self.bridge
+                        .handle_frame(system, COMP_AUTOPILOT, 0, &msg, self.now);
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        self.events
+            .extend(std::iter::from_fn(|| self.bridge.poll_event()));
+    }
+
+    /// One time step: vehicles boot when due, every due deadline runs, messages flow.
+    fn step(&mut self) {
+        self.now += STEP;
+        let now = self.now;
+        for slot in &mut self.slots {
+            if slot.sim.is_none() && now >= slot.boot_at {
+                slot.sim = Some(SimVehicle::new(slot.cfg.clone(), now));
+            }
+            if let Some(sim) = slot.sim.as_mut() {
+                if sim.poll_timeout() <= now {
+                    sim.handle_timeout(now);
+                }
+            }
+        }
+        if self.bridge.poll_timeout().is_some_and(|t| t <= now) {
+            self.bridge.handle_timeout(now);
+        }
+        self.exchange();
+    }
+
+    /// Runs until `done` holds or `limit` seconds (harness time) have passed; false on timeout.
+    fn run_until(&mut self, limit: f64, mut done: impl FnMut(&Harness) -> bool) -> bool {
+        let end = self.at(limit);
+        while self.now < end {
+            self.step();
+            if done(self) {
+                return true;
+            }
+        }
+        false
+    }
+
+    fn sim(&self, v: usize) -> &SimVehicle {
+        self.slots[v].sim.as_ref().unwrap()
+    }
+
+    fn count(&self, name: &str) -> usize {
+        self.events.iter().filter(|e| e.kind.name() == name).count()
+    }
+
+    fn names(&self) -> Vec<String> {
+        self.events
+            .iter()
+            .map(|e| crate::io::events::summary_line(e))
+            .collect()
+    }
+
+    /// Targets per vehicle in the latest plan event.
+    fn last_plan(&self) -> Vec<(String, Vec<String>)> {
+        self.events
+            .iter()
+            .rev()
+            .find_map(|e| match &e.kind {
+                EventKind::Plan { vehicles, .. } => Some(vehicles.clone()),
+                _ => None,
+            })
+            .unwrap_or_default()
+    }
+}
+
+/// A zone between the homes and the targets: every vehicle gets a fence to upload and read back.
+const ZONE: &str = "[[nfz]]\nid = \"z1\"\nrect = [60.0, 20.0, 100.0, 70.0]\n";
+
+fn spread_targets() -> Vec<(f64, f64)> {
+    vec![
+        (150.0, -20.0),
+        (180.0, 40.0),
+        (150.0, 100.0),
+        (220.0, 10.0),
+        (230.0, 90.0),
+        (120.0, 140.0),
+    ]
+}
+
+/// Every target once, by a vehicle that is not `lost`.
+fn assert_all_visited_once(h: &Harness, lost: Option<&str>) {
+    let visited = h.bridge.visited();
+    let mut ids: Vec<&String> = visited.iter().map(|(t, _, _)| t).collect();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), h.bridge.targets.len(), "{:#?}", h.names());
+    if let Some(lost) = lost {
+        let after_loss = h
+            .events
+            .iter()
+            .position(
+                |e| matches!(&e.kind, EventKind::VehicleLost { vehicle, .. } if vehicle == lost),
+            )
+            .expect("the loss was detected");
+        assert!(h.events[after_loss..]
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Replan { .. })));
+    }
+}
+
+#[test]
+fn ardupilot_vehicles_refusing_arming_for_nine_seconds_fly_and_lose_one() {
+    // Few quick retries, as before: arming must wait on the vehicle, not on `attempts`.
+    let text = fleet(3, &spread_targets(), "attempts = 2\nbackoff_s = 0.1", ZONE);
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    for s in &mut h.slots {
+        s.cfg.arm_after = Some(Duration::from_secs(9));
+    }
+    assert!(
+        h.run_until(30.0, |h| h.count("mission_started") == 3),
+        "{:#?}",
+        h.names()
+    );
+    // The refusals were retried, with the vehicle's own reasons logged and reported.
+    let reasons: Vec<&String> = h
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::VehicleStatus { text, .. } => Some(text),
+            _ => None,
+        })
+        .collect();
+    for r in [
+        "Arm: System not initialised",
+        "Arm: Accels inconsistent",
+        "Arm: Gyros inconsistent",
+    ] {
+        assert!(reasons.iter().any(|t| *t == r), "{r}: {reasons:?}");
+    }
+    assert!(h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::CommandFailed { result, final_attempt: false, .. }
+            if result.contains("MAV_RESULT_FAILED (Arm: "))));
+    // Read back in ArduPilot's own form, verified; started with MISSION_START(0, 0).
+    assert!(
+        h.events
+            .iter()
+            .all(|e| !matches!(e.kind, EventKind::UploadFailed { .. })),
+        "{:#?}",
+        h.names()
+    );
+    let verified = h
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::UploadDone { verified: true, .. }))
+        .count();
+    assert_eq!(verified, 6, "mission and fence of each vehicle");
+    // The missions carry the plan's speed after a takeoff at the vehicle's position.
+    for v in 0..3 {
+        let m = h.sim(v).mission();
+        assert_eq!(m[1].command, CMD_NAV_TAKEOFF);
+        assert_ne!((m[1].x, m[1].y), (0, 0));
+        assert_eq!((m[2].command, m[2].param2), (CMD_DO_CHANGE_SPEED, 10.0));
+    }
+    // Lose uav2 mid-mission: its targets are re-flown by the others (in flight: pointed at the
+    // new mission's first item, then MISSION_START(0, 0)).
+    assert!(h.run_until(40.0, |h| !h.bridge.visited().is_empty()));
+    h.slots[1].silent = true;
+    assert!(
+        h.run_until(200.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    assert_all_visited_once(&h, Some("uav2"));
+}
+
+#[test]
+fn px4_vehicles_with_default_start_up_settings_fly_their_planned_speed_and_lose_one() {
+    // Default startup_timeout_s, arm_timeout_s: PX4 reports no position for 30 s.
+    let text = fleet(3, &spread_targets(), "", ZONE);
+    let mut h = Harness::new(&text, Flavour::Px4, 3);
+    assert!(
+        h.run_until(60.0, |h| h.count("mission_started") == 3),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(
+        h.count("plan"),
+        1,
+        "one plan, with every vehicle: {:#?}",
+        h.names()
+    );
+    assert_eq!(h.last_plan().len(), 3);
+    assert!(h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::CommandFailed { result, .. } if result.contains("TEMPORARILY_REJECTED (Arming denied"))),
+        "{:#?}", h.names());
+    for v in 0..3 {
+        assert_eq!(
+            h.sim(v).mission()[0].command,
+            CMD_NAV_TAKEOFF,
+            "no home slot on PX4"
+        );
+    }
+    assert!(h.run_until(70.0, |h| !h.bridge.visited().is_empty()));
+    for v in 0..3 {
+        assert_eq!(
+            h.sim(v).cruise_m_s(),
+            10.0,
+            "the plan's speed, not MPC_XY_CRUISE"
+        );
+    }
+    h.slots[0].silent = true;
+    assert!(
+        h.run_until(250.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    assert_all_visited_once(&h, Some("uav1"));
+    // The survivors were re-pointed in flight without DO_SET_MISSION_CURRENT (unsupported).
+    assert!(!h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::CommandFailed { command, .. } if command.contains("SET_MISSION_CURRENT"))));
+}
+
+#[test]
+fn positions_before_heartbeats_wait_for_the_vehicles_instead_of_failing_the_plan() {
+    // A bridge restarted next to flying vehicles: positions arrive, heartbeats are late.
+    let text = fleet(2, &spread_targets()[..3], "startup_timeout_s = 1.0", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    for s in &mut h.slots {
+        s.no_heartbeats_until = Some(h.t0 + Duration::from_secs(3));
+    }
+    assert!(
+        h.run_until(20.0, |h| h.count("mission_started") == 2),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(h.last_plan().len(), 2);
+    assert!(
+        h.run_until(120.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+}
+
+#[test]
+fn a_vehicle_first_heard_after_the_plan_joins_and_gets_work_under_loss() {
+    // uav3 boots 8 s late, next to the targets on the east side: it must get some of them.
+    let targets = [
+        (150.0, 0.0),
+        (170.0, 60.0),
+        (400.0, 300.0),
+        (420.0, 340.0),
+        (380.0, 360.0),
+    ];
+    let text = fleet(3, &targets, "startup_timeout_s = 2.0", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 3);
+    h.loss = 0.2;
+    let late = h.at(8.0);
+    h.slots[2].boot_at = late;
+    let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(380.0, 320.0, 0.0));
+    h.slots[2].cfg.home = LatLonAlt::new(g.lat_deg, g.lon_deg, ORIGIN.alt_m);
+    assert!(
+        h.run_until(240.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let joined = h.events.iter().any(|e| {
+        matches!(&e.kind,
+        EventKind::Replan { trigger: Trigger::VehicleJoined(v), .. } if v == "uav3")
+    });
+    assert!(joined, "{:#?}", h.names());
+    let visited = h.bridge.visited();
+    for v in ["uav1", "uav2", "uav3"] {
+        assert!(
+            visited.iter().any(|(_, by, _)| by == v),
+            "{v} got work: {visited:?}"
+        );
+    }
+}
+
+#[test]
+fn a_vehicle_given_up_in_flight_is_told_to_hold_and_its_targets_go_to_others() {
+    let text = fleet(2, &spread_targets(), "attempts = 2\nbackoff_s = 0.1", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 2);
+    assert!(
+        h.run_until(40.0, |h| !h.bridge.visited().is_empty()),
+        "{:#?}",
+        h.names()
+    );
+    // uav1 stops taking missions; a new target makes the bridge re-plan and re-upload.
+    let forever = h.now + Duration::from_secs(10_000);
+    h.slots[0]
+        .sim
+        .as_mut()
+        .unwrap()
+        .refuse_uploads_until(forever);
+    h.bridge.targets.push(super::Target {
+        waypoint: crate::scenario::Waypoint {
+            id: "t7".into(),
+            pos: crate::geometry::Point::new(60.0, 60.0),
+            kind: None,
+        },
+        visited: None,
+    });
+    h.bridge.done = false;
+    h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
+    assert!(
+        h.run_until(200.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let held = h.events.iter().find_map(|e| match &e.kind {
+        EventKind::VehicleHeld {
+            vehicle,
+            hold,
+            result,
+        } if vehicle == "uav1" => Some((*hold, result.clone())),
+        _ => None,
+    });
+    assert_eq!(
+        held,
+        Some(("loiter", "MAV_RESULT_ACCEPTED".into())),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(
+        h.sim(0).mode(),
+        crate::mavlink::autopilot::ardupilot_mode::LOITER
+    );
+    assert!(h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::Replan { trigger: Trigger::GaveUp(v), .. } if v == "uav1")));
+    assert_all_visited_once(&h, None);
+}
+
+#[test]
+fn a_real_read_back_difference_is_retried_and_names_the_item_and_field() {
+    let text = fleet(
+        2,
+        &spread_targets()[..4],
+        "attempts = 2\nbackoff_s = 0.1",
+        "",
+    );
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 2);
+    // uav2 stores its first waypoint (seq 3, after home, takeoff and speed) 5 m too high.
+    h.tamper = Some(|k, sim| {
+        let items = sim.stored_mut(MissionKind::Mission);
+        if let Some(it) = items.and_then(|i| i.get_mut(3)).filter(|_| k == 1) {
+            if it.z == 20.0 {
+                it.z = 25.0;
+            }
+        }
+    });
+    assert!(
+        h.run_until(120.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let reason = h.events.iter().find_map(|e| match &e.kind {
+        EventKind::UploadFailed {
+            vehicle, reason, ..
+        } if vehicle == "uav2" => Some(reason.clone()),
+        _ => None,
+    });
+    let reason = reason.expect("the difference was found");
+    assert!(
+        reason.ends_with("item 3: z (altitude) uploaded as 20, read back as 25"),
+        "{reason}"
+    );
+    assert!(h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::Replan { trigger: Trigger::GaveUp(v), .. } if v == "uav2")));
+    assert!(h.bridge.visited().iter().all(|(_, v, _)| v == "uav1"));
+}
+
+#[test]
+fn loiters_are_whole_seconds_and_the_timing_still_holds_as_flown() {
+    // One vehicle serves both ends of a constraint: t1 at least 7.3 s before t2 (a loiter at t1
+    // of a fraction of a second that ArduPilot would truncate).
+    let targets = [(100.0, 0.0), (120.0, 0.0)];
+    let extra = "[[timing]]\nfirst = \"t1\"\nthen = \"t2\"\ngap = 7.3\n";
+    let text = fleet(1, &targets, "", extra);
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 1);
+    h.slots[0].cfg.arm_after = Some(Duration::ZERO);
+    assert!(
+        h.run_until(120.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let loiters: Vec<f32> = h
+        .sim(0)
+        .mission()
+        .iter()
+        .filter(|it| it.command == CMD_NAV_LOITER_TIME)
+        .map(|it| it.param1)
+        .collect();
+    assert_eq!(loiters.len(), 1, "{:?}", h.sim(0).mission());
+    assert_eq!(loiters[0], loiters[0].trunc(), "whole seconds");
+    let at = |t: &str| {
+        h.bridge
+            .visited()
+            .iter()
+            .find(|(id, _, _)| id == t)
+            .map(|(_, _, at)| *at)
+            .unwrap()
+    };
+    assert!(
+        at("t2") - at("t1") >= 7.3 - 0.05,
+        "flown gap {}",
+        at("t2") - at("t1")
+    );
+}
