@@ -42,6 +42,9 @@ struct Harness {
     rng: ChaCha8Rng,
     /// Runs on a vehicle after every message it is given (to corrupt what it stores).
     tamper: Option<fn(usize, &mut SimVehicle)>,
+    /// The truth, from the vehicles themselves: the closest any vehicle came to each target
+    /// (horizontally, metres), whatever the bridge believes.
+    closest: Vec<f64>,
 }
 
 /// A fleet file: `n` vehicles (uav1.. on system ids 1..) at 10 m/s, the targets (local
@@ -98,6 +101,7 @@ impl Harness {
             loss: 0.0,
             rng: ChaCha8Rng::seed_from_u64(11),
             tamper: None,
+            closest: Vec::new(),
         }
     }
 
@@ -170,6 +174,23 @@ impl Harness {
             self.bridge.handle_timeout(now);
         }
         self.exchange();
+        self.track();
+    }
+
+    /// Updates the closest approach of any vehicle to every target.
+    fn track(&mut self) {
+        let origin = LocalFrame::new(ORIGIN);
+        let targets: Vec<crate::geometry::Point> =
+            self.bridge.targets.iter().map(|t| t.waypoint.pos).collect();
+        self.closest.resize(targets.len(), f64::INFINITY);
+        for slot in &self.slots {
+            let Some(sim) = &slot.sim else { continue };
+            let g = LocalFrame::new(slot.cfg.home).to_geodetic(sim.position_enu());
+            let p = origin.to_enu(LatLonAlt::new(g.lat_deg, g.lon_deg, ORIGIN.alt_m));
+            for (c, t) in self.closest.iter_mut().zip(&targets) {
+                *c = c.min(((p.x - t.x).powi(2) + (p.y - t.y).powi(2)).sqrt());
+            }
+        }
     }
 
     /// Runs until `done` holds or `limit` seconds (harness time) have passed; false on timeout.
@@ -226,13 +247,21 @@ fn spread_targets() -> Vec<(f64, f64)> {
     ]
 }
 
-/// Every target once, by a vehicle that is not `lost`.
+/// Every target visited in the bridge's account and really flown over by some vehicle; after a
+/// loss, a replan.
 fn assert_all_visited_once(h: &Harness, lost: Option<&str>) {
     let visited = h.bridge.visited();
     let mut ids: Vec<&String> = visited.iter().map(|(t, _, _)| t).collect();
     ids.sort();
     ids.dedup();
     assert_eq!(ids.len(), h.bridge.targets.len(), "{:#?}", h.names());
+    for (t, d) in h.bridge.targets.iter().zip(&h.closest) {
+        assert!(
+            *d < 1.5,
+            "{} counted visited but never flown over (closest {d:.1} m)",
+            t.waypoint.id
+        );
+    }
     if let Some(lost) = lost {
         let after_loss = h
             .events
@@ -378,6 +407,7 @@ fn positions_before_heartbeats_wait_for_the_vehicles_instead_of_failing_the_plan
         "{:#?}",
         h.names()
     );
+    assert_all_visited_once(&h, None);
 }
 
 #[test]
@@ -407,6 +437,7 @@ fn a_vehicle_first_heard_after_the_plan_joins_and_gets_work_under_loss() {
         EventKind::Replan { trigger: Trigger::VehicleJoined(v), .. } if v == "uav3")
     });
     assert!(joined, "{:#?}", h.names());
+    assert_all_visited_once(&h, None);
     let visited = h.bridge.visited();
     for v in ["uav1", "uav2", "uav3"] {
         assert!(
@@ -507,17 +538,27 @@ fn a_real_read_back_difference_is_retried_and_names_the_item_and_field() {
     assert!(h.events.iter().any(|e| matches!(&e.kind,
         EventKind::Replan { trigger: Trigger::GaveUp(v), .. } if v == "uav2")));
     assert!(h.bridge.visited().iter().all(|(_, v, _)| v == "uav1"));
+    assert_all_visited_once(&h, None);
 }
 
 #[test]
 fn loiters_are_whole_seconds_and_the_timing_still_holds_as_flown() {
-    // One vehicle serves both ends of a constraint: t1 at least 7.3 s before t2 (a loiter at t1
-    // of a fraction of a second that ArduPilot would truncate).
-    let targets = [(100.0, 0.0), (120.0, 0.0)];
-    let extra = "[[timing]]\nfirst = \"t1\"\nthen = \"t2\"\ngap = 7.3\n";
-    let text = fleet(1, &targets, "", extra);
-    let mut h = Harness::new(&text, Flavour::ArduPilot, 1);
-    h.slots[0].cfg.arm_after = Some(Duration::ZERO);
+    // uav1 serves t1 then t2 (1 s apart) with t1 at least 4.3 s before t2: a 3.3 s loiter that
+    // ArduPilot would fly as 3 s. uav2 serves t3 at least 3 s after t2. Rounding the loiter up
+    // alone would make t2 later and leave t3 only 2.3 s after it: the start delay of uav2 must
+    // be re-timed too.
+    let mut text = fleet(2, &[], "", "");
+    text = text.replace("system_id = 1\n", "system_id = 1\ncapabilities = [\"a\"]\n");
+    text = text.replace("system_id = 2\n", "system_id = 2\ncapabilities = [\"b\"]\n");
+    text += "[[waypoint]]\nid = \"t1\"\npos = [50.0, 0.0]\ntype = \"a\"\n\
+             [[waypoint]]\nid = \"t2\"\npos = [60.0, 0.0]\ntype = \"a\"\n\
+             [[waypoint]]\nid = \"t3\"\npos = [60.0, 40.0]\ntype = \"b\"\n\
+             [[timing]]\nfirst = \"t1\"\nthen = \"t2\"\ngap = 4.3\n\
+             [[timing]]\nfirst = \"t2\"\nthen = \"t3\"\ngap = 3.0\n";
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 2);
+    for s in &mut h.slots {
+        s.cfg.arm_after = Some(Duration::ZERO);
+    }
     assert!(
         h.run_until(120.0, |h| h.bridge.is_done()),
         "{:#?}",
@@ -530,8 +571,12 @@ fn loiters_are_whole_seconds_and_the_timing_still_holds_as_flown() {
         .filter(|it| it.command == CMD_NAV_LOITER_TIME)
         .map(|it| it.param1)
         .collect();
-    assert_eq!(loiters.len(), 1, "{:?}", h.sim(0).mission());
-    assert_eq!(loiters[0], loiters[0].trunc(), "whole seconds");
+    assert_eq!(
+        loiters,
+        vec![4.0],
+        "3.3 s as whole seconds: {:?}",
+        h.sim(0).mission()
+    );
     let at = |t: &str| {
         h.bridge
             .visited()
@@ -540,9 +585,17 @@ fn loiters_are_whole_seconds_and_the_timing_still_holds_as_flown() {
             .map(|(_, _, at)| *at)
             .unwrap()
     };
+    // Both ends are reported on arrival within the 1 m acceptance radius: 0.1 s at 10 m/s.
+    let slack = 0.15;
     assert!(
-        at("t2") - at("t1") >= 7.3 - 0.05,
-        "flown gap {}",
+        at("t2") - at("t1") >= 4.3 - slack,
+        "t1 -> t2 flown {}",
         at("t2") - at("t1")
     );
+    assert!(
+        at("t3") - at("t2") >= 3.0 - slack,
+        "t2 -> t3 flown {}",
+        at("t3") - at("t2")
+    );
+    assert_all_visited_once(&h, None);
 }
