@@ -17,7 +17,7 @@ use tokio::sync::watch;
 
 use crate::mavlink_links::fixture_link;
 
-fn python() -> PathBuf {
+pub(crate) fn python() -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
     assert!(
         p.exists(),
@@ -27,7 +27,7 @@ fn python() -> PathBuf {
     p
 }
 
-fn sitl(script: &str) -> PathBuf {
+pub(crate) fn sitl(script: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("sitl")
         .join(script)

@@ -5,6 +5,7 @@ mod cli;
 mod configs;
 mod detail;
 mod exhaustive;
+mod flavours;
 mod interop;
 mod mavlink_links;
 mod support;
