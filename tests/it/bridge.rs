@@ -7,183 +7,13 @@ use std::time::Duration;
 
 use mavfleet::bridge::events::{Event, EventKind, Trigger};
 use mavfleet::bridge::run::run;
-use mavfleet::geodesy::{LatLonAlt, LocalFrame};
+use mavfleet::geodesy::LocalFrame;
 use mavfleet::io::scenario_file::parse_document;
-use mavfleet::sim::{spawn_udp, Flavour, SimConfig, SimControl, SimLink, SimSnapshot};
+use mavfleet::sim::Flavour;
+
+use crate::bridge_support::*;
 use nalgebra::Vector3;
-use tokio::sync::{oneshot, watch};
-
-const ORIGIN: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
-
-fn fleet_file(n_vehicles: usize, targets: &[(f64, f64)], zones: &str) -> String {
-    let mut s = String::from(
-        r#"coordinates = "local"
-[origin]
-lat = -35.3632
-lon = 149.1652
-alt = 584.0
-[bridge]
-links = ["udpin:127.0.0.1:0"]
-system_id = 245
-heartbeat_timeout_s = 1.5
-startup_timeout_s = 10.0
-altitude_m = 20.0
-on_finish = "loiter"
-step_timeout_s = 0.3
-[planner]
-alpha = 0.1
-"#,
-    );
-    for v in 0..n_vehicles {
-        s += &format!(
-            "[[vehicle]]\nid = \"uav{}\"\nsystem_id = {}\nspeed = 10.0\n",
-            v + 1,
-            v + 1
-        );
-    }
-    for (k, (e, n)) in targets.iter().enumerate() {
-        s += &format!(
-            "[[waypoint]]\nid = \"t{}\"\npos = [{e:.1}, {n:.1}]\n",
-            k + 1
-        );
-    }
-    s + zones
-}
-
-struct Sims {
-    stop: watch::Sender<bool>,
-    controls: Vec<Arc<SimControl>>,
-    states: Vec<Arc<Mutex<Option<SimSnapshot>>>>,
-}
-
-fn start_sims(addr: std::net::SocketAddr, n: usize, flavour: Flavour, speedup: f64) -> Sims {
-    start_sims_with(addr, n, speedup, 0.0, |_, cfg| cfg.flavour = flavour)
-}
-
-fn start_sims_with(
-    addr: std::net::SocketAddr,
-    n: usize,
-    speedup: f64,
-    loss: f64,
-    tweak: impl Fn(usize, &mut SimConfig),
-) -> Sims {
-    let frame = LocalFrame::new(ORIGIN);
-    let (stop, rx) = watch::channel(false);
-    let mut controls = Vec::new();
-    let mut states = Vec::new();
-    for v in 0..n {
-        // Homes 40 m apart along the west edge.
-        let home = frame.to_geodetic(Vector3::new(-50.0, 40.0 * v as f64, 0.0));
-        let mut cfg = SimConfig::new(
-            v as u8 + 1,
-            LatLonAlt::new(home.lat_deg, home.lon_deg, ORIGIN.alt_m),
-        );
-        cfg.speedup = speedup;
-        tweak(v, &mut cfg);
-        let control = Arc::new(SimControl::default());
-        let state = Arc::new(Mutex::new(None));
-        controls.push(control.clone());
-        states.push(state.clone());
-        tokio::spawn(spawn_udp(
-            cfg,
-            SimLink {
-                connect: addr,
-                loss,
-                seed: 7,
-            },
-            control,
-            state,
-            rx.clone(),
-        ));
-    }
-    Sims {
-        stop,
-        controls,
-        states,
-    }
-}
-
-/// Waypoint positions (local frame) of the mission a simulated vehicle holds.
-fn mission_points(snap: &SimSnapshot) -> Vec<mavfleet::geometry::Point> {
-    let frame = LocalFrame::new(ORIGIN);
-    snap.mission
-        .iter()
-        .filter(|it| it.command == 16 && (it.x != 0 || it.y != 0))
-        .map(|it| {
-            let e = frame.to_enu(LatLonAlt::new(
-                it.x as f64 / 1e7,
-                it.y as f64 / 1e7,
-                ORIGIN.alt_m,
-            ));
-            mavfleet::geometry::Point::new(e.x, e.y)
-        })
-        .collect()
-}
-
-/// Every leg of every mission the vehicles hold avoids `zone`.
-fn assert_missions_avoid(sims: &Sims, zone: mavfleet::geometry::Polygon, what: &str) {
-    let zone = mavfleet::geometry::ObstacleSet::new(vec![zone], 0.0, 0.3);
-    for s in &sims.states {
-        let pts = mission_points(&s.lock().unwrap().clone().unwrap());
-        for w in pts.windows(2) {
-            assert!(zone.segment_is_free(w[0], w[1]), "leg {w:?} crosses {what}");
-        }
-    }
-}
-
-/// A bridge running on a fleet file: its task, its event log, a stream of event names (to wait
-/// on) and the address of its link.
-struct Running {
-    bridge: tokio::task::JoinHandle<
-        Result<mavfleet::bridge::run::RunSummary, mavfleet::bridge::run::BridgeError>,
-    >,
-    log: Arc<Mutex<Vec<Event>>>,
-    names: tokio::sync::mpsc::UnboundedReceiver<&'static str>,
-    addr: std::net::SocketAddr,
-}
-
-async fn start_bridge(text: &str) -> Running {
-    let doc = parse_document(text, std::path::Path::new("fleet.toml")).unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let (tx, names) = tokio::sync::mpsc::unbounded_channel();
-    let on_event = move |e: &Event| {
-        let _ = tx.send(e.kind.name());
-        sink.lock().unwrap().push(e.clone());
-    };
-    let bridge = tokio::spawn(run(
-        doc,
-        on_event,
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
-    Running {
-        bridge,
-        log,
-        names,
-        addr,
-    }
-}
-
-impl Running {
-    /// Waits (at most two minutes) for the bridge to visit every target and stop.
-    async fn finish(self) -> (mavfleet::bridge::run::RunSummary, Vec<Event>) {
-        let summary = tokio::time::timeout(Duration::from_secs(120), self.bridge)
-            .await
-            .expect("finishes")
-            .unwrap()
-            .unwrap();
-        let events = self.log.lock().unwrap().clone();
-        (summary, events)
-    }
-}
-
-fn names(events: &[Event]) -> Vec<&'static str> {
-    events.iter().map(|e| e.kind.name()).collect()
-}
+use tokio::sync::oneshot;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_vehicles_fly_every_target_once_around_a_zone() {
@@ -409,14 +239,6 @@ async fn operator(
     (l, rx)
 }
 
-fn geodetic_e7(e: f64, n: f64) -> (i32, i32) {
-    let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(e, n, 0.0));
-    (
-        mavfleet::geodesy::deg_to_e7(g.lat_deg),
-        mavfleet::geodesy::deg_to_e7(g.lon_deg),
-    )
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone() {
     use mavfleet::mavlink::items::{fence_items, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
@@ -488,18 +310,6 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     let zone = mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap();
     assert_missions_avoid(&sims, zone, "the operator's zone");
     let _ = sims.stop.send(true);
-}
-
-/// Runs the bridge on `text` with vehicles started by `start` once its port is known; returns
-/// the summary and the events.
-async fn fly(
-    text: String,
-    start: impl FnOnce(std::net::SocketAddr) -> Option<Sims>,
-) -> (mavfleet::bridge::run::RunSummary, Vec<Event>, Option<Sims>) {
-    let running = start_bridge(&text).await;
-    let sims = start(running.addr);
-    let (summary, events) = running.finish().await;
-    (summary, events, sims)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -686,23 +496,6 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     let _ = sims.stop.send(true);
 }
 
-/// Waits until the event `name` has been seen `count` times.
-async fn wait_for(
-    rx: &mut tokio::sync::mpsc::UnboundedReceiver<&'static str>,
-    name: &'static str,
-    count: usize,
-) {
-    let mut seen = 0;
-    while let Some(n) = rx.recv().await {
-        if n == name {
-            seen += 1;
-            if seen == count {
-                return;
-            }
-        }
-    }
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
     use mavfleet::mavlink::items::{MissionItem, CMD_NAV_WAYPOINT};
@@ -778,16 +571,6 @@ async fn a_vehicle_without_targets_gets_only_its_finish_and_stays_on_the_ground(
     );
     assert!(!snap.armed);
     let _ = sims.stop.send(true);
-}
-
-/// Seconds (bridge clock) at which each target was visited.
-fn visit_time(summary: &mavfleet::bridge::run::RunSummary, target: &str) -> (String, f64) {
-    summary
-        .visited
-        .iter()
-        .find(|(t, _, _)| t == target)
-        .map(|(_, v, at)| (v.clone(), *at))
-        .unwrap_or_else(|| panic!("{target} not visited: {:?}", summary.visited))
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -1,6 +1,8 @@
 //! One integration-test binary (ripgrep's layout): each module covers one part of the system.
 
 mod bridge;
+mod bridge_autopilots;
+mod bridge_support;
 mod cli;
 mod configs;
 mod detail;
