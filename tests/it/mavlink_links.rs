@@ -230,9 +230,16 @@ async fn several_vehicles_on_one_udpin_port_each_get_their_own_mission() {
         else {
             panic!()
         };
-        // Its own mission (seq 0 reads back as home in the ArduPilot flavour).
+        // Its own mission, in ArduPilot's stored form (seq 0 reads back as home).
         assert_eq!(got.len(), 5 + k);
-        assert_eq!(&got[1..], &mission(5 + k as u16)[1..], "vehicle {sys}");
+        let family = mavfleet::mavlink::autopilot::Family::ArduPilot;
+        let same = mavfleet::mavlink::readback::compare(
+            family,
+            MissionKind::Mission,
+            &mission(5 + k as u16),
+            &got,
+        );
+        assert_eq!(same, Ok(()), "vehicle {sys}");
     }
     let _ = f.stop.send(true);
 }

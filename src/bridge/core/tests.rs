@@ -216,7 +216,7 @@ impl Harness {
     fn names(&self) -> Vec<String> {
         self.events
             .iter()
-            .map(|e| crate::io::events::summary_line(e))
+            .map(crate::io::events::summary_line)
             .collect()
     }
 
