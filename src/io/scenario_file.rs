@@ -863,6 +863,22 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
             e(&FLEET.replace("on_finish = \"rtl\"", "on_finish = \"crash\"")).contains("on_finish")
         );
         assert!(e(&FLEET.replace("system_id = 1\n", "")).contains("needs a system_id"));
+        let zero_window = FLEET.replace("start = true", "start = true\narm_timeout_s = 0.0");
+        assert!(
+            e(&zero_window).contains("[bridge] arm_timeout_s"),
+            "{}",
+            e(&zero_window)
+        );
+        let d = parse_document(
+            &FLEET.replace("startup_timeout_s = 20.0\n", ""),
+            Path::new("f"),
+        );
+        let b = d.unwrap().bridge.unwrap();
+        assert_eq!(
+            (b.startup_timeout_s, b.arm_timeout_s, b.arm_retry_s),
+            (60.0, 60.0, 1.0),
+            "documented defaults"
+        );
         assert!(e(&FLEET.replace("system_id = 245", "system_id = 1")).contains("also a vehicle"));
         assert!(
             e(&FLEET.replace("coordinates = \"wgs84\"", "coordinates = \"utm\""))

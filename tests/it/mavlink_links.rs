@@ -288,6 +288,24 @@ async fn malformed_frames_on_a_link_are_counted_and_skipped() {
 }
 
 #[tokio::test]
+async fn sim_command_line_rejects_contradictory_flavours_with_exit_2() {
+    for args in [
+        vec!["--ardupilot", "--px4"],
+        vec!["--position-after", "3"],
+        vec!["--px4", "--arm-after", "-1"],
+    ] {
+        let out = tokio::process::Command::new(env!("CARGO_BIN_EXE_mavfleet"))
+            .args(["sim", "--system-id", "5", "--connect", "udpout:127.0.0.1:9"])
+            .args(&args)
+            .output()
+            .await
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!out.stderr.is_empty(), "{args:?}: a message");
+    }
+}
+
+#[tokio::test]
 async fn sim_command_line_runs_each_vehicle_on_its_own_socket() {
     let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let port = socket.local_addr().unwrap().port();

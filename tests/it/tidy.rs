@@ -97,3 +97,19 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
         }
     }
 }
+
+#[test]
+fn the_bridge_asks_the_autopilot_table_instead_of_testing_the_autopilot() {
+    // Start sequences, mode numbers and mission layouts per family live in mavlink/autopilot.rs.
+    for needle in [
+        "MAV_AUTOPILOT_ARDUPILOTMEGA",
+        "MAV_AUTOPILOT_PX4",
+        "MAV_CMD_DO_SET_MODE",
+        "MAV_CMD_MISSION_START",
+        "MAV_CMD_DO_SET_MISSION_CURRENT",
+    ] {
+        for f in files_naming(needle) {
+            assert!(!f.starts_with("bridge/"), "{f} names {needle}");
+        }
+    }
+}
