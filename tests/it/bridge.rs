@@ -108,12 +108,35 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
+    lost_vehicle_s_targets_reallocated(Flavour::Generic, None).await;
+}
+
+/// ArduCopters refusing arming for 9 s after boot, with only two quick retries configured for
+/// everything else: the arming window, not `attempts`, decides.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_vehicles_refusing_arming_for_nine_seconds_lose_one_and_finish() {
+    lost_vehicle_s_targets_reallocated(Flavour::ArduPilot, Some(9.0)).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_vehicles_lose_one_and_finish() {
+    lost_vehicle_s_targets_reallocated(Flavour::Px4, None).await;
+}
+
+async fn lost_vehicle_s_targets_reallocated(flavour: Flavour, arm_after: Option<f64>) {
     let targets: Vec<(f64, f64)> = (0..6)
         .map(|k| (300.0 + 40.0 * (k % 2) as f64, 40.0 * (k / 2) as f64))
         .collect();
-    let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
+    let text = fleet_file(3, &targets, "").replace(
+        "step_timeout_s = 0.3\n",
+        "step_timeout_s = 0.3\nattempts = 2\nbackoff_s = 0.1\n",
+    );
+    let mut running = start_bridge(&text).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, Flavour::Generic, 10.0);
+    let sims = start_sims_with(addr, 3, 10.0, 0.0, |_, cfg| {
+        cfg.flavour = flavour;
+        cfg.arm_after = arm_after.map(Duration::from_secs_f64);
+    });
     // Silence vehicle 2 once all three missions have started (mid-mission: the targets are 350 m away).
     wait_for(&mut running.names, "mission_started", 3).await;
     sims.controls[1].silent.store(true, Ordering::Relaxed);
