@@ -35,7 +35,14 @@ use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLA
 use crate::scenario::{BridgeSettings, Waypoint, Zone};
 use pipeline::Step;
 
-pub use planning::zones_as_fence;
+pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
+
+/// Work the core asks its runner to do away from the event loop.
+#[derive(Debug)]
+pub enum Action {
+    /// Solve this job (`PlanJob::solve`) and feed the outcome to `Bridge::on_plan_result`.
+    Plan(PlanJob),
+}
 
 /// Least clearance the bridge keeps from every zone, whatever `[planner] margin` says: corner
 /// points on a zone's edge would otherwise land up to a centimetre inside it once rounded to
@@ -146,6 +153,10 @@ pub struct Bridge {
     /// Operator targets received so far (to number new ones).
     received_targets: usize,
     replan_due: Option<(Trigger, Instant)>,
+    /// The plan being solved by the runner, if any.
+    planning: Option<planning::InFlight>,
+    next_job: u64,
+    actions: VecDeque<Action>,
     out: VecDeque<(u8, Msg)>,
     events: VecDeque<Event>,
     done: bool,
@@ -194,6 +205,9 @@ impl Bridge {
             }),
             received_targets: 0,
             replan_due: None,
+            planning: None,
+            next_job: 0,
+            actions: VecDeque::new(),
             out: VecDeque::new(),
             events: VecDeque::new(),
             done: false,
@@ -213,6 +227,11 @@ impl Bridge {
 
     pub fn poll_event(&mut self) -> Option<Event> {
         self.events.pop_front()
+    }
+
+    /// Next piece of work for the runner (a plan to solve off the event loop).
+    pub fn poll_action(&mut self) -> Option<Action> {
+        self.actions.pop_front()
     }
 
     /// True once every target has been visited.

@@ -64,6 +64,11 @@ pub enum EventKind {
         trigger: Trigger,
         reason: String,
     },
+    /// A plan still being solved was overtaken by a newer trigger; its result will be dropped.
+    PlanSuperseded {
+        trigger: Trigger,
+        by: Trigger,
+    },
     UploadStarted {
         vehicle: String,
         kind: &'static str,
@@ -162,6 +167,7 @@ impl EventKind {
             EventKind::VehicleMissing { .. } => "vehicle_missing",
             EventKind::Plan { .. } => "plan",
             EventKind::PlanFailed { .. } => "plan_failed",
+            EventKind::PlanSuperseded { .. } => "plan_superseded",
             EventKind::UploadStarted { .. } => "upload_started",
             EventKind::UploadDone { .. } => "upload_done",
             EventKind::UploadFailed { .. } => "upload_failed",

@@ -7,7 +7,7 @@ use std::net::SocketAddr;
 
 use tokio::sync::{mpsc, oneshot};
 
-use super::core::Bridge;
+use super::core::{Action, Bridge};
 use super::events::{Event, EventKind};
 use crate::io::scenario_file::Document;
 use crate::link::{self, Identity, LinkEvent, LinkHandle};
@@ -55,6 +55,8 @@ pub async fn run(
         .collect();
     drop(tx);
     let mut ready = ready;
+    // Plans are solved on the blocking pool, so frames and deadlines keep being handled.
+    let (plans_tx, mut plans) = mpsc::unbounded_channel();
     let started = tokio::time::Instant::now();
     let mut opened = vec![false; links.len()];
     tokio::pin!(shutdown);
@@ -84,9 +86,19 @@ pub async fn run(
                 }
                 None => break,
             },
+            Some(outcome) = plans.recv() => {
+                bridge.on_plan_result(outcome, tokio::time::Instant::now().into_std());
+            }
             _ = sleep_until(deadline) => {
                 bridge.handle_timeout(tokio::time::Instant::now().into_std());
             }
+        }
+        while let Some(Action::Plan(job)) = bridge.poll_action() {
+            let tx = plans_tx.clone();
+            tokio::task::spawn_blocking(move || {
+                // The bridge may have stopped meanwhile; then nobody needs the plan.
+                let _ = tx.send(job.solve());
+            });
         }
         while let Some((system, msg)) = bridge.poll_transmit() {
             match bridge.link_of(system) {

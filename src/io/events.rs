@@ -30,6 +30,9 @@ pub fn to_json_line(e: &Event) -> String {
         EventKind::PlanFailed { trigger, reason } => {
             json!({"trigger": trigger.to_string(), "reason": reason})
         }
+        EventKind::PlanSuperseded { trigger, by } => {
+            json!({"trigger": trigger.to_string(), "by": by.to_string()})
+        }
         EventKind::UploadStarted {
             vehicle,
             kind,
@@ -141,6 +144,9 @@ pub fn summary_line(e: &Event) -> String {
             format!("[{trigger}] est. mission time {mission_time:.1} s, planned in {latency_ms:.1} ms; {}", a.join("  "))
         }
         EventKind::PlanFailed { trigger, reason } => format!("[{trigger}] {reason}"),
+        EventKind::PlanSuperseded { trigger, by } => {
+            format!("[{trigger}] overtaken by {by}; its result will be dropped")
+        }
         EventKind::UploadStarted {
             vehicle,
             kind,

@@ -1,7 +1,10 @@
 //! From the live fleet to a planning problem and back: the ready vehicles at their reported
 //! positions, the unvisited targets, the zones and what is left of the timing constraints
-//! become a `Scenario` in the local frame; the plan becomes one mission per vehicle (with the
-//! waits re-timed in the whole seconds an autopilot stores), and the uploads begin.
+//! become a `Scenario` in the local frame, handed out as a [`PlanJob`] to be solved off the
+//! event loop; its [`PlanOutcome`] comes back through `Bridge::on_plan_result`, is reconciled
+//! with what happened meanwhile, and becomes one mission per vehicle (with the waits re-timed in
+//! the whole seconds an autopilot stores), and the uploads begin. A newer job supersedes an
+//! older one still being solved: the older result is discarded when it arrives.
 
 use std::time::Instant;
 
@@ -20,13 +23,57 @@ use crate::plan::{self, timing, Column, CostMethod, Method, Plan, PlanOptions};
 use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
 
 /// A plan's problem: the scenario and which fleet vehicle and target each entry is.
-struct Problem {
+#[derive(Debug, Clone)]
+pub struct Problem {
     scenario: Scenario,
     /// Fleet vehicle index of each scenario vehicle.
     vehicles: Vec<usize>,
     /// Target index of each scenario waypoint.
     targets: Vec<usize>,
     frame: LocalFrame,
+}
+
+/// A plan the bridge needs, solved away from the event loop (`solve` is pure and may take
+/// seconds).
+#[derive(Debug, Clone)]
+pub struct PlanJob {
+    id: u64,
+    problem: Problem,
+}
+
+/// A solved job, to be fed back with `Bridge::on_plan_result`.
+#[derive(Debug)]
+pub struct PlanOutcome {
+    id: u64,
+    problem: Problem,
+    result: Result<Plan, plan::PlanError>,
+}
+
+impl PlanJob {
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    pub fn solve(self) -> PlanOutcome {
+        let options = PlanOptions {
+            method: Method::Milp,
+            costs: CostMethod::Dp,
+        };
+        let result = plan::plan(&self.problem.scenario, &options);
+        PlanOutcome {
+            id: self.id,
+            problem: self.problem,
+            result,
+        }
+    }
+}
+
+/// The job being solved: its id, why, and when it was asked for.
+#[derive(Debug, Clone)]
+pub(super) struct InFlight {
+    id: u64,
+    trigger: Trigger,
+    requested: Instant,
 }
 
 /// What each vehicle flies of a plan: its start delay, its waits (whole seconds), its layer.
@@ -44,10 +91,10 @@ impl Bridge {
         }
     }
 
-    /// Plans the unvisited targets among the ready vehicles and starts their uploads.
+    /// Asks for a plan of the unvisited targets among the ready vehicles (a job for the runner
+    /// to solve); a job still being solved is superseded.
     pub(super) fn plan_now(&mut self, trigger: Trigger, now: Instant) {
         self.planned = true;
-        let t0 = std::time::Instant::now();
         let problem = match self.problem(now) {
             Ok(p) => p,
             Err(reason) => {
@@ -55,11 +102,39 @@ impl Bridge {
                 return;
             }
         };
-        let options = PlanOptions {
-            method: Method::Milp,
-            costs: CostMethod::Dp,
+        // Included in a plan from now on, whatever becomes of it: a vehicle joins only once.
+        for &i in &problem.vehicles {
+            self.vehicles[i].in_plans = true;
+        }
+        self.next_job += 1;
+        let id = self.next_job;
+        if let Some(old) = self.planning.take() {
+            self.emit(
+                now,
+                EventKind::PlanSuperseded {
+                    trigger: old.trigger,
+                    by: trigger.clone(),
+                },
+            );
+        }
+        self.planning = Some(InFlight {
+            id,
+            trigger,
+            requested: now,
+        });
+        self.actions
+            .push_back(super::Action::Plan(PlanJob { id, problem }));
+    }
+
+    /// A solved job: discarded if a newer one superseded it, else reconciled with what happened
+    /// while it was solved (targets visited meanwhile are left out of the missions) and flown.
+    pub fn on_plan_result(&mut self, outcome: PlanOutcome, now: Instant) {
+        let Some(job) = self.planning.take_if(|j| j.id == outcome.id) else {
+            return;
         };
-        let p = match plan::plan(&problem.scenario, &options) {
+        let latency_ms = (now - job.requested).as_secs_f64() * 1e3;
+        let trigger = job.trigger;
+        let p = match outcome.result {
             Ok(p) => p,
             Err(e) => {
                 let reason = e.to_string();
@@ -67,8 +142,7 @@ impl Bridge {
                 return;
             }
         };
-        let summary = self.assign(&problem, &p, now);
-        let latency_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let summary = self.assign(&outcome.problem, &p, now);
         self.emit(
             now,
             EventKind::Plan {
@@ -226,6 +300,10 @@ impl Bridge {
         let flown = flown_schedule(s, p);
         let mut summary = Vec::new();
         for (k, &i) in problem.vehicles.iter().enumerate() {
+            if !self.vehicles[i].ready() {
+                // Lost or given up while the plan was solved: that trigger asked for a new plan.
+                continue;
+            }
             let vp = &p.vehicles[k];
             let start = s.vehicles[k].start;
             let path = if vp.path.is_empty() {
@@ -233,11 +311,13 @@ impl Bridge {
             } else {
                 vp.path.clone()
             };
+            // A target visited while the plan was solved stays a corner of the path, no more.
             let targets: Vec<(usize, Point, f32)> = vp
                 .waypoints
                 .iter()
                 .zip(&flown[k].waits)
                 .map(|(&w, &wait)| (problem.targets[w], s.waypoints[w].pos, wait as f32))
+                .filter(|&(t, _, _)| self.targets[t].visited.is_none())
                 .collect();
             let v = &mut self.vehicles[i];
             let home = *v.home.get_or_insert(start);
@@ -265,7 +345,6 @@ impl Bridge {
             v.assigned = targets.iter().map(|(t, _, _)| *t).collect();
             v.mission = Some(built);
             v.attempts = 0;
-            v.in_plans = true;
             self.begin(i, Pending::Upload(MissionKind::Mission), now);
         }
         summary

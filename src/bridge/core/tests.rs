@@ -45,6 +45,9 @@ struct Harness {
     /// The truth, from the vehicles themselves: the closest any vehicle came to each target
     /// (horizontally, metres), whatever the bridge believes.
     closest: Vec<f64>,
+    /// How long a plan takes to solve (harness time): results come back that much later.
+    compute: Duration,
+    solving: Vec<(Instant, super::PlanOutcome)>,
 }
 
 /// A fleet file: `n` vehicles (uav1.. on system ids 1..) at 10 m/s, the targets (local
@@ -102,6 +105,8 @@ impl Harness {
             rng: ChaCha8Rng::seed_from_u64(11),
             tamper: None,
             closest: Vec::new(),
+            compute: Duration::ZERO,
+            solving: Vec::new(),
         }
     }
 
@@ -174,7 +179,25 @@ impl Harness {
             self.bridge.handle_timeout(now);
         }
         self.exchange();
+        self.solve_plans();
         self.track();
+    }
+
+    /// Solves the plans the bridge asked for and hands each result back `compute` later.
+    fn solve_plans(&mut self) {
+        while let Some(super::Action::Plan(job)) = self.bridge.poll_action() {
+            let outcome = job.solve();
+            self.solving.push((self.now + self.compute, outcome));
+        }
+        let now = self.now;
+        let (due, later): (Vec<_>, Vec<_>) = self.solving.drain(..).partition(|(t, _)| *t <= now);
+        self.solving = later;
+        if !due.is_empty() {
+            for (_, outcome) in due {
+                self.bridge.on_plan_result(outcome, now);
+            }
+            self.exchange();
+        }
     }
 
     /// Updates the closest approach of any vehicle to every target.
@@ -598,4 +621,71 @@ fn loiters_are_whole_seconds_and_the_timing_still_holds_as_flown() {
         at("t3") - at("t2")
     );
     assert_all_visited_once(&h, None);
+}
+
+#[test]
+fn a_trigger_during_a_slow_plan_supersedes_it_and_the_bridge_keeps_answering() {
+    // Plans take 4 s here; heartbeats time out after 3 s.
+    let text = fleet(2, &spread_targets()[..4], "", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    h.compute = Duration::from_secs(4);
+    assert!(h.run_until(5.0, |h| h.count("vehicle_discovered") == 2));
+    assert!(
+        h.bridge.planning.is_some(),
+        "the startup plan is being solved"
+    );
+    // A new target arrives while it is solved.
+    h.bridge.targets.push(super::Target {
+        waypoint: crate::scenario::Waypoint {
+            id: "t9".into(),
+            pos: crate::geometry::Point::new(90.0, 100.0),
+            kind: None,
+        },
+        visited: None,
+    });
+    h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
+    assert!(
+        h.run_until(120.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let superseded = h.events.iter().any(|e| {
+        matches!(
+            &e.kind,
+            EventKind::PlanSuperseded {
+                trigger: Trigger::Startup,
+                by: Trigger::TargetsReceived
+            }
+        )
+    });
+    assert!(superseded, "{:#?}", h.names());
+    // Only the newer plan was flown, and nobody looked lost while plans were solved.
+    let plans: Vec<&Trigger> = h
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Plan { trigger, .. } => Some(trigger),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(plans, vec![&Trigger::TargetsReceived]);
+    assert_eq!(h.count("vehicle_lost"), 0, "{:#?}", h.names());
+    assert_all_visited_once(&h, None);
+    // Event times are when things happened: the uploads began when the plan arrived, 4 s after
+    // it was asked for.
+    let replan = h
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::Replan { .. }))
+        .unwrap();
+    let EventKind::Replan { latency_ms, .. } = replan.kind else {
+        unreachable!()
+    };
+    assert!((latency_ms - 4000.0).abs() < 50.0, "{latency_ms}");
+    let first_upload = h
+        .events
+        .iter()
+        .find(|e| e.kind.name() == "upload_started")
+        .unwrap();
+    assert!((first_upload.t - replan.t).abs() < 1e-9);
 }
