@@ -5,14 +5,12 @@
 //! among the survivors when a vehicle goes silent, is given up, or joins late. It returns the
 //! messages to send (addressed by system id) and its next deadline; `bridge::run` does the I/O.
 //!
-//! Per vehicle the work is a small pipeline of steps (`pipeline`), each a protocol engine with
-//! bounded retries: mission upload, read-back, fence upload, read-back, then the start sequence
-//! of the vehicle's autopilot family (`mavlink::autopilot`), with arming retried for a window
-//! while the vehicle refuses. `planning` turns the live fleet into a planning problem and the
+//! Per vehicle the work is a `bridge::pipeline::Pipeline` (upload, read-back, fence, start
+//! sequence of the vehicle's family, each with bounded retries); liveness is the fleet monitor's
+//! alone. `planning` turns the live fleet into a planning problem (solved off the loop) and the
 //! plan into missions; `operator` takes fences and targets uploaded by a ground station.
 
 mod operator;
-mod pipeline;
 mod planning;
 #[cfg(test)]
 mod tests;
@@ -22,18 +20,18 @@ use std::time::{Duration, Instant};
 
 use super::events::{Event, EventKind, Trigger};
 use super::mission::BuiltMission;
+use super::pipeline::{Pipeline, PipelineConfig, PipelineEvent};
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::Point;
 use crate::io::scenario_file::Document;
-use crate::mavlink::autopilot::{self, Family, StartCommand};
+use crate::mavlink::autopilot::{self, Family, Hold};
 use crate::mavlink::command::CommandCall;
 use crate::mavlink::dialect::{self, MavAutopilot, MavCmd, MavSeverity};
 use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
 use crate::mavlink::items::MissionItem;
 use crate::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
 use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
-use crate::scenario::{BridgeSettings, Waypoint, Zone};
-use pipeline::Step;
+use crate::scenario::{BridgeSettings, OnFinish, Waypoint, Zone};
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
 
@@ -57,12 +55,8 @@ const GLOBAL_POSITION_INT_ID: f32 = 33.0;
 struct VehicleState {
     id: String,
     system: u8,
-    discovered: bool,
-    alive: bool,
     /// From HEARTBEAT.autopilot; decides the mission layout and the start sequence.
     family: Family,
-    /// What the latest HEARTBEAT says (MAV_MODE_FLAG_SAFETY_ARMED).
-    armed: bool,
     position: Option<LatLonAlt>,
     /// Last reported ground velocity (east, north, m/s).
     velocity: Point,
@@ -73,14 +67,7 @@ struct VehicleState {
     mission: Option<BuiltMission>,
     /// Target indices of its current mission, in order.
     assigned: Vec<usize>,
-    step: Step,
-    attempts: u32,
-    /// The start sequence of its current mission (from its family's table).
-    start: Vec<StartCommand>,
-    /// End of the arming window of the current start (set at the first arming attempt).
-    arm_until: Option<Instant>,
-    /// The last STATUSTEXT since the current command was sent: the vehicle's own reason.
-    status: Option<String>,
+    pipeline: Pipeline,
     /// The last STATUSTEXT logged (a repeat of it is not logged again).
     logged_status: Option<String>,
     /// A STATUSTEXT longer than one message, being reassembled: (id, text so far).
@@ -93,14 +80,11 @@ struct VehicleState {
 }
 
 impl VehicleState {
-    fn new(id: String, system: u8) -> Self {
+    fn new(id: String, system: u8, pipeline: PipelineConfig) -> Self {
         Self {
             id,
             system,
-            discovered: false,
-            alive: false,
             family: Family::Generic,
-            armed: false,
             position: None,
             velocity: Point::new(0.0, 0.0),
             airborne: false,
@@ -108,22 +92,24 @@ impl VehicleState {
             stream: None,
             mission: None,
             assigned: Vec::new(),
-            step: Step::Idle,
-            attempts: 0,
-            start: Vec::new(),
-            arm_until: None,
-            status: None,
+            pipeline: Pipeline::new(pipeline, Endpoint::new(system, COMP_AUTOPILOT)),
             logged_status: None,
             status_chunks: None,
             given_up: false,
             in_plans: false,
         }
     }
+}
 
-    /// Heard, reporting a position, and not given up: it can be planned for.
-    fn ready(&self) -> bool {
-        self.alive && self.position.is_some() && !self.given_up
-    }
+/// Where the bridge is in its mission.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Waiting for the configured vehicles, until the start-up plan at the latest.
+    WaitingForFleet { until: Instant },
+    /// Planned at least once (or tried to); work is left.
+    Flying,
+    /// Every target visited (until an operator adds more).
+    Done,
 }
 
 #[derive(Debug, Clone)]
@@ -138,8 +124,7 @@ pub struct Bridge {
     settings: BridgeSettings,
     retry: RetryConfig,
     started: Instant,
-    startup_until: Instant,
-    planned: bool,
+    phase: Phase,
     frame: Option<LocalFrame>,
     fleet: FleetMonitor,
     vehicles: Vec<VehicleState>,
@@ -159,7 +144,6 @@ pub struct Bridge {
     actions: VecDeque<Action>,
     out: VecDeque<(u8, Msg)>,
     events: VecDeque<Event>,
-    done: bool,
 }
 
 impl Bridge {
@@ -171,10 +155,19 @@ impl Bridge {
             step_timeout: Duration::from_secs_f64(settings.step_timeout_s),
             retries: settings.retries,
         };
+        let pipeline = PipelineConfig {
+            me,
+            retry,
+            attempts: settings.attempts,
+            backoff: Duration::from_secs_f64(settings.backoff_s),
+            arm_timeout: Duration::from_secs_f64(settings.arm_timeout_s),
+            arm_retry: Duration::from_secs_f64(settings.arm_retry_s),
+            armed_confirm: Duration::from_secs_f64(settings.heartbeat_timeout_s),
+        };
         let vehicles = doc
             .vehicles
             .iter()
-            .map(|v| VehicleState::new(v.id.clone(), v.system_id.unwrap_or(0)))
+            .map(|v| VehicleState::new(v.id.clone(), v.system_id.unwrap_or(0), pipeline))
             .collect();
         let targets = doc
             .waypoints
@@ -188,8 +181,9 @@ impl Bridge {
             me,
             retry,
             started: now,
-            startup_until: now + Duration::from_secs_f64(settings.startup_timeout_s),
-            planned: false,
+            phase: Phase::WaitingForFleet {
+                until: now + Duration::from_secs_f64(settings.startup_timeout_s),
+            },
             frame: doc.origin.map(LocalFrame::new),
             fleet: FleetMonitor::new(Duration::from_secs_f64(settings.heartbeat_timeout_s)),
             vehicles,
@@ -210,7 +204,6 @@ impl Bridge {
             actions: VecDeque::new(),
             out: VecDeque::new(),
             events: VecDeque::new(),
-            done: false,
             settings,
             doc,
         })
@@ -236,7 +229,31 @@ impl Bridge {
 
     /// True once every target has been visited.
     pub fn is_done(&self) -> bool {
-        self.done
+        self.phase == Phase::Done
+    }
+
+    /// Planned (or tried to): the start-up wait is over.
+    fn planned(&self) -> bool {
+        !matches!(self.phase, Phase::WaitingForFleet { .. })
+    }
+
+    /// Work is left for a replan to do.
+    fn replanning_pays(&self) -> bool {
+        self.phase == Phase::Flying
+    }
+
+    /// Heard lately (the fleet monitor's liveness: the one source of it).
+    fn alive(&self, i: usize) -> bool {
+        let system = self.vehicles[i].system;
+        self.fleet
+            .get(system)
+            .is_some_and(|f| f.liveness.is_alive())
+    }
+
+    /// Heard, reporting a position, and not given up: it can be planned for.
+    fn ready(&self, i: usize) -> bool {
+        let v = &self.vehicles[i];
+        self.alive(i) && v.position.is_some() && !v.given_up
     }
 
     /// Targets visited so far: (target id, vehicle id, seconds after start).
@@ -277,15 +294,15 @@ impl Bridge {
 
     pub fn poll_timeout(&self) -> Option<Instant> {
         let mut t: Vec<Instant> = Vec::new();
-        if !self.planned {
-            t.push(self.startup_until);
+        if let Phase::WaitingForFleet { until } = self.phase {
+            t.push(until);
         }
         t.extend(self.fleet.poll_timeout());
         t.extend(self.replan_due.as_ref().map(|(_, at)| *at));
         t.extend(self.server.poll_timeout());
         for v in &self.vehicles {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
-            t.extend(v.step.poll_timeout());
+            t.extend(v.pipeline.poll_timeout());
         }
         t.into_iter().min()
     }
@@ -313,8 +330,8 @@ impl Bridge {
         if let Some(c) = v.stream.as_mut() {
             c.handle_message(from, msg);
         }
-        v.step.handle_message(from, msg, now);
-        self.advance(i, now);
+        v.pipeline.handle_message(from, msg, now);
+        self.after_pipeline(i, now);
         self.maybe_plan(now);
         self.check_join(i, now);
     }
@@ -322,13 +339,14 @@ impl Bridge {
     /// What a fleet vehicle's own reports change: heartbeat state, position, its reasons, and
     /// progress through the mission it was started on.
     fn on_vehicle_message(&mut self, i: usize, msg: &Msg, now: Instant) {
+        let flying = self.vehicles[i].pipeline.is_flying();
         match msg {
             // Other components of the vehicle (cameras, gimbals) say AUTOPILOT_INVALID.
             Msg::HEARTBEAT(h) if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID => {
                 let v = &mut self.vehicles[i];
                 v.family = Family::from_heartbeat(h.autopilot);
-                v.armed = autopilot::heartbeat_armed(h.base_mode);
-                self.on_heartbeat_armed(i, now);
+                v.pipeline
+                    .on_armed(autopilot::heartbeat_armed(h.base_mode), now);
             }
             Msg::GLOBAL_POSITION_INT(p) if p.lat != 0 || p.lon != 0 => {
                 // Zero lat/lon means "no GPS yet" on ArduPilot: ignored.
@@ -345,13 +363,11 @@ impl Bridge {
             Msg::STATUSTEXT(t) => self.on_status_text(i, t, now),
             // Only for the mission we started: reports about an older mission's items must not
             // mark the new mission's targets.
-            Msg::MISSION_ITEM_REACHED(r) if matches!(self.vehicles[i].step, Step::Flying) => {
-                self.on_reached(i, r.seq, now)
-            }
+            Msg::MISSION_ITEM_REACHED(r) if flying => self.on_reached(i, r.seq, now),
             // MISSION_CURRENT (1 Hz) backs up a lost MISSION_ITEM_REACHED: every target item
             // before the current one has been passed.
             Msg::MISSION_CURRENT(c)
-                if matches!(self.vehicles[i].step, Step::Flying)
+                if flying
                     && self.vehicles[i]
                         .mission
                         .as_ref()
@@ -394,7 +410,7 @@ impl Bridge {
             text
         };
         let text = text.trim().to_string();
-        v.status = Some(text.clone());
+        v.pipeline.on_status(text.clone());
         if v.logged_status.as_deref() == Some(&text) {
             return;
         }
@@ -421,20 +437,20 @@ impl Bridge {
             if let Some(c) = v.stream.as_mut() {
                 c.handle_timeout(now);
             }
-            v.step.handle_timeout(now);
-            self.advance(i, now);
+            v.pipeline.handle_timeout(now);
+            self.after_pipeline(i, now);
         }
-        if !self.planned && now >= self.startup_until {
-            let missing: Vec<String> = self
-                .vehicles
-                .iter()
-                .filter(|v| !v.ready())
-                .map(|v| v.id.clone())
-                .collect();
-            for vehicle in missing {
-                self.emit(now, EventKind::VehicleMissing { vehicle });
+        if let Phase::WaitingForFleet { until } = self.phase {
+            if now >= until {
+                let missing: Vec<String> = (0..self.vehicles.len())
+                    .filter(|&i| !self.ready(i))
+                    .map(|i| self.vehicles[i].id.clone())
+                    .collect();
+                for vehicle in missing {
+                    self.emit(now, EventKind::VehicleMissing { vehicle });
+                }
+                self.plan_now(Trigger::Startup, now);
             }
-            self.plan_now(Trigger::Startup, now);
         }
         if let Some((trigger, at)) = self.replan_due.clone() {
             if now >= at {
@@ -445,6 +461,107 @@ impl Bridge {
         self.maybe_plan(now);
     }
 
+    /// Sends what vehicle i's position request and pipeline want sent, and acts on what the
+    /// pipeline reports.
+    fn after_pipeline(&mut self, i: usize, now: Instant) {
+        let v = &mut self.vehicles[i];
+        if v.stream.as_ref().is_some_and(|c| c.outcome().is_some()) {
+            v.stream = None;
+        }
+        let system = v.system;
+        while let Some(m) = v.stream.as_mut().and_then(|c| c.poll_transmit()) {
+            self.out.push_back((system, m));
+        }
+        while let Some(m) = v.pipeline.poll_transmit() {
+            self.out.push_back((system, m));
+        }
+        while let Some(ev) = self.vehicles[i].pipeline.poll_event() {
+            let vehicle = self.vehicles[i].id.clone();
+            let kind = match ev {
+                PipelineEvent::UploadStarted { kind, items } => EventKind::UploadStarted {
+                    vehicle,
+                    kind: kind.as_str(),
+                    items,
+                },
+                PipelineEvent::UploadDone {
+                    kind,
+                    latency,
+                    verified,
+                } => EventKind::UploadDone {
+                    vehicle,
+                    kind: kind.as_str(),
+                    latency_ms: latency.as_secs_f64() * 1e3,
+                    verified,
+                },
+                PipelineEvent::UploadFailed {
+                    kind,
+                    reason,
+                    attempt,
+                    final_attempt,
+                } => EventKind::UploadFailed {
+                    vehicle,
+                    kind: kind.as_str(),
+                    reason,
+                    attempt,
+                    final_attempt,
+                },
+                PipelineEvent::CommandFailed {
+                    command,
+                    reason,
+                    attempt,
+                    final_attempt,
+                } => EventKind::CommandFailed {
+                    vehicle,
+                    command,
+                    result: reason,
+                    attempt,
+                    final_attempt,
+                },
+                PipelineEvent::MissionStarted { first_seq } => {
+                    EventKind::MissionStarted { vehicle, first_seq }
+                }
+                PipelineEvent::Held { hold, result } => EventKind::VehicleHeld {
+                    vehicle,
+                    hold: hold.as_str(),
+                    result,
+                },
+                PipelineEvent::GaveUp => {
+                    self.give_up(i, now);
+                    continue;
+                }
+            };
+            self.emit(now, kind);
+        }
+        // Holding commands go out at once.
+        while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
+            self.out.push_back((system, m));
+        }
+    }
+
+    /// A vehicle that never takes its mission must not keep targets: they are re-allocated, and
+    /// a flying vehicle is told to hold (or return, or land, after `on_finish`) instead of
+    /// flying its old mission.
+    fn give_up(&mut self, i: usize, now: Instant) {
+        if !self.alive(i) {
+            return;
+        }
+        let v = &mut self.vehicles[i];
+        v.given_up = true;
+        v.in_plans = false;
+        let trigger = Trigger::GaveUp(v.id.clone());
+        if v.airborne {
+            let hold = match self.settings.on_finish {
+                OnFinish::Rtl => Hold::ReturnToLaunch,
+                OnFinish::Loiter => Hold::Loiter,
+                OnFinish::Land => Hold::Land,
+            };
+            v.pipeline.hold(v.family, hold, now);
+        }
+        if self.replanning_pays() {
+            self.replan_due = Some((trigger, now));
+        }
+    }
+
     fn on_fleet_event(&mut self, ev: FleetEvent, msg: &Msg, now: Instant) {
         match ev {
             FleetEvent::Discovered { system, .. } => self.on_discovered(system, msg, now),
@@ -452,8 +569,7 @@ impl Bridge {
                 let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
                     return;
                 };
-                self.vehicles[i].alive = false;
-                self.vehicles[i].step = Step::Idle;
+                self.vehicles[i].pipeline.stop();
                 let unvisited: Vec<String> = self.vehicles[i]
                     .assigned
                     .iter()
@@ -468,7 +584,7 @@ impl Bridge {
                         unvisited,
                     },
                 );
-                if self.planned && !self.done {
+                if self.replanning_pays() {
                     self.replan_due = Some((Trigger::VehicleLost(vehicle), now));
                 }
             }
@@ -480,7 +596,6 @@ impl Bridge {
                 // vehicle (e.g. every vehicle seemed lost at the same time). A vehicle that was
                 // given up joins afresh (`check_join`).
                 let v = &mut self.vehicles[i];
-                v.alive = true;
                 v.given_up = false;
                 let vehicle = v.id.clone();
                 self.emit(
@@ -489,7 +604,7 @@ impl Bridge {
                         vehicle: vehicle.clone(),
                     },
                 );
-                if self.planned && !self.done && self.replan_due.is_none() && self.orphaned() {
+                if self.replanning_pays() && self.replan_due.is_none() && self.orphaned() {
                     self.replan_due = Some((Trigger::VehicleReturned(vehicle), now));
                 }
             }
@@ -506,8 +621,6 @@ impl Bridge {
         };
         let (me, retry) = (self.me, self.retry);
         let v = &mut self.vehicles[i];
-        v.discovered = true;
-        v.alive = true;
         if let Msg::HEARTBEAT(h) = msg {
             v.family = Family::from_heartbeat(h.autopilot);
         }
@@ -545,7 +658,7 @@ impl Bridge {
     /// heard again after it was given up) makes the bridge replan at once, so it gets work.
     fn check_join(&mut self, i: usize, now: Instant) {
         let v = &self.vehicles[i];
-        if !self.planned || self.done || !v.ready() || v.in_plans || self.replan_due.is_some() {
+        if !self.replanning_pays() || v.in_plans || self.replan_due.is_some() || !self.ready(i) {
             return;
         }
         self.replan_due = Some((Trigger::VehicleJoined(v.id.clone()), now));
@@ -557,11 +670,12 @@ impl Bridge {
         (0..self.targets.len())
             .filter(|&t| self.targets[t].visited.is_none())
             .any(|t| {
-                !self.vehicles.iter().any(|v| {
-                    v.alive
+                !(0..self.vehicles.len()).any(|i| {
+                    let v = &self.vehicles[i];
+                    self.alive(i)
                         && !v.given_up
                         && v.assigned.contains(&t)
-                        && !matches!(v.step, Step::Idle)
+                        && v.pipeline.is_active()
                 })
             })
     }
@@ -581,8 +695,8 @@ impl Bridge {
         self.targets[t].visited = Some((vehicle.clone(), at));
         let target = self.targets[t].waypoint.id.clone();
         self.emit(now, EventKind::TargetReached { vehicle, target });
-        if self.targets.iter().all(|t| t.visited.is_some()) && !self.done {
-            self.done = true;
+        if self.targets.iter().all(|t| t.visited.is_some()) && self.phase != Phase::Done {
+            self.phase = Phase::Done;
             self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
         }
     }

@@ -1,9 +1,11 @@
 //! The bridge: plans for a live MAVLink fleet, uploads and starts the missions, tracks them
-//! and replans when a vehicle is lost. `mission` turns plans into items (pure); `command`
-//! runs COMMAND_LONG with retries (sans-IO); `core` is the whole bridge as a sans-IO state
-//! machine; `run` connects it to links, the clock and the event log.
+//! and replans when the fleet or the work changes. `mission` turns plans into items (pure);
+//! `pipeline` takes one vehicle from a plan to a flying mission (sans-IO, like the protocol
+//! engines); `core` is the whole bridge as a sans-IO state machine that asks for plans as
+//! actions; `run` connects it to links, the clock, a worker pool for plans and the event log.
 
 pub mod core;
 pub mod events;
 pub mod mission;
+pub mod pipeline;
 pub mod run;

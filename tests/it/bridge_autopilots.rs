@@ -26,6 +26,12 @@ fn fleet(targets: &[(f64, f64)]) -> String {
 
 /// One pymavlink vehicle process per system id, homes as `start_sims` places them.
 fn pymavlink_vehicles(addr: std::net::SocketAddr, flags: &[&str]) -> Vec<tokio::process::Child> {
+    // Slow enough that a 9 s refusal outlasts the uploads (2.25 s here), fast enough to fly.
+    let speedup = if flags.contains(&"--ardupilot") {
+        "4"
+    } else {
+        "10"
+    };
     let frame = LocalFrame::new(ORIGIN);
     (0..3)
         .map(|v| {
@@ -38,7 +44,7 @@ fn pymavlink_vehicles(addr: std::net::SocketAddr, flags: &[&str]) -> Vec<tokio::
                     "--home={},{},{}",
                     h.lat_deg, h.lon_deg, ORIGIN.alt_m
                 ))
-                .args(["--speedup", "10"])
+                .args(["--speedup", speedup])
                 .args(flags)
                 .stdout(std::process::Stdio::null())
                 .kill_on_drop(true)

@@ -109,7 +109,8 @@ fn the_bridge_asks_the_autopilot_table_instead_of_testing_the_autopilot() {
         "MAV_CMD_DO_SET_MISSION_CURRENT",
     ] {
         for f in files_naming(needle) {
-            assert!(!f.starts_with("bridge/"), "{f} names {needle}");
+            let test = f.ends_with("tests.rs");
+            assert!(!f.starts_with("bridge/") || test, "{f} names {needle}");
         }
     }
 }

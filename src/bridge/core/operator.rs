@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use super::{Bridge, Target};
+use super::{Bridge, Phase, Target};
 use crate::bridge::events::{EventKind, Trigger};
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::Point;
@@ -131,7 +131,7 @@ impl Bridge {
                 zones: names,
             },
         );
-        if self.planned && !self.done {
+        if self.replanning_pays() {
             self.replan_due = Some((Trigger::FenceReceived, now));
         }
     }
@@ -159,7 +159,9 @@ impl Bridge {
         if ids.is_empty() {
             return;
         }
-        self.done = false;
+        if self.phase == Phase::Done {
+            self.phase = Phase::Flying;
+        }
         self.emit(
             now,
             EventKind::TargetsReceived {
@@ -167,7 +169,7 @@ impl Bridge {
                 targets: ids,
             },
         );
-        if self.planned {
+        if self.planned() {
             self.replan_due = Some((Trigger::TargetsReceived, now));
         }
     }

@@ -10,15 +10,15 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::pipeline::Pending;
+use super::Phase;
 use super::{Bridge, MIN_CLEARANCE_M};
 use crate::bridge::events::{EventKind, Trigger};
 use crate::bridge::mission::{self, MissionSpec};
+use crate::bridge::pipeline::MissionRun;
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, PointClass, Polygon};
 use crate::io::scenario_file::Coordinates;
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
-use crate::mavlink::MissionKind;
 use crate::plan::{self, timing, Column, CostMethod, Method, Plan, PlanOptions};
 use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
 
@@ -86,7 +86,8 @@ struct Flown {
 impl Bridge {
     /// Plans once every configured vehicle is ready (heard, with a position).
     pub(super) fn maybe_plan(&mut self, now: Instant) {
-        if !self.planned && self.vehicles.iter().all(|v| v.ready()) {
+        let all_ready = (0..self.vehicles.len()).all(|i| self.ready(i));
+        if !self.planned() && all_ready {
             self.plan_now(Trigger::Startup, now);
         }
     }
@@ -94,7 +95,9 @@ impl Bridge {
     /// Asks for a plan of the unvisited targets among the ready vehicles (a job for the runner
     /// to solve); a job still being solved is superseded.
     pub(super) fn plan_now(&mut self, trigger: Trigger, now: Instant) {
-        self.planned = true;
+        if !self.planned() {
+            self.phase = Phase::Flying;
+        }
         let problem = match self.problem(now) {
             Ok(p) => p,
             Err(reason) => {
@@ -180,7 +183,7 @@ impl Bridge {
         self.fence = zones_as_fence(coords, &frame, &self.zones);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
         let vehicles: Vec<usize> = (0..self.vehicles.len())
-            .filter(|&i| self.vehicles[i].ready())
+            .filter(|&i| self.ready(i))
             .collect();
         let targets: Vec<usize> = (0..self.targets.len())
             .filter(|&t| self.targets[t].visited.is_none())
@@ -300,7 +303,7 @@ impl Bridge {
         let flown = flown_schedule(s, p);
         let mut summary = Vec::new();
         for (k, &i) in problem.vehicles.iter().enumerate() {
-            if !self.vehicles[i].ready() {
+            if !self.ready(i) {
                 // Lost or given up while the plan was solved: that trigger asked for a new plan.
                 continue;
             }
@@ -343,9 +346,18 @@ impl Bridge {
                     .collect(),
             ));
             v.assigned = targets.iter().map(|(t, _, _)| *t).collect();
+            let run = MissionRun {
+                family: v.family,
+                items: built.items.clone(),
+                fence: (self.settings.upload_fence && !self.zones.is_empty())
+                    .then(|| self.fence.clone()),
+                first_seq: built.first_seq,
+                airborne: v.airborne,
+                start: self.settings.start && (v.airborne || !v.assigned.is_empty()),
+            };
             v.mission = Some(built);
-            v.attempts = 0;
-            self.begin(i, Pending::Upload(MissionKind::Mission), now);
+            v.pipeline.run(run, now);
+            self.after_pipeline(i, now);
         }
         summary
     }

@@ -494,7 +494,7 @@ fn a_vehicle_given_up_in_flight_is_told_to_hold_and_its_targets_go_to_others() {
         },
         visited: None,
     });
-    h.bridge.done = false;
+    h.bridge.phase = super::Phase::Flying;
     h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
     assert!(
         h.run_until(200.0, |h| h.bridge.is_done()),
