@@ -11,11 +11,11 @@ use tokio::sync::{oneshot, watch};
 
 use crate::bridge::events::{Event, EventKind};
 use crate::demo::{DemoOptions, DEMO_ORIGIN};
+use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::Point;
-use crate::io::scenario_file::{Coordinates, Document};
 use crate::link::LinkAddress;
-use crate::scenario::{BridgeSettings, FleetVehicle, OnFinish, Scenario, Waypoint};
+use crate::scenario::{Scenario, Waypoint};
 use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink};
 
 /// CPU seconds (user + system) this process has used, from /proc (Linux).
@@ -108,8 +108,10 @@ async fn fifty(n: usize) -> String {
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
         bridge: Some(BridgeSettings {
-            links: vec![LinkAddress::UdpIn(([127, 0, 0, 1], 0).into())],
-            system_id: crate::scenario::DEFAULT_BRIDGE_SYSTEM_ID,
+            links: vec![LinkAddress::UdpIn(
+                std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
+            )],
+            system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 3.0,
             startup_timeout_s: 20.0,
             altitude_m: 30.0,

@@ -12,11 +12,11 @@ use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
 
 use crate::bridge::events::{Event, EventKind};
+use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
-use crate::io::scenario_file::{Coordinates, Document};
 use crate::link::LinkAddress;
-use crate::scenario::{BridgeSettings, FleetVehicle, OnFinish, Scenario, Waypoint, Zone};
+use crate::scenario::{Scenario, Waypoint, Zone};
 use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
 
 /// ArduPilot's default SITL home (CMAC, Canberra).
@@ -103,8 +103,10 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
         bridge: Some(BridgeSettings {
-            links: vec![LinkAddress::UdpIn(([127, 0, 0, 1], 0).into())],
-            system_id: crate::scenario::DEFAULT_BRIDGE_SYSTEM_ID,
+            links: vec![LinkAddress::UdpIn(
+                std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
+            )],
+            system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 1.5,
             startup_timeout_s: 10.0,
             altitude_m: 30.0,

@@ -7,6 +7,7 @@ pub mod bench;
 pub mod bench_bridge;
 pub mod bridge;
 pub mod demo;
+pub mod fleet;
 pub mod geodesy;
 pub mod geometry;
 pub mod io;

@@ -343,7 +343,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let remote = match mavfleet::link::LinkAddress::parse(&connect)
                 .map_err(|e| InputError(e.to_string()))?
             {
-                mavfleet::link::LinkAddress::UdpOut(a) => a,
+                mavfleet::link::LinkAddress::UdpOut(a) => {
+                    use std::net::ToSocketAddrs;
+                    (a.host.as_str(), a.port)
+                        .to_socket_addrs()
+                        .ok()
+                        .and_then(|mut i| i.next())
+                        .ok_or_else(|| {
+                            InputError(format!("--connect {connect}: cannot resolve {a}"))
+                        })?
+                }
                 _ => {
                     return Err(InputError(format!(
                         "--connect {connect}: the simulator sends with udpout:HOST:PORT"

@@ -21,9 +21,9 @@ use std::time::{Duration, Instant};
 use super::events::{Event, EventKind, Trigger};
 use super::mission::BuiltMission;
 use super::pipeline::{Pipeline, PipelineConfig, PipelineEvent};
+use crate::fleet::{BridgeSettings, Document, OnFinish};
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::Point;
-use crate::io::scenario_file::Document;
 use crate::mavlink::autopilot::{self, Family, Hold};
 use crate::mavlink::command::CommandCall;
 use crate::mavlink::dialect::{self, MavAutopilot, MavCmd, MavSeverity};
@@ -31,7 +31,7 @@ use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
 use crate::mavlink::items::MissionItem;
 use crate::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
 use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
-use crate::scenario::{BridgeSettings, OnFinish, Waypoint, Zone};
+use crate::scenario::{Waypoint, Zone};
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
 

@@ -9,6 +9,7 @@
 
 use nalgebra::Vector3;
 
+use crate::fleet::OnFinish;
 use crate::geodesy::{deg_to_e7, LocalFrame};
 use crate::geometry::Point;
 use crate::mavlink::items::{
@@ -16,7 +17,6 @@ use crate::mavlink::items::{
     CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,
     FRAME_MISSION,
 };
-use crate::scenario::OnFinish;
 
 /// How missions are written for one vehicle.
 #[derive(Debug, Clone, Copy)]

@@ -9,7 +9,7 @@ use tokio::sync::{mpsc, oneshot};
 
 use super::core::{Action, Bridge};
 use super::events::{Event, EventKind};
-use crate::io::scenario_file::Document;
+use crate::fleet::Document;
 use crate::link::{self, Identity, LinkEvent, LinkHandle};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
 

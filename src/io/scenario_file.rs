@@ -13,13 +13,14 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::fleet::{BridgeSettings, FleetVehicle, OnFinish, DEFAULT_BRIDGE_SYSTEM_ID};
+pub use crate::fleet::{Coordinates, Document};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::scenario::{
-    BridgeSettings, Deconfliction, DetailConfig, Dynamics, FleetVehicle, OnFinish, PlannerConfig,
-    Scenario, TimingConstraint, TimingFirst, Vehicle, WaitMode, Waypoint, Zone,
-    DEFAULT_BRIDGE_SYSTEM_ID, DEFAULT_MAX_ACCEL,
+    Deconfliction, DetailConfig, Dynamics, PlannerConfig, Scenario, TimingConstraint, TimingFirst,
+    WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
 };
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
@@ -212,90 +213,6 @@ pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
         source,
     })?;
     parse_document(&text, path)
-}
-
-/// How positions in a document are written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Coordinates {
-    /// Metres east and north in a local frame.
-    Local,
-    /// `[lat, lon]` in degrees; stored internally as points (x = lon, y = lat).
-    Wgs84,
-}
-
-impl Coordinates {
-    /// A raw document point in the local frame (`frame` is needed for wgs84).
-    pub fn to_local(self, frame: Option<&LocalFrame>, raw: Point) -> Point {
-        match (self, frame) {
-            (Coordinates::Wgs84, Some(f)) => {
-                let enu = f.to_enu(LatLonAlt::new(raw.y, raw.x, f.origin().alt_m));
-                Point::new(enu.x, enu.y)
-            }
-            _ => raw,
-        }
-    }
-}
-
-/// A validated document: the planning problem in the file's own coordinates, plus what the
-/// bridge needs (system ids, links, mission settings).
-#[derive(Debug, Clone)]
-pub struct Document {
-    pub planner: PlannerConfig,
-    pub coordinates: Coordinates,
-    pub origin: Option<LatLonAlt>,
-    pub bridge: Option<BridgeSettings>,
-    pub vehicles: Vec<FleetVehicle>,
-    /// Waypoints with raw positions.
-    pub waypoints: Vec<Waypoint>,
-    /// Zones with raw vertices.
-    pub zones: Vec<Zone>,
-    pub timing: Vec<TimingConstraint>,
-}
-
-impl Document {
-    /// The planning problem in the local frame, with the given starts (one per vehicle, local).
-    pub fn scenario(&self, frame: Option<&LocalFrame>, starts: &[Point]) -> Scenario {
-        let c = self.coordinates;
-        let local_polygon = |p: &Polygon| {
-            let vs: Vec<Point> = p.vertices().iter().map(|&v| c.to_local(frame, v)).collect();
-            // A simple polygon stays simple under the (locally affine) map to the local frame.
-            Polygon::new(vs).unwrap_or_else(|_| p.clone())
-        };
-        Scenario {
-            planner: self.planner.clone(),
-            vehicles: self
-                .vehicles
-                .iter()
-                .zip(starts)
-                .map(|(v, &start)| Vehicle {
-                    id: v.id.clone(),
-                    start,
-                    speed: v.speed,
-                    capabilities: v.capabilities.clone(),
-                    dynamics: v.dynamics,
-                    velocity: Point::new(0.0, 0.0),
-                })
-                .collect(),
-            waypoints: self
-                .waypoints
-                .iter()
-                .map(|w| Waypoint {
-                    id: w.id.clone(),
-                    pos: c.to_local(frame, w.pos),
-                    kind: w.kind.clone(),
-                })
-                .collect(),
-            zones: self
-                .zones
-                .iter()
-                .map(|z| Zone {
-                    id: z.id.clone(),
-                    polygon: local_polygon(&z.polygon),
-                })
-                .collect(),
-            timing: self.timing.clone(),
-        }
-    }
 }
 
 /// Parses and validates a scenario or fleet document without placing it in a frame.

@@ -16,7 +16,7 @@ use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::{mpsc, Mutex};
 
-pub use address::{AddressError, LinkAddress};
+pub use address::{AddressError, HostPort, LinkAddress};
 
 use crate::mavlink::codec::{encode_v2, DecodeStats, Decoder, Frame};
 use crate::mavlink::heartbeat::HeartbeatEmitter;
@@ -197,11 +197,12 @@ async fn run_once(
     let mut rx = rx.lock().await;
     match address {
         LinkAddress::UdpIn(bind) => {
-            let socket = UdpSocket::bind(bind).await?;
+            let socket = UdpSocket::bind(resolve(bind).await?).await?;
             ctx.opened(socket.local_addr().ok());
             udp_loop(&mut ctx, socket, None, &mut rx).await
         }
         LinkAddress::UdpOut(remote) => {
+            let remote = &resolve(remote).await?;
             let bind: SocketAddr = if remote.is_ipv4() {
                 ([0, 0, 0, 0], 0).into()
             } else {
@@ -212,13 +213,13 @@ async fn run_once(
             udp_loop(&mut ctx, socket, Some(*remote), &mut rx).await
         }
         LinkAddress::TcpOut(remote) => {
-            let stream = TcpStream::connect(remote).await?;
+            let stream = TcpStream::connect(resolve(remote).await?).await?;
             ctx.opened(stream.local_addr().ok());
             let (r, w) = stream.into_split();
             stream_loop(&mut ctx, r, w, &mut rx).await
         }
         LinkAddress::TcpIn(bind) => {
-            let listener = TcpListener::bind(bind).await?;
+            let listener = TcpListener::bind(resolve(bind).await?).await?;
             ctx.opened(listener.local_addr().ok());
             tcp_server_loop(&mut ctx, listener, &mut rx).await
         }
@@ -232,6 +233,18 @@ async fn run_once(
             stream_loop(&mut ctx, r, w, &mut rx).await
         }
     }
+}
+
+/// The socket address of a link peer: an IP literal as it is, a name looked up now (each time
+/// the link opens, so a changed name is followed).
+async fn resolve(hp: &HostPort) -> std::io::Result<SocketAddr> {
+    if let Some(a) = hp.literal() {
+        return Ok(a);
+    }
+    tokio::net::lookup_host((hp.host.as_str(), hp.port))
+        .await?
+        .next()
+        .ok_or_else(|| std::io::Error::other(format!("{hp}: the name resolves to no address")))
 }
 
 impl Ctx<'_> {

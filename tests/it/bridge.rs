@@ -254,7 +254,12 @@ async fn operator(
         component: 190,
         heartbeat: Some(Duration::from_secs(1)),
     };
-    let l = mavfleet::link::spawn(9, mavfleet::link::LinkAddress::UdpOut(bridge_addr), me, tx);
+    let l = mavfleet::link::spawn(
+        9,
+        mavfleet::link::LinkAddress::UdpOut(bridge_addr.into()),
+        me,
+        tx,
+    );
     assert!(matches!(
         rx.recv().await,
         Some(mavfleet::link::LinkEvent::Opened { .. })

@@ -114,3 +114,22 @@ fn the_bridge_asks_the_autopilot_table_instead_of_testing_the_autopilot() {
         }
     }
 }
+
+#[test]
+fn no_cycle_through_the_file_format_and_no_transport_in_the_planning_problem() {
+    // io/ depends on the bridge's events and the fleet's types; the bridge must not depend on
+    // io/ (the fleet document is plain data in fleet.rs). Tests may use the file format.
+    for f in files_naming("crate::io::") {
+        let test = f.ends_with("tests.rs");
+        assert!(
+            !f.starts_with("bridge/") || test,
+            "{f} depends on the file format"
+        );
+    }
+    for f in files_naming("link::") {
+        assert!(
+            f != "scenario.rs" && !f.starts_with("plan/") && !f.starts_with("geometry/"),
+            "{f} names a transport type"
+        );
+    }
+}

@@ -6,9 +6,9 @@ use std::time::Instant;
 
 use super::{Bridge, Phase, Target};
 use crate::bridge::events::{EventKind, Trigger};
+use crate::fleet::Coordinates;
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::Point;
-use crate::io::scenario_file::Coordinates;
 use crate::mavlink::items::{fence_regions, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
 use crate::mavlink::server::ServerEvent;
 use crate::mavlink::MissionKind;

@@ -1,0 +1,161 @@
+//! What a scenario or fleet file holds, validated, in the file's own coordinates: the planning
+//! data (turned into a local-frame [`Scenario`] once a frame is known), the fleet's MAVLink
+//! system ids and the bridge's settings. Plain data, built by `io::scenario_file`; the bridge
+//! takes it from here, so it never depends on the file format.
+
+use crate::geodesy::{LatLonAlt, LocalFrame};
+use crate::geometry::{Point, Polygon};
+use crate::link::LinkAddress;
+use crate::scenario::{
+    capability_allows, Dynamics, PlannerConfig, Scenario, TimingConstraint, Vehicle, Waypoint, Zone,
+};
+
+/// How positions in a document are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coordinates {
+    /// Metres east and north in a local frame.
+    Local,
+    /// `[lat, lon]` in degrees; stored internally as points (x = lon, y = lat).
+    Wgs84,
+}
+
+impl Coordinates {
+    /// A raw document point in the local frame (`frame` is needed for wgs84).
+    pub fn to_local(self, frame: Option<&LocalFrame>, raw: Point) -> Point {
+        match (self, frame) {
+            (Coordinates::Wgs84, Some(f)) => {
+                let enu = f.to_enu(LatLonAlt::new(raw.y, raw.x, f.origin().alt_m));
+                Point::new(enu.x, enu.y)
+            }
+            _ => raw,
+        }
+    }
+}
+
+/// A validated document: the planning problem in the file's own coordinates, plus what the
+/// bridge needs (system ids, links, mission settings).
+#[derive(Debug, Clone)]
+pub struct Document {
+    pub planner: PlannerConfig,
+    pub coordinates: Coordinates,
+    pub origin: Option<LatLonAlt>,
+    pub bridge: Option<BridgeSettings>,
+    pub vehicles: Vec<FleetVehicle>,
+    /// Waypoints with raw positions.
+    pub waypoints: Vec<Waypoint>,
+    /// Zones with raw vertices.
+    pub zones: Vec<Zone>,
+    pub timing: Vec<TimingConstraint>,
+}
+
+impl Document {
+    /// The planning problem in the local frame, with the given starts (one per vehicle, local).
+    pub fn scenario(&self, frame: Option<&LocalFrame>, starts: &[Point]) -> Scenario {
+        let c = self.coordinates;
+        let local_polygon = |p: &Polygon| {
+            let vs: Vec<Point> = p.vertices().iter().map(|&v| c.to_local(frame, v)).collect();
+            // A simple polygon stays simple under the (locally affine) map to the local frame.
+            Polygon::new(vs).unwrap_or_else(|_| p.clone())
+        };
+        Scenario {
+            planner: self.planner.clone(),
+            vehicles: self
+                .vehicles
+                .iter()
+                .zip(starts)
+                .map(|(v, &start)| Vehicle {
+                    id: v.id.clone(),
+                    start,
+                    speed: v.speed,
+                    capabilities: v.capabilities.clone(),
+                    dynamics: v.dynamics,
+                    velocity: Point::new(0.0, 0.0),
+                })
+                .collect(),
+            waypoints: self
+                .waypoints
+                .iter()
+                .map(|w| Waypoint {
+                    id: w.id.clone(),
+                    pos: c.to_local(frame, w.pos),
+                    kind: w.kind.clone(),
+                })
+                .collect(),
+            zones: self
+                .zones
+                .iter()
+                .map(|z| Zone {
+                    id: z.id.clone(),
+                    polygon: local_polygon(&z.polygon),
+                })
+                .collect(),
+            timing: self.timing.clone(),
+        }
+    }
+}
+
+/// A vehicle of a fleet file: the planning data plus its MAVLink system id; its start comes
+/// from its position reports when the bridge runs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetVehicle {
+    pub id: String,
+    pub system_id: Option<u8>,
+    /// Raw start as written in the file, if any.
+    pub start: Option<Point>,
+    pub speed: f64,
+    pub capabilities: Option<Vec<String>>,
+    pub dynamics: Dynamics,
+}
+
+impl FleetVehicle {
+    pub fn can_serve(&self, waypoint: &Waypoint) -> bool {
+        capability_allows(self.capabilities.as_deref(), waypoint.kind.as_deref())
+    }
+}
+
+/// What a vehicle does after its last target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnFinish {
+    Rtl,
+    Loiter,
+    Land,
+}
+
+/// The bridge's own settings (the `[bridge]` table), defaults applied by `io::scenario_file`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeSettings {
+    pub links: Vec<LinkAddress>,
+    /// The bridge's MAVLink system id (component MAV_COMP_ID_MISSIONPLANNER). Default 245.
+    pub system_id: u8,
+    /// Silence after which a vehicle is lost. Default 3 s.
+    pub heartbeat_timeout_s: f64,
+    /// How long to wait for the configured vehicles before planning with those present.
+    /// Default 60 s (PX4 reports no position for about 30 s after boot).
+    pub startup_timeout_s: f64,
+    /// Mission altitude above home. Default 30 m.
+    pub altitude_m: f64,
+    /// Default rtl.
+    pub on_finish: OnFinish,
+    /// Arm, take off and start after upload. Default true.
+    pub start: bool,
+    /// Upload the zones to every vehicle as an exclusion fence. Default true.
+    pub upload_fence: bool,
+    /// Mission protocol step timeout. Default 1.5 s.
+    pub step_timeout_s: f64,
+    /// Mission protocol retries per step. Default 5.
+    pub retries: u32,
+    /// Type given to targets uploaded by an operator; `None` = untyped (any vehicle).
+    pub target_type: Option<String>,
+    /// Attempts at a refused upload or command before the vehicle is given up. Default 8.
+    pub attempts: u32,
+    /// Back-off after a refusal, times the attempt number. Default 0.5 s.
+    pub backoff_s: f64,
+    /// How long arming is retried while the vehicle refuses it (STATUSTEXT reasons are
+    /// logged), before the vehicle is given up. Default 60 s.
+    pub arm_timeout_s: f64,
+    /// Pause between arming attempts. Default 1 s.
+    pub arm_retry_s: f64,
+}
+
+/// The bridge's default MAVLink system id (MAVSDK's ground-station default).
+pub const DEFAULT_BRIDGE_SYSTEM_ID: u8 = 245;
