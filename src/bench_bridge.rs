@@ -123,6 +123,7 @@ async fn fifty(n: usize) -> String {
             target_type: None,
             attempts: 8,
             backoff_s: 0.5,
+            accept_unknown: None,
             arm_timeout_s: 60.0,
             arm_retry_s: 1.0,
         }),
@@ -130,6 +131,7 @@ async fn fifty(n: usize) -> String {
         waypoints,
         zones: Vec::new(),
         timing: Vec::new(),
+        profiles: Vec::new(),
     };
     // (missions acknowledged, plan time, last acknowledgement time)
     type Progress = (usize, Option<f64>, Option<f64>);
@@ -159,8 +161,12 @@ async fn fifty(n: usize) -> String {
     let (ready_tx, ready_rx) = oneshot::channel();
     let cpu0 = cpu_seconds();
     let wall0 = Instant::now();
+    let config = match crate::fleet::FleetConfig::new(doc) {
+        Ok(c) => c,
+        Err(e) => return format!("the benchmark's fleet is not valid: {e}"),
+    };
     let bridge = tokio::spawn(crate::bridge::run::run(
-        doc,
+        config,
         on_event,
         async {
             let _ = done_rx.await;

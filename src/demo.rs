@@ -118,6 +118,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             target_type: None,
             attempts: 8,
             backoff_s: 0.5,
+            accept_unknown: None,
             arm_timeout_s: 60.0,
             arm_retry_s: 0.2,
         }),
@@ -137,6 +138,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         waypoints: s.waypoints.clone(),
         zones: s.zones.clone(),
         timing: s.timing.clone(),
+        profiles: Vec::new(),
     };
 
     let events: Arc<Mutex<Vec<Event>>> = Arc::default();
@@ -174,8 +176,10 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             v.push(e.clone());
         }
     };
+    // Built here with a [bridge] table and a system id per vehicle.
+    let config = crate::fleet::FleetConfig::new(doc).map_err(std::io::Error::other)?;
     let bridge = tokio::spawn(crate::bridge::run::run(
-        doc,
+        config,
         on_event,
         std::future::pending(),
         true,
@@ -232,7 +236,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
     })
     .await;
     let _ = stop.send(true);
-    let all_visited = matches!(&summary, Ok(Ok(Ok(r))) if r.all_visited);
+    let all_visited = matches!(&summary, Ok(Ok(r)) if r.all_visited);
     let lost = lose_index.and_then(|i| {
         let at = lost_at.lock().ok().and_then(|l| *l).map(|p| offsets[i] + p);
         at.map(|p| (s.vehicles[i].id.clone(), p))

@@ -46,6 +46,76 @@ pub struct Document {
     /// Zones with raw vertices.
     pub zones: Vec<Zone>,
     pub timing: Vec<TimingConstraint>,
+    /// Vehicle kinds for systems heard but not configured (`[bridge] accept_unknown`).
+    pub profiles: Vec<Profile>,
+}
+
+/// A kind of vehicle (`[[profile]]`): what an unconfigured system that is accepted flies like.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profile {
+    pub id: String,
+    pub speed: f64,
+    pub capabilities: Option<Vec<String>>,
+    pub dynamics: Dynamics,
+}
+
+impl Profile {
+    /// A fleet vehicle of this profile for MAVLink system `system`, named `<profile>-<system>`.
+    pub fn vehicle(&self, system: u8) -> FleetVehicle {
+        FleetVehicle {
+            id: format!("{}-{system}", self.id),
+            system_id: Some(system),
+            start: None,
+            speed: self.speed,
+            capabilities: self.capabilities.clone(),
+            dynamics: self.dynamics,
+        }
+    }
+}
+
+/// A fleet file ready for the bridge: a document with a `[bridge]` table whose every vehicle has
+/// a system id. Checked once, where the file is read; the bridge takes it as it is.
+#[derive(Debug, Clone)]
+pub struct FleetConfig {
+    pub doc: Document,
+    pub bridge: BridgeSettings,
+    /// The profile unknown systems are accepted as, if any.
+    pub accept_unknown: Option<Profile>,
+}
+
+/// Why a document cannot run the bridge.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FleetError {
+    #[error("a fleet file needs a [bridge] table")]
+    NoBridgeTable,
+    #[error("vehicle '{0}': a fleet file needs a system_id for every vehicle")]
+    NoSystemId(String),
+    #[error("[bridge] accept_unknown: no [[profile]] with id '{0}'")]
+    UnknownProfile(String),
+}
+
+impl FleetConfig {
+    pub fn new(doc: Document) -> Result<Self, FleetError> {
+        let bridge = doc.bridge.clone().ok_or(FleetError::NoBridgeTable)?;
+        if let Some(v) = doc.vehicles.iter().find(|v| v.system_id.is_none()) {
+            return Err(FleetError::NoSystemId(v.id.clone()));
+        }
+        let accept_unknown = match &bridge.accept_unknown {
+            None => None,
+            Some(id) => Some(
+                doc.profiles
+                    .iter()
+                    .find(|p| &p.id == id)
+                    .cloned()
+                    .ok_or_else(|| FleetError::UnknownProfile(id.clone()))?,
+            ),
+        };
+        Ok(Self {
+            doc,
+            bridge,
+            accept_unknown,
+        })
+    }
 }
 
 impl Document {
@@ -155,6 +225,9 @@ pub struct BridgeSettings {
     pub arm_timeout_s: f64,
     /// Pause between arming attempts. Default 1 s.
     pub arm_retry_s: f64,
+    /// A `[[profile]]` id: systems heard but not configured join as vehicles of that profile
+    /// (named `<profile>-<system id>`); `None` (default) = they are ignored.
+    pub accept_unknown: Option<String>,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

@@ -280,15 +280,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Bridge { config, events } => {
-            let doc =
-                scenario_file::load_document(&config).map_err(|e| InputError(e.to_string()))?;
-            if doc.bridge.is_none() {
-                return Err(InputError(format!(
-                    "{}: a fleet file needs a [bridge] table",
-                    config.display()
-                ))
-                .into());
-            }
+            let fleet =
+                scenario_file::load_fleet(&config).map_err(|e| InputError(e.to_string()))?;
             let mut log = match &events {
                 Some(p) => Some(
                     std::fs::File::create(p)
@@ -308,7 +301,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             });
             let summary = rt.block_on(mavfleet::bridge::run::run(
-                doc,
+                fleet,
                 move |e| {
                     println!("{}", mavfleet::io::events::summary_line(e));
                     if let Some(f) = log.as_mut() {
@@ -322,7 +315,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 },
                 false,
                 Some(ready_tx),
-            ))?;
+            ));
             println!("stopped: {} targets visited", summary.visited.len());
             Ok(())
         }

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use super::events::{Event, EventKind, Trigger};
 use super::mission::BuiltMission;
 use super::pipeline::{Pipeline, PipelineConfig, PipelineEvent};
-use crate::fleet::{BridgeSettings, Document, OnFinish};
+use crate::fleet::{BridgeSettings, Document, FleetConfig, FleetVehicle, OnFinish, Profile};
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::Point;
 use crate::mavlink::autopilot::{self, Family, Hold};
@@ -55,6 +55,8 @@ const GLOBAL_POSITION_INT_ID: f32 = 33.0;
 struct VehicleState {
     id: String,
     system: u8,
+    /// What it is and flies like (from the fleet file, or its profile when it was accepted).
+    spec: FleetVehicle,
     /// From HEARTBEAT.autopilot; decides the mission layout and the start sequence.
     family: Family,
     position: Option<LatLonAlt>,
@@ -80,10 +82,11 @@ struct VehicleState {
 }
 
 impl VehicleState {
-    fn new(id: String, system: u8, pipeline: PipelineConfig) -> Self {
+    fn new(spec: FleetVehicle, system: u8, pipeline: PipelineConfig) -> Self {
         Self {
-            id,
+            id: spec.id.clone(),
             system,
+            spec,
             family: Family::Generic,
             position: None,
             velocity: Point::new(0.0, 0.0),
@@ -122,6 +125,9 @@ pub struct Bridge {
     me: Endpoint,
     doc: Document,
     settings: BridgeSettings,
+    /// Unknown systems join as this profile (`[bridge] accept_unknown`).
+    accept_unknown: Option<Profile>,
+    pipeline_config: PipelineConfig,
     retry: RetryConfig,
     started: Instant,
     phase: Phase,
@@ -147,9 +153,13 @@ pub struct Bridge {
 }
 
 impl Bridge {
-    /// A bridge for a validated fleet document (it must have a `[bridge]` table).
-    pub fn new(doc: Document, now: Instant) -> Option<Self> {
-        let settings = doc.bridge.clone()?;
+    /// A bridge for a validated fleet configuration.
+    pub fn new(config: FleetConfig, now: Instant) -> Self {
+        let FleetConfig {
+            doc,
+            bridge: settings,
+            accept_unknown,
+        } = config;
         let me = Endpoint::new(settings.system_id, COMP_MISSIONPLANNER);
         let retry = RetryConfig {
             step_timeout: Duration::from_secs_f64(settings.step_timeout_s),
@@ -167,7 +177,8 @@ impl Bridge {
         let vehicles = doc
             .vehicles
             .iter()
-            .map(|v| VehicleState::new(v.id.clone(), v.system_id.unwrap_or(0), pipeline))
+            // FleetConfig checked that every vehicle has a system id.
+            .map(|v| VehicleState::new(v.clone(), v.system_id.unwrap_or(0), pipeline))
             .collect();
         let targets = doc
             .waypoints
@@ -177,8 +188,10 @@ impl Bridge {
                 visited: None,
             })
             .collect();
-        Some(Self {
+        Self {
             me,
+            accept_unknown,
+            pipeline_config: pipeline,
             retry,
             started: now,
             phase: Phase::WaitingForFleet {
@@ -206,7 +219,7 @@ impl Bridge {
             events: VecDeque::new(),
             settings,
             doc,
-        })
+        }
     }
 
     pub fn identity(&self) -> Endpoint {
@@ -612,7 +625,8 @@ impl Bridge {
     }
 
     fn on_discovered(&mut self, system: u8, msg: &Msg, now: Instant) {
-        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+        let known = self.vehicles.iter().position(|v| v.system == system);
+        let Some(i) = known.or_else(|| self.accept(system)) else {
             if !self.ignored.contains(&system) {
                 self.ignored.push(system);
                 self.emit(now, EventKind::VehicleIgnored { system });
@@ -652,6 +666,15 @@ impl Bridge {
                 autopilot,
             },
         );
+    }
+
+    /// An unconfigured system becomes a vehicle of the `accept_unknown` profile (it joins at
+    /// the next plan once it reports a position).
+    fn accept(&mut self, system: u8) -> Option<usize> {
+        let spec = self.accept_unknown.as_ref()?.vehicle(system);
+        self.vehicles
+            .push(VehicleState::new(spec, system, self.pipeline_config));
+        Some(self.vehicles.len() - 1)
     }
 
     /// A ready vehicle that no plan has included yet (first heard after the startup plan, or

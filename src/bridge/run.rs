@@ -9,16 +9,9 @@ use tokio::sync::{mpsc, oneshot};
 
 use super::core::{Action, Bridge};
 use super::events::{Event, EventKind};
-use crate::fleet::Document;
+use crate::fleet::FleetConfig;
 use crate::link::{self, Identity, LinkEvent, LinkHandle};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
-
-/// Why the bridge could not run.
-#[derive(Debug, thiserror::Error)]
-pub enum BridgeError {
-    #[error("the configuration has no [bridge] table")]
-    NotAFleetFile,
-}
 
 /// What a finished run leaves behind.
 #[derive(Debug, Clone)]
@@ -31,15 +24,14 @@ pub struct RunSummary {
 /// Runs the bridge until `shutdown` resolves or, with `until_done`, every target is visited.
 /// `ready` receives the links' local addresses once they are open (for tests binding port 0).
 pub async fn run(
-    doc: Document,
+    config: FleetConfig,
     mut on_event: impl FnMut(&Event),
     shutdown: impl Future<Output = ()>,
     until_done: bool,
     ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
-) -> Result<RunSummary, BridgeError> {
-    let mut bridge = Bridge::new(doc.clone(), tokio::time::Instant::now().into_std())
-        .ok_or(BridgeError::NotAFleetFile)?;
-    let settings = doc.bridge.clone().ok_or(BridgeError::NotAFleetFile)?;
+) -> RunSummary {
+    let links_to_open = config.bridge.links.clone();
+    let mut bridge = Bridge::new(config, tokio::time::Instant::now().into_std());
     let me = bridge.identity();
     let (tx, mut events) = mpsc::unbounded_channel();
     let identity = Identity {
@@ -47,8 +39,7 @@ pub async fn run(
         component: me.component,
         heartbeat: Some(GCS_HEARTBEAT_PERIOD),
     };
-    let links: Vec<LinkHandle> = settings
-        .links
+    let links: Vec<LinkHandle> = links_to_open
         .iter()
         .enumerate()
         .map(|(i, a)| link::spawn(i, a.clone(), identity, tx.clone()))
@@ -121,10 +112,10 @@ pub async fn run(
             break;
         }
     }
-    Ok(RunSummary {
+    RunSummary {
         visited: bridge.visited(),
         all_visited: bridge.is_done(),
-    })
+    }
 }
 
 async fn sleep_until(t: Option<tokio::time::Instant>) {

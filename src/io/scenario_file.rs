@@ -13,14 +13,16 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::fleet::{BridgeSettings, FleetVehicle, OnFinish, DEFAULT_BRIDGE_SYSTEM_ID};
+use crate::fleet::{
+    BridgeSettings, FleetConfig, FleetVehicle, OnFinish, Profile, DEFAULT_BRIDGE_SYSTEM_ID,
+};
 pub use crate::fleet::{Coordinates, Document};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::scenario::{
-    Deconfliction, DetailConfig, Dynamics, PlannerConfig, Scenario, TimingConstraint, TimingFirst,
-    WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
+    capability_allows, Deconfliction, DetailConfig, Dynamics, PlannerConfig, Scenario,
+    TimingConstraint, TimingFirst, WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
 };
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
@@ -73,6 +75,18 @@ struct ScenarioDoc {
     nfz: Vec<ZoneDoc>,
     #[serde(default)]
     timing: Vec<TimingDoc>,
+    #[serde(default)]
+    profile: Vec<ProfileDoc>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProfileDoc {
+    id: String,
+    speed: f64,
+    capabilities: Option<Vec<String>>,
+    max_accel: Option<f64>,
+    min_turn_radius: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -106,6 +120,7 @@ struct BridgeDoc {
     step_timeout_s: Option<f64>,
     retries: Option<i64>,
     target_type: Option<String>,
+    accept_unknown: Option<String>,
     attempts: Option<i64>,
     backoff_s: Option<f64>,
     arm_timeout_s: Option<f64>,
@@ -337,7 +352,40 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
             ));
         }
     }
-    let serves = |w: &Waypoint| vehicles.iter().any(|v| v.can_serve(w));
+    let mut profiles = Vec::new();
+    for (i, p) in doc.profile.into_iter().enumerate() {
+        let entry = format!("profile '{}' (entry {})", p.id, i + 1);
+        check_id(&p.id, "profile", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
+        if !(p.speed.is_finite() && p.speed > 0.0) {
+            return Err(invalid(
+                entry,
+                format!("speed must be a positive number, got {}", p.speed),
+            ));
+        }
+        let dynamics =
+            dynamics(p.max_accel, p.min_turn_radius).map_err(|r| invalid(entry.clone(), r))?;
+        profiles.push(Profile {
+            id: p.id,
+            speed: p.speed,
+            capabilities: p.capabilities,
+            dynamics,
+        });
+    }
+    if let Some(id) = bridge.as_ref().and_then(|b| b.accept_unknown.as_ref()) {
+        if !profiles.iter().any(|p| &p.id == id) {
+            return Err(invalid(
+                "[bridge] accept_unknown".into(),
+                format!("no [[profile]] with id '{id}'"),
+            ));
+        }
+    }
+    // A target only an accepted unknown vehicle can serve waits for one.
+    let serves = |w: &Waypoint| {
+        vehicles.iter().any(|v| v.can_serve(w))
+            || profiles
+                .iter()
+                .any(|p| capability_allows(p.capabilities.as_deref(), w.kind.as_deref()))
+    };
 
     let mut waypoints = Vec::new();
     for (i, w) in doc.waypoint.into_iter().enumerate() {
@@ -447,6 +495,18 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
         waypoints,
         zones,
         timing,
+        profiles,
+    })
+}
+
+/// Reads and validates a fleet file for the bridge: a document with a `[bridge]` table whose
+/// every vehicle has a system id.
+pub fn load_fleet(path: &Path) -> Result<FleetConfig, ScenarioError> {
+    let doc = load_document(path)?;
+    FleetConfig::new(doc).map_err(|e| ScenarioError::Invalid {
+        path: path.to_owned(),
+        entry: "[bridge]".into(),
+        reason: e.to_string(),
     })
 }
 
@@ -528,6 +588,7 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         step_timeout_s: positive("step_timeout_s", b.step_timeout_s, 1.5)?,
         retries,
         target_type: b.target_type,
+        accept_unknown: b.accept_unknown,
         attempts: match b.attempts.unwrap_or(8) {
             a if (1..=1000).contains(&a) => a as u32,
             a => return Err(invalid("attempts", format!("must be 1..1000, got {a}"))),
@@ -780,6 +841,12 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
             e(&FLEET.replace("on_finish = \"rtl\"", "on_finish = \"crash\"")).contains("on_finish")
         );
         assert!(e(&FLEET.replace("system_id = 1\n", "")).contains("needs a system_id"));
+        let no_profile = FLEET.replace("start = true", "start = true\naccept_unknown = \"scout\"");
+        assert!(
+            e(&no_profile).contains("no [[profile]] with id 'scout'"),
+            "{}",
+            e(&no_profile)
+        );
         let zero_window = FLEET.replace("start = true", "start = true\narm_timeout_s = 0.0");
         assert!(
             e(&zero_window).contains("[bridge] arm_timeout_s"),

@@ -34,8 +34,9 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         let (ready_tx, ready_rx) = oneshot::channel();
         let log: Arc<Mutex<Vec<Event>>> = Arc::default();
         let sink = log.clone();
+        let config = mavfleet::fleet::FleetConfig::new(doc.clone()).unwrap();
         let bridge = tokio::spawn(run(
-            doc.clone(),
+            config,
             move |e| sink.lock().unwrap().push(e.clone()),
             std::future::pending(),
             true,
@@ -46,7 +47,6 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         let summary = tokio::time::timeout(Duration::from_secs(90), bridge)
             .await
             .expect("the bridge finishes")
-            .unwrap()
             .unwrap();
         let events = log.lock().unwrap().clone();
         assert!(summary.all_visited, "{flavour:?}: {:?}", names(&events));

@@ -138,9 +138,7 @@ pub(crate) fn assert_missions_avoid(sims: &Sims, zone: mavfleet::geometry::Polyg
 /// A bridge running on a fleet file: its task, its event log, a stream of event names (to wait
 /// on) and the address of its link.
 pub(crate) struct Running {
-    pub(crate) bridge: tokio::task::JoinHandle<
-        Result<mavfleet::bridge::run::RunSummary, mavfleet::bridge::run::BridgeError>,
-    >,
+    pub(crate) bridge: tokio::task::JoinHandle<mavfleet::bridge::run::RunSummary>,
     pub(crate) log: Arc<Mutex<Vec<Event>>>,
     pub(crate) names: tokio::sync::mpsc::UnboundedReceiver<&'static str>,
     pub(crate) addr: std::net::SocketAddr,
@@ -156,8 +154,9 @@ pub(crate) async fn start_bridge(text: &str) -> Running {
         let _ = tx.send(e.kind.name());
         sink.lock().unwrap().push(e.clone());
     };
+    let config = mavfleet::fleet::FleetConfig::new(doc).unwrap();
     let bridge = tokio::spawn(run(
-        doc,
+        config,
         on_event,
         std::future::pending(),
         true,
@@ -178,7 +177,6 @@ impl Running {
         let summary = tokio::time::timeout(Duration::from_secs(120), self.bridge)
             .await
             .expect("finishes")
-            .unwrap()
             .unwrap();
         let events = self.log.lock().unwrap().clone();
         (summary, events)

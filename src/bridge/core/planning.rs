@@ -195,8 +195,8 @@ impl Bridge {
             vehicles: vehicles
                 .iter()
                 .map(|&i| {
-                    let fv = &self.doc.vehicles[i];
                     let v = &self.vehicles[i];
+                    let fv = &v.spec;
                     Vehicle {
                         id: fv.id.clone(),
                         start: v

@@ -96,7 +96,7 @@ impl Harness {
             })
             .collect();
         Self {
-            bridge: Bridge::new(doc, t0).unwrap(),
+            bridge: Bridge::new(crate::fleet::FleetConfig::new(doc).unwrap(), t0),
             slots,
             now: t0,
             t0,
@@ -688,4 +688,57 @@ fn a_trigger_during_a_slow_plan_supersedes_it_and_the_bridge_keeps_answering() {
         .find(|e| e.kind.name() == "upload_started")
         .unwrap();
     assert!((first_upload.t - replan.t).abs() < 1e-9);
+}
+
+#[test]
+fn an_unconfigured_system_joins_as_its_profile_when_accepted() {
+    let targets = [(150.0, 0.0), (170.0, 60.0), (400.0, 300.0), (420.0, 340.0)];
+    let profile = "[[profile]]\nid = \"scout\"\nspeed = 12.0\n";
+    let text = fleet(
+        1,
+        &targets,
+        "accept_unknown = \"scout\"\nstartup_timeout_s = 2.0",
+        profile,
+    );
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    // System 7 is in no [[vehicle]]; it boots late, next to the far targets.
+    h.slots[1].cfg.system_id = 7;
+    h.slots[1].boot_at = h.at(5.0);
+    let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(400.0, 320.0, 0.0));
+    h.slots[1].cfg.home = LatLonAlt::new(g.lat_deg, g.lon_deg, ORIGIN.alt_m);
+    assert!(
+        h.run_until(200.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let discovered = h.events.iter().any(|e| {
+        matches!(&e.kind,
+        EventKind::VehicleDiscovered { vehicle, system: 7, .. } if vehicle == "scout-7")
+    });
+    assert!(discovered, "{:#?}", h.names());
+    let joined = h.events.iter().any(|e| {
+        matches!(&e.kind,
+        EventKind::Replan { trigger: Trigger::VehicleJoined(v), .. } if v == "scout-7")
+    });
+    assert!(joined, "{:#?}", h.names());
+    assert!(h.bridge.visited().iter().any(|(_, by, _)| by == "scout-7"));
+    assert_eq!(h.sim(1).cruise_m_s(), 12.0, "flies its profile's speed");
+    assert_all_visited_once(&h, None);
+}
+
+#[test]
+fn unconfigured_systems_are_ignored_by_default() {
+    let text = fleet(1, &spread_targets()[..2], "startup_timeout_s = 1.0", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    h.slots[1].cfg.system_id = 9;
+    assert!(
+        h.run_until(100.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    assert!(h
+        .events
+        .iter()
+        .any(|e| matches!(e.kind, EventKind::VehicleIgnored { system: 9 })));
+    assert!(h.bridge.visited().iter().all(|(_, by, _)| by == "uav1"));
 }
