@@ -14,6 +14,7 @@ mod operator;
 mod planning;
 #[cfg(test)]
 mod tests;
+mod view;
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -34,6 +35,7 @@ use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLA
 use crate::scenario::{Waypoint, Zone};
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
+pub use view::{FleetView, TargetState, TargetView, VehicleView, ZoneView};
 
 /// Work the core asks its runner to do away from the event loop.
 #[derive(Debug)]

@@ -742,3 +742,51 @@ fn unconfigured_systems_are_ignored_by_default() {
         .any(|e| matches!(e.kind, EventKind::VehicleIgnored { system: 9 })));
     assert!(h.bridge.visited().iter().all(|(_, by, _)| by == "uav1"));
 }
+
+#[test]
+fn the_view_shows_vehicles_targets_and_zones_as_they_stand() {
+    let text = fleet(2, &spread_targets()[..3], "", ZONE);
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    let waiting = h.bridge.view(0.0);
+    assert_eq!(waiting.phase, "waiting");
+    assert!(waiting
+        .targets
+        .iter()
+        .all(|t| t.state == super::TargetState::Open));
+    assert!(
+        h.run_until(60.0, |h| !h.bridge.visited().is_empty()),
+        "{:#?}",
+        h.names()
+    );
+    let v = h.bridge.view(1.0);
+    assert_eq!(v.phase, "flying");
+    assert_eq!(v.vehicles.len(), 2);
+    assert!(v
+        .vehicles
+        .iter()
+        .all(|x| x.alive && x.position.is_some() && !x.path.is_empty()));
+    assert!(v
+        .vehicles
+        .iter()
+        .any(|x| x.flying && x.heading_deg.is_some()));
+    assert_eq!(v.zones.len(), 1);
+    assert_eq!(v.zones[0].outline.len(), 4);
+    let (lat, lon) = v.zones[0].outline[0];
+    assert!((lat - ORIGIN.lat_deg).abs() < 0.01 && (lon - ORIGIN.lon_deg).abs() < 0.01);
+    let visited = v
+        .targets
+        .iter()
+        .filter(|t| matches!(t.state, super::TargetState::Visited { .. }))
+        .count();
+    let assigned = v
+        .targets
+        .iter()
+        .filter(|t| matches!(t.state, super::TargetState::Assigned { .. }))
+        .count();
+    assert_eq!(visited + assigned, 3, "{:?}", v.targets);
+    h.slots[0].silent = true;
+    assert!(h.run_until(120.0, |h| h.bridge.is_done()));
+    let done = h.bridge.view(2.0);
+    assert_eq!(done.phase, "done");
+    assert!(!done.vehicles[0].alive, "the silenced vehicle shows lost");
+}
