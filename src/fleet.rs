@@ -228,6 +228,15 @@ pub struct BridgeSettings {
     /// A `[[profile]]` id: systems heard but not configured join as vehicles of that profile
     /// (named `<profile>-<system id>`); `None` (default) = they are ignored.
     pub accept_unknown: Option<String>,
+    /// The system ids allowed to upload fences and targets to the bridge. Default none: every
+    /// operator upload is refused until some are configured.
+    pub operators: Vec<u8>,
+    /// An empty fence upload also removes the configured zones (default false: only the
+    /// operators' own).
+    pub operator_may_clear: bool,
+    /// Most vertices an operator's fence may have (a circle counts 16); also the most items of
+    /// one operator upload. Default 500.
+    pub max_fence_vertices: usize,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

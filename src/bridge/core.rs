@@ -137,7 +137,12 @@ pub struct Bridge {
     fleet: FleetMonitor,
     vehicles: Vec<VehicleState>,
     targets: Vec<Target>,
+    /// The configured zones.
     zones: Vec<Zone>,
+    /// The zones of the operators' last fence.
+    operator_zones: Vec<Zone>,
+    /// The operating area of the operators' last fence (its inclusion region), if any.
+    area: Option<crate::geometry::Polygon>,
     /// The zones as exclusion fence items, uploaded after each mission when configured.
     fence: Vec<MissionItem>,
     ignored: Vec<u8>,
@@ -190,7 +195,7 @@ impl Bridge {
                 visited: None,
             })
             .collect();
-        Self {
+        let mut bridge = Self {
             me,
             accept_unknown,
             pipeline_config: pipeline,
@@ -204,6 +209,8 @@ impl Bridge {
             vehicles,
             targets,
             zones: doc.zones.clone(),
+            operator_zones: Vec::new(),
+            area: None,
             fence: Vec::new(),
             ignored: Vec::new(),
             server: MissionServer::new(ServerConfig {
@@ -211,6 +218,11 @@ impl Bridge {
                 retry,
                 requests: ItemRequests::Int,
                 home_slot: false,
+                // Operator uploads are validated before they are acknowledged, one per
+                // operator at a time, and never larger than a fence may be.
+                confirm_uploads: true,
+                per_sender: true,
+                max_items: u16::try_from(settings.max_fence_vertices).unwrap_or(u16::MAX),
             }),
             received_targets: 0,
             replan_due: None,
@@ -221,7 +233,10 @@ impl Bridge {
             events: VecDeque::new(),
             settings,
             doc,
-        }
+        };
+        let systems = bridge.settings.operators.clone();
+        bridge.emit(now, EventKind::Operators { systems });
+        bridge
     }
 
     pub fn identity(&self) -> Endpoint {
@@ -240,6 +255,15 @@ impl Bridge {
     /// Next piece of work for the runner (a plan to solve off the event loop).
     pub fn poll_action(&mut self) -> Option<Action> {
         self.actions.pop_front()
+    }
+
+    /// Every zone in force: the configured ones and the operators'.
+    fn all_zones(&self) -> Vec<Zone> {
+        self.zones
+            .iter()
+            .chain(&self.operator_zones)
+            .cloned()
+            .collect()
     }
 
     /// True once every target has been visited.
@@ -336,6 +360,9 @@ impl Bridge {
         let from = Endpoint::new(system, component);
         let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
             // Not a fleet vehicle: perhaps an operator's ground station talking to us.
+            if !self.operator_allowed(from, link, msg, now) {
+                return;
+            }
             self.server.handle_message(from, msg, now);
             self.after_server(now);
             return;

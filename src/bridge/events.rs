@@ -152,6 +152,21 @@ pub enum EventKind {
         /// The COMMAND_ACK result, or why none came.
         result: String,
     },
+    /// Who may change the plan (logged at start-up: none means operator uploads are refused).
+    Operators {
+        systems: Vec<u8>,
+    },
+    /// An upload or clear from a ground station was refused; nothing changed.
+    OperatorRefused {
+        system: u8,
+        component: u8,
+        link: usize,
+        /// e.g. "fence upload", "mission clear".
+        what: String,
+        /// The MAV_MISSION_RESULT the sender was told.
+        result: &'static str,
+        reason: String,
+    },
     /// A link failed and is being reopened.
     LinkError {
         link: usize,
@@ -185,6 +200,8 @@ impl EventKind {
             EventKind::TargetBlocked { .. } => "target_blocked",
             EventKind::VehicleStatus { .. } => "vehicle_status",
             EventKind::VehicleHeld { .. } => "vehicle_held",
+            EventKind::Operators { .. } => "operators",
+            EventKind::OperatorRefused { .. } => "operator_refused",
         }
     }
 }

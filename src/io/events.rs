@@ -101,6 +101,16 @@ pub fn to_json_line(e: &Event) -> String {
             hold,
             result,
         } => json!({"vehicle": vehicle, "hold": hold, "result": result}),
+        EventKind::Operators { systems } => json!({"systems": systems}),
+        EventKind::OperatorRefused {
+            system,
+            component,
+            link,
+            what,
+            result,
+            reason,
+        } => json!({"system_id": system, "component": component, "link": link, "what": what,
+                    "result": result, "reason": reason}),
     };
     if let Value::Object(m) = &mut v {
         m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
@@ -228,6 +238,20 @@ pub fn summary_line(e: &Event) -> String {
             hold,
             result,
         } => format!("{vehicle} told to {hold} instead of its old mission: {result}"),
+        EventKind::Operators { systems } if systems.is_empty() => {
+            "none configured: fence and target uploads are refused".into()
+        }
+        EventKind::Operators { systems } => {
+            let list: Vec<String> = systems.iter().map(|s| s.to_string()).collect();
+            format!("systems {} may upload fences and targets", list.join(", "))
+        }
+        EventKind::OperatorRefused {
+            system,
+            what,
+            result,
+            reason,
+            ..
+        } => format!("system {system}: {what} refused ({result}): {reason}"),
     };
     format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())
 }

@@ -33,6 +33,9 @@ pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 60.0;
 /// `[bridge] arm_timeout_s`: how long a vehicle that refuses arming is asked again (ArduCopter
 /// refuses for seconds after boot, longer on a loaded machine: research notes 9.1).
 pub const DEFAULT_ARM_TIMEOUT_S: f64 = 60.0;
+/// `[bridge] max_fence_vertices`: a fence of 1,000 vertices kept the bridge planning for over a
+/// minute; 500 leaves room for detailed zones and bounds the work of one upload.
+pub const DEFAULT_MAX_FENCE_VERTICES: i64 = 500;
 /// `[bridge] arm_retry_s`: the pause between arming attempts while the vehicle refuses.
 pub const DEFAULT_ARM_RETRY_S: f64 = 1.0;
 /// Default wall-clock limit of one MILP solve.
@@ -121,6 +124,9 @@ struct BridgeDoc {
     retries: Option<i64>,
     target_type: Option<String>,
     accept_unknown: Option<String>,
+    operators: Option<Vec<i64>>,
+    operator_may_clear: Option<bool>,
+    max_fence_vertices: Option<i64>,
     attempts: Option<i64>,
     backoff_s: Option<f64>,
     arm_timeout_s: Option<f64>,
@@ -589,6 +595,28 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         retries,
         target_type: b.target_type,
         accept_unknown: b.accept_unknown,
+        operators: b
+            .operators
+            .unwrap_or_default()
+            .into_iter()
+            .map(|id| match id {
+                1..=255 => Ok(id as u8),
+                _ => Err(invalid(
+                    "operators",
+                    format!("system ids are 1..255, got {id}"),
+                )),
+            })
+            .collect::<Result<Vec<u8>, _>>()?,
+        operator_may_clear: b.operator_may_clear.unwrap_or(false),
+        max_fence_vertices: match b.max_fence_vertices.unwrap_or(DEFAULT_MAX_FENCE_VERTICES) {
+            n if (3..=u16::MAX as i64).contains(&n) => n as usize,
+            n => {
+                return Err(invalid(
+                    "max_fence_vertices",
+                    format!("must be 3..65535, got {n}"),
+                ))
+            }
+        },
         attempts: match b.attempts.unwrap_or(8) {
             a if (1..=1000).contains(&a) => a as u32,
             a => return Err(invalid("attempts", format!("must be 1..1000, got {a}"))),

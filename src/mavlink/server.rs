@@ -32,6 +32,15 @@ pub struct ServerConfig {
     pub me: Endpoint,
     pub retry: RetryConfig,
     pub requests: ItemRequests,
+    /// The owner decides each completed upload (`ServerEvent::UploadReceived`, then
+    /// `accept_upload` or `refuse_upload`) before it is acknowledged; otherwise it is stored
+    /// and acknowledged at once, as an autopilot does.
+    pub confirm_uploads: bool,
+    /// One upload at a time per sender (a ground station among several); otherwise one at a
+    /// time in all, and another sender is DENIED meanwhile (ArduPilot and PX4).
+    pub per_sender: bool,
+    /// Largest plan accepted; a MISSION_COUNT above it is answered NO_SPACE at once.
+    pub max_items: u16,
     /// Seq 0 of a mission is the home position on download (ArduPilot).
     pub home_slot: bool,
 }
@@ -52,6 +61,19 @@ pub enum ServerEvent {
     UploadAbandoned {
         kind: MissionKind,
         from: Endpoint,
+    },
+    /// A MISSION_COUNT above `max_items` was answered NO_SPACE.
+    UploadTooLarge {
+        kind: MissionKind,
+        from: Endpoint,
+        count: u16,
+    },
+    /// With `confirm_uploads`: a complete upload (or a clear, as no items) awaits the owner's
+    /// decision.
+    UploadReceived {
+        kind: MissionKind,
+        from: Endpoint,
+        items: Vec<MissionItem>,
     },
 }
 
@@ -75,7 +97,10 @@ struct Stored {
 pub struct MissionServer {
     cfg: ServerConfig,
     plans: HashMap<MissionKind, Stored>,
-    receiving: Option<Receiving>,
+    /// Uploads in progress (at most one per sender, or one in all).
+    receiving: Vec<Receiving>,
+    /// Complete uploads awaiting the owner's decision.
+    awaiting: Vec<(Endpoint, MissionKind, Vec<MissionItem>)>,
     /// The last completed upload (sender, kind, count), to re-acknowledge a repeated last item.
     last_completed: Option<(Endpoint, MissionKind, u16)>,
     refuse_uploads_until: Option<Instant>,
@@ -91,7 +116,8 @@ impl MissionServer {
         Self {
             cfg,
             plans: HashMap::new(),
-            receiving: None,
+            receiving: Vec::new(),
+            awaiting: Vec::new(),
             last_completed: None,
             refuse_uploads_until: None,
             home: None,
@@ -136,11 +162,53 @@ impl MissionServer {
     }
 
     pub fn poll_timeout(&self) -> Option<Instant> {
-        self.receiving.as_ref().map(|r| r.deadline)
+        self.receiving.iter().map(|r| r.deadline).min()
     }
 
     pub fn is_receiving(&self) -> bool {
-        self.receiving.is_some()
+        !self.receiving.is_empty()
+    }
+
+    /// Stores an upload the owner accepts (`confirm_uploads`) and acknowledges it.
+    pub fn accept_upload(&mut self, from: Endpoint, kind: MissionKind) {
+        if let Some(k) = self
+            .awaiting
+            .iter()
+            .position(|(f, k, _)| *f == from && *k == kind)
+        {
+            let (_, _, items) = self.awaiting.remove(k);
+            self.commit(from, kind, items);
+        }
+    }
+
+    /// Refuses an upload the owner rejects, with the MAV_MISSION_RESULT the sender is told;
+    /// nothing stored changes.
+    pub fn refuse_upload(&mut self, from: Endpoint, kind: MissionKind, result: MavMissionResult) {
+        if let Some(k) = self
+            .awaiting
+            .iter()
+            .position(|(f, k, _)| *f == from && *k == kind)
+        {
+            self.awaiting.remove(k);
+            self.queue.push_back(ack(from, kind.to_mav(), result, 0));
+        }
+    }
+
+    fn slot(&self, from: Endpoint) -> Option<usize> {
+        self.receiving.iter().position(|r| r.from == from)
+    }
+
+    /// A complete upload: decided by the owner, or stored at once.
+    fn complete(&mut self, from: Endpoint, kind: MissionKind, items: Vec<MissionItem>) {
+        if self.cfg.confirm_uploads {
+            self.awaiting
+                .retain(|(f, k, _)| !(*f == from && *k == kind));
+            self.awaiting.push((from, kind, items.clone()));
+            self.events
+                .push_back(ServerEvent::UploadReceived { kind, from, items });
+        } else {
+            self.commit(from, kind, items);
+        }
     }
 
     // MISSION_REQUEST is deprecated but is what ArduPilot sends and still must be served.
@@ -193,6 +261,13 @@ impl MissionServer {
                     Some(k) => vec![k],
                     None => vec![MissionKind::Mission, MissionKind::Fence, MissionKind::Rally],
                 };
+                if self.cfg.confirm_uploads {
+                    // A clear is an upload of nothing, for the owner to decide.
+                    for k in kinds {
+                        self.complete(from, k, Vec::new());
+                    }
+                    return;
+                }
                 for k in kinds {
                     self.plans.remove(&k);
                     self.events.push_back(ServerEvent::Cleared { kind: k });
@@ -207,41 +282,51 @@ impl MissionServer {
             // A ground station cancelling its own upload.
             Msg::MISSION_ACK(a)
                 if self.cfg.me.accepts(a.target_system, a.target_component)
-                    && a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED
-                    && self.receiving.as_ref().is_some_and(|r| r.from == from) =>
+                    && a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED =>
             {
-                self.receiving = None;
+                self.receiving.retain(|r| r.from != from);
             }
             _ => {}
         }
     }
 
+    /// Re-requests items on silence; an upload silent through the retries is abandoned (a
+    /// partial upload never holds a slot for long).
     pub fn handle_timeout(&mut self, now: Instant) {
-        let Some(r) = &mut self.receiving else { return };
-        if now < r.deadline {
-            return;
+        let mut k = 0;
+        while k < self.receiving.len() {
+            let r = &mut self.receiving[k];
+            if now < r.deadline {
+                k += 1;
+                continue;
+            }
+            let (from, kind, seq) = (r.from, r.kind, r.items.len() as u16);
+            if r.retries >= self.cfg.retry.retries {
+                self.receiving.remove(k);
+                self.queue.push_back(ack(
+                    from,
+                    kind.to_mav(),
+                    MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                    0,
+                ));
+                self.events
+                    .push_back(ServerEvent::UploadAbandoned { kind, from });
+                continue;
+            }
+            r.retries += 1;
+            r.deadline = now + self.cfg.retry.step_timeout;
+            self.request(from, kind, seq);
+            k += 1;
         }
-        if r.retries >= self.cfg.retry.retries {
-            let (from, kind) = (r.from, r.kind);
-            self.receiving = None;
-            self.queue.push_back(ack(
-                from,
-                kind.to_mav(),
-                MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
-                0,
-            ));
-            self.events
-                .push_back(ServerEvent::UploadAbandoned { kind, from });
-            return;
-        }
-        r.retries += 1;
-        r.deadline = now + self.cfg.retry.step_timeout;
-        let (from, kind, seq) = (r.from, r.kind, r.items.len() as u16);
-        self.request(from, kind, seq);
     }
 
     fn on_count(&mut self, from: Endpoint, kind: MissionKind, count: u16, now: Instant) {
-        if self.receiving.as_ref().is_some_and(|r| r.from != from) {
+        let busy = if self.cfg.per_sender {
+            false
+        } else {
+            self.receiving.iter().any(|r| r.from != from)
+        };
+        if busy {
             // One transfer at a time; the same sender may restart its own.
             self.queue.push_back(ack(
                 from,
@@ -260,12 +345,24 @@ impl MissionServer {
             ));
             return;
         }
-        if count == 0 {
-            self.receiving = None;
-            self.commit(from, kind, Vec::new());
+        if count > self.cfg.max_items {
+            self.queue.push_back(ack(
+                from,
+                kind.to_mav(),
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+                0,
+            ));
+            self.events
+                .push_back(ServerEvent::UploadTooLarge { kind, from, count });
             return;
         }
-        self.receiving = Some(Receiving {
+        // The same sender may restart its own upload.
+        self.receiving.retain(|r| r.from != from);
+        if count == 0 {
+            self.complete(from, kind, Vec::new());
+            return;
+        }
+        self.receiving.push(Receiving {
             from,
             kind,
             count,
@@ -277,11 +374,8 @@ impl MissionServer {
     }
 
     fn on_item(&mut self, from: Endpoint, kind: MissionKind, item: MissionItem, now: Instant) {
-        let Some(r) = self
-            .receiving
-            .as_mut()
-            .filter(|r| r.from == from && r.kind == kind)
-        else {
+        let slot = self.slot(from).filter(|&k| self.receiving[k].kind == kind);
+        let Some(r) = slot.map(|k| &mut self.receiving[k]) else {
             // The final ACK was lost and the sender repeated its last item: acknowledge again.
             if let Some((f, k, count)) = self.last_completed {
                 if f == from && k == kind && item.seq + 1 == count {
@@ -307,8 +401,8 @@ impl MissionServer {
         r.deadline = now + self.cfg.retry.step_timeout;
         if r.items.len() == usize::from(r.count) {
             let items = std::mem::take(&mut r.items);
-            self.receiving = None;
-            self.commit(from, kind, items);
+            self.receiving.retain(|r| r.from != from);
+            self.complete(from, kind, items);
         } else {
             self.request(from, kind, expected + 1);
         }
@@ -453,6 +547,9 @@ mod tests {
                 ItemRequests::Int
             },
             home_slot: legacy,
+            confirm_uploads: false,
+            per_sender: false,
+            max_items: u16::MAX,
         })
     }
 

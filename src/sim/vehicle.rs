@@ -147,6 +147,9 @@ impl SimVehicle {
             retry: RetryConfig::GROUND_STATION,
             requests: flavour.requests(),
             home_slot: flavour.home_slot(),
+            confirm_uploads: false,
+            per_sender: false,
+            max_items: u16::MAX,
         });
         if flavour == Flavour::ArduPilot {
             // A mission upload before the first valid position got NO_SPACE.

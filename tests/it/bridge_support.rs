@@ -29,6 +29,7 @@ startup_timeout_s = 10.0
 altitude_m = 20.0
 on_finish = "loiter"
 step_timeout_s = 0.3
+operators = [250]
 [planner]
 alpha = 0.1
 "#,

@@ -318,9 +318,16 @@ fn bridge_stops_cleanly_on_ctrl_c() {
     // Wait for the bridge to say its links are open (its Ctrl-C handler is installed by then).
     use std::io::BufRead;
     let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    stdout.read_line(&mut line).unwrap();
-    assert!(line.starts_with("bridge ready"), "{line}");
+    let mut seen = String::new();
+    loop {
+        let mut line = String::new();
+        let n = stdout.read_line(&mut line).unwrap();
+        assert!(n > 0, "the bridge ended before saying it was ready: {seen}");
+        if line.starts_with("bridge ready") {
+            break;
+        }
+        seen += &line;
+    }
     // SAFETY: sending SIGINT to our own child process.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let mut rest = String::new();

@@ -180,7 +180,8 @@ impl Bridge {
         }
         let frame = self.frame.ok_or("no vehicle reported a position")?;
         let coords = self.doc.coordinates;
-        self.fence = zones_as_fence(coords, &frame, &self.zones);
+        let zones = self.all_zones();
+        self.fence = zones_as_fence(coords, &frame, &zones);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
         let vehicles: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.ready(i))
@@ -220,8 +221,7 @@ impl Bridge {
                     }
                 })
                 .collect(),
-            zones: self
-                .zones
+            zones: zones
                 .iter()
                 .map(|z| {
                     let vs: Vec<Point> = z
@@ -349,7 +349,7 @@ impl Bridge {
             let run = MissionRun {
                 family: v.family,
                 items: built.items.clone(),
-                fence: (self.settings.upload_fence && !self.zones.is_empty())
+                fence: (self.settings.upload_fence && !self.fence.is_empty())
                     .then(|| self.fence.clone()),
                 first_seq: built.first_seq,
                 airborne: v.airborne,

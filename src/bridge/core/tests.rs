@@ -2,6 +2,8 @@
 //! sockets: every message between the two is delivered by the harness, which can drop messages
 //! (seeded), silence a vehicle, boot one late, or hide its heartbeats for a while.
 
+mod operators;
+
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
@@ -48,6 +50,8 @@ struct Harness {
     /// How long a plan takes to solve (harness time): results come back that much later.
     compute: Duration,
     solving: Vec<(Instant, super::PlanOutcome)>,
+    /// What the bridge sent to systems that are not simulated vehicles (operators).
+    others: Vec<(u8, Msg)>,
 }
 
 /// A fleet file: `n` vehicles (uav1.. on system ids 1..) at 10 m/s, the targets (local
@@ -107,6 +111,7 @@ impl Harness {
             closest: Vec::new(),
             compute: Duration::ZERO,
             solving: Vec::new(),
+            others: Vec::new(),
         }
     }
 
@@ -137,6 +142,8 @@ impl Harness {
                             f(k, sim);
                         }
                     }
+                } else {
+                    self.others.push((system, msg));
                 }
             }
             for k in 0..self.slots.len() {

@@ -98,7 +98,7 @@ impl Bridge {
             })
             .collect();
         let zones = self
-            .zones
+            .all_zones()
             .iter()
             .map(|z| ZoneView {
                 id: z.id.clone(),
