@@ -81,6 +81,8 @@ struct VehicleState {
     /// Included in a plan since it was first heard (or since it was given up). A vehicle that
     /// becomes ready without it joins at once with a replan.
     in_plans: bool,
+    /// Frames claiming this vehicle from another peer of its link (see `handle_suspect_frame`).
+    suspect_frames: u64,
 }
 
 impl VehicleState {
@@ -90,6 +92,7 @@ impl VehicleState {
             system,
             spec,
             family: Family::Generic,
+            suspect_frames: 0,
             position: None,
             velocity: Point::new(0.0, 0.0),
             airborne: false,
@@ -466,6 +469,43 @@ impl Bridge {
                 text,
             },
         );
+    }
+
+    /// A frame the link judged suspect: it claims `system` from a peer (`peers.0`) other than
+    /// the one that system speaks from (`peers.1`). For a fleet vehicle it is not taken (not its
+    /// position, progress or answers) and is counted; from anyone else (two ground stations
+    /// with one system id) it is handled as usual.
+    pub fn handle_suspect_frame(
+        &mut self,
+        system: u8,
+        component: u8,
+        link: usize,
+        msg: &Msg,
+        peers: (&str, &str),
+        now: Instant,
+    ) {
+        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+            self.handle_frame(system, component, link, msg, now);
+            return;
+        };
+        let v = &mut self.vehicles[i];
+        v.suspect_frames += 1;
+        let count = v.suspect_frames;
+        // The 1st, 10th, 100th, ...: a flood is seen without flooding the log.
+        if count == 10u64.pow(count.ilog10()) {
+            let vehicle = v.id.clone();
+            self.emit(
+                now,
+                EventKind::SpoofSuspected {
+                    vehicle,
+                    system,
+                    link,
+                    from: peers.0.to_string(),
+                    known: peers.1.to_string(),
+                    count,
+                },
+            );
+        }
     }
 
     pub fn handle_timeout(&mut self, now: Instant) {

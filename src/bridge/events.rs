@@ -167,6 +167,17 @@ pub enum EventKind {
         result: &'static str,
         reason: String,
     },
+    /// Frames claiming a fleet vehicle came from another peer than the one it was discovered
+    /// on, while that one still speaks; they were not taken as the vehicle's. Logged at the
+    /// 1st, 10th, 100th, ... such frame of a vehicle.
+    SpoofSuspected {
+        vehicle: String,
+        system: u8,
+        link: usize,
+        from: String,
+        known: String,
+        count: u64,
+    },
     /// A link failed and is being reopened.
     LinkError {
         link: usize,
@@ -202,6 +213,7 @@ impl EventKind {
             EventKind::VehicleHeld { .. } => "vehicle_held",
             EventKind::Operators { .. } => "operators",
             EventKind::OperatorRefused { .. } => "operator_refused",
+            EventKind::SpoofSuspected { .. } => "spoof_suspected",
         }
     }
 }

@@ -10,7 +10,7 @@ use tokio::sync::{mpsc, oneshot};
 use super::core::{Action, Bridge};
 use super::events::{Event, EventKind};
 use crate::fleet::FleetConfig;
-use crate::link::{self, Identity, LinkEvent, LinkHandle};
+use crate::link::{self, Identity, LinkEvent, LinkHandle, LinkOptions};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
 
 /// What a finished run leaves behind.
@@ -31,6 +31,9 @@ pub async fn run(
     ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
 ) -> RunSummary {
     let links_to_open = config.bridge.links.clone();
+    // A vehicle heard from a new address is taken there only once its old one has been silent
+    // as long as it takes to call it lost.
+    let relearn_after_s = config.bridge.heartbeat_timeout_s;
     let mut bridge = Bridge::new(config, tokio::time::Instant::now().into_std());
     let me = bridge.identity();
     let (tx, mut events) = mpsc::unbounded_channel();
@@ -39,10 +42,13 @@ pub async fn run(
         component: me.component,
         heartbeat: Some(GCS_HEARTBEAT_PERIOD),
     };
+    let options = LinkOptions {
+        relearn_after: std::time::Duration::from_secs_f64(relearn_after_s),
+    };
     let links: Vec<LinkHandle> = links_to_open
         .iter()
         .enumerate()
-        .map(|(i, a)| link::spawn(i, a.clone(), identity, tx.clone()))
+        .map(|(i, a)| link::spawn_with(i, a.clone(), identity, options, tx.clone()))
         .collect();
     drop(tx);
     let mut ready = ready;
@@ -61,6 +67,10 @@ pub async fn run(
             ev = events.recv() => match ev {
                 Some(LinkEvent::Frame { link, frame }) => {
                     bridge.handle_frame(frame.system, frame.component, link, &frame.msg, tokio::time::Instant::now().into_std());
+                }
+                Some(LinkEvent::Suspect { link, frame, from, known }) => {
+                    let now = tokio::time::Instant::now().into_std();
+                    bridge.handle_suspect_frame(frame.system, frame.component, link, &frame.msg, (&from, &known), now);
                 }
                 Some(LinkEvent::Opened { link }) => {
                     opened[link] = true;

@@ -111,6 +111,15 @@ pub fn to_json_line(e: &Event) -> String {
             reason,
         } => json!({"system_id": system, "component": component, "link": link, "what": what,
                     "result": result, "reason": reason}),
+        EventKind::SpoofSuspected {
+            vehicle,
+            system,
+            link,
+            from,
+            known,
+            count,
+        } => json!({"vehicle": vehicle, "system_id": system, "link": link, "from": from,
+                    "known": known, "count": count}),
     };
     if let Value::Object(m) = &mut v {
         m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
@@ -252,6 +261,13 @@ pub fn summary_line(e: &Event) -> String {
             reason,
             ..
         } => format!("system {system}: {what} refused ({result}): {reason}"),
+        EventKind::SpoofSuspected {
+            vehicle,
+            from,
+            known,
+            count,
+            ..
+        } => format!("{vehicle}: frame {count} from {from}, the vehicle is at {known}; ignored"),
     };
     format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())
 }

@@ -5,6 +5,7 @@
 //! keeps one connection per client. A link that fails is reported and reopened after a pause.
 
 mod address;
+pub mod peers;
 pub mod session;
 
 use std::collections::HashMap;
@@ -21,6 +22,7 @@ pub use address::{AddressError, HostPort, LinkAddress};
 use crate::mavlink::codec::{encode_v2, DecodeStats, Decoder, Frame};
 use crate::mavlink::heartbeat::HeartbeatEmitter;
 use crate::mavlink::Msg;
+use peers::{PeerTable, Verdict};
 
 /// Pause before a failed link is reopened.
 pub const REOPEN_AFTER: Duration = Duration::from_secs(1);
@@ -37,6 +39,15 @@ pub enum LinkEvent {
     Frame {
         link: usize,
         frame: Frame,
+    },
+    /// A frame claiming a system that this link hears from another peer, which is still
+    /// speaking (see [`peers`]): perhaps a spoofer. Replies keep going to the known peer.
+    Suspect {
+        link: usize,
+        frame: Frame,
+        /// The peer the frame came from, and the system's known peer (addresses or TCP clients).
+        from: String,
+        known: String,
     },
     /// The link failed; it is reopened after [`REOPEN_AFTER`].
     Error {
@@ -59,6 +70,22 @@ pub struct Identity {
     pub system: u8,
     pub component: u8,
     pub heartbeat: Option<Duration>,
+}
+
+/// How a link judges its peers.
+#[derive(Debug, Clone, Copy)]
+pub struct LinkOptions {
+    /// A system heard from a new peer is re-learned there only after its known peer has been
+    /// silent this long (the bridge uses its `heartbeat_timeout_s`).
+    pub relearn_after: Duration,
+}
+
+impl Default for LinkOptions {
+    fn default() -> Self {
+        Self {
+            relearn_after: Duration::from_secs(3),
+        }
+    }
 }
 
 /// A running link: send with `send`, inspect decoder counters with `stats`.
@@ -85,11 +112,23 @@ impl LinkHandle {
     }
 }
 
-/// Starts the task of link `id` at `address`; frames and errors go to `events`.
+/// Starts the task of link `id` at `address` with default options; frames and errors go to
+/// `events`.
 pub fn spawn(
     id: usize,
     address: LinkAddress,
     me: Identity,
+    events: mpsc::UnboundedSender<LinkEvent>,
+) -> LinkHandle {
+    spawn_with(id, address, me, LinkOptions::default(), events)
+}
+
+/// Starts the task of link `id` at `address`; frames and errors go to `events`.
+pub fn spawn_with(
+    id: usize,
+    address: LinkAddress,
+    me: Identity,
+    options: LinkOptions,
     events: mpsc::UnboundedSender<LinkEvent>,
 ) -> LinkHandle {
     let (tx, rx) = mpsc::unbounded_channel();
@@ -125,7 +164,7 @@ pub fn spawn(
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));
         loop {
-            let result = run_once(id, &address, me, &events, &rx, &h).await;
+            let result = run_once(id, &address, me, options, &events, &rx, &h).await;
             let error = match result {
                 // The owner dropped its handle: nothing more to do.
                 Ok(()) => return,
@@ -145,6 +184,7 @@ type Rx = Arc<Mutex<mpsc::UnboundedReceiver<Outbound>>>;
 struct Ctx<'a> {
     id: usize,
     me: Identity,
+    options: LinkOptions,
     events: &'a mpsc::UnboundedSender<LinkEvent>,
     handle: &'a LinkHandle,
     seq: u8,
@@ -157,25 +197,38 @@ impl Ctx<'_> {
         bytes
     }
 
-    /// Decodes what arrived; returns the senders' system ids seen. Err when nobody listens.
-    fn deliver(&self, decoder: &mut Decoder, bytes: &[u8]) -> Result<Vec<u8>, ()> {
+    /// Decodes what arrived from `peer`, judging each frame's claimed system against the
+    /// link's peer table. Err when nobody listens.
+    fn deliver<K: Copy + Eq + std::fmt::Debug>(
+        &self,
+        decoder: &mut Decoder,
+        bytes: &[u8],
+        peers: &mut PeerTable<K>,
+        peer: K,
+    ) -> Result<(), ()> {
         let before = decoder.stats();
         decoder.push(bytes);
-        let mut systems = Vec::new();
         while let Some(frame) = decoder.next_frame() {
-            systems.push(frame.system);
-            self.events
-                .send(LinkEvent::Frame {
+            let now = tokio::time::Instant::now().into_std();
+            let event = match peers.on_frame(frame.system, peer, now) {
+                Verdict::Suspect { known } => LinkEvent::Suspect {
                     link: self.id,
                     frame,
-                })
-                .map_err(|_| ())?;
+                    from: format!("{peer:?}"),
+                    known: format!("{known:?}"),
+                },
+                _ => LinkEvent::Frame {
+                    link: self.id,
+                    frame,
+                },
+            };
+            self.events.send(event).map_err(|_| ())?;
         }
         // A link may run one decoder per peer; the handle shows the link's total.
         if let Ok(mut s) = self.handle.stats.lock() {
             s.add_progress(before, decoder.stats());
         }
-        Ok(systems)
+        Ok(())
     }
 }
 
@@ -183,6 +236,7 @@ async fn run_once(
     id: usize,
     address: &LinkAddress,
     me: Identity,
+    options: LinkOptions,
     events: &mpsc::UnboundedSender<LinkEvent>,
     rx: &Rx,
     handle: &LinkHandle,
@@ -190,6 +244,7 @@ async fn run_once(
     let mut ctx = Ctx {
         id,
         me,
+        options,
         events,
         handle,
         seq: 0,
@@ -266,7 +321,7 @@ async fn udp_loop(
 ) -> std::io::Result<()> {
     let mut buf = vec![0u8; 65_536];
     // Each datagram is framed on its own so a truncated frame never swallows the next peer's.
-    let mut by_system: HashMap<u8, SocketAddr> = HashMap::new();
+    let mut by_system: PeerTable<SocketAddr> = PeerTable::new(ctx.options.relearn_after);
     let mut peers: Vec<SocketAddr> = fixed.into_iter().collect();
     let mut decoders: HashMap<SocketAddr, Decoder> = HashMap::new();
     loop {
@@ -285,17 +340,16 @@ async fn udp_loop(
                     peers.push(from);
                 }
                 let d = decoders.entry(from).or_default();
-                let Ok(systems) = ctx.deliver(d, &buf[..n]) else { return Ok(()) };
-                for sys in systems {
-                    by_system.insert(sys, from);
+                if ctx.deliver(d, &buf[..n], &mut by_system, from).is_err() {
+                    return Ok(());
                 }
             }
             out = rx.recv() => {
                 let Some(out) = out else { return Ok(()) };
                 let bytes = ctx.encode(&out.msg);
                 let targets: Vec<SocketAddr> = match out.target_system {
-                    Some(sys) => match by_system.get(&sys) {
-                        Some(a) => vec![*a],
+                    Some(sys) => match by_system.peer_of(sys) {
+                        Some(a) => vec![a],
                         // Not heard yet: only a fixed remote can carry it.
                         None => fixed.into_iter().collect(),
                     },
@@ -321,6 +375,8 @@ async fn stream_loop(
     rx: &mut mpsc::UnboundedReceiver<Outbound>,
 ) -> std::io::Result<()> {
     let mut decoder = Decoder::new();
+    // One peer: nothing can claim a system from elsewhere.
+    let mut one_peer = PeerTable::new(ctx.options.relearn_after);
     let mut buf = vec![0u8; 4096];
     loop {
         tokio::select! {
@@ -329,7 +385,7 @@ async fn stream_loop(
                 if n == 0 {
                     return Err(std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "peer closed the connection"));
                 }
-                if ctx.deliver(&mut decoder, &buf[..n]).is_err() {
+                if ctx.deliver(&mut decoder, &buf[..n], &mut one_peer, ()).is_err() {
                     return Ok(());
                 }
             }
@@ -351,7 +407,7 @@ async fn tcp_server_loop(
     let (in_tx, mut in_rx) = mpsc::unbounded_channel::<(usize, Vec<u8>)>();
     let mut writers: HashMap<usize, tokio::net::tcp::OwnedWriteHalf> = HashMap::new();
     let mut decoders: HashMap<usize, Decoder> = HashMap::new();
-    let mut by_system: HashMap<u8, usize> = HashMap::new();
+    let mut by_system: PeerTable<usize> = PeerTable::new(ctx.options.relearn_after);
     let mut next_client = 0usize;
     loop {
         tokio::select! {
@@ -384,20 +440,19 @@ async fn tcp_server_loop(
                     // A closed client: forget it and its systems.
                     writers.remove(&client);
                     decoders.remove(&client);
-                    by_system.retain(|_, c| *c != client);
+                    by_system.forget_peer(client);
                     continue;
                 }
                 let d = decoders.entry(client).or_default();
-                let Ok(systems) = ctx.deliver(d, &bytes) else { return Ok(()) };
-                for s in systems {
-                    by_system.insert(s, client);
+                if ctx.deliver(d, &bytes, &mut by_system, client).is_err() {
+                    return Ok(());
                 }
             }
             out = rx.recv() => {
                 let Some(out) = out else { return Ok(()) };
                 let bytes = ctx.encode(&out.msg);
                 let targets: Vec<usize> = match out.target_system {
-                    Some(sys) => by_system.get(&sys).copied().into_iter().collect(),
+                    Some(sys) => by_system.peer_of(sys).into_iter().collect(),
                     None => writers.keys().copied().collect(),
                 };
                 for t in targets {

@@ -30,7 +30,8 @@ pub async fn run_transfer<T: Transfer>(
                     let now = tokio::time::Instant::now().into_std();
                     engine.handle_message(Endpoint::new(frame.system, frame.component), &frame.msg, now);
                 }
-                Some(LinkEvent::Error { .. } | LinkEvent::Opened { .. }) => {}
+                // A suspect frame is not taken as the target's answer.
+                Some(LinkEvent::Error { .. } | LinkEvent::Opened { .. } | LinkEvent::Suspect { .. }) => {}
                 None => engine.cancel(),
             },
             _ = sleep_until_opt(deadline) => {

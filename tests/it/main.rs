@@ -12,3 +12,4 @@ mod interop;
 mod mavlink_links;
 mod support;
 mod tidy;
+mod trust;
