@@ -10,7 +10,11 @@ mission item or a command) sets the cruise speed from its param2 (m/s, when > 0)
 
     python3 sitl/vehicle.py --system-id N --connect udpout:127.0.0.1:14550 [--home LAT,LON,ALT]
         [--speed M_S] [--speedup X] [--loss FRACTION] [--seed S] [--count K]
-        [--ardupilot | --px4] [--arm-after S] [--position-after S]
+        [--ardupilot | --px4] [--arm-after S] [--position-after S] [--signing-key FILE]
+
+--signing-key FILE signs every frame with pymavlink's own MAVLink 2 signing and accepts only
+validly signed frames (the key file as the bridge reads it: 64 hex digits, base64 of 32 bytes,
+or a passphrase hashed with SHA-256); it counts what it rejected and prints it at exit.
 
 Flavours (one spec shared with `mavfleet sim`; the rules live in sitl/flavours.py; delays are
 simulated seconds since boot, message rates real time):
@@ -40,6 +44,9 @@ pymavlink's common dialect predates some MAVLink 2 extension fields our Rust dia
 both sides interoperate, and that difference is part of what the interop tests exercise.
 """
 import argparse
+import base64
+import binascii
+import hashlib
 import math
 import os
 import random
@@ -441,6 +448,22 @@ def positive(text):
     return v
 
 
+def signing_key(path):
+    """The 32-byte key of a key file, read by the same rules as the bridge's."""
+    text = open(path).read().strip()
+    if not text:
+        raise argparse.ArgumentTypeError("%s: the key is empty" % path)
+    if len(text) == 64 and all(c in "0123456789abcdefABCDEF" for c in text):
+        return bytes.fromhex(text)
+    try:
+        raw = base64.b64decode(text, validate=True)
+        if len(raw) == 32:
+            return raw
+    except (binascii.Error, ValueError):
+        pass
+    return hashlib.sha256(text.encode()).digest()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--system-id", type=int, action="append", required=True)
@@ -457,6 +480,8 @@ def main():
     flavour.add_argument("--px4", action="store_true", help="behave like PX4 v1.15's SIH SITL")
     ap.add_argument("--arm-after", type=seconds, default=None,
                     help="simulated seconds after boot before arming is accepted (ardupilot 4.8, px4 position-after + 2)")
+    ap.add_argument("--signing-key", type=signing_key, default=None, metavar="FILE",
+                    help="sign every frame and accept only signed ones (pymavlink's signing)")
     ap.add_argument("--position-after", type=seconds, default=None,
                     help="px4: simulated seconds after boot before any GLOBAL_POSITION_INT (default 30)")
     a = ap.parse_args()
@@ -479,6 +504,10 @@ def main():
         ap.error("system ids must be 1..254")
     vehicles = [Vehicle(i, a.connect, home, a.speed, a.speedup, a.loss, a.seed,
                         FLAVOURS[name](a.arm_after, a.position_after)) for i in ids]
+    if a.signing_key is not None:
+        for v in vehicles:
+            # No allow_unsigned_callback: pymavlink then rejects every unsigned frame.
+            v.conn.setup_signing(a.signing_key, sign_outgoing=True)
     socks = {v.conn.port.fileno(): v for v in vehicles}
     print("vehicles %s sending to %s" % (ids, a.connect), flush=True)
     while True:

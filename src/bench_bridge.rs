@@ -108,9 +108,9 @@ async fn fifty(n: usize) -> String {
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
         bridge: Some(BridgeSettings {
-            links: vec![LinkAddress::UdpIn(
+            links: vec![crate::fleet::LinkConfig::plain(LinkAddress::UdpIn(
                 std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
-            )],
+            ))],
             system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 3.0,
             startup_timeout_s: 20.0,
@@ -127,6 +127,7 @@ async fn fifty(n: usize) -> String {
             operators: Vec::new(),
             operator_may_clear: false,
             max_fence_vertices: 500,
+            link_stats_s: 10.0,
             arm_timeout_s: 60.0,
             arm_retry_s: 1.0,
         }),

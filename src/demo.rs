@@ -103,9 +103,9 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
         bridge: Some(BridgeSettings {
-            links: vec![LinkAddress::UdpIn(
+            links: vec![crate::fleet::LinkConfig::plain(LinkAddress::UdpIn(
                 std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
-            )],
+            ))],
             system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 1.5,
             startup_timeout_s: 10.0,
@@ -122,6 +122,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             operators: Vec::new(),
             operator_may_clear: false,
             max_fence_vertices: 500,
+            link_stats_s: 10.0,
             arm_timeout_s: 60.0,
             arm_retry_s: 0.2,
         }),

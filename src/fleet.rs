@@ -191,10 +191,28 @@ pub enum OnFinish {
     Land,
 }
 
+/// One link of the bridge: where, and how it signs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkConfig {
+    pub address: LinkAddress,
+    /// `signing = "sign" | "required"` with its key; `None` = "off" (default).
+    pub signing: Option<crate::link::LinkSigning>,
+}
+
+impl LinkConfig {
+    /// An unsigned link.
+    pub fn plain(address: LinkAddress) -> Self {
+        Self {
+            address,
+            signing: None,
+        }
+    }
+}
+
 /// The bridge's own settings (the `[bridge]` table), defaults applied by `io::scenario_file`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BridgeSettings {
-    pub links: Vec<LinkAddress>,
+    pub links: Vec<LinkConfig>,
     /// The bridge's MAVLink system id (component MAV_COMP_ID_MISSIONPLANNER). Default 245.
     pub system_id: u8,
     /// Silence after which a vehicle is lost. Default 3 s.
@@ -237,6 +255,8 @@ pub struct BridgeSettings {
     /// Most vertices an operator's fence may have (a circle counts 16); also the most items of
     /// one operator upload. Default 500.
     pub max_fence_vertices: usize,
+    /// Period of the `link_stats` events. Default 10 s.
+    pub link_stats_s: f64,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

@@ -178,6 +178,18 @@ pub enum EventKind {
         known: String,
         count: u64,
     },
+    /// What a link decoded and what its signing accepted and dropped, so far (every
+    /// `[bridge] link_stats_s` and when the bridge stops).
+    LinkStats {
+        link: usize,
+        frames: u64,
+        bad_crc: u64,
+        signed_ok: u64,
+        unsigned_accepted: u64,
+        unsigned_dropped: u64,
+        bad_signature: u64,
+        replayed: u64,
+    },
     /// A link failed and is being reopened.
     LinkError {
         link: usize,
@@ -214,6 +226,7 @@ impl EventKind {
             EventKind::Operators { .. } => "operators",
             EventKind::OperatorRefused { .. } => "operator_refused",
             EventKind::SpoofSuspected { .. } => "spoof_suspected",
+            EventKind::LinkStats { .. } => "link_stats",
         }
     }
 }

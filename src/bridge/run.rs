@@ -34,6 +34,10 @@ pub async fn run(
     // A vehicle heard from a new address is taken there only once its old one has been silent
     // as long as it takes to call it lost.
     let relearn_after_s = config.bridge.heartbeat_timeout_s;
+    let mut stats_tick = tokio::time::interval(std::time::Duration::from_secs_f64(
+        config.bridge.link_stats_s,
+    ));
+    stats_tick.tick().await;
     let mut bridge = Bridge::new(config, tokio::time::Instant::now().into_std());
     let me = bridge.identity();
     let (tx, mut events) = mpsc::unbounded_channel();
@@ -42,13 +46,16 @@ pub async fn run(
         component: me.component,
         heartbeat: Some(GCS_HEARTBEAT_PERIOD),
     };
-    let options = LinkOptions {
-        relearn_after: std::time::Duration::from_secs_f64(relearn_after_s),
-    };
     let links: Vec<LinkHandle> = links_to_open
         .iter()
         .enumerate()
-        .map(|(i, a)| link::spawn_with(i, a.clone(), identity, options, tx.clone()))
+        .map(|(i, l)| {
+            let options = LinkOptions {
+                relearn_after: std::time::Duration::from_secs_f64(relearn_after_s),
+                signing: l.signing.clone(),
+            };
+            link::spawn_with(i, l.address.clone(), identity, options, tx.clone())
+        })
         .collect();
     drop(tx);
     let mut ready = ready;
@@ -90,6 +97,9 @@ pub async fn run(
             Some(outcome) = plans.recv() => {
                 bridge.on_plan_result(outcome, tokio::time::Instant::now().into_std());
             }
+            _ = stats_tick.tick() => {
+                emit_link_stats(&links, started, &mut on_event);
+            }
             _ = sleep_until(deadline) => {
                 bridge.handle_timeout(tokio::time::Instant::now().into_std());
             }
@@ -122,9 +132,32 @@ pub async fn run(
             break;
         }
     }
+    emit_link_stats(&links, started, &mut on_event);
     RunSummary {
         visited: bridge.visited(),
         all_visited: bridge.is_done(),
+    }
+}
+
+fn emit_link_stats(
+    links: &[LinkHandle],
+    started: tokio::time::Instant,
+    on_event: &mut impl FnMut(&Event),
+) {
+    let t = started.elapsed().as_secs_f64();
+    for (link, l) in links.iter().enumerate() {
+        let (d, s) = (l.stats(), l.signing_stats());
+        let kind = EventKind::LinkStats {
+            link,
+            frames: d.frames,
+            bad_crc: d.bad_crc,
+            signed_ok: s.signed_ok,
+            unsigned_accepted: s.unsigned_accepted,
+            unsigned_dropped: s.unsigned_dropped,
+            bad_signature: s.bad_signature,
+            replayed: s.replayed,
+        };
+        on_event(&Event { t, kind });
     }
 }
 

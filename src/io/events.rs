@@ -120,6 +120,18 @@ pub fn to_json_line(e: &Event) -> String {
             count,
         } => json!({"vehicle": vehicle, "system_id": system, "link": link, "from": from,
                     "known": known, "count": count}),
+        EventKind::LinkStats {
+            link,
+            frames,
+            bad_crc,
+            signed_ok,
+            unsigned_accepted,
+            unsigned_dropped,
+            bad_signature,
+            replayed,
+        } => json!({"link": link, "frames": frames, "bad_crc": bad_crc, "signed_ok": signed_ok,
+                    "unsigned_accepted": unsigned_accepted, "unsigned_dropped": unsigned_dropped,
+                    "bad_signature": bad_signature, "replayed": replayed}),
     };
     if let Value::Object(m) = &mut v {
         m.insert("t".into(), json!((e.t * 1000.0).round() / 1000.0));
@@ -268,6 +280,18 @@ pub fn summary_line(e: &Event) -> String {
             count,
             ..
         } => format!("{vehicle}: frame {count} from {from}, the vehicle is at {known}; ignored"),
+        EventKind::LinkStats {
+            link,
+            frames,
+            signed_ok,
+            unsigned_dropped,
+            bad_signature,
+            replayed,
+            ..
+        } => format!(
+            "link {link}: {frames} frames, {signed_ok} signed; dropped {unsigned_dropped} unsigned, \
+             {bad_signature} badly signed, {replayed} replayed"
+        ),
     };
     format!("{:8.2}s  {:<20} {what}", e.t, e.kind.name())
 }

@@ -14,12 +14,14 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::fleet::{
-    BridgeSettings, FleetConfig, FleetVehicle, OnFinish, Profile, DEFAULT_BRIDGE_SYSTEM_ID,
+    BridgeSettings, FleetConfig, FleetVehicle, LinkConfig, OnFinish, Profile,
+    DEFAULT_BRIDGE_SYSTEM_ID,
 };
 pub use crate::fleet::{Coordinates, Document};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
+use crate::mavlink::signing::SigningKey;
 use crate::scenario::{
     capability_allows, Deconfliction, DetailConfig, Dynamics, PlannerConfig, Scenario,
     TimingConstraint, TimingFirst, WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
@@ -109,10 +111,28 @@ struct OriginDoc {
     alt: f64,
 }
 
+/// A `[bridge] links` entry: an address, or a table with its own signing.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum LinkDoc {
+    Address(String),
+    Table(LinkTableDoc),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LinkTableDoc {
+    address: String,
+    signing: Option<String>,
+    signing_key_file: Option<String>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct BridgeDoc {
-    links: Vec<String>,
+    links: Vec<LinkDoc>,
+    signing: Option<String>,
+    signing_key_file: Option<String>,
     system_id: Option<i64>,
     heartbeat_timeout_s: Option<f64>,
     startup_timeout_s: Option<f64>,
@@ -127,6 +147,7 @@ struct BridgeDoc {
     operators: Option<Vec<i64>>,
     operator_may_clear: Option<bool>,
     max_fence_vertices: Option<i64>,
+    link_stats_s: Option<f64>,
     attempts: Option<i64>,
     backoff_s: Option<f64>,
     arm_timeout_s: Option<f64>,
@@ -537,6 +558,69 @@ fn dynamics(max_accel: Option<f64>, min_turn_radius: Option<f64>) -> Result<Dyna
     })
 }
 
+/// The `[bridge] links` entries with their signing: a table's `signing`/`signing_key_file`,
+/// else the `[bridge]` ones, else off. A key file is read relative to the fleet file.
+fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioError> {
+    if b.links.is_empty() {
+        return Err(ScenarioError::Invalid {
+            path: path.to_owned(),
+            entry: "[bridge] links".into(),
+            reason: "at least one link is needed".into(),
+        });
+    }
+    let mut links = Vec::new();
+    for (k, l) in b.links.iter().enumerate() {
+        let invalid = |reason: String| ScenarioError::Invalid {
+            path: path.to_owned(),
+            entry: format!("[bridge] links[{k}]"),
+            reason,
+        };
+        let (address, signing, key_file) = match l {
+            LinkDoc::Address(a) => (a, &b.signing, &b.signing_key_file),
+            LinkDoc::Table(t) => (
+                &t.address,
+                if t.signing.is_some() {
+                    &t.signing
+                } else {
+                    &b.signing
+                },
+                if t.signing_key_file.is_some() {
+                    &t.signing_key_file
+                } else {
+                    &b.signing_key_file
+                },
+            ),
+        };
+        let address = LinkAddress::parse(address).map_err(|e| invalid(e.to_string()))?;
+        let required = match signing.as_deref().unwrap_or("off") {
+            "off" => {
+                links.push(LinkConfig::plain(address));
+                continue;
+            }
+            "sign" => false,
+            "required" => true,
+            other => {
+                return Err(invalid(format!(
+                    "signing must be off, sign or required, got \"{other}\""
+                )))
+            }
+        };
+        let Some(file) = key_file else {
+            return Err(invalid("signing needs signing_key_file".into()));
+        };
+        let key_path = path.parent().unwrap_or(Path::new("")).join(file);
+        let text = std::fs::read_to_string(&key_path)
+            .map_err(|e| invalid(format!("signing_key_file {}: {e}", key_path.display())))?;
+        let key = SigningKey::parse(&text)
+            .map_err(|e| invalid(format!("signing_key_file {}: {e}", key_path.display())))?;
+        links.push(LinkConfig {
+            address,
+            signing: Some(crate::link::LinkSigning { key, required }),
+        });
+    }
+    Ok(links)
+}
+
 fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, ScenarioError> {
     let invalid = |key: &str, reason: String| ScenarioError::Invalid {
         path: path.to_owned(),
@@ -552,13 +636,7 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
             )),
         }
     };
-    if b.links.is_empty() {
-        return Err(invalid("links", "at least one link is needed".into()));
-    }
-    let mut links = Vec::new();
-    for l in &b.links {
-        links.push(LinkAddress::parse(l).map_err(|e| invalid("links", e.to_string()))?);
-    }
+    let links = link_configs(&b, path)?;
     let system_id = match b.system_id.unwrap_or(i64::from(DEFAULT_BRIDGE_SYSTEM_ID)) {
         id if (1..=255).contains(&id) => id as u8,
         id => return Err(invalid("system_id", format!("must be 1..255, got {id}"))),
@@ -608,6 +686,7 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
             })
             .collect::<Result<Vec<u8>, _>>()?,
         operator_may_clear: b.operator_may_clear.unwrap_or(false),
+        link_stats_s: positive("link_stats_s", b.link_stats_s, 10.0)?,
         max_fence_vertices: match b.max_fence_vertices.unwrap_or(DEFAULT_MAX_FENCE_VERTICES) {
             n if (3..=u16::MAX as i64).contains(&n) => n as usize,
             n => {

@@ -21,6 +21,9 @@ pub use address::{AddressError, HostPort, LinkAddress};
 
 use crate::mavlink::codec::{encode_v2, DecodeStats, Decoder, Frame};
 use crate::mavlink::heartbeat::HeartbeatEmitter;
+use crate::mavlink::signing::{
+    timestamp_from_unix_micros, SignatureCheck, Signer, SigningKey, Verifier,
+};
 use crate::mavlink::Msg;
 use peers::{PeerTable, Verdict};
 
@@ -73,19 +76,48 @@ pub struct Identity {
 }
 
 /// How a link judges its peers.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct LinkOptions {
     /// A system heard from a new peer is re-learned there only after its known peer has been
     /// silent this long (the bridge uses its `heartbeat_timeout_s`).
     pub relearn_after: Duration,
+    /// MAVLink 2 signing of this link, if any.
+    pub signing: Option<LinkSigning>,
 }
 
 impl Default for LinkOptions {
     fn default() -> Self {
         Self {
             relearn_after: Duration::from_secs(3),
+            signing: None,
         }
     }
+}
+
+/// A signed link: every outbound frame is signed (link id = the link's index); inbound frames
+/// with a bad signature or a replayed timestamp are dropped, unsigned ones too when `required`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkSigning {
+    pub key: SigningKey,
+    pub required: bool,
+}
+
+/// What a signed link accepted and dropped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SigningStats {
+    pub signed_ok: u64,
+    pub unsigned_accepted: u64,
+    pub unsigned_dropped: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
+}
+
+/// The current time in MAVLink signing units (the link is the edge that reads the clock).
+fn signing_now() -> u64 {
+    let us = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros());
+    timestamp_from_unix_micros(us)
 }
 
 /// A running link: send with `send`, inspect decoder counters with `stats`.
@@ -93,6 +125,7 @@ impl Default for LinkOptions {
 pub struct LinkHandle {
     tx: mpsc::UnboundedSender<Outbound>,
     stats: Arc<std::sync::Mutex<DecodeStats>>,
+    signing: Arc<std::sync::Mutex<SigningStats>>,
     local: Arc<std::sync::Mutex<Option<SocketAddr>>>,
 }
 
@@ -104,6 +137,10 @@ impl LinkHandle {
 
     pub fn stats(&self) -> DecodeStats {
         self.stats.lock().map(|s| *s).unwrap_or_default()
+    }
+
+    pub fn signing_stats(&self) -> SigningStats {
+        self.signing.lock().map(|s| *s).unwrap_or_default()
     }
 
     /// The bound local address (useful with port 0), once open.
@@ -135,6 +172,7 @@ pub fn spawn_with(
     let handle = LinkHandle {
         tx,
         stats: Arc::new(std::sync::Mutex::new(DecodeStats::default())),
+        signing: Arc::new(std::sync::Mutex::new(SigningStats::default())),
         local: Arc::new(std::sync::Mutex::new(None)),
     };
     if let Some(period) = me.heartbeat {
@@ -164,7 +202,7 @@ pub fn spawn_with(
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));
         loop {
-            let result = run_once(id, &address, me, options, &events, &rx, &h).await;
+            let result = run_once(id, &address, me, &options, &events, &rx, &h).await;
             let error = match result {
                 // The owner dropped its handle: nothing more to do.
                 Ok(()) => return,
@@ -184,7 +222,9 @@ type Rx = Arc<Mutex<mpsc::UnboundedReceiver<Outbound>>>;
 struct Ctx<'a> {
     id: usize,
     me: Identity,
-    options: LinkOptions,
+    options: &'a LinkOptions,
+    signer: Option<Signer>,
+    verifier: Option<Verifier>,
     events: &'a mpsc::UnboundedSender<LinkEvent>,
     handle: &'a LinkHandle,
     seq: u8,
@@ -192,15 +232,43 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn encode(&mut self, msg: &Msg) -> Vec<u8> {
-        let bytes = encode_v2(self.me.system, self.me.component, self.seq, msg);
+        let mut bytes = encode_v2(self.me.system, self.me.component, self.seq, msg);
         self.seq = self.seq.wrapping_add(1);
+        if let Some(s) = self.signer.as_mut() {
+            s.sign(&mut bytes, signing_now());
+        }
         bytes
+    }
+
+    /// Whether a frame passes the link's signing policy (counted either way).
+    fn signature_ok(&mut self, frame: &Frame) -> bool {
+        let Some(v) = self.verifier.as_mut() else {
+            return true;
+        };
+        let check = v.check(
+            frame.system,
+            frame.component,
+            frame.signature.as_ref(),
+            signing_now(),
+        );
+        let required = self.options.signing.as_ref().is_some_and(|s| s.required);
+        let Ok(mut st) = self.handle.signing.lock() else {
+            return check == SignatureCheck::Valid;
+        };
+        match check {
+            SignatureCheck::Valid => st.signed_ok += 1,
+            SignatureCheck::Unsigned if !required => st.unsigned_accepted += 1,
+            SignatureCheck::Unsigned => st.unsigned_dropped += 1,
+            SignatureCheck::BadSignature => st.bad_signature += 1,
+            SignatureCheck::Replayed => st.replayed += 1,
+        }
+        check == SignatureCheck::Valid || (check == SignatureCheck::Unsigned && !required)
     }
 
     /// Decodes what arrived from `peer`, judging each frame's claimed system against the
     /// link's peer table. Err when nobody listens.
     fn deliver<K: Copy + Eq + std::fmt::Debug>(
-        &self,
+        &mut self,
         decoder: &mut Decoder,
         bytes: &[u8],
         peers: &mut PeerTable<K>,
@@ -209,6 +277,10 @@ impl Ctx<'_> {
         let before = decoder.stats();
         decoder.push(bytes);
         while let Some(frame) = decoder.next_frame() {
+            // A frame the signing policy drops is not heard at all: it teaches no route.
+            if !self.signature_ok(&frame) {
+                continue;
+            }
             let now = tokio::time::Instant::now().into_std();
             let event = match peers.on_frame(frame.system, peer, now) {
                 Verdict::Suspect { known } => LinkEvent::Suspect {
@@ -236,7 +308,7 @@ async fn run_once(
     id: usize,
     address: &LinkAddress,
     me: Identity,
-    options: LinkOptions,
+    options: &LinkOptions,
     events: &mpsc::UnboundedSender<LinkEvent>,
     rx: &Rx,
     handle: &LinkHandle,
@@ -245,6 +317,14 @@ async fn run_once(
         id,
         me,
         options,
+        signer: options
+            .signing
+            .as_ref()
+            .map(|s| Signer::new(s.key.clone(), id as u8)),
+        verifier: options
+            .signing
+            .as_ref()
+            .map(|s| Verifier::new(s.key.clone())),
         events,
         handle,
         seq: 0,

@@ -21,6 +21,20 @@ pub struct Frame {
     pub sequence: u8,
     pub version: MavlinkVersion,
     pub msg: Msg,
+    /// The MAVLink 2 signature, when the frame is signed (checked by `signing::Verifier`).
+    pub signature: Option<FrameSignature>,
+}
+
+/// What a signed frame carries for its signature to be checked.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrameSignature {
+    pub link_id: u8,
+    /// 10 µs units since 2015-01-01 (48 bits).
+    pub timestamp: u64,
+    /// The 6-byte signature.
+    pub value: [u8; 6],
+    /// The bytes the signature covers: the frame from its start marker to the timestamp.
+    pub signed_part: Vec<u8>,
 }
 
 /// What the decoder skipped, for diagnostics.
@@ -155,6 +169,19 @@ impl Decoder {
             self.stats.malformed += 1;
             return Step::Skip(total);
         }
+        let signature = signed.then(|| {
+            let s = crc_end + 2;
+            let mut ts = [0u8; 8];
+            ts[..6].copy_from_slice(&b[s + 1..s + 7]);
+            let mut value = [0u8; 6];
+            value.copy_from_slice(&b[s + 7..total]);
+            FrameSignature {
+                link_id: b[s],
+                timestamp: u64::from_le_bytes(ts),
+                value,
+                signed_part: b[..s + 7].to_vec(),
+            }
+        });
         match Msg::parse(version, msgid, &b[header_len..crc_end]) {
             Ok(msg) => Step::Frame(
                 Frame {
@@ -163,6 +190,7 @@ impl Decoder {
                     sequence: seq,
                     version,
                     msg,
+                    signature,
                 },
                 total,
             ),

@@ -15,6 +15,7 @@ pub mod heartbeat;
 pub mod items;
 pub mod readback;
 pub mod server;
+pub mod signing;
 pub mod transfer;
 
 use std::time::Duration;

@@ -145,3 +145,100 @@ async fn a_spoofer_claiming_a_vehicle_from_another_address_hijacks_nothing() {
     );
     let _ = sims.stop.send(true);
 }
+
+/// One pymavlink vehicle process for `first..first+count`, homes as `start_sims` places them,
+/// signing with `key` when given.
+fn pymavlink(
+    addr: std::net::SocketAddr,
+    first: u8,
+    count: u8,
+    key: Option<&std::path::Path>,
+) -> tokio::process::Child {
+    let frame = mavfleet::geodesy::LocalFrame::new(ORIGIN);
+    let h = frame.to_geodetic(nalgebra::Vector3::new(
+        -50.0,
+        40.0 * f64::from(first - 1),
+        0.0,
+    ));
+    let mut c = tokio::process::Command::new(crate::interop::python());
+    c.arg(crate::interop::sitl("vehicle.py"))
+        .args([
+            "--system-id",
+            &first.to_string(),
+            "--count",
+            &count.to_string(),
+        ])
+        .arg(format!("--connect=udpout:{addr}"))
+        .arg(format!(
+            "--home={},{},{}",
+            h.lat_deg, h.lon_deg, ORIGIN.alt_m
+        ))
+        .args(["--speedup", "5"]);
+    if let Some(k) = key {
+        c.arg("--signing-key").arg(k);
+    }
+    c.stdout(std::process::Stdio::null())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_required_signed_link_flies_pymavlink_signed_vehicles_and_drops_everyone_else() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("fleet.key");
+    std::fs::write(&key, "a passphrase both sides hash\n").unwrap();
+    let wrong = dir.path().join("wrong.key");
+    std::fs::write(&wrong, "another passphrase\n").unwrap();
+    let targets = [(120.0, -20.0), (150.0, 40.0), (120.0, 100.0)];
+    let text = fleet_file(4, &targets, "")
+        .replace(
+            "links = [\"udpin:127.0.0.1:0\"]",
+            &format!(
+                "links = [{{ address = \"udpin:127.0.0.1:0\", signing = \"required\", \
+                 signing_key_file = \"{}\" }}]",
+                key.display()
+            ),
+        )
+        .replace("startup_timeout_s = 10.0", "startup_timeout_s = 4.0");
+    let running = start_bridge(&text).await;
+    let addr = running.addr;
+    // uav1 and uav2 sign with the fleet key; uav3 does not sign; uav4 signs with another key.
+    let _signed = pymavlink(addr, 1, 2, Some(&key));
+    let _unsigned = pymavlink(addr, 3, 1, None);
+    let _wrong = pymavlink(addr, 4, 1, Some(&wrong));
+    let (summary, events) = running.finish().await;
+    assert!(summary.all_visited, "{:?}", names(&events));
+    let discovered: Vec<&String> = events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::VehicleDiscovered { vehicle, .. } => Some(vehicle),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        discovered,
+        ["uav1", "uav2"],
+        "only the signed vehicles are heard"
+    );
+    let last = events
+        .iter()
+        .rev()
+        .find_map(|e| match e.kind {
+            EventKind::LinkStats {
+                signed_ok,
+                unsigned_dropped,
+                bad_signature,
+                ..
+            } => Some((signed_ok, unsigned_dropped, bad_signature)),
+            _ => None,
+        })
+        .expect("link statistics at the end");
+    let (signed_ok, unsigned_dropped, bad_signature) = last;
+    assert!(signed_ok > 50, "{last:?}");
+    assert!(unsigned_dropped > 0, "uav3's unsigned frames: {last:?}");
+    assert!(
+        bad_signature > 0,
+        "uav4's frames under another key: {last:?}"
+    );
+}
