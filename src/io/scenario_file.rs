@@ -935,6 +935,49 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
     }
 
     #[test]
+    fn link_signing_is_read_per_link_with_bridge_defaults_and_bad_entries_named() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("fleet.key"), "a passphrase\n").unwrap();
+        let path = dir.path().join("fleet.toml");
+        let with = |links: &str, extra: &str| {
+            FLEET.replace(
+                "links = [\"udpin:0.0.0.0:14550\"]",
+                &format!("links = {links}\n{extra}"),
+            )
+        };
+        let text = with(
+            r#"["udpin:0.0.0.0:14550", { address = "tcpin:0.0.0.0:5760", signing = "sign" }]"#,
+            "signing = \"required\"\nsigning_key_file = \"fleet.key\"",
+        );
+        let b = parse_document(&text, &path).unwrap().bridge.unwrap();
+        let key = SigningKey::parse("a passphrase").unwrap();
+        let modes: Vec<Option<(bool, bool)>> = b
+            .links
+            .iter()
+            .map(|l| l.signing.as_ref().map(|s| (s.required, s.key == key)))
+            .collect();
+        assert_eq!(modes, [Some((true, true)), Some((false, true))]);
+        let plain = parse_document(FLEET, &path).unwrap().bridge.unwrap();
+        assert!(
+            plain.links.iter().all(|l| l.signing.is_none()),
+            "off by default"
+        );
+        let e = |t: String| parse_document(&t, &path).unwrap_err().to_string();
+        let no_key = e(with(r#"["udpin:0.0.0.0:1"]"#, "signing = \"required\""));
+        assert!(
+            no_key.contains("[bridge] links[0]") && no_key.contains("signing_key_file"),
+            "{no_key}"
+        );
+        let missing = e(with(
+            r#"[{ address = "udpin:0.0.0.0:1", signing = "sign", signing_key_file = "nope.key" }]"#,
+            "",
+        ));
+        assert!(missing.contains("nope.key"), "{missing}");
+        let bad = e(with(r#"["udpin:0.0.0.0:1"]"#, "signing = \"maybe\""));
+        assert!(bad.contains("off, sign or required"), "{bad}");
+    }
+
+    #[test]
     fn bad_fleet_files_are_rejected_before_any_link_opens() {
         let e = |t: &str| {
             parse_document(t, Path::new("fleet.toml"))
