@@ -37,6 +37,15 @@ pub fn open_config(alpha: f64) -> PlannerConfig {
         arc_step_deg: crate::io::scenario_file::DEFAULT_ARC_STEP_DEG,
         wait: crate::scenario::WaitMode::Loiter,
         detail: None,
+        method: crate::scenario::Method::Auto,
+        max_columns: crate::io::scenario_file::DEFAULT_MAX_COLUMNS,
+        seed: 0,
+        search: crate::scenario::SearchConfig {
+            iterations: None,
+            stall_iterations: Some(crate::io::scenario_file::DEFAULT_STALL_ITERATIONS),
+            pool_size: crate::io::scenario_file::DEFAULT_POOL_SIZE,
+            polish: true,
+        },
     }
 }
 
@@ -140,7 +149,7 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
     let mut out = String::new();
     let runs = if quick { 3 } else { 11 };
     let milp = PlanOptions {
-        method: Method::Milp,
+        method: Method::Exact,
         costs: CostMethod::Dp,
     };
     let greedy = PlanOptions {
@@ -298,7 +307,7 @@ pub fn scenarios_table(scenarios: &[(String, Scenario)]) -> String {
             costs: CostMethod::Dp,
         };
         match (
-            plan::plan(s, &opts(Method::Milp)),
+            plan::plan(s, &opts(Method::Exact)),
             plan::plan(s, &opts(Method::Greedy)),
         ) {
             (Ok(m), Ok(g)) => {
@@ -369,7 +378,7 @@ pub fn detail_bench(scenarios: &[(String, Scenario)], quick: bool) -> String {
         cases.push((format!("random {nv}x{nw}"), random_scenario(7, shape, cfg)));
     }
     let milp = PlanOptions {
-        method: Method::Milp,
+        method: Method::Exact,
         costs: CostMethod::Dp,
     };
     for (name, s) in &cases {

@@ -43,10 +43,20 @@ enum Command {
     /// Plan a scenario file and print the allocation.
     Plan {
         scenario: PathBuf,
-        #[arg(long, value_enum, default_value_t = MethodArg::Milp)]
-        method: MethodArg,
+        /// The engine: auto (exact when its columns fit max_columns, else lns), exact (subset
+        /// columns + MILP; `milp` is accepted too), lns (large-scale search) or greedy.
+        /// Default: the file's `[planner] method`, else auto.
+        #[arg(long, value_enum)]
+        method: Option<MethodArg>,
         #[arg(long, value_enum, default_value_t = CostsArg::Dp)]
         costs: CostsArg,
+        /// Seed of the large-scale search (default: the file's `[planner] seed`, else 0).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Seconds the whole plan may take (default: the file's `[planner] time_limit_s`,
+        /// else 30).
+        #[arg(long, value_name = "S")]
+        time_limit: Option<f64>,
         /// Write the plan as JSON.
         #[arg(long, value_name = "OUT.json")]
         json: Option<PathBuf>,
@@ -114,8 +124,22 @@ enum Command {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum MethodArg {
-    Milp,
+    Auto,
+    #[value(alias = "milp")]
+    Exact,
+    Lns,
     Greedy,
+}
+
+impl MethodArg {
+    fn method(self) -> Method {
+        match self {
+            MethodArg::Auto => Method::Auto,
+            MethodArg::Exact => Method::Exact,
+            MethodArg::Lns => Method::Lns,
+            MethodArg::Greedy => Method::Greedy,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -157,21 +181,35 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             scenario,
             method,
             costs,
+            seed,
+            time_limit,
             json,
             svg,
         } => {
-            let s = scenario_file::load(&scenario).map_err(|e| InputError(e.to_string()))?;
+            let mut s = scenario_file::load(&scenario).map_err(|e| InputError(e.to_string()))?;
+            if let Some(seed) = seed {
+                s.planner.seed = seed;
+            }
+            if let Some(t) = time_limit {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(InputError(format!(
+                        "--time-limit {t}: must be a finite number of seconds > 0"
+                    ))
+                    .into());
+                }
+                s.planner.time_limit_s = t;
+            }
+            if let Some(m) = method {
+                s.planner.method = m.method();
+            }
             let options = PlanOptions {
-                method: match method {
-                    MethodArg::Milp => Method::Milp,
-                    MethodArg::Greedy => Method::Greedy,
-                },
+                method: s.planner.method,
                 costs: match costs {
                     CostsArg::Dp => CostMethod::Dp,
                     CostsArg::Brute => CostMethod::Brute,
                 },
             };
-            let p = plan_or_input_error(&s, &options, &scenario)?;
+            let p = plan_with_spinner(&s, &options, &scenario)?;
             print!("{}", report::summary(&s, &p));
             if let Some(out) = json {
                 write(&out, &plan_json::to_json(&s, &p))?;
@@ -188,7 +226,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let milp = plan_or_input_error(
                 &s,
                 &PlanOptions {
-                    method: Method::Milp,
+                    method: Method::Exact,
                     costs: CostMethod::Dp,
                 },
                 path,
@@ -425,7 +463,74 @@ fn plan_or_input_error(
     options: &PlanOptions,
     path: &Path,
 ) -> anyhow::Result<plan::Plan> {
-    plan::plan(s, options).map_err(|e| {
+    input_or_plan_error(plan::plan(s, options), path)
+}
+
+/// Plans with a progress line on stderr (spinner, engine, best J, elapsed) when stderr is a
+/// terminal and the plan takes more than a second; the line is erased at the end.
+fn plan_with_spinner(
+    s: &Scenario,
+    options: &PlanOptions,
+    path: &Path,
+) -> anyhow::Result<plan::Plan> {
+    use std::io::IsTerminal;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+    if !std::io::stderr().is_terminal() {
+        return plan_or_input_error(s, options, path);
+    }
+    let latest: Arc<Mutex<Option<plan::Progress>>> = Arc::new(Mutex::new(None));
+    let done = Arc::new(AtomicBool::new(false));
+    let spinner = {
+        let (latest, done) = (latest.clone(), done.clone());
+        std::thread::spawn(move || {
+            let started = std::time::Instant::now();
+            let frames = ['|', '/', '-', '\\'];
+            let mut drawn = false;
+            let mut tick = 0usize;
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                if started.elapsed().as_secs_f64() < 1.0 {
+                    continue;
+                }
+                // A poisoned lock only means the planner panicked; show nothing more then.
+                let Ok(p) = latest.lock().map(|p| *p) else { break };
+                let what = match p {
+                    Some(p) => match p.best {
+                        Some(j) => format!("{}: best J {j:.3}, {} iterations", p.engine.as_str(), p.iterations),
+                        None => p.engine.as_str().to_owned(),
+                    },
+                    None => "preparing".to_owned(),
+                };
+                eprint!(
+                    "\r\x1b[2K{} planning ({what}) {:.1} s",
+                    frames[tick % frames.len()],
+                    started.elapsed().as_secs_f64()
+                );
+                drawn = true;
+                tick += 1;
+            }
+            if drawn {
+                eprint!("\r\x1b[2K");
+            }
+        })
+    };
+    let result = plan::plan_with_progress(s, options, &mut |p| {
+        if let Ok(mut slot) = latest.lock() {
+            *slot = Some(*p);
+        }
+    });
+    done.store(true, Ordering::Relaxed);
+    // The spinner thread only prints; if it panicked there is nothing to recover.
+    let _ = spinner.join();
+    input_or_plan_error(result, path)
+}
+
+fn input_or_plan_error(
+    result: Result<plan::Plan, plan::PlanError>,
+    path: &Path,
+) -> anyhow::Result<plan::Plan> {
+    result.map_err(|e| {
         if e.is_input_error() {
             anyhow::Error::new(InputError(format!("{}: {e}", path.display())))
         } else {

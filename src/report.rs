@@ -54,6 +54,7 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
         plan.status.as_str(),
         plan.stats.columns
     );
+    engine_summary(&mut s, plan);
     if let Some(d) = &plan.detail {
         detail_summary(&mut s, scenario, plan, d, id_w);
     }
@@ -67,6 +68,32 @@ pub fn summary(scenario: &Scenario, plan: &Plan) -> String {
         plan.stats.geometry_ms, plan.stats.cost_ms, plan.stats.solve_ms, plan.stats.total_ms
     );
     s
+}
+
+/// Which engine ran and why, the lower bound, and how the large-scale search went.
+fn engine_summary(s: &mut String, plan: &Plan) {
+    if let Some(reason) = &plan.engine_reason {
+        let _ = writeln!(s, "engine: {reason}");
+    }
+    if let Some(lb) = plan.stats.lower_bound {
+        let above = if lb > 0.0 {
+            format!(" (J is at most {:.2}% above it)", 100.0 * (plan.objective - lb) / lb)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(s, "lower bound {lb:.3}{above}");
+    }
+    if let Some(search) = &plan.stats.search {
+        let _ = writeln!(
+            s,
+            "search: {} iterations, {} routes in the pool, {} polish(es) gaining {:.3}, stopped by {}",
+            search.iterations,
+            search.pool_columns,
+            search.polishes,
+            search.polish_gain,
+            search.stop.as_str()
+        );
+    }
 }
 
 /// The detailed stage: per vehicle the trajectory's time against the estimate, then conflicts,

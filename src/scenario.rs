@@ -22,7 +22,8 @@ pub struct PlannerConfig {
     pub return_to_start: bool,
     /// Relative MIP gap at which HiGHS may stop.
     pub mip_gap: f64,
-    /// Wall-clock limit for one MILP solve (seconds).
+    /// Wall-clock limit of the whole plan (seconds): cost estimation, the engine, the pool's
+    /// polish and the MILP solves all end by then.
     pub time_limit_s: f64,
     /// Largest angle one chord of a rounded, inflated zone corner spans (degrees).
     pub arc_step_deg: f64,
@@ -30,6 +31,54 @@ pub struct PlannerConfig {
     pub wait: WaitMode,
     /// Detailed trajectories, deconfliction and loop A; `None` = allocation only.
     pub detail: Option<DetailConfig>,
+    /// Which engine allocates (`auto` picks exact or the large-scale search).
+    pub method: Method,
+    /// Most columns the exact engine may enumerate (all vehicles together); above it `auto`
+    /// uses the large-scale search and `exact` refuses.
+    pub max_columns: usize,
+    /// Seed of the large-scale search's random choices.
+    pub seed: u64,
+    /// Limits and knobs of the large-scale search.
+    pub search: SearchConfig,
+}
+
+/// Which allocation engine plans a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// `Exact` when its columns fit `max_columns` and 64 candidates per vehicle, else `Lns`.
+    Auto,
+    /// The paper's method: every column, then the MILP on HiGHS.
+    Exact,
+    /// Regret insertion, adaptive large-neighbourhood search and the pooled set-partitioning
+    /// polish: anytime, memory-bounded, no limit on the waypoints.
+    Lns,
+    /// The paper's greedy baseline.
+    Greedy,
+}
+
+impl Method {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Auto => "auto",
+            Method::Exact => "exact",
+            Method::Lns => "lns",
+            Method::Greedy => "greedy",
+        }
+    }
+}
+
+/// Stopping rules and pool of the large-scale search (`[planner]` keys in the file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchConfig {
+    /// Most search iterations; `None` = until the time limit or the stall rule.
+    pub iterations: Option<u64>,
+    /// Stop after this many iterations without a better plan; `None` = never (use the whole
+    /// time limit).
+    pub stall_iterations: Option<u64>,
+    /// Most distinct routes kept in the pool for the set-partitioning polish.
+    pub pool_size: usize,
+    /// Run the set-partitioning polish (HiGHS over the pool).
+    pub polish: bool,
 }
 
 /// How the timing MILP lets a vehicle wait.

@@ -31,7 +31,7 @@ use crate::mavlink::transfer::{Download, Outcome, Transfer, Upload};
 use crate::mavlink::{
     Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER,
 };
-use crate::plan::{self, CostMethod, Method, PlanOptions};
+use crate::plan::{self, CostMethod, PlanOptions};
 use crate::scenario::{
     BridgeSettings, Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone,
 };
@@ -890,7 +890,7 @@ impl Bridge {
             return;
         }
         let options = PlanOptions {
-            method: Method::Milp,
+            method: scenario.planner.method,
             costs: CostMethod::Dp,
         };
         let p = match plan::plan(&scenario, &options) {

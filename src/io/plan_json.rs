@@ -7,12 +7,15 @@ use crate::scenario::Scenario;
 
 #[derive(Serialize)]
 struct PlanDoc<'a> {
+    /// The engine that allocated: exact, lns or greedy.
     method: &'a str,
+    /// The method asked for: auto, exact, lns or greedy.
+    requested_method: &'a str,
     status: &'a str,
     objective: f64,
     mission_time: f64,
     vehicles: Vec<VehicleDoc<'a>>,
-    stats: StatsDoc,
+    stats: StatsDoc<'a>,
     #[serde(skip_serializing_if = "Option::is_none")]
     detail: Option<DetailDoc<'a>>,
 }
@@ -86,8 +89,26 @@ struct VehicleDoc<'a> {
 }
 
 #[derive(Serialize)]
-struct StatsDoc {
+struct StatsDoc<'a> {
+    engine: &'a str,
+    /// Why auto chose the engine.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    engine_reason: Option<&'a str>,
     columns: usize,
+    /// The exact engine's column estimate (when the engine choice computed it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    estimated_columns: Option<f64>,
+    /// A valid lower bound of the objective.
+    lower_bound: Option<f64>,
+    /// Large-scale search only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    iterations: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pool_columns: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    polishes: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stop: Option<&'a str>,
     geometry_ms: f64,
     cost_ms: f64,
     solve_ms: f64,
@@ -194,13 +215,23 @@ pub fn to_json(scenario: &Scenario, plan: &Plan) -> String {
             path: vp.path.iter().map(|p| [p.x, p.y]).collect(),
         })
         .collect();
+    let st = &plan.stats;
     let doc = PlanDoc {
         method: plan.method.as_str(),
+        requested_method: plan.requested.as_str(),
         status: plan.status.as_str(),
         objective: plan.objective,
         mission_time: plan.mission_time,
         vehicles,
         stats: StatsDoc {
+            engine: plan.method.as_str(),
+            engine_reason: plan.engine_reason.as_deref(),
+            estimated_columns: st.estimated_columns.filter(|x| x.is_finite()),
+            lower_bound: st.lower_bound,
+            iterations: st.search.as_ref().map(|x| x.iterations),
+            pool_columns: st.search.as_ref().map(|x| x.pool_columns),
+            polishes: st.search.as_ref().map(|x| x.polishes),
+            stop: st.search.as_ref().map(|x| x.stop.as_str()),
             columns: plan.stats.columns,
             geometry_ms: plan.stats.geometry_ms,
             cost_ms: plan.stats.cost_ms,

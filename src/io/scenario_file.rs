@@ -2,7 +2,10 @@
 //! [`Scenario`]. Every error names the file, the entry and the reason.
 //!
 //! Defaults: `n_max` = all waypoints, no `t_max`, `margin` = 0, `every_vehicle_used` = false,
-//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30, `arc_step_deg` = 15,
+//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30 (the whole plan),
+//! `method` = "auto", `max_columns` = [`DEFAULT_MAX_COLUMNS`], `seed` = 0, no `iterations`
+//! limit, `stall_iterations` = [`DEFAULT_STALL_ITERATIONS`] (0 = never stop on a stall),
+//! `pool_size` = [`DEFAULT_POOL_SIZE`], `polish` = true, `arc_step_deg` = 15,
 //! `wait` = "loiter", `trajectories` = true, `dt` = longest estimate / 100, no `separation`,
 //! `deconflict` = "delay", `altitude_step` = `separation`, `replan_tolerance` = 0.05,
 //! `replan_candidates` = 3; per vehicle `max_accel` = 2.5 m/s² (ArduCopter's WPNAV_ACCEL) and
@@ -17,15 +20,23 @@ use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::scenario::{
-    BridgeSettings, Deconfliction, DetailConfig, Dynamics, FleetVehicle, OnFinish, PlannerConfig,
-    Scenario, TimingConstraint, TimingFirst, Vehicle, WaitMode, Waypoint, Zone,
+    BridgeSettings, Deconfliction, DetailConfig, Dynamics, FleetVehicle, Method, OnFinish,
+    PlannerConfig, Scenario, SearchConfig, TimingConstraint, TimingFirst, Vehicle, WaitMode,
+    Waypoint, Zone,
     DEFAULT_BRIDGE_SYSTEM_ID, DEFAULT_MAX_ACCEL,
 };
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
 pub const DEFAULT_MIP_GAP: f64 = 1e-6;
-/// Default wall-clock limit of one MILP solve.
+/// Default wall-clock limit of a whole plan.
 pub const DEFAULT_TIME_LIMIT_S: f64 = 30.0;
+/// Default column budget of the exact engine (see ARCHITECTURE.md "Column budget": about
+/// 1 KB per column from enumeration to the solved MILP, so the exact path peaks near 300 MB).
+pub const DEFAULT_MAX_COLUMNS: usize = 300_000;
+/// Default number of search iterations without a better plan after which the search stops.
+pub const DEFAULT_STALL_ITERATIONS: u64 = 20_000;
+/// Default number of distinct routes the search keeps for the set-partitioning polish.
+pub const DEFAULT_POOL_SIZE: usize = 20_000;
 /// Default chord angle for rounded corners of inflated zones.
 pub const DEFAULT_ARC_STEP_DEG: f64 = 15.0;
 /// Default relative difference between detailed and estimated times that triggers loop A.
@@ -121,6 +132,13 @@ struct PlannerDoc {
     altitude_step: Option<f64>,
     replan_tolerance: Option<f64>,
     replan_candidates: Option<i64>,
+    method: Option<String>,
+    max_columns: Option<i64>,
+    seed: Option<i64>,
+    iterations: Option<i64>,
+    stall_iterations: Option<i64>,
+    pool_size: Option<i64>,
+    polish: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -686,7 +704,61 @@ fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static str, String)
         } else {
             None
         },
+        method: match p.method.as_deref() {
+            None => Method::Auto,
+            Some(name) => parse_method(name).ok_or_else(|| {
+                (
+                    "method",
+                    format!("must be auto, exact, lns or greedy, got \"{name}\""),
+                )
+            })?,
+        },
+        max_columns: count("max_columns", p.max_columns, DEFAULT_MAX_COLUMNS as i64, 1)? as usize,
+        seed: count("seed", p.seed, 0, 0)? as u64,
+        search: SearchConfig {
+            iterations: p
+                .iterations
+                .map(|n| count("iterations", Some(n), 1, 1))
+                .transpose()?
+                .map(|n| n as u64),
+            stall_iterations: match count(
+                "stall_iterations",
+                p.stall_iterations,
+                DEFAULT_STALL_ITERATIONS as i64,
+                0,
+            )? {
+                0 => None,
+                n => Some(n as u64),
+            },
+            pool_size: count("pool_size", p.pool_size, DEFAULT_POOL_SIZE as i64, 1)? as usize,
+            polish: p.polish.unwrap_or(true),
+        },
     })
+}
+
+/// A method name as the file and the command line write it (`milp` is the old name of
+/// `exact`, still accepted).
+pub fn parse_method(name: &str) -> Option<Method> {
+    match name {
+        "auto" => Some(Method::Auto),
+        "exact" | "milp" => Some(Method::Exact),
+        "lns" => Some(Method::Lns),
+        "greedy" => Some(Method::Greedy),
+        _ => None,
+    }
+}
+
+/// An integer key with its default, at least `min`.
+fn count(
+    key: &'static str,
+    value: Option<i64>,
+    default: i64,
+    min: i64,
+) -> Result<i64, (&'static str, String)> {
+    match value.unwrap_or(default) {
+        n if n >= min => Ok(n),
+        n => Err((key, format!("must be an integer >= {min}, got {n}"))),
+    }
 }
 
 fn check_id(id: &str, _kind: &str, seen: &mut HashSet<String>) -> Result<(), String> {

@@ -96,9 +96,56 @@ impl VehicleTimes<'_> {
 /// # Panics
 /// Never: callers guarantee at most [`MAX_CANDIDATES`] candidates (checked in `plan`).
 pub fn estimate(times: &VehicleTimes, limits: CostLimits, method: CostMethod) -> Vec<Column> {
+    let unlimited = StateBudget::new(usize::MAX);
+    // An unlimited budget is never exceeded.
+    estimate_within(times, limits, method, &unlimited).unwrap_or_default()
+}
+
+/// The enumeration went past its state budget (and stopped there).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BudgetExceeded;
+
+/// How many subsets (DP states, or columns for the brute force) the enumeration of all
+/// vehicles together may still create; shared by the vehicles' parallel enumerations so that
+/// memory stays bounded whatever the pruning does.
+#[derive(Debug)]
+pub struct StateBudget {
+    used: std::sync::atomic::AtomicUsize,
+    max: usize,
+}
+
+impl StateBudget {
+    pub fn new(max: usize) -> Self {
+        Self {
+            used: std::sync::atomic::AtomicUsize::new(0),
+            max,
+        }
+    }
+
+    /// Takes `n` more states; false once the total would pass the budget.
+    fn take(&self, n: usize) -> bool {
+        let before = self
+            .used
+            .fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        before.saturating_add(n) <= self.max
+    }
+
+    /// States taken so far.
+    pub fn used(&self) -> usize {
+        self.used.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// [`estimate`], stopping as soon as the shared budget is exhausted.
+pub fn estimate_within(
+    times: &VehicleTimes,
+    limits: CostLimits,
+    method: CostMethod,
+    budget: &StateBudget,
+) -> Result<Vec<Column>, BudgetExceeded> {
     match method {
-        CostMethod::Dp => held_karp(times, limits),
-        CostMethod::Brute => brute_force(times, limits),
+        CostMethod::Dp => held_karp(times, limits, budget),
+        CostMethod::Brute => brute_force(times, limits, budget),
     }
 }
 
@@ -149,7 +196,11 @@ impl std::hash::Hasher for MaskHasher {
 
 type MaskMap = HashMap<u64, usize, std::hash::BuildHasherDefault<MaskHasher>>;
 
-fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
+fn held_karp(
+    times: &VehicleTimes,
+    limits: CostLimits,
+    budget: &StateBudget,
+) -> Result<Vec<Column>, BudgetExceeded> {
     let m = times.m();
     let n_max = limits.n_max.min(m);
     let mut levels: Vec<Level> = Vec::new();
@@ -169,6 +220,9 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
             first.best.push(t);
             first.pred.push(u8::MAX);
         }
+    }
+    if !budget.take(first.masks.len()) {
+        return Err(BudgetExceeded);
     }
     levels.push(first);
     while levels.len() < n_max {
@@ -193,6 +247,13 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
                     }
                 }
             }
+            // Checked per extended subset, so a level never grows far past the budget.
+            if budget.used().saturating_add(next.masks.len()) > budget.max {
+                return Err(BudgetExceeded);
+            }
+        }
+        if !budget.take(next.masks.len()) {
+            return Err(BudgetExceeded);
         }
         next.best = vec![f64::INFINITY; next.masks.len() * k];
         next.pred = vec![u8::MAX; next.masks.len() * k];
@@ -282,10 +343,14 @@ fn held_karp(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
             columns.push(times.column(&order));
         }
     }
-    columns
+    Ok(columns)
 }
 
-fn brute_force(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
+fn brute_force(
+    times: &VehicleTimes,
+    limits: CostLimits,
+    budget: &StateBudget,
+) -> Result<Vec<Column>, BudgetExceeded> {
     let m = times.m();
     let n_max = limits.n_max.min(m);
     let mut columns = Vec::new();
@@ -309,6 +374,9 @@ fn brute_force(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
                 }
             }
             if within(limits.t_max, best) {
+                if !budget.take(1) {
+                    return Err(BudgetExceeded);
+                }
                 let col = times.column(&best_order);
                 // Arrivals along the way must also stay within t_max (they do: times only grow).
                 columns.push(col);
@@ -327,7 +395,7 @@ fn brute_force(times: &VehicleTimes, limits: CostLimits) -> Vec<Column> {
             }
         }
     }
-    columns
+    Ok(columns)
 }
 
 /// Rearranges into the next lexicographic permutation; false after the last one.

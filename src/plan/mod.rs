@@ -1,13 +1,21 @@
-//! The planning pipeline: obstacles and shortest paths, cost estimation per vehicle (in
-//! parallel), then allocation by the MILP or by the greedy baseline, and the flown polylines.
-//! Pure and synchronous: `plan(&Scenario, &PlanOptions) -> Result<Plan, PlanError>`.
+//! The planning pipeline: obstacles and shortest paths, then one of three engines (the exact
+//! subset columns + MILP, the large-scale search, or the greedy baseline; `auto` picks exact
+//! when its columns fit the budget), and the flown polylines; then the detailed stage.
+//! Pure and synchronous: `plan(&Scenario, &PlanOptions) -> Result<Plan, PlanError>`, bounded
+//! by `[planner] time_limit_s` as a whole.
 
 pub mod alloc;
+mod allocate;
+pub mod bound;
+pub mod budget;
 pub mod corridor;
 pub mod costs;
 pub mod detail;
 mod diagnose;
+pub mod estimate;
 pub mod greedy;
+pub mod lns;
+pub mod matching;
 pub mod timing;
 pub mod trajectory;
 
@@ -17,21 +25,27 @@ use rayon::prelude::*;
 
 use crate::geometry::{ObstacleSet, PathTable, Point, PointClass};
 use crate::scenario::Scenario;
+pub use crate::scenario::Method;
 pub use alloc::SolveStatus;
+use allocate::{Allocated, Context};
+use budget::Budget;
 pub use costs::{Column, CostLimits, CostMethod, VehicleTimes};
+pub use estimate::ColumnEstimate;
 
-/// Which allocator chooses the sequences.
+/// The engine that allocated a plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Method {
-    Milp,
+pub enum Engine {
+    Exact,
+    Lns,
     Greedy,
 }
 
-impl Method {
+impl Engine {
     pub fn as_str(self) -> &'static str {
         match self {
-            Method::Milp => "milp",
-            Method::Greedy => "greedy",
+            Engine::Exact => "exact",
+            Engine::Lns => "lns",
+            Engine::Greedy => "greedy",
         }
     }
 }
@@ -40,6 +54,15 @@ impl Method {
 pub struct PlanOptions {
     pub method: Method,
     pub costs: CostMethod,
+}
+
+/// What a running plan reports to a caller that shows progress (the CLI's spinner).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    pub engine: Engine,
+    /// Best J so far (the search's; `None` before any).
+    pub best: Option<f64>,
+    pub iterations: u64,
 }
 
 /// How the allocation ended.
@@ -81,8 +104,9 @@ pub struct VehiclePlan {
     pub path: Vec<Point>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct PlanStats {
+    /// Columns enumerated (exact engine).
     pub columns: usize,
     pub geometry_ms: f64,
     pub cost_ms: f64,
@@ -90,11 +114,34 @@ pub struct PlanStats {
     pub total_ms: f64,
     /// Relative MIP gap at termination (MILP only).
     pub gap: Option<f64>,
+    /// A valid lower bound of J (see `bound`; the exact MILP's own bound when it ran).
+    pub lower_bound: Option<f64>,
+    /// The exact engine's column-count estimate (when the engine choice needed it).
+    pub estimated_columns: Option<f64>,
+    /// How the large-scale search went (when it ran).
+    pub search: Option<SearchStats>,
+}
+
+/// Statistics of the large-scale search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchStats {
+    pub iterations: u64,
+    /// Distinct routes in the pool at the end.
+    pub pool_columns: usize,
+    /// Set-partitioning solves over the pool, and how much they lowered J in all.
+    pub polishes: usize,
+    pub polish_gain: f64,
+    pub stop: lns::Stop,
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
-    pub method: Method,
+    /// The engine that allocated.
+    pub method: Engine,
+    /// The method asked for.
+    pub requested: Method,
+    /// Why `auto` chose `method` (or why a requested engine was replaced).
+    pub engine_reason: Option<String>,
     pub status: PlanStatus,
     /// J = max finish + alpha / N_V * sum of finish times.
     pub objective: f64,
@@ -133,12 +180,14 @@ pub enum PlanError {
         "waypoint '{waypoint}': unreachable from every capable vehicle (enclosed by no-fly zones)"
     )]
     Unreachable { waypoint: String },
-    #[error("vehicle '{vehicle}': {count} candidate waypoints, more than the {max} one vehicle's cost estimation supports")]
+    #[error("vehicle '{vehicle}': {count} candidate waypoints, more than the {max} the exact engine supports (use method = \"auto\" or \"lns\")")]
     TooManyCandidates {
         vehicle: String,
         count: usize,
         max: usize,
     },
+    #[error("the exact engine would need {} columns, more than max_columns = {max} (about {} MB at most): use method = \"auto\" or \"lns\", a smaller n_max or a t_max, or raise max_columns", fmt_count(*estimate), (*estimate * estimate::BYTES_PER_COLUMN / 1e6).round())]
+    TooManyColumns { estimate: f64, max: usize },
     #[error("no feasible allocation: {reason}")]
     Infeasible { reason: String },
     #[error("{constraint}: '{waypoint}' is not a waypoint of the scenario")]
@@ -340,11 +389,22 @@ pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
     )
 }
 
-/// Every feasible column of every vehicle, and the time it took.
+/// Every feasible column of every vehicle.
 pub fn estimate_costs(
     times: &Times,
     scenario: &Scenario,
     method: CostMethod,
+) -> Result<Vec<Column>, PlanError> {
+    estimate_costs_within(times, scenario, method, usize::MAX)
+}
+
+/// Every feasible column of every vehicle, or [`PlanError::TooManyColumns`] as soon as the
+/// enumeration passes `max_columns` subsets (so its memory stays bounded by the budget).
+pub fn estimate_costs_within(
+    times: &Times,
+    scenario: &Scenario,
+    method: CostMethod,
+    max_columns: usize,
 ) -> Result<Vec<Column>, PlanError> {
     let nv = scenario.vehicles.len();
     let candidates: Vec<Vec<usize>> = (0..nv).map(|v| times.candidates(v)).collect();
@@ -361,11 +421,25 @@ pub fn estimate_costs(
         n_max: scenario.planner.n_max.unwrap_or(scenario.waypoints.len()),
         t_max: scenario.planner.t_max,
     };
-    let per_vehicle: Vec<Vec<Column>> = (0..nv)
+    let budget = costs::StateBudget::new(max_columns);
+    let per_vehicle: Result<Vec<Vec<Column>>, costs::BudgetExceeded> = (0..nv)
         .into_par_iter()
-        .map(|v| costs::estimate(&times.vehicle_times(v, &candidates[v]), limits, method))
+        .map(|v| {
+            costs::estimate_within(
+                &times.vehicle_times(v, &candidates[v]),
+                limits,
+                method,
+                &budget,
+            )
+        })
         .collect();
-    Ok(per_vehicle.into_iter().flatten().collect())
+    match per_vehicle {
+        Ok(columns) => Ok(columns.into_iter().flatten().collect()),
+        Err(costs::BudgetExceeded) => Err(PlanError::TooManyColumns {
+            estimate: estimate::estimate(times, limits.n_max, limits.t_max).total,
+            max: max_columns,
+        }),
+    }
 }
 
 /// Obstacles, position checks and the travel-time tables of a scenario (for benchmarks that
@@ -376,13 +450,104 @@ pub fn cost_tables(scenario: &Scenario) -> Result<Times<'_>, PlanError> {
     Ok(Times::new(scenario, &obstacles))
 }
 
-/// Plans a scenario: shortest paths, cost estimation, allocation with timing, polylines, and
-/// (when `[planner]` asks for them) detailed trajectories, deconfliction and loop A.
+/// Plans a scenario: shortest paths, the engine (exact columns + MILP, the large-scale search
+/// or greedy), timing, polylines, and (when `[planner]` asks for them) detailed trajectories,
+/// deconfliction and loop A.
 pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanError> {
+    plan_with_progress(scenario, options, &mut |_| {})
+}
+
+/// Share of `time_limit_s` the engines may use when the detailed stage follows (it gets the
+/// rest; its trajectory solves are not interrupted).
+pub const ENGINE_SHARE_WITH_DETAIL: f64 = 0.8;
+
+/// [`plan`], telling `progress` what the engine is doing now and then.
+pub fn plan_with_progress(
+    scenario: &Scenario,
+    options: &PlanOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Plan, PlanError> {
     let started = Instant::now();
+    let p = &scenario.planner;
+    let budget = Budget::new(started, p.time_limit_s);
     let obstacles = obstacles(scenario);
     check_positions(scenario, &obstacles)?;
     let times = Times::new(scenario, &obstacles);
+    check_servable(scenario, &times)?;
+    let rows = timing::rows(scenario)?;
+    if let Some(cycle) = timing::contradictions(&rows, scenario.waypoints.len()) {
+        return Err(PlanError::TimingInfeasible {
+            constraints: allocate::labels(&rows, &cycle),
+            reason: "they contradict each other whatever the allocation (their gaps form a cycle that cannot hold)".into(),
+        });
+    }
+    let geometry_ms = ms(started);
+    let engine_budget = match p.detail {
+        Some(_) => budget.share(ENGINE_SHARE_WITH_DETAIL),
+        None => budget,
+    };
+
+    let cost_started = Instant::now();
+    let choice = choose_engine(&times, scenario, options)?;
+    let cost_ms = ms(cost_started);
+    progress(&Progress {
+        engine: choice.engine,
+        best: None,
+        iterations: 0,
+    });
+
+    let solve_started = Instant::now();
+    let mut ctx = Context {
+        scenario,
+        times: &times,
+        columns: &choice.columns,
+        rows: &rows,
+        budget: engine_budget,
+        requested: options.method,
+    };
+    let lower = bound::lower_bound(&times, p.alpha);
+    let (allocated, search) = match choice.engine {
+        Engine::Exact | Engine::Greedy => (ctx.allocate(choice.engine, &[])?, None),
+        Engine::Lns => run_search(&ctx, lower, progress)?,
+    };
+    let solve_ms = ms(solve_started);
+    let mut plan = ctx.to_plan(choice.engine, &allocated);
+    if let Some(config) = &p.detail {
+        let estimates: Vec<f64> = allocated.routes.iter().map(|c| c.cost).collect();
+        let input = detail::DetailInput {
+            scenario,
+            obstacles: &obstacles,
+            rows: &rows,
+            config,
+            dt: detail::time_step(config, &estimates),
+        };
+        // Loop A's re-solves may use what is left of the whole budget.
+        ctx.budget = budget;
+        plan = allocate::loop_a(&ctx, &input, choice.engine, &allocated, plan)?;
+    }
+    plan.engine_reason = choice.reason;
+    let proven = match (allocated.gap, allocated.milp_objective) {
+        // The MILP's own bound (its optimum within the gap) is valid when every column of the
+        // problem was in it: columns keep one order per set, which is exact without timing.
+        (Some(gap), Some(obj)) if rows.is_empty() => Some(obj - gap * obj.abs().max(1.0)),
+        _ => None,
+    };
+    plan.stats = PlanStats {
+        columns: choice.columns.len(),
+        geometry_ms,
+        cost_ms,
+        solve_ms,
+        total_ms: ms(started),
+        gap: allocated.gap,
+        lower_bound: Some(proven.map_or(lower, |b| b.max(lower))),
+        estimated_columns: choice.estimate,
+        search,
+    };
+    Ok(plan)
+}
+
+/// Every waypoint has a capable vehicle that can reach it.
+fn check_servable(scenario: &Scenario, times: &Times) -> Result<(), PlanError> {
     let nv = scenario.vehicles.len();
     for (w, wp) in scenario.waypoints.iter().enumerate() {
         let capable: Vec<usize> = (0..nv).filter(|&v| times.can_serve(v, w)).collect();
@@ -397,408 +562,140 @@ pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanErro
             });
         }
     }
-    let rows = timing::rows(scenario)?;
-    if let Some(cycle) = timing::contradictions(&rows, scenario.waypoints.len()) {
-        return Err(PlanError::TimingInfeasible {
-            constraints: labels(&rows, &cycle),
-            reason: "they contradict each other whatever the allocation (their gaps form a cycle that cannot hold)".into(),
-        });
-    }
-    let geometry_ms = ms(started);
-
-    let cost_started = Instant::now();
-    let columns = if options.method == Method::Milp {
-        estimate_costs(&times, scenario, options.costs)?
-    } else {
-        Vec::new()
-    };
-    let cost_ms = ms(cost_started);
-
-    let solve_started = Instant::now();
-    let ctx = Context {
-        scenario,
-        times: &times,
-        columns: &columns,
-        rows: &rows,
-    };
-    let allocated = ctx.allocate(options.method, &[])?;
-    let solve_ms = ms(solve_started);
-    let mut plan = ctx.to_plan(options.method, &allocated);
-    if let Some(config) = &scenario.planner.detail {
-        let estimates: Vec<f64> = allocated.routes.iter().map(|c| c.cost).collect();
-        let input = detail::DetailInput {
-            scenario,
-            obstacles: &obstacles,
-            rows: &rows,
-            config,
-            dt: detail::time_step(config, &estimates),
-        };
-        plan = loop_a(&ctx, &input, options.method, &allocated, plan)?;
-    }
-    plan.stats = PlanStats {
-        columns: columns.len(),
-        geometry_ms,
-        cost_ms,
-        solve_ms,
-        total_ms: ms(started),
-        gap: allocated.gap,
-    };
-    Ok(plan)
+    Ok(())
 }
 
-/// The detailed stage on the allocation, and loop A: when a detailed time is off by more than
-/// the tolerance, or when the allocation's detailed times cannot meet the timing constraints,
-/// the next best allocations by estimate are judged by their detailed J and the best is kept.
-fn loop_a(
-    ctx: &Context,
-    input: &detail::DetailInput,
-    method: Method,
-    allocated: &Allocated,
-    plan: Plan,
-) -> Result<Plan, PlanError> {
-    let config = input.config;
-    let first = detail::evaluate(input, &plan_routes(allocated, &plan));
-    let first_objective = first.as_ref().map_or(f64::INFINITY, |d| d.objective);
-    let needed = match &first {
-        Ok(d) => d.deviation > config.replan_tolerance,
-        Err(_) => true,
-    };
-    let mut failure = None;
-    let mut best = match first {
-        Ok(d) => Some((d.objective, plan, d, 0usize)),
-        Err(e) => {
-            failure = Some(detail_error(e));
-            None
-        }
-    };
-    let mut candidates = 1;
-    if needed && method == Method::Milp {
-        let mut excluded = vec![allocated.choice.clone()];
-        while candidates
-            < config
-                .replan_candidates
-                .max(if best.is_none() { 2 } else { 1 })
-        {
-            let Ok(next) = ctx.allocate(Method::Milp, &excluded) else {
-                break;
-            };
-            excluded.push(next.choice.clone());
-            candidates += 1;
-            let next_plan = ctx.to_plan(Method::Milp, &next);
-            let Ok(d) = detail::evaluate(input, &plan_routes(&next, &next_plan)) else {
-                continue;
-            };
-            if best.as_ref().is_none_or(|b| d.objective < b.0 - 1e-9) {
-                best = Some((d.objective, next_plan, d, candidates - 1));
-            }
-        }
-    }
-    let Some((kept_objective, mut chosen, mut report, rank)) = best else {
-        return Err(failure.unwrap_or_else(|| PlanError::Infeasible {
-            reason: "no allocation has a detailed plan".into(),
-        }));
-    };
-    if candidates > 1 {
-        report.loop_a = Some(detail::LoopA {
-            candidates,
-            chosen: rank,
-            improvement: first_objective
-                .is_finite()
-                .then_some(first_objective - kept_objective),
-        });
-    }
-    chosen.detail = Some(report);
-    Ok(chosen)
+/// The engine that will allocate, why, and the exact engine's columns when it is the one.
+struct EngineChoice {
+    engine: Engine,
+    reason: Option<String>,
+    estimate: Option<f64>,
+    columns: Vec<Column>,
 }
 
-/// What one allocation stage needs, shared by the first solve and the re-solves of loop A.
-struct Context<'a> {
-    scenario: &'a Scenario,
-    times: &'a Times<'a>,
-    columns: &'a [Column],
-    rows: &'a [timing::TimingRow],
-}
-
-/// An allocation with its earliest schedule.
-struct Allocated {
-    /// One route per vehicle (travel times without waiting); empty when unused.
-    routes: Vec<Column>,
-    /// Column index per vehicle (MILP only; `None` = empty option).
-    choice: Vec<Option<usize>>,
-    schedule: timing::Schedule,
-    status: PlanStatus,
-    gap: Option<f64>,
-}
-
-impl Context<'_> {
-    /// Allocates with the MILP (excluding `exclude`) or the greedy baseline, then schedules.
-    fn allocate(
-        &self,
-        method: Method,
-        exclude: &[Vec<Option<usize>>],
-    ) -> Result<Allocated, PlanError> {
-        let p = &self.scenario.planner;
-        let nv = self.scenario.vehicles.len();
-        match method {
-            Method::Milp => {
-                let allocation = self.solve(self.rows, exclude)?;
-                let routes = self.routes_of(&allocation.chosen);
-                // The MILP met every constraint, so its allocation has a schedule; the exact one
-                // is recomputed here, free of the big-M rows' round-off.
-                let schedule = timing::schedule(&routes, self.rows, p.wait, &[]).map_err(|u| {
-                    PlanError::Solver(format!(
-                        "the MILP's allocation violates {}",
-                        labels(self.rows, &u.constraints).join(", ")
-                    ))
-                })?;
-                let status = match allocation.status {
-                    SolveStatus::Optimal => PlanStatus::Optimal,
-                    SolveStatus::TimeLimit => PlanStatus::TimeLimit,
-                };
-                Ok(Allocated {
-                    routes,
-                    choice: allocation.chosen,
-                    schedule,
-                    status,
-                    gap: Some(allocation.gap),
-                })
-            }
-            Method::Greedy => {
-                let n_max = p.n_max.unwrap_or(self.scenario.waypoints.len());
-                let routes =
-                    greedy::allocate(self.times, n_max, p.t_max, p.alpha, p.every_vehicle_used)
-                        .map_err(|left| {
-                            let ids: Vec<&str> = left
-                                .iter()
-                                .map(|&w| self.scenario.waypoints[w].id.as_str())
-                                .collect();
-                            PlanError::Infeasible {
-                                reason: format!(
-                        "the greedy heuristic could not place waypoint(s) {} within n_max/t_max",
-                        ids.join(", ")
-                    ),
-                            }
-                        })?;
-                if p.every_vehicle_used && routes.iter().any(|c| c.waypoints.is_empty()) {
-                    return Err(PlanError::Infeasible {
-                        reason: "the greedy heuristic left a vehicle without waypoints (every_vehicle_used)".into(),
-                    });
-                }
-                let schedule = timing::schedule(&routes, self.rows, p.wait, &[]).map_err(|u| {
-                    PlanError::TimingInfeasible {
-                        constraints: labels(self.rows, &u.constraints),
-                        reason: "the greedy allocation cannot meet them by waiting (the MILP may)"
-                            .into(),
-                    }
-                })?;
-                Ok(Allocated {
-                    routes,
-                    choice: vec![None; nv],
-                    schedule,
-                    status: PlanStatus::Heuristic,
-                    gap: None,
-                })
-            }
-        }
-    }
-
-    /// One MILP solve with the given timing rows; infeasibility is explained in the user's terms.
-    fn solve(
-        &self,
-        rows: &[timing::TimingRow],
-        exclude: &[Vec<Option<usize>>],
-    ) -> Result<alloc::Allocation, PlanError> {
-        let p = &self.scenario.planner;
-        let model = alloc::AllocationModel {
-            columns: self.columns,
-            vehicles: self.scenario.vehicles.len(),
-            waypoints: self.scenario.waypoints.len(),
-            alpha: p.alpha,
-            every_vehicle_used: p.every_vehicle_used,
-            mip_gap: p.mip_gap,
-            time_limit_s: p.time_limit_s,
-            // Greedy's allocation is a valid start (and its J a valid pruning bound) unless it is
-            // one of the excluded ones: then the next best is no worse than it.
-            incumbent: self
-                .greedy_incumbent(rows)
-                .filter(|inc| !exclude.contains(&inc.choice)),
-            timing: rows,
-            wait: p.wait,
-            min_start: &[],
-            exclude,
-        };
-        match alloc::solve(&model) {
-            Ok(a) => Ok(a),
-            Err(alloc::AllocError::Solver(s)) => Err(PlanError::Solver(s)),
-            Err(alloc::AllocError::Infeasible) if !exclude.is_empty() => {
-                Err(PlanError::Infeasible {
-                    reason: "no further allocation exists".into(),
-                })
-            }
-            Err(alloc::AllocError::Infeasible) if rows.is_empty() => Err(PlanError::Infeasible {
-                reason: diagnose::why_infeasible(self.scenario, self.times, self.columns),
-            }),
-            Err(alloc::AllocError::Infeasible) => Err(self.explain_timing(rows)),
-        }
-    }
-
-    /// Names a minimal set of timing constraints that no allocation meets together (a deletion
-    /// filter: drop each constraint whose removal keeps the model infeasible).
-    fn explain_timing(&self, rows: &[timing::TimingRow]) -> PlanError {
-        if let Err(e) = self.solve(&[], &[]) {
-            return e;
-        }
-        let mut needed: Vec<usize> = (0..rows.len()).collect();
-        let mut k = 0;
-        while k < needed.len() {
-            let trial: Vec<timing::TimingRow> = needed
-                .iter()
-                .enumerate()
-                .filter(|&(i, _)| i != k)
-                .map(|(_, &r)| rows[r].clone())
-                .collect();
-            if matches!(
-                self.solve(&trial, &[]),
-                Err(PlanError::TimingInfeasible { .. })
-            ) {
-                needed.remove(k);
-            } else {
-                k += 1;
-            }
-        }
-        let hint = match self.scenario.planner.wait {
-            crate::scenario::WaitMode::StartDelay => {
-                " (with wait = \"start_delay\" a vehicle cannot wait between its waypoints; wait = \"loiter\" allows it)"
-            }
-            crate::scenario::WaitMode::Loiter => "",
-        };
-        PlanError::TimingInfeasible {
-            constraints: labels(rows, &needed),
-            reason: format!(
-                "no allocation within the capabilities, n_max and t_max meets them together{hint}"
-            ),
-        }
-    }
-
-    /// One route per vehicle for a choice of columns (`None` = the empty route).
-    fn routes_of(&self, choice: &[Option<usize>]) -> Vec<Column> {
-        choice
-            .iter()
-            .enumerate()
-            .map(|(v, c)| match c {
-                Some(j) => self.columns[*j].clone(),
-                None => self.times.column(v, &[]),
-            })
-            .collect()
-    }
-
-    /// The greedy allocation as a MILP start, when it meets every constraint.
-    fn greedy_incumbent(&self, rows: &[timing::TimingRow]) -> Option<alloc::Incumbent> {
-        let p = &self.scenario.planner;
-        let choice = greedy_incumbent(self.times, self.scenario, self.columns)?;
-        let routes = self.routes_of(&choice);
-        let schedule = timing::schedule(&routes, rows, p.wait, &[]).ok()?;
-        Some(alloc::Incumbent {
-            objective: objective(&schedule.finish, p.alpha),
-            choice,
-            schedule,
-        })
-    }
-
-    /// The plan of an allocation (statistics left empty for the caller).
-    fn to_plan(&self, method: Method, a: &Allocated) -> Plan {
-        let s = &a.schedule;
-        let vehicles: Vec<VehiclePlan> = a
-            .routes
-            .iter()
-            .enumerate()
-            .map(|(v, c)| VehiclePlan {
-                waypoints: c.waypoints.clone(),
-                arrivals: s.arrivals[v].clone(),
-                finish_time: s.finish[v],
-                travel_time: c.cost,
-                start_delay: s.start_delay[v],
-                loiter: s.loiter[v].clone(),
-                path: self.times.polyline(v, &c.waypoints),
-            })
-            .collect();
-        let finish: Vec<f64> = vehicles.iter().map(|v| v.finish_time).collect();
-        Plan {
-            detail: None,
-            method,
-            status: a.status,
-            objective: objective(&finish, self.scenario.planner.alpha),
-            mission_time: finish.iter().copied().fold(0.0, f64::max),
-            vehicles,
-            stats: PlanStats {
-                columns: self.columns.len(),
-                geometry_ms: 0.0,
-                cost_ms: 0.0,
-                solve_ms: 0.0,
-                total_ms: 0.0,
-                gap: a.gap,
-            },
-        }
-    }
-}
-
-/// The allocation's routes with their flown polylines, for the detailed stage.
-fn plan_routes<'a>(a: &'a Allocated, plan: &'a Plan) -> Vec<detail::Route<'a>> {
-    a.routes
-        .iter()
-        .zip(&plan.vehicles)
-        .map(|(column, vp)| detail::Route {
-            column,
-            path: &vp.path,
-        })
-        .collect()
-}
-
-fn detail_error(e: detail::DetailError) -> PlanError {
-    match e {
-        detail::DetailError::Timing { constraints } => PlanError::TimingInfeasible {
-            constraints,
-            reason: "the detailed trajectories' arrival times cannot meet them by waiting".into(),
-        },
-    }
-}
-
-/// The labels of constraints by index.
-fn labels(rows: &[timing::TimingRow], which: &[usize]) -> Vec<String> {
-    which.iter().map(|&i| rows[i].label.clone()).collect()
-}
-
-/// The greedy allocation expressed as columns (each greedy set with its best order), when
-/// greedy finds one that satisfies every constraint.
-fn greedy_incumbent(
+/// `auto`: exact when its columns fit `max_columns` and every vehicle has at most 64
+/// candidates (the bitmask limit), else the large-scale search. `exact` refuses what does not
+/// fit instead of running out of memory.
+fn choose_engine(
     times: &Times,
     scenario: &Scenario,
-    columns: &[Column],
-) -> Option<Vec<Option<usize>>> {
+    options: &PlanOptions,
+) -> Result<EngineChoice, PlanError> {
     let p = &scenario.planner;
-    let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
-    let orders = greedy::allocate(times, n_max, p.t_max, p.alpha, p.every_vehicle_used).ok()?;
-    let key = |v: usize, wps: &[usize]| {
-        let mut w = wps.to_vec();
-        w.sort_unstable();
-        (v, w)
+    let simple = |engine| EngineChoice {
+        engine,
+        reason: None,
+        estimate: None,
+        columns: Vec::new(),
     };
-    let index: std::collections::HashMap<(usize, Vec<usize>), usize> = columns
-        .iter()
-        .enumerate()
-        .map(|(j, c)| (key(c.vehicle, &c.waypoints), j))
-        .collect();
-    orders
-        .iter()
-        .enumerate()
-        .map(|(v, o)| {
-            if o.waypoints.is_empty() {
-                (!p.every_vehicle_used).then_some(None)
-            } else {
-                index.get(&key(v, &o.waypoints)).map(|&j| Some(j))
-            }
+    match options.method {
+        Method::Greedy => return Ok(simple(Engine::Greedy)),
+        Method::Lns => return Ok(simple(Engine::Lns)),
+        Method::Exact | Method::Auto => {}
+    }
+    let auto = options.method == Method::Auto;
+    let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
+    let est = estimate::estimate(times, n_max, p.t_max);
+    let switch = |reason: String| EngineChoice {
+        engine: Engine::Lns,
+        reason: Some(reason),
+        estimate: Some(est.total),
+        columns: Vec::new(),
+    };
+    let (widest, k) = est.widest();
+    if auto && k > costs::MAX_CANDIDATES {
+        return Ok(switch(format!(
+            "auto chose lns: vehicle '{}' has {k} candidate waypoints, more than the exact engine's bitmask limit of {}",
+            scenario.vehicles[widest].id,
+            costs::MAX_CANDIDATES
+        )));
+    }
+    // Without t_max the estimate is the exact count: refuse before enumerating anything.
+    if p.t_max.is_none() && est.total > p.max_columns as f64 {
+        if !auto {
+            return Err(PlanError::TooManyColumns {
+                estimate: est.total,
+                max: p.max_columns,
+            });
+        }
+        return Ok(switch(format!(
+            "auto chose lns: the exact engine would need {} columns (about {} MB), more than max_columns = {}",
+            fmt_count(est.total),
+            (est.bytes() / 1e6).round(),
+            p.max_columns
+        )));
+    }
+    match estimate_costs_within(times, scenario, options.costs, p.max_columns) {
+        Ok(columns) => Ok(EngineChoice {
+            engine: Engine::Exact,
+            reason: auto.then(|| {
+                format!(
+                    "auto chose exact: {} columns fit max_columns = {}",
+                    columns.len(),
+                    p.max_columns
+                )
+            }),
+            estimate: Some(est.total),
+            columns,
+        }),
+        Err(PlanError::TooManyColumns { .. }) if auto => Ok(switch(format!(
+            "auto chose lns: more than max_columns = {} columns remain within t_max (estimated at most {})",
+            p.max_columns,
+            fmt_count(est.total)
+        ))),
+        Err(e) => Err(e),
+    }
+}
+
+/// The large-scale search within the context's budget, as an allocation.
+fn run_search(
+    ctx: &Context,
+    lower_bound: f64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Allocated, Option<SearchStats>), PlanError> {
+    let input = lns::SearchInput {
+        times: ctx.times,
+        rows: ctx.rows,
+        planner: &ctx.scenario.planner,
+        budget: ctx.budget,
+        lower_bound,
+        settings: lns::Settings::default(),
+    };
+    let outcome = lns::search(&input, &mut |best, iterations| {
+        progress(&Progress {
+            engine: Engine::Lns,
+            best: Some(best),
+            iterations,
         })
-        .collect()
+    })
+    .map_err(|e| match e {
+        lns::SearchError::Infeasible(reason) => PlanError::Infeasible { reason },
+    })?;
+    let mut allocated = ctx.from_routes(&outcome.routes, PlanStatus::Heuristic)?;
+    // Meeting a valid lower bound proves optimality.
+    let j = objective(&allocated.schedule.finish, ctx.scenario.planner.alpha);
+    if j <= lower_bound * (1.0 + 1e-9) {
+        allocated.status = PlanStatus::Optimal;
+    }
+    let stats = SearchStats {
+        iterations: outcome.iterations,
+        pool_columns: outcome.pool_columns,
+        polishes: outcome.polishes,
+        polish_gain: outcome.polish_gain,
+        stop: outcome.stop,
+    };
+    Ok((allocated, Some(stats)))
+}
+
+/// A count for messages: exact below a million, else in scientific notation.
+pub fn fmt_count(x: f64) -> String {
+    if !x.is_finite() {
+        "more than 1e308".to_owned()
+    } else if x < 1e6 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:.2e}")
+    }
 }
 
 fn ms(since: Instant) -> f64 {

@@ -89,7 +89,10 @@ fn plan_writes_json_and_svg_for_the_6x12_case() {
 
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(doc["method"], "milp");
+    assert_eq!(doc["method"], "exact");
+    assert_eq!(doc["requested_method"], "auto");
+    assert_eq!(doc["stats"]["engine"], "exact");
+    assert!(doc["stats"]["lower_bound"].as_f64().unwrap() <= doc["objective"].as_f64().unwrap() + 1e-9);
     assert_eq!(doc["status"], "optimal");
     let vehicles = doc["vehicles"].as_array().unwrap();
     assert_eq!(vehicles.len(), 6);

@@ -26,7 +26,7 @@ fn every_shipped_scenario_plans_with_milp_and_greedy() {
         let m = plan::plan(
             &s,
             &PlanOptions {
-                method: Method::Milp,
+                method: Method::Exact,
                 costs: CostMethod::Dp,
             },
         )
@@ -56,7 +56,7 @@ fn small_paper_cases_are_globally_optimal() {
         let m = plan::plan(
             &s,
             &PlanOptions {
-                method: Method::Milp,
+                method: Method::Exact,
                 costs: CostMethod::Dp,
             },
         )
@@ -73,7 +73,7 @@ fn heterogeneous_case_respects_the_capability_table() {
     let m = plan::plan(
         &s,
         &PlanOptions {
-            method: Method::Milp,
+            method: Method::Exact,
             costs: CostMethod::Dp,
         },
     )

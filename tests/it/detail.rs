@@ -12,7 +12,7 @@ use mavfleet::scenario::{Deconfliction, Scenario};
 use crate::support::{dist_to_segment, strictly_inside};
 
 const MILP: PlanOptions = PlanOptions {
-    method: Method::Milp,
+    method: Method::Exact,
     costs: CostMethod::Dp,
 };
 

@@ -9,7 +9,7 @@ use mavfleet::scenario::{TimingConstraint, TimingFirst, WaitMode};
 use crate::support::{check_plan, exhaustive_optimum};
 
 const MILP: PlanOptions = PlanOptions {
-    method: Method::Milp,
+    method: Method::Exact,
     costs: CostMethod::Dp,
 };
 const GREEDY: PlanOptions = PlanOptions {
@@ -90,7 +90,7 @@ fn brute_force_costs_give_the_same_optimum() {
             plan::plan(
                 &s,
                 &PlanOptions {
-                    method: Method::Milp,
+                    method: Method::Exact,
                     costs: CostMethod::Brute,
                 },
             ),
@@ -251,4 +251,63 @@ fn timed_milp_matches_exhaustive_search_and_meets_every_constraint() {
         infeasible >= 1,
         "some instances are infeasible ({infeasible})"
     );
+}
+
+/// Issue 10's greedy bug: with every_vehicle_used, a vehicle that serves only one type must
+/// get a waypoint of that type even when another vehicle would take it more cheaply.
+#[test]
+fn greedy_keeps_every_vehicle_used_feasible_with_a_specialised_vehicle() {
+    let text = r#"
+[planner]
+alpha = 0.1
+every_vehicle_used = true
+[[vehicle]]
+id = "A"
+start = [0.0, 0.0]
+speed = 1.0
+capabilities = ["x", "y"]
+[[vehicle]]
+id = "B"
+start = [100.0, 0.0]
+speed = 1.0
+capabilities = ["x", "y"]
+[[vehicle]]
+id = "C"
+start = [50.0, 100.0]
+speed = 1.0
+capabilities = ["y"]
+[[waypoint]]
+id = "y1"
+pos = [1.0, 0.0]
+type = "y"
+[[waypoint]]
+id = "x1"
+pos = [0.0, 5.0]
+type = "x"
+[[waypoint]]
+id = "x2"
+pos = [2.0, 5.0]
+type = "x"
+[[waypoint]]
+id = "x3"
+pos = [100.0, 5.0]
+type = "x"
+[[waypoint]]
+id = "x4"
+pos = [98.0, 5.0]
+type = "x"
+[[waypoint]]
+id = "x5"
+pos = [50.0, 50.0]
+type = "x"
+"#;
+    let mut s =
+        mavfleet::io::scenario_file::parse(text, std::path::Path::new("special.toml")).unwrap();
+    s.planner.detail = None;
+    let g = plan::plan(&s, &GREEDY).expect("a feasible allocation exists: C takes y1");
+    check_plan(&s, &g);
+    assert_eq!(g.vehicles[2].waypoints, vec![0], "C serves the only y waypoint");
+    assert!(g.vehicles.iter().all(|v| !v.waypoints.is_empty()));
+    let m = plan::plan(&s, &MILP).unwrap();
+    assert!(g.objective >= m.objective - 1e-9);
 }

@@ -1,0 +1,415 @@
+//! The large-scale engine: an adaptive large-neighbourhood search with a set-partitioning
+//! polish, for scenarios whose columns the exact engine cannot enumerate (no limit on the
+//! waypoints, memory linear in the scenario plus the bounded pool).
+//!
+//! 1. Construction: with every_vehicle_used each vehicle first gets a distinct waypoint
+//!    (a bipartite matching), then regret-2 insertion places the rest; local search follows.
+//! 2. Each iteration removes some waypoints (a destroy operator), puts them back (a repair
+//!    operator), improves the changed routes (2-opt, or-opt) and the longest one against the
+//!    others (cross-exchange, 2-opt*), and accepts the candidate by simulated annealing.
+//!    Operators are drawn by adaptive roulette.
+//! 3. Every distinct route met goes into the pool; when enough new ones have come in, and once
+//!    at the end, HiGHS solves the allocation MILP over the pool from the best allocation, and
+//!    what it finds becomes the search's best and current solution.
+//!
+//! The objective is J (with return_to_start, n_max, t_max, every_vehicle_used and the timing
+//! constraints through `timing::schedule`), compared with a small tie weight on the mean finish
+//! time. Everything random comes from one ChaCha generator seeded by `[planner] seed`, so an
+//! iteration-bounded search is reproducible; a time-bounded one stops wherever the clock says,
+//! and its annealing follows the clock, so its result can vary from run to run.
+
+mod adaptive;
+mod destroy;
+mod instance;
+mod local;
+mod pool;
+mod repair;
+mod solution;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::budget::Budget;
+use super::matching;
+use super::timing::TimingRow;
+use super::Times;
+use crate::scenario::PlannerConfig;
+use adaptive::{Annealing, Outcome, Wheel};
+use instance::Instance;
+use repair::Repair;
+use solution::Solution;
+
+/// The search's fixed parameters (the published defaults of ALNS and SISR where they apply).
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// Fewest waypoints one iteration removes.
+    pub min_remove: usize,
+    /// Most waypoints one iteration removes, as a fraction of all and absolutely.
+    pub max_remove_fraction: f64,
+    pub max_remove: usize,
+    /// A candidate this fraction of the initial J worse is accepted half the time at first...
+    pub start_temperature: f64,
+    /// ... and the temperature ends this many times lower.
+    pub end_temperature_ratio: f64,
+    /// Iterations per segment of the adaptive weights.
+    pub segment: u64,
+    /// Iterations without a new best after which the search returns to the best.
+    pub restart_after: u64,
+    /// Candidates within this fraction of the current score get the moves between routes.
+    pub descent_window: f64,
+    /// New pool columns that trigger an intermediate polish.
+    pub polish_batch: usize,
+    /// Share of the remaining time one intermediate polish may take.
+    pub polish_share: f64,
+    /// Share of the whole budget kept for the final polish.
+    pub final_polish_share: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            min_remove: 2,
+            max_remove_fraction: 0.35,
+            max_remove: 50,
+            start_temperature: 0.01,
+            end_temperature_ratio: 0.01,
+            segment: 100,
+            restart_after: 5000,
+            descent_window: 0.02,
+            polish_batch: 2000,
+            polish_share: 0.2,
+            final_polish_share: 0.1,
+        }
+    }
+}
+
+/// What the search needs.
+pub struct SearchInput<'a> {
+    pub times: &'a Times<'a>,
+    pub rows: &'a [TimingRow],
+    pub planner: &'a PlannerConfig,
+    pub budget: Budget,
+    /// A valid lower bound of J: the search stops when it is met.
+    pub lower_bound: f64,
+    pub settings: Settings,
+}
+
+/// Why the search stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    TimeLimit,
+    Iterations,
+    Stall,
+    /// The best plan meets the lower bound: it is optimal.
+    LowerBound,
+}
+
+impl Stop {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Stop::TimeLimit => "time_limit",
+            Stop::Iterations => "iterations",
+            Stop::Stall => "stall",
+            Stop::LowerBound => "lower_bound",
+        }
+    }
+}
+
+/// The best allocation found and how the search went.
+#[derive(Debug, Clone)]
+pub struct SearchOutcome {
+    /// Waypoint order per vehicle.
+    pub routes: Vec<Vec<usize>>,
+    pub iterations: u64,
+    pub pool_columns: usize,
+    pub polishes: usize,
+    /// How much the polishes lowered J in all.
+    pub polish_gain: f64,
+    pub stop: Stop,
+}
+
+/// Why the search has no allocation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SearchError {
+    #[error("{0}")]
+    Infeasible(String),
+}
+
+const REPAIRS: [Repair; 4] = [
+    Repair::Regret(1),
+    Repair::Regret(2),
+    Repair::Regret(3),
+    Repair::Blink,
+];
+
+/// Runs the search; `progress` hears (best J, iterations) now and then.
+pub fn search(
+    input: &SearchInput,
+    progress: &mut dyn FnMut(f64, u64),
+) -> Result<SearchOutcome, SearchError> {
+    let inst = Instance::new(input.times, input.rows, input.planner);
+    if let Some(w) = (0..inst.nw).find(|&w| inst.capable[w].is_empty()) {
+        // Capability and reachability were checked before: only t_max can exclude everyone.
+        return Err(SearchError::Infeasible(format!(
+            "no vehicle can visit waypoint '{}' within t_max = {}",
+            input.times.scenario.waypoints[w].id,
+            input.planner.t_max.unwrap_or(f64::INFINITY)
+        )));
+    }
+    let cfg = &input.planner.search;
+    let set = &input.settings;
+    let mut rng = ChaCha8Rng::seed_from_u64(input.planner.seed);
+    let names: Vec<&str> = input.times.scenario.vehicles.iter().map(|v| v.id.as_str()).collect();
+    let mut current = construct(&inst, &names, &mut rng)?;
+    let mut best = current.clone();
+    let mut pool = Pool::new(&inst, cfg.pool_size);
+    pool.add_solution(&inst, &best, true);
+    let main = if cfg.polish {
+        input.budget.share(1.0 - set.final_polish_share)
+    } else {
+        input.budget
+    };
+    let annealing = Annealing::new(
+        current.objective.max(input.lower_bound),
+        set.start_temperature,
+        set.end_temperature_ratio,
+    );
+    let (mut destroys, mut repairs) = (Wheel::new(destroy::ALL.len()), Wheel::new(REPAIRS.len()));
+    let mut state = Loop {
+        iterations: 0,
+        last_best: 0,
+        polishes: 0,
+        polish_gain: 0.0,
+    };
+    let stop = loop {
+        if let Some(stop) = state.stop(input, &main, &best) {
+            break stop;
+        }
+        state.iterations += 1;
+        let (d, r) = (destroys.pick(&mut rng), repairs.pick(&mut rng));
+        let mut cand = current.clone();
+        cand.touched.fill(false);
+        let q = removal_size(&inst, set, &mut rng);
+        destroy::destroy(&inst, &mut cand, destroy::ALL[d], q, &mut rng);
+        repair::repair(&inst, &mut cand, REPAIRS[r], &mut rng);
+        improve(&inst, &mut cand, current.score * (1.0 + set.descent_window));
+        let outcome = if cand.better_than(&best) && cand.feasible {
+            Outcome::NewBest
+        } else if cand.better_than(&current) {
+            Outcome::Better
+        } else if annealing.accept(cand.score - current.score, state.progress(input, &main), &mut rng) {
+            Outcome::Accepted
+        } else {
+            Outcome::Rejected
+        };
+        destroys.reward(d, outcome);
+        repairs.reward(r, outcome);
+        if outcome != Outcome::Rejected {
+            if cand.feasible {
+                pool.add_solution(&inst, &cand, false);
+            }
+            current = cand;
+        }
+        if outcome == Outcome::NewBest {
+            best = current.clone();
+            state.last_best = state.iterations;
+            progress(best.objective, state.iterations);
+        }
+        if state.iterations % set.segment == 0 {
+            destroys.update();
+            repairs.update();
+            progress(best.objective, state.iterations);
+        }
+        if cfg.polish && pool.fresh >= set.polish_batch {
+            let limit = main.remaining_s() * set.polish_share;
+            if state.polish(&inst, &mut pool, &mut best, limit, input.planner.mip_gap) {
+                current = best.clone();
+                progress(best.objective, state.iterations);
+            }
+        }
+        if state.iterations - state.last_best > set.restart_after && best.better_than(&current) {
+            current = best.clone();
+        }
+    };
+    if cfg.polish && stop != Stop::LowerBound {
+        let limit = input.budget.solver_limit_s();
+        state.polish(&inst, &mut pool, &mut best, limit, input.planner.mip_gap);
+    }
+    if !best.feasible {
+        return Err(SearchError::Infeasible(unplaced_reason(&inst, input, &best)));
+    }
+    Ok(SearchOutcome {
+        routes: best.routes,
+        iterations: state.iterations,
+        pool_columns: pool.columns.len(),
+        polishes: state.polishes,
+        polish_gain: state.polish_gain,
+        stop,
+    })
+}
+
+/// Counters of the main loop.
+struct Loop {
+    iterations: u64,
+    last_best: u64,
+    polishes: usize,
+    polish_gain: f64,
+}
+
+impl Loop {
+    fn stop(&self, input: &SearchInput, main: &Budget, best: &Solution) -> Option<Stop> {
+        let cfg = &input.planner.search;
+        if best.feasible && best.objective <= input.lower_bound * (1.0 + 1e-9) {
+            return Some(Stop::LowerBound);
+        }
+        if cfg.iterations.is_some_and(|n| self.iterations >= n) {
+            return Some(Stop::Iterations);
+        }
+        if cfg
+            .stall_iterations
+            .is_some_and(|n| self.iterations - self.last_best >= n)
+        {
+            return Some(Stop::Stall);
+        }
+        main.expired().then_some(Stop::TimeLimit)
+    }
+
+    /// Progress for the annealing: by iterations when they are bounded, else by time.
+    fn progress(&self, input: &SearchInput, main: &Budget) -> f64 {
+        match input.planner.search.iterations {
+            Some(n) => self.iterations as f64 / n as f64,
+            None => main.progress(),
+        }
+    }
+
+    /// One polish; true when it improved `best`.
+    fn polish(
+        &mut self,
+        inst: &Instance,
+        pool: &mut Pool,
+        best: &mut Solution,
+        limit_s: f64,
+        mip_gap: f64,
+    ) -> bool {
+        self.polishes += 1;
+        let limit = limit_s.max(super::budget::MIN_SOLVER_S);
+        let Some(routes) = pool.polish(inst, best, limit, mip_gap) else {
+            return false;
+        };
+        let polished = Solution::from_routes(inst, routes);
+        if polished.feasible && polished.better_than(best) {
+            self.polish_gain += best.objective - polished.objective;
+            *best = polished;
+            self.last_best = self.iterations;
+            return true;
+        }
+        false
+    }
+}
+
+/// The initial solution: matched seeds (every_vehicle_used), regret-2 insertion, local search.
+fn construct(
+    inst: &Instance,
+    names: &[&str],
+    rng: &mut ChaCha8Rng,
+) -> Result<Solution, SearchError> {
+    let mut sol = Solution::empty(inst);
+    let mut seeded = vec![false; inst.nw];
+    if inst.every_vehicle_used {
+        let options: Vec<Vec<usize>> = (0..inst.nv)
+            .map(|v| {
+                let mut ws: Vec<usize> = (0..inst.nw).filter(|&w| inst.can(v, w)).collect();
+                ws.sort_by(|&a, &b| inst.travel(v, &[a]).total_cmp(&inst.travel(v, &[b])));
+                ws
+            })
+            .collect();
+        let matched = matching::maximum(&options, inst.nw);
+        if let Some(v) = matched.iter().position(Option::is_none) {
+            return Err(SearchError::Infeasible(format!(
+                "every_vehicle_used: vehicle '{}' cannot get a waypoint of its own (the vehicles outnumber the waypoints they can serve and reach)",
+                names[v]
+            )));
+        }
+        for (v, w) in matched.into_iter().enumerate() {
+            if let Some(w) = w {
+                sol.routes[v].push(w);
+                seeded[w] = true;
+            }
+        }
+    }
+    sol.unassigned = (0..inst.nw).filter(|&w| !seeded[w]).collect();
+    for v in 0..inst.nv {
+        sol.refresh(inst, v);
+    }
+    sol.evaluate(inst);
+    repair::repair(inst, &mut sol, Repair::Regret(2), rng);
+    improve(inst, &mut sol, f64::INFINITY);
+    Ok(sol)
+}
+
+/// Local search on the changed routes, then (when the candidate is promising) around the
+/// longest route; leaves `sol` evaluated.
+fn improve(inst: &Instance, sol: &mut Solution, window: f64) {
+    for v in 0..inst.nv {
+        if sol.touched[v] {
+            local::intra(inst, sol, v);
+        }
+    }
+    sol.evaluate(inst);
+    if sol.feasible && sol.score <= window {
+        let rounds = 2 * inst.nw.min(50);
+        if local::critical_descent(inst, sol, rounds) {
+            for v in 0..inst.nv {
+                if sol.touched[v] {
+                    local::intra(inst, sol, v);
+                }
+            }
+            sol.evaluate(inst);
+        }
+    }
+}
+
+/// How many waypoints one iteration removes.
+fn removal_size(inst: &Instance, set: &Settings, rng: &mut ChaCha8Rng) -> usize {
+    let lo = set.min_remove.min(inst.nw).max(1);
+    let hi = ((inst.nw as f64 * set.max_remove_fraction).ceil() as usize)
+        .min(set.max_remove)
+        .max(lo);
+    rng.gen_range(lo..=hi)
+}
+
+/// Why the best solution still leaves waypoints out, in the user's terms.
+fn unplaced_reason(inst: &Instance, input: &SearchInput, best: &Solution) -> String {
+    let p = input.planner;
+    let mut limits = Vec::new();
+    if let Some(n) = p.n_max {
+        limits.push(format!("n_max = {n}"));
+    }
+    if let Some(t) = p.t_max {
+        limits.push(format!("t_max = {t}"));
+    }
+    if p.every_vehicle_used {
+        limits.push("every_vehicle_used".into());
+    }
+    if !input.rows.is_empty() {
+        limits.push("the timing constraints".into());
+    }
+    let left = best.unassigned.len();
+    let what = if left > 0 {
+        format!("{left} waypoint(s) could not be placed")
+    } else if inst.every_vehicle_used && best.routes.iter().any(Vec::is_empty) {
+        "a vehicle was left without waypoints".to_owned()
+    } else {
+        "the timing constraints could not be met".to_owned()
+    };
+    format!(
+        "the large-scale search found no allocation: {what} under {}",
+        if limits.is_empty() {
+            "the capabilities".to_owned()
+        } else {
+            limits.join(", ")
+        }
+    )
+}
+
+use pool::Pool;
