@@ -145,11 +145,16 @@ impl Context<'_> {
                                 .iter()
                                 .map(|&w| self.scenario.waypoints[w].id.as_str())
                                 .collect();
+                            let also = if p.every_vehicle_used {
+                                " while keeping a waypoint for every unused vehicle (every_vehicle_used)"
+                            } else {
+                                ""
+                            };
                             PlanError::Infeasible {
                                 reason: format!(
-                        "the greedy heuristic could not place waypoint(s) {} within n_max/t_max",
-                        ids.join(", ")
-                    ),
+                                    "the greedy heuristic could not place waypoint(s) {} within the capabilities, n_max and t_max{also} (method = \"auto\" or \"exact\" may)",
+                                    ids.join(", ")
+                                ),
                             }
                         })?;
                 if p.every_vehicle_used && routes.iter().any(|c| c.waypoints.is_empty()) {

@@ -2,10 +2,15 @@
 //! smallest increase of J to that vehicle, which then sits at that waypoint; stop when every
 //! waypoint is taken. Respects capabilities, reachability, `n_max` and `t_max`.
 //!
-//! With `every_vehicle_used` (not in the paper), once as many waypoints remain as vehicles
-//! without one, only those vehicles are considered, so the constraint holds when it can.
+//! With `every_vehicle_used` (not in the paper) a pair is only taken when the vehicles still
+//! without a waypoint can afterwards each be given a distinct open waypoint they may serve (a
+//! bipartite matching, `plan::matching`). So a vehicle that serves one type only keeps a
+//! waypoint of that type, and the constraint holds whenever capabilities allow it (n_max and
+//! t_max on the later, longer routes can still make greedy fail; the exact and large-scale
+//! engines do not have that limit).
 
 use super::costs::Column;
+use super::matching;
 use super::Times;
 
 /// The greedy allocation: one order per vehicle (empty when unused), or the waypoints it
@@ -31,15 +36,14 @@ pub fn allocate(
         _ => clock,
     };
     while !open.is_empty() {
-        let unused: Vec<usize> = (0..nv).filter(|&v| orders[v].is_empty()).collect();
-        let restrict = every_vehicle_used && open.len() <= unused.len();
+        let reserve = every_vehicle_used.then(|| Reserve::new(times, t_max, &orders, &open));
         let finish: Vec<f64> = (0..nv)
             .map(|v| finish_of(v, &orders[v], clock[v]))
             .collect();
         let current = j_of(&finish);
         let mut best: Option<(f64, usize, usize, f64)> = None;
         for v in 0..nv {
-            if orders[v].len() >= n_max || (restrict && !orders[v].is_empty()) {
+            if orders[v].len() >= n_max {
                 continue;
             }
             for (oi, &w) in open.iter().enumerate() {
@@ -61,9 +65,13 @@ pub fn allocate(
                     continue;
                 }
                 let increase = j_of(&f) - current;
-                if best.is_none_or(|(b, ..)| increase < b) {
-                    best = Some((increase, v, oi, arrive));
+                if best.is_some_and(|(b, ..)| increase >= b) {
+                    continue;
                 }
+                if reserve.as_ref().is_some_and(|r| !r.allows(v, w)) {
+                    continue;
+                }
+                best = Some((increase, v, oi, arrive));
             }
         }
         let Some((_, v, oi, arrive)) = best else {
@@ -77,4 +85,66 @@ pub fn allocate(
         .enumerate()
         .map(|(v, o)| times.column(v, o))
         .collect())
+}
+
+/// The vehicles still without a waypoint and the open waypoints each may take alone.
+struct Reserve {
+    unused: Vec<usize>,
+    /// Per unused vehicle (same order), the open waypoints it may serve within t_max.
+    options: Vec<Vec<usize>>,
+    /// Waypoint index -> the unused vehicle (position in `unused`) it is matched to now.
+    matched_to: Vec<Option<usize>>,
+    nw: usize,
+}
+
+impl Reserve {
+    fn new(times: &Times, t_max: Option<f64>, orders: &[Vec<usize>], open: &[usize]) -> Self {
+        let unused: Vec<usize> = (0..orders.len()).filter(|&v| orders[v].is_empty()).collect();
+        let alone = |v: usize, w: usize| {
+            let go = times.from_start(v, w);
+            let back = if times.return_to_start {
+                times.back(v, w)
+            } else {
+                0.0
+            };
+            times.can_serve(v, w) && go.is_finite() && t_max.is_none_or(|t| go + back <= t)
+        };
+        let options: Vec<Vec<usize>> = unused
+            .iter()
+            .map(|&v| open.iter().copied().filter(|&w| alone(v, w)).collect())
+            .collect();
+        let nw = times.waypoints();
+        let mut matched_to = vec![None; nw];
+        for (i, m) in matching::maximum(&options, nw).into_iter().enumerate() {
+            if let Some(w) = m {
+                matched_to[w] = Some(i);
+            }
+        }
+        Self {
+            unused,
+            options,
+            matched_to,
+            nw,
+        }
+    }
+
+    /// Can the other unused vehicles still each get a distinct open waypoint once v takes w?
+    fn allows(&self, v: usize, w: usize) -> bool {
+        let me = self.unused.iter().position(|&u| u == v);
+        match self.matched_to[w] {
+            // Nobody else needs w in the current matching: it still works without it.
+            None => true,
+            Some(i) if Some(i) == me => true,
+            Some(_) => {
+                let rest: Vec<Vec<usize>> = self
+                    .options
+                    .iter()
+                    .enumerate()
+                    .filter(|&(i, _)| Some(i) != me)
+                    .map(|(_, o)| o.iter().copied().filter(|&x| x != w).collect())
+                    .collect();
+                matching::is_perfect(&rest, self.nw)
+            }
+        }
+    }
 }
