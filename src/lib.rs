@@ -5,6 +5,7 @@
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
 pub mod bench;
 pub mod bench_bridge;
+pub mod bench_scale;
 pub mod bridge;
 pub mod demo;
 pub mod geodesy;

@@ -119,6 +119,31 @@ enum Command {
         /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
         #[arg(long)]
         bridge: bool,
+        /// Instead: planning at scale against OR-Tools and the mTSPLib best-known values.
+        #[arg(long)]
+        scale: bool,
+        /// The shared benchmark data (mtsp/tsplib/*.tsp, mtsp/mtsplib_minmax_summary.csv).
+        #[arg(long, value_name = "DIR", default_value = "../shared/bench-data")]
+        data: PathBuf,
+        /// Time limits of the scale benchmark, seconds, comma-separated.
+        #[arg(long, value_name = "S,S", default_value = "1,10", value_delimiter = ',')]
+        seconds: Vec<f64>,
+        /// Only the scale cases whose label contains one of these (e.g. eil51,20x100).
+        #[arg(long, value_name = "TEXT,TEXT", value_delimiter = ',')]
+        only: Vec<String>,
+    },
+    /// One case of `bench --scale` in its own process (so its peak memory is its own).
+    #[command(hide = true)]
+    BenchCase {
+        #[arg(long)]
+        case: String,
+        #[arg(long)]
+        seconds: f64,
+        #[arg(long, value_name = "DIR")]
+        data: PathBuf,
+        /// The file defaults (stall rule on, 30 s limit) instead of using exactly `seconds`.
+        #[arg(long)]
+        default_settings: bool,
     },
 }
 
@@ -432,7 +457,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             });
             Ok(())
         }
-        Command::Bench { quick, bridge } => {
+        Command::Bench {
+            quick,
+            scale: true,
+            data,
+            seconds,
+            only,
+            ..
+        } => bench_scale(quick, &data, &seconds, &only),
+        Command::BenchCase {
+            case,
+            seconds,
+            data,
+            default_settings,
+        } => bench_case(&case, seconds, &data, default_settings),
+        Command::Bench { quick, bridge, .. } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
             let mut shipped = Vec::new();
@@ -537,6 +576,164 @@ fn input_or_plan_error(
             anyhow::Error::new(e).context(format!("planning {}", path.display()))
         }
     })
+}
+
+/// `mavfleet bench --scale`: the cases run in child processes, OR-Tools in its peer script.
+fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> anyhow::Result<()> {
+    use mavfleet::bench_scale::{Setup, MTSP_INSTANCES};
+    use mavfleet::io::tsplib;
+    if seconds.is_empty() || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(InputError("--seconds: give positive numbers, e.g. 1,10".into()).into());
+    }
+    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let mut instances = Vec::new();
+    for name in MTSP_INSTANCES {
+        match tsplib::load(&data.join("mtsp/tsplib").join(format!("{name}.tsp"))) {
+            Ok(t) => instances.push(t),
+            Err(e) => println!("skipping {name}: {e}"),
+        }
+    }
+    let best_known = tsplib::load_best_known(&data.join("mtsp/mtsplib_minmax_summary.csv"))
+        .unwrap_or_else(|e| {
+            println!("no best-known values: {e}");
+            Vec::new()
+        });
+    let exe = std::env::current_exe().context("locating the mavfleet binary")?;
+    let mut runner = ProcessRunner {
+        exe,
+        data: data.to_owned(),
+        python: PathBuf::from(".venv/bin/python"),
+        script: PathBuf::from("scripts/ortools_peer.py"),
+    };
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("model name").map(|m| m.trim_start_matches([' ', '\t', ':']).to_owned()))
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    println!(
+        "machine: {cpu}, {} cores; release build: {}",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        !cfg!(debug_assertions)
+    );
+    let setup = Setup {
+        paper: &paper,
+        instances: &instances,
+        best_known: &best_known,
+        seconds,
+        random_seeds: &[1],
+        only,
+    };
+    print!("{}", mavfleet::bench_scale::run(&setup, &mut runner, quick));
+    Ok(())
+}
+
+/// Starts `mavfleet bench-case` children and the OR-Tools peer.
+struct ProcessRunner {
+    exe: PathBuf,
+    data: PathBuf,
+    python: PathBuf,
+    script: PathBuf,
+}
+
+impl mavfleet::bench_scale::Runner for ProcessRunner {
+    fn mavfleet(
+        &mut self,
+        case: &mavfleet::bench_scale::Case,
+        seconds: f64,
+    ) -> Result<mavfleet::bench_scale::MavfleetRun, String> {
+        let out = std::process::Command::new(&self.exe)
+            .arg("bench-case")
+            .args(["--case", &case.to_arg(), "--seconds", &seconds.to_string()])
+            .arg("--data")
+            .arg(&self.data)
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", self.exe.display()))?;
+        if !out.status.success() {
+            return Err(String::from_utf8_lossy(&out.stderr).trim().to_owned());
+        }
+        mavfleet::io::peer::parse_run(&String::from_utf8_lossy(&out.stdout))
+    }
+
+    fn ortools(
+        &mut self,
+        problem: &mavfleet::bench_scale::PeerProblem,
+    ) -> Result<mavfleet::bench_scale::PeerRun, String> {
+        use std::io::Write;
+        if !self.python.exists() {
+            return Err("no .venv: run scripts/setup.sh".into());
+        }
+        let mut child = std::process::Command::new(&self.python)
+            .arg(&self.script)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("cannot run {}: {e}", self.script.display()))?;
+        let input = mavfleet::io::peer::problem_json(problem);
+        if let Some(mut stdin) = child.stdin.take() {
+            stdin
+                .write_all(input.as_bytes())
+                .map_err(|e| format!("writing to the peer: {e}"))?;
+        }
+        let out = child
+            .wait_with_output()
+            .map_err(|e| format!("waiting for the peer: {e}"))?;
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            let last = err.lines().last().unwrap_or("failed").to_owned();
+            return Err(if last.contains("No module named 'ortools'") {
+                "ortools is not installed in .venv: run scripts/setup.sh".into()
+            } else {
+                last
+            });
+        }
+        mavfleet::io::peer::parse_peer_answer(&String::from_utf8_lossy(&out.stdout))
+    }
+}
+
+/// One scale case, planned in this process; prints the result as one JSON line.
+fn bench_case(case: &str, seconds: f64, data: &Path, default_settings: bool) -> anyhow::Result<()> {
+    use mavfleet::bench_scale::{self, Case};
+    let case = Case::parse(case).ok_or_else(|| InputError(format!("--case {case}: unknown")))?;
+    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let tsp = match &case {
+        Case::Mtsp { instance, .. } => Some(
+            mavfleet::io::tsplib::load(&data.join("mtsp/tsplib").join(format!("{instance}.tsp")))
+                .map_err(|e| InputError(e.to_string()))?,
+        ),
+        _ => None,
+    };
+    let mut s = bench_scale::scenario(&case, &paper, tsp.as_ref(), seconds)
+        .map_err(InputError)?;
+    if default_settings {
+        let defaults = mavfleet::bench::open_config(s.planner.alpha);
+        s.planner.time_limit_s = defaults.time_limit_s;
+        s.planner.search = defaults.search;
+    }
+    let options = PlanOptions {
+        method: s.planner.method,
+        costs: CostMethod::Dp,
+    };
+    let p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+    let peak_kb = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|t| mavfleet::io::peer::peak_kb(&t))
+        .unwrap_or(0);
+    let run = bench_scale::MavfleetRun {
+        routes: p.vehicles.iter().map(|v| v.waypoints.clone()).collect(),
+        engine: p.method.as_str().to_owned(),
+        status: p.status.as_str().to_owned(),
+        iterations: p.stats.search.as_ref().map(|x| x.iterations),
+        lower_bound: p.stats.lower_bound,
+        total_ms: p.stats.total_ms,
+        peak_kb,
+    };
+    println!("{}", mavfleet::io::peer::run_json(&run));
+    Ok(())
 }
 
 fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {

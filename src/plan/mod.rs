@@ -267,6 +267,11 @@ impl<'a> Times<'a> {
         self.table.length(self.wkey(w), v) / self.speed(v)
     }
 
+    /// Shortest path length between key points: vehicle starts 0..N_V, then waypoints.
+    pub fn key_length(&self, a: usize, b: usize) -> f64 {
+        self.table.length(a, b)
+    }
+
     /// Waypoints vehicle v can serve and reach.
     fn candidates(&self, v: usize) -> Vec<usize> {
         (0..self.waypoints())

@@ -5,6 +5,7 @@ mod cli;
 mod configs;
 mod detail;
 mod exhaustive;
+mod scale;
 mod interop;
 mod mavlink_links;
 mod support;
