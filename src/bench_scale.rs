@@ -23,8 +23,15 @@ use crate::scenario::{Scenario, Vehicle, Waypoint};
 pub enum Case {
     /// The embedded paper-scale scenario, planned with `auto` (must stay exact).
     Paper,
-    Mtsp { instance: String, salesmen: usize },
-    Random { vehicles: usize, waypoints: usize, seed: u64 },
+    Mtsp {
+        instance: String,
+        salesmen: usize,
+    },
+    Random {
+        vehicles: usize,
+        waypoints: usize,
+        seed: u64,
+    },
 }
 
 impl Case {
@@ -160,7 +167,11 @@ pub fn scenario(
 pub fn evaluate(s: &Scenario, routes: &[Vec<usize>]) -> Result<f64, String> {
     let times = plan::cost_tables(s).map_err(|e| e.to_string())?;
     if routes.len() != s.vehicles.len() {
-        return Err(format!("{} routes for {} vehicles", routes.len(), s.vehicles.len()));
+        return Err(format!(
+            "{} routes for {} vehicles",
+            routes.len(),
+            s.vehicles.len()
+        ));
     }
     let mut seen = vec![0usize; s.waypoints.len()];
     let mut finish = Vec::with_capacity(routes.len());
@@ -258,6 +269,8 @@ pub fn peer_problem(s: &Scenario, seconds: f64) -> Result<PeerProblem, String> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct MavfleetRun {
     pub routes: Vec<Vec<usize>>,
+    /// J as the planner reported it (the table re-evaluates the routes).
+    pub objective: f64,
     pub engine: String,
     pub status: String,
     pub iterations: Option<u64>,
@@ -317,7 +330,9 @@ pub fn cases(setup: &Setup, quick: bool) -> Vec<Case> {
             }
         }
     }
-    out.retain(|c| setup.only.is_empty() || setup.only.iter().any(|o| c.label().contains(o.as_str())));
+    out.retain(|c| {
+        setup.only.is_empty() || setup.only.iter().any(|o| c.label().contains(o.as_str()))
+    });
     out
 }
 
@@ -328,7 +343,10 @@ fn pct(a: f64, b: f64) -> String {
 /// Runs every case at every time limit and returns the README's tables.
 pub fn run(setup: &Setup, runner: &mut dyn Runner, quick: bool) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "## planning at scale: mavfleet (auto) vs OR-Tools (GLS) at equal time");
+    let _ = writeln!(
+        out,
+        "## planning at scale: mavfleet (auto) vs OR-Tools (GLS) at equal time"
+    );
     let _ = writeln!(
         out,
         "| case | time limit s | mavfleet J | engine | iterations | mavfleet s | mavfleet peak MB | OR-Tools J | mavfleet vs OR-Tools | OR-Tools peak MB | best known | mavfleet above best | OR-Tools above best |"
@@ -395,7 +413,13 @@ fn row(setup: &Setup, runner: &mut dyn Runner, case: &Case, seconds: f64) -> Str
             format!("{:.2}", r.total_ms / 1e3),
             mb(r.peak_kb),
         ),
-        Err(e) => (format!("failed: {e}"), "-".into(), "-".into(), "-".into(), "-".into()),
+        Err(e) => (
+            format!("failed: {e}"),
+            "-".into(),
+            "-".into(),
+            "-".into(),
+            "-".into(),
+        ),
     };
     let (oj, vs, opeak) = match (&ort, &mav) {
         (Ok((oj, r)), Ok((j, _))) => (format!("{oj:.3}"), pct(*j, *oj), mb(r.peak_kb)),
@@ -449,7 +473,10 @@ mod tests {
         // Tour 1: depot -> (3,0) -> (3,4) -> depot = 3 + 4 + 5; tour 2: there and back, 8.
         let j = evaluate(&s, &[vec![0, 2], vec![1]]).unwrap();
         assert!((j - 12.0).abs() < 1e-9);
-        assert!(evaluate(&s, &[vec![0, 1, 2], vec![]]).is_err(), "every salesman is used");
+        assert!(
+            evaluate(&s, &[vec![0, 1, 2], vec![]]).is_err(),
+            "every salesman is used"
+        );
         assert!(evaluate(&s, &[vec![0, 0], vec![1, 2]]).is_err());
         let p = peer_problem(&s, 1.0).unwrap();
         assert_eq!(p.length.len(), 5);

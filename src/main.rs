@@ -126,7 +126,12 @@ enum Command {
         #[arg(long, value_name = "DIR", default_value = "../shared/bench-data")]
         data: PathBuf,
         /// Time limits of the scale benchmark, seconds, comma-separated.
-        #[arg(long, value_name = "S,S", default_value = "1,10", value_delimiter = ',')]
+        #[arg(
+            long,
+            value_name = "S,S",
+            default_value = "1,10",
+            value_delimiter = ','
+        )]
         seconds: Vec<f64>,
         /// Only the scale cases whose label contains one of these (e.g. eil51,20x100).
         #[arg(long, value_name = "TEXT,TEXT", value_delimiter = ',')]
@@ -144,6 +149,12 @@ enum Command {
         /// The file defaults (stall rule on, 30 s limit) instead of using exactly `seconds`.
         #[arg(long)]
         default_settings: bool,
+        /// Bound the search by iterations too (reproducible runs).
+        #[arg(long)]
+        iterations: Option<u64>,
+        /// Seed of the search (default 0).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
 }
 
@@ -470,7 +481,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seconds,
             data,
             default_settings,
-        } => bench_case(&case, seconds, &data, default_settings),
+            iterations,
+            seed,
+        } => bench_case(&case, seconds, &data, default_settings, iterations, seed),
         Command::Bench { quick, bridge, .. } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
@@ -533,10 +546,16 @@ fn plan_with_spinner(
                     continue;
                 }
                 // A poisoned lock only means the planner panicked; show nothing more then.
-                let Ok(p) = latest.lock().map(|p| *p) else { break };
+                let Ok(p) = latest.lock().map(|p| *p) else {
+                    break;
+                };
                 let what = match p {
                     Some(p) => match p.best {
-                        Some(j) => format!("{}: best J {j:.3}, {} iterations", p.engine.as_str(), p.iterations),
+                        Some(j) => format!(
+                            "{}: best J {j:.3}, {} iterations",
+                            p.engine.as_str(),
+                            p.iterations
+                        ),
                         None => p.engine.as_str().to_owned(),
                     },
                     None => "preparing".to_owned(),
@@ -609,8 +628,10 @@ fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> an
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|t| {
-            t.lines()
-                .find_map(|l| l.strip_prefix("model name").map(|m| m.trim_start_matches([' ', '\t', ':']).to_owned()))
+            t.lines().find_map(|l| {
+                l.strip_prefix("model name")
+                    .map(|m| m.trim_start_matches([' ', '\t', ':']).to_owned())
+            })
         })
         .unwrap_or_else(|| "unknown CPU".into());
     println!(
@@ -695,7 +716,14 @@ impl mavfleet::bench_scale::Runner for ProcessRunner {
 }
 
 /// One scale case, planned in this process; prints the result as one JSON line.
-fn bench_case(case: &str, seconds: f64, data: &Path, default_settings: bool) -> anyhow::Result<()> {
+fn bench_case(
+    case: &str,
+    seconds: f64,
+    data: &Path,
+    default_settings: bool,
+    iterations: Option<u64>,
+    seed: u64,
+) -> anyhow::Result<()> {
     use mavfleet::bench_scale::{self, Case};
     let case = Case::parse(case).ok_or_else(|| InputError(format!("--case {case}: unknown")))?;
     let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
@@ -707,13 +735,16 @@ fn bench_case(case: &str, seconds: f64, data: &Path, default_settings: bool) -> 
         ),
         _ => None,
     };
-    let mut s = bench_scale::scenario(&case, &paper, tsp.as_ref(), seconds)
-        .map_err(InputError)?;
+    let mut s = bench_scale::scenario(&case, &paper, tsp.as_ref(), seconds).map_err(InputError)?;
     if default_settings {
         let defaults = mavfleet::bench::open_config(s.planner.alpha);
         s.planner.time_limit_s = defaults.time_limit_s;
         s.planner.search = defaults.search;
     }
+    if iterations.is_some() {
+        s.planner.search.iterations = iterations;
+    }
+    s.planner.seed = seed;
     let options = PlanOptions {
         method: s.planner.method,
         costs: CostMethod::Dp,
@@ -725,6 +756,7 @@ fn bench_case(case: &str, seconds: f64, data: &Path, default_settings: bool) -> 
         .unwrap_or(0);
     let run = bench_scale::MavfleetRun {
         routes: p.vehicles.iter().map(|v| v.waypoints.clone()).collect(),
+        objective: p.objective,
         engine: p.method.as_str().to_owned(),
         status: p.status.as_str().to_owned(),
         iterations: p.stats.search.as_ref().map(|x| x.iterations),

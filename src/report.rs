@@ -77,7 +77,10 @@ fn engine_summary(s: &mut String, plan: &Plan) {
     }
     if let Some(lb) = plan.stats.lower_bound {
         let above = if lb > 0.0 {
-            format!(" (J is at most {:.2}% above it)", 100.0 * (plan.objective - lb) / lb)
+            format!(
+                " (J is at most {:.2}% above it)",
+                100.0 * (plan.objective - lb) / lb
+            )
         } else {
             String::new()
         };

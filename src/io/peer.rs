@@ -32,6 +32,7 @@ struct PeerAnswerDoc {
 #[derive(Serialize, Deserialize)]
 struct RunDoc {
     routes: Vec<Vec<usize>>,
+    objective: f64,
     engine: String,
     status: String,
     iterations: Option<u64>,
@@ -77,6 +78,7 @@ pub fn parse_peer_answer(text: &str) -> Result<PeerRun, String> {
 pub fn run_json(r: &MavfleetRun) -> String {
     let doc = RunDoc {
         routes: r.routes.clone(),
+        objective: r.objective,
         engine: r.engine.clone(),
         status: r.status.clone(),
         iterations: r.iterations,
@@ -92,6 +94,7 @@ pub fn parse_run(text: &str) -> Result<MavfleetRun, String> {
     let d: RunDoc = serde_json::from_str(line).map_err(|e| format!("bad child result: {e}"))?;
     Ok(MavfleetRun {
         routes: d.routes,
+        objective: d.objective,
         engine: d.engine,
         status: d.status,
         iterations: d.iterations,
@@ -117,6 +120,7 @@ mod tests {
     fn results_round_trip_and_peaks_parse() {
         let r = MavfleetRun {
             routes: vec![vec![1, 0], vec![]],
+            objective: 3.5,
             engine: "lns".into(),
             status: "heuristic".into(),
             iterations: Some(7),
@@ -125,8 +129,12 @@ mod tests {
             peak_kb: 4096,
         };
         assert_eq!(parse_run(&format!("noise\n{}", run_json(&r))).unwrap(), r);
-        assert_eq!(peak_kb("Name:\tx\nVmHWM:\t  123456 kB\nVmRSS: 1 kB\n"), Some(123456));
-        let a = parse_peer_answer(r#"{"routes": [[0], [1, 2]], "solve_s": 1.0, "peak_kb": 9}"#).unwrap();
+        assert_eq!(
+            peak_kb("Name:\tx\nVmHWM:\t  123456 kB\nVmRSS: 1 kB\n"),
+            Some(123456)
+        );
+        let a = parse_peer_answer(r#"{"routes": [[0], [1, 2]], "solve_s": 1.0, "peak_kb": 9}"#)
+            .unwrap();
         assert_eq!(a.routes, Some(vec![vec![0], vec![1, 2]]));
     }
 }

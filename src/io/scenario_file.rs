@@ -22,8 +22,7 @@ use crate::link::LinkAddress;
 use crate::scenario::{
     BridgeSettings, Deconfliction, DetailConfig, Dynamics, FleetVehicle, Method, OnFinish,
     PlannerConfig, Scenario, SearchConfig, TimingConstraint, TimingFirst, Vehicle, WaitMode,
-    Waypoint, Zone,
-    DEFAULT_BRIDGE_SYSTEM_ID, DEFAULT_MAX_ACCEL,
+    Waypoint, Zone, DEFAULT_BRIDGE_SYSTEM_ID, DEFAULT_MAX_ACCEL,
 };
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.

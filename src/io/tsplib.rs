@@ -70,7 +70,10 @@ pub fn parse(text: &str, path: &Path) -> Result<TspInstance, TsplibError> {
             match (id.parse::<usize>(), num(x), num(y)) {
                 (Ok(id), Some(x), Some(y)) if id == nodes.len() + 1 => nodes.push((x, y)),
                 (Ok(id), Some(_), Some(_)) => {
-                    return Err(invalid(i + 1, format!("node {id} out of order (expected {})", nodes.len() + 1)))
+                    return Err(invalid(
+                        i + 1,
+                        format!("node {id} out of order (expected {})", nodes.len() + 1),
+                    ))
                 }
                 _ => return Err(invalid(i + 1, format!("not a node line: {line:?}"))),
             }
@@ -81,25 +84,35 @@ pub fn parse(text: &str, path: &Path) -> Result<TspInstance, TsplibError> {
             continue;
         }
         let Some((key, value)) = line.split_once(':') else {
-            return Err(invalid(i + 1, format!("expected `KEY: value`, got {line:?}")));
+            return Err(invalid(
+                i + 1,
+                format!("expected `KEY: value`, got {line:?}"),
+            ));
         };
         let value = value.trim();
         match key.trim() {
             "NAME" => name = value.to_owned(),
             "DIMENSION" => {
-                dimension = Some(value.parse::<usize>().map_err(|_| {
-                    invalid(i + 1, format!("DIMENSION {value:?} is not a count"))
-                })?)
+                dimension =
+                    Some(value.parse::<usize>().map_err(|_| {
+                        invalid(i + 1, format!("DIMENSION {value:?} is not a count"))
+                    })?)
             }
             "EDGE_WEIGHT_TYPE" if value != "EUC_2D" => {
-                return Err(invalid(i + 1, format!("only EUC_2D is supported, got {value}")))
+                return Err(invalid(
+                    i + 1,
+                    format!("only EUC_2D is supported, got {value}"),
+                ))
             }
             _ => {}
         }
     }
     match dimension {
         Some(d) if d == nodes.len() && d >= 2 => Ok(TspInstance { name, nodes }),
-        Some(d) => Err(invalid(0, format!("DIMENSION {d} but {} node lines", nodes.len()))),
+        Some(d) => Err(invalid(
+            0,
+            format!("DIMENSION {d} but {} node lines", nodes.len()),
+        )),
         None => Err(invalid(0, "no DIMENSION".into())),
     }
 }
@@ -128,7 +141,12 @@ pub fn parse_best_known(text: &str, path: &Path) -> Result<Vec<BestKnown>, Tspli
             .position(|h| h.trim() == name)
             .ok_or_else(|| invalid(1, format!("no column `{name}`")))
     };
-    let (ci, cm, cv, cs) = (col("instance")?, col("m")?, col("best_upper_bound")?, col("status")?);
+    let (ci, cm, cv, cs) = (
+        col("instance")?,
+        col("m")?,
+        col("best_upper_bound")?,
+        col("status")?,
+    );
     let mut out = Vec::new();
     for (i, line) in lines.enumerate() {
         if line.trim().is_empty() {
@@ -137,7 +155,10 @@ pub fn parse_best_known(text: &str, path: &Path) -> Result<Vec<BestKnown>, Tspli
         let f: Vec<&str> = line.split(',').collect();
         let get = |c: usize| f.get(c).map(|s| s.trim()).unwrap_or_default();
         let (Ok(m), Ok(value)) = (get(cm).parse::<usize>(), get(cv).parse::<f64>()) else {
-            return Err(invalid(i + 2, format!("bad m or best_upper_bound in {line:?}")));
+            return Err(invalid(
+                i + 2,
+                format!("bad m or best_upper_bound in {line:?}"),
+            ));
         };
         out.push(BestKnown {
             instance: get(ci).to_owned(),
@@ -159,7 +180,10 @@ mod tests {
         let t = parse(text, Path::new("tiny.tsp")).unwrap();
         assert_eq!(t.name, "tiny");
         assert_eq!(t.nodes, vec![(0.0, 0.0), (3.0, 4.0), (6.5, 0.0)]);
-        let e = parse(&text.replace("DIMENSION : 3", "DIMENSION : 4"), Path::new("t.tsp"));
+        let e = parse(
+            &text.replace("DIMENSION : 3", "DIMENSION : 4"),
+            Path::new("t.tsp"),
+        );
         assert!(e.unwrap_err().to_string().contains("DIMENSION 4 but 3"));
         let e = parse(&text.replace("EUC_2D", "GEO"), Path::new("t.tsp"));
         assert!(e.unwrap_err().to_string().contains("only EUC_2D"));
@@ -172,7 +196,10 @@ mod tests {
         let csv = "instance,m,lb,best_upper_bound,status\neil51,2,222.73,222.73,optimal (UB meets LB)\neil51,3,150.70,159.572,open\n";
         let b = parse_best_known(csv, Path::new("s.csv")).unwrap();
         assert_eq!(b.len(), 2);
-        assert_eq!((b[1].instance.as_str(), b[1].salesmen, b[1].value), ("eil51", 3, 159.572));
+        assert_eq!(
+            (b[1].instance.as_str(), b[1].salesmen, b[1].value),
+            ("eil51", 3, 159.572)
+        );
         assert!(parse_best_known("instance,m\n", Path::new("s.csv")).is_err());
     }
 }

@@ -57,6 +57,15 @@ pub struct AllocationModel<'a> {
     pub min_start: &'a [f64],
     /// Allocations the solve must not return (loop A asks for the next best ones).
     pub exclude: &'a [Vec<Option<usize>>],
+    /// Waypoints covered at least once instead of exactly once, without the per-waypoint t̄
+    /// rows (which assume one cover). For the pool's polish without timing constraints: a
+    /// waypoint covered twice is then dropped from one route, which never lengthens it.
+    pub covering: bool,
+    /// t̄ is at least this: the longest route outside the model when the pool's polish solves
+    /// a sub-problem (0 otherwise).
+    pub tbar_floor: f64,
+    /// Most branch-and-bound nodes (a deterministic effort limit; `None` = no limit).
+    pub max_nodes: Option<u64>,
 }
 
 /// A known feasible allocation with its schedule and objective.
@@ -97,6 +106,9 @@ pub enum AllocError {
     Solver(String),
 }
 
+/// HiGHS's share of effort on primal heuristics in the pool's polish (its default is 0.05).
+pub const POLISH_HEURISTIC_EFFORT: f64 = 0.3;
+
 /// Builds the MILP and solves it with HiGHS.
 pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     let started = Instant::now();
@@ -110,7 +122,7 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         .collect();
 
     let mut pb = RowProblem::default();
-    let tbar = pb.add_column(1.0, 0.0..);
+    let tbar = pb.add_column(1.0, model.tbar_floor.max(0.0)..);
     let xs: Vec<_> = kept
         .iter()
         .map(|&j| pb.add_integer_column(weight * model.columns[j].cost, 0.0..=1.0))
@@ -136,7 +148,12 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         pb.add_row(1.0..=1.0, choose_one);
     }
     for row in &per_waypoint {
-        pb.add_row(1.0..=1.0, row.iter().map(|&(x, _)| (x, 1.0)));
+        let times = if model.covering {
+            1.0..=f64::INFINITY
+        } else {
+            1.0..=1.0
+        };
+        pb.add_row(times, row.iter().map(|&(x, _)| (x, 1.0)));
     }
     let timed = TimedVars::add(&mut pb, model, &kept, &xs, weight);
     for (v, row) in per_vehicle.iter().enumerate() {
@@ -145,7 +162,7 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
             .chain(timed.waits_of(v).map(|c| (c, -1.0)));
         pb.add_row(0.0.., bound);
     }
-    for row in &per_waypoint {
+    for row in per_waypoint.iter().filter(|_| !model.covering) {
         let bound = std::iter::once((tbar, 1.0)).chain(row.iter().map(|&(x, cost)| (x, -cost)));
         pb.add_row(0.0.., bound);
     }
@@ -185,6 +202,13 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         m.set_option("mip_heuristic_run_feasibility_jump", false);
     }
     m.set_option("mip_detect_symmetry", false);
+    if model.covering {
+        // The polish wants better allocations soon, not a proof: more primal heuristics.
+        m.set_option("mip_heuristic_effort", POLISH_HEURISTIC_EFFORT);
+    }
+    if let Some(n) = model.max_nodes {
+        m.set_option("mip_max_nodes", i32::try_from(n).unwrap_or(i32::MAX));
+    }
     if let Some(inc) = &model.incumbent {
         let mut start = vec![0.0; n_cols];
         for (v, choice) in inc.choice.iter().enumerate() {
@@ -213,6 +237,11 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         HighsModelStatus::Optimal => SolveStatus::Optimal,
         HighsModelStatus::Infeasible => return Err(AllocError::Infeasible),
         HighsModelStatus::ReachedTimeLimit => SolveStatus::TimeLimit,
+        // Only the polish sets a node limit (HiGHS reports it as a solution limit); its result
+        // is a feasible allocation like a time-limited one.
+        HighsModelStatus::ReachedSolutionLimit | HighsModelStatus::ReachedIterationLimit => {
+            SolveStatus::TimeLimit
+        }
         other => return Err(AllocError::Solver(format!("{other:?}"))),
     };
     let solution = solved.get_solution();
@@ -229,7 +258,7 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
         .flatten()
         .map(|&j| model.columns[j].waypoints.len())
         .sum::<usize>();
-    if covered != model.waypoints {
+    if covered < model.waypoints {
         return Err(AllocError::Solver(
             "time limit reached before any allocation was found".into(),
         ));

@@ -233,6 +233,9 @@ impl Context<'_> {
             wait: p.wait,
             min_start: &[],
             exclude,
+            covering: false,
+            tbar_floor: 0.0,
+            max_nodes: None,
         };
         match alloc::solve(&model) {
             Ok(a) => Ok(a),
@@ -406,4 +409,3 @@ fn greedy_incumbent(
         })
         .collect()
 }
-

@@ -26,7 +26,9 @@ impl Budget {
         let limit = Duration::try_from_secs_f64(limit_s.max(0.0)).unwrap_or(Duration::MAX);
         Self {
             started,
-            deadline: started.checked_add(limit).unwrap_or(started + Duration::from_secs(1 << 40)),
+            deadline: started
+                .checked_add(limit)
+                .unwrap_or(started + Duration::from_secs(1 << 40)),
         }
     }
 

@@ -124,9 +124,7 @@ impl StateBudget {
 
     /// Takes `n` more states; false once the total would pass the budget.
     fn take(&self, n: usize) -> bool {
-        let before = self
-            .used
-            .fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        let before = self.used.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
         before.saturating_add(n) <= self.max
     }
 

@@ -99,7 +99,9 @@ struct Reserve {
 
 impl Reserve {
     fn new(times: &Times, t_max: Option<f64>, orders: &[Vec<usize>], open: &[usize]) -> Self {
-        let unused: Vec<usize> = (0..orders.len()).filter(|&v| orders[v].is_empty()).collect();
+        let unused: Vec<usize> = (0..orders.len())
+            .filter(|&v| orders[v].is_empty())
+            .collect();
         let alone = |v: usize, w: usize| {
             let go = times.from_start(v, w);
             let back = if times.return_to_start {

@@ -24,8 +24,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::geometry::{ObstacleSet, PathTable, Point, PointClass};
-use crate::scenario::Scenario;
 pub use crate::scenario::Method;
+use crate::scenario::Scenario;
 pub use alloc::SolveStatus;
 use allocate::{Allocated, Context};
 use budget::Budget;

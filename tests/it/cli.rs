@@ -92,7 +92,9 @@ fn plan_writes_json_and_svg_for_the_6x12_case() {
     assert_eq!(doc["method"], "exact");
     assert_eq!(doc["requested_method"], "auto");
     assert_eq!(doc["stats"]["engine"], "exact");
-    assert!(doc["stats"]["lower_bound"].as_f64().unwrap() <= doc["objective"].as_f64().unwrap() + 1e-9);
+    assert!(
+        doc["stats"]["lower_bound"].as_f64().unwrap() <= doc["objective"].as_f64().unwrap() + 1e-9
+    );
     assert_eq!(doc["status"], "optimal");
     let vehicles = doc["vehicles"].as_array().unwrap();
     assert_eq!(vehicles.len(), 6);
@@ -522,4 +524,93 @@ fn svg_and_json_show_timing_delays_conflicts_and_trajectories() {
         .map(|v| v["start_delay"].as_f64().unwrap())
         .collect();
     assert!(delays.iter().any(|&x| x > 0.0));
+}
+
+#[test]
+fn planner_method_and_time_limit_are_validated() {
+    assert_rejected(
+        &BASE.replace("alpha = 0.1", "alpha = 0.1\ntime_limit_s = 0"),
+        &["[planner] time_limit_s", "> 0"],
+    );
+    assert_rejected(
+        &BASE.replace("alpha = 0.1", "alpha = 0.1\ntime_limit_s = -2.5"),
+        &["[planner] time_limit_s"],
+    );
+    assert_rejected(
+        &BASE.replace("alpha = 0.1", "alpha = 0.1\nmethod = \"magic\""),
+        &["[planner] method", "auto, exact, lns or greedy", "magic"],
+    );
+    assert_rejected(
+        &BASE.replace("alpha = 0.1", "alpha = 0.1\nmax_columns = 0"),
+        &["[planner] max_columns"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_scenario(dir.path(), BASE);
+    for bad in [
+        ["--time-limit", "0"],
+        ["--time-limit", "nan"],
+        ["--method", "magic"],
+    ] {
+        let mut args = vec!["plan", p.to_str().unwrap()];
+        args.extend(bad);
+        let out = mavfleet(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}: {err}");
+        assert!(
+            err.contains(bad[0]) || err.contains(bad[1]),
+            "{bad:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn every_method_plans_and_reports_its_engine() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("p.json");
+    let scenario = config("heterogeneous_3x4.toml");
+    for (method, engine, status) in [
+        ("auto", "exact", "optimal"),
+        ("exact", "exact", "optimal"),
+        ("milp", "exact", "optimal"),
+        ("lns", "lns", ""),
+        ("greedy", "greedy", "heuristic"),
+    ] {
+        let out = mavfleet(&[
+            "plan",
+            &scenario,
+            "--method",
+            method,
+            "--seed",
+            "3",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{method}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let doc: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(doc["method"], engine, "{method}");
+        assert_eq!(doc["stats"]["engine"], engine);
+        assert_eq!(
+            doc["requested_method"],
+            if method == "milp" { "exact" } else { method }
+        );
+        if !status.is_empty() {
+            assert_eq!(doc["status"], status, "{method}");
+        }
+        assert!(stdout.contains(&format!("method {engine} (")), "{stdout}");
+        assert!(
+            doc["stats"]["lower_bound"].as_f64().unwrap()
+                <= doc["objective"].as_f64().unwrap() + 1e-9
+        );
+        if engine == "lns" {
+            assert!(doc["stats"]["iterations"].as_u64().is_some());
+            assert!(doc["stats"]["pool_columns"].as_u64().unwrap() > 0);
+            assert!(stdout.contains("search: "), "{stdout}");
+        }
+    }
 }

@@ -306,7 +306,11 @@ type = "x"
     s.planner.detail = None;
     let g = plan::plan(&s, &GREEDY).expect("a feasible allocation exists: C takes y1");
     check_plan(&s, &g);
-    assert_eq!(g.vehicles[2].waypoints, vec![0], "C serves the only y waypoint");
+    assert_eq!(
+        g.vehicles[2].waypoints,
+        vec![0],
+        "C serves the only y waypoint"
+    );
     assert!(g.vehicles.iter().all(|v| !v.waypoints.is_empty()));
     let m = plan::plan(&s, &MILP).unwrap();
     assert!(g.objective >= m.objective - 1e-9);

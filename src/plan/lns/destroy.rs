@@ -77,7 +77,9 @@ pub fn destroy(inst: &Instance, sol: &mut Solution, how: Destroy, q: usize, rng:
             let v = if rng.gen_bool(0.5) {
                 sol.critical()
             } else {
-                let used: Vec<usize> = (0..inst.nv).filter(|&v| !sol.routes[v].is_empty()).collect();
+                let used: Vec<usize> = (0..inst.nv)
+                    .filter(|&v| !sol.routes[v].is_empty())
+                    .collect();
                 used[rng.gen_range(0..used.len())]
             };
             for &w in &sol.routes[v] {
@@ -85,7 +87,14 @@ pub fn destroy(inst: &Instance, sol: &mut Solution, how: Destroy, q: usize, rng:
             }
             related(inst, sol, q, rng, &mut rm);
         }
-        Destroy::Strings => strings(inst, sol, q, placed[rng.gen_range(0..placed.len())], rng, &mut rm),
+        Destroy::Strings => strings(
+            inst,
+            sol,
+            q,
+            placed[rng.gen_range(0..placed.len())],
+            rng,
+            &mut rm,
+        ),
         Destroy::Critical => {
             let v = sol.critical();
             let route = &sol.routes[v];

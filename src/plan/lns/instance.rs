@@ -34,10 +34,12 @@ pub struct Instance<'a> {
     /// What one unplaced waypoint or broken constraint costs in the search's score: more than
     /// any complete allocation's J.
     pub penalty: f64,
+    /// Exponent of the score's tie-breaking power mean (`Settings::tie_power`).
+    pub tie_q: f64,
 }
 
 impl<'a> Instance<'a> {
-    pub fn new(times: &Times, rows: &'a [TimingRow], planner: &PlannerConfig) -> Self {
+    pub fn new(times: &Times, rows: &'a [TimingRow], planner: &PlannerConfig, tie_q: f64) -> Self {
         let (nv, nw) = (times.vehicles(), times.waypoints());
         let nk = nv + nw;
         let mut len = vec![0.0; nk * nk];
@@ -54,7 +56,11 @@ impl<'a> Instance<'a> {
         for v in 0..nv {
             for (w, list) in capable.iter_mut().enumerate() {
                 let go = len[v * nk + nv + w] * inv_speed[v];
-                let back = if ret { len[(nv + w) * nk + v] * inv_speed[v] } else { 0.0 };
+                let back = if ret {
+                    len[(nv + w) * nk + v] * inv_speed[v]
+                } else {
+                    0.0
+                };
                 if times.can_serve(v, w) && go.is_finite() && go + back <= t_max {
                     can[v * nw + w] = true;
                     list.push(v);
@@ -101,6 +107,7 @@ impl<'a> Instance<'a> {
             wait: planner.wait,
             near,
             penalty: 10.0 * (1.0 + planner.alpha) * (worst + gaps + 1.0),
+            tie_q,
         }
     }
 

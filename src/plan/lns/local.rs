@@ -7,8 +7,9 @@
 //! by the exact change of the score. Moves between routes are used without timing constraints
 //! (with them, waits couple the routes and the ruin-and-recreate step alone moves waypoints).
 
+use super::super::timing::First;
 use super::instance::Instance;
-use super::solution::{Solution, TIE_WEIGHT};
+use super::solution::{power_mean, Solution, TIE_WEIGHT};
 
 /// Smallest length change counted as an improvement (metres; round-off guard).
 const EPS: f64 = 1e-9;
@@ -63,7 +64,11 @@ fn or_opt(inst: &Instance, v: usize, route: &mut Vec<usize>) -> bool {
                     continue;
                 }
                 let x = if p == 0 { v } else { inst.key(kept(p - 1)) };
-                let y = if p == m { inst.end(v) } else { inst.key(kept(p)) };
+                let y = if p == m {
+                    inst.end(v)
+                } else {
+                    inst.key(kept(p))
+                };
                 let base = inst.d(x, y);
                 let forward = inst.d(x, first) + inst.d(last, y) - base;
                 let backward = inst.d(x, last) + inst.d(first, y) - base;
@@ -86,6 +91,46 @@ fn or_opt(inst: &Instance, v: usize, route: &mut Vec<usize>) -> bool {
     false
 }
 
+/// Puts the later end of every timing constraint with a positive gap after its earlier end
+/// when one vehicle serves both (waiting cannot mend the other order); true when anything
+/// moved. Moves that ignore timing (insertions, 2-opt, or-opt) may reverse such a pair.
+pub fn respect_timing_order(inst: &Instance, sol: &mut Solution) -> bool {
+    let mut moved = false;
+    // A chain of constraints may need several passes; each pass fixes at least one pair.
+    for _ in 0..=inst.rows.len() {
+        let mut changed = false;
+        for row in inst.rows {
+            let First::Waypoint(a) = row.first else {
+                continue;
+            };
+            if row.gap <= 0.0 {
+                continue;
+            }
+            let Some(v) = (0..inst.nv).find(|&v| sol.routes[v].contains(&a)) else {
+                continue;
+            };
+            let route = &mut sol.routes[v];
+            let (Some(pa), Some(pb)) = (
+                route.iter().position(|&w| w == a),
+                route.iter().position(|&w| w == row.then),
+            ) else {
+                continue;
+            };
+            if pb < pa {
+                let b = route.remove(pb);
+                route.insert(pa, b);
+                sol.refresh(inst, v);
+                changed = true;
+            }
+        }
+        moved |= changed;
+        if !changed {
+            break;
+        }
+    }
+    moved
+}
+
 /// The three largest finish times (value, route), largest first.
 fn top3(finish: &[f64]) -> [(f64, usize); 3] {
     let mut top = [(f64::NEG_INFINITY, usize::MAX); 3];
@@ -105,6 +150,9 @@ fn top3(finish: &[f64]) -> [(f64, usize); 3] {
 struct Scorer {
     top: [(f64, usize); 3],
     sum: f64,
+    sum_q: f64,
+    q: f64,
+    n: usize,
     weight: f64,
 }
 
@@ -113,7 +161,10 @@ impl Scorer {
         Self {
             top: top3(&sol.finish),
             sum: sol.finish.iter().sum(),
-            weight: (inst.alpha + TIE_WEIGHT) / inst.nv as f64,
+            sum_q: sol.finish.iter().map(|f| f.powf(inst.tie_q)).sum(),
+            q: inst.tie_q,
+            n: inst.nv,
+            weight: inst.alpha / inst.nv as f64,
         }
     }
 
@@ -123,8 +174,15 @@ impl Scorer {
             .iter()
             .find(|(_, v)| *v != a && *v != b)
             .map_or(0.0, |t| t.0.max(0.0));
-        let sum = self.sum - sol.finish[a] - sol.finish[b] + fa + fb;
-        rest.max(fa).max(fb) + self.weight * sum
+        let (oa, ob) = (sol.finish[a], sol.finish[b]);
+        let sum = self.sum - oa - ob + fa + fb;
+        let q = self.q;
+        let sum_q = if a == b {
+            self.sum_q
+        } else {
+            (self.sum_q - oa.powf(q) - ob.powf(q) + fa.powf(q) + fb.powf(q)).max(0.0)
+        };
+        rest.max(fa).max(fb) + self.weight * sum + TIE_WEIGHT * power_mean(sum_q, self.n, q)
     }
 }
 
@@ -184,7 +242,10 @@ fn gap(inst: &Instance, a: usize, s: &[usize], e: usize) -> f64 {
 fn cross(inst: &Instance, sol: &mut Solution, c: usize, b: usize, current: f64) -> bool {
     let scorer = Scorer::new(inst, sol);
     let (rc, rb) = (&sol.routes[c], &sol.routes[b]);
-    let (lc, lb) = (sol.travel[c] / inst.inv_speed[c], sol.travel[b] / inst.inv_speed[b]);
+    let (lc, lb) = (
+        sol.travel[c] / inst.inv_speed[c],
+        sol.travel[b] / inst.inv_speed[b],
+    );
     for l1 in 1..=STRING.min(rc.len()) {
         for l2 in 0..=STRING.min(rb.len()) {
             if rb.len() - l2 + l1 > inst.n_max || rc.len() - l1 + l2 > inst.n_max {
@@ -247,16 +308,17 @@ fn tails(inst: &Instance, sol: &mut Solution, c: usize, b: usize, current: f64) 
     };
     let (ok_c, ok_b) = (suffix_ok(rc, b), suffix_ok(rb, c));
     // Length of vehicle v's route: its first i waypoints of `own`, then `tail` to its end.
-    let joined = |v: usize, own: &[usize], p: &[f64], i: usize, tail: &[usize]| {
-        match (tail.first(), tail.last()) {
-            (Some(&f), Some(&l)) => {
-                p[i] + inst.d(inst.before(v, own, i), inst.key(f))
-                    + inner(inst, tail)
-                    + inst.d(inst.key(l), inst.end(v))
-            }
-            _ if i == 0 => 0.0,
-            _ => p[i] + inst.d(inst.key(own[i - 1]), inst.end(v)),
+    let joined = |v: usize, own: &[usize], p: &[f64], i: usize, tail: &[usize]| match (
+        tail.first(),
+        tail.last(),
+    ) {
+        (Some(&f), Some(&l)) => {
+            p[i] + inst.d(inst.before(v, own, i), inst.key(f))
+                + inner(inst, tail)
+                + inst.d(inst.key(l), inst.end(v))
         }
+        _ if i == 0 => 0.0,
+        _ => p[i] + inst.d(inst.key(own[i - 1]), inst.end(v)),
     };
     for i in 0..=rc.len() {
         if !ok_c[i] {

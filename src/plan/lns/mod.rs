@@ -53,8 +53,14 @@ pub struct Settings {
     pub end_temperature_ratio: f64,
     /// Iterations per segment of the adaptive weights.
     pub segment: u64,
-    /// Iterations without a new best after which the search returns to the best.
+    /// Iterations without a new best after which the search restarts, alternately from a
+    /// fresh randomised construction (diversification: on the mTSPLib cases the basin of the
+    /// first construction is often not the best one) and from the best plan: at least
+    /// `restart_after`, and `restart_per_waypoint` per waypoint.
     pub restart_after: u64,
+    pub restart_per_waypoint: u64,
+    /// Exponent of the score's tie-breaking power mean of finish times (`solution`).
+    pub tie_power: f64,
     /// Candidates within this fraction of the current score get the moves between routes.
     pub descent_window: f64,
     /// New pool columns that trigger an intermediate polish.
@@ -74,14 +80,20 @@ impl Default for Settings {
             start_temperature: 0.01,
             end_temperature_ratio: 0.01,
             segment: 100,
-            restart_after: 5000,
+            restart_after: 1000,
+            restart_per_waypoint: 10,
+            tie_power: 8.0,
             descent_window: 0.02,
             polish_batch: 2000,
-            polish_share: 0.2,
-            final_polish_share: 0.1,
+            polish_share: 0.05,
+            final_polish_share: 0.05,
         }
     }
 }
+
+/// Share of the time left that a solver call is given (HiGHS overruns its limit by up to a
+/// few tenths of a second while it finishes a phase).
+const SOLVER_ROOM: f64 = 0.7;
 
 /// What the search needs.
 pub struct SearchInput<'a> {
@@ -147,7 +159,12 @@ pub fn search(
     input: &SearchInput,
     progress: &mut dyn FnMut(f64, u64),
 ) -> Result<SearchOutcome, SearchError> {
-    let inst = Instance::new(input.times, input.rows, input.planner);
+    let inst = Instance::new(
+        input.times,
+        input.rows,
+        input.planner,
+        input.settings.tie_power,
+    );
     if let Some(w) = (0..inst.nw).find(|&w| inst.capable[w].is_empty()) {
         // Capability and reachability were checked before: only t_max can exclude everyone.
         return Err(SearchError::Infeasible(format!(
@@ -158,12 +175,21 @@ pub fn search(
     }
     let cfg = &input.planner.search;
     let set = &input.settings;
+    let restart_after = set
+        .restart_after
+        .max(set.restart_per_waypoint * inst.nw as u64);
     let mut rng = ChaCha8Rng::seed_from_u64(input.planner.seed);
-    let names: Vec<&str> = input.times.scenario.vehicles.iter().map(|v| v.id.as_str()).collect();
+    let names: Vec<&str> = input
+        .times
+        .scenario
+        .vehicles
+        .iter()
+        .map(|v| v.id.as_str())
+        .collect();
     let mut current = construct(&inst, &names, &mut rng)?;
     let mut best = current.clone();
     let mut pool = Pool::new(&inst, cfg.pool_size);
-    pool.add_solution(&inst, &best, true);
+    pool.add_solution(&inst, &best, true, f64::INFINITY, &best);
     let main = if cfg.polish {
         input.budget.share(1.0 - set.final_polish_share)
     } else {
@@ -178,6 +204,8 @@ pub fn search(
     let mut state = Loop {
         iterations: 0,
         last_best: 0,
+        last_restart: 0,
+        restarts: 0,
         polishes: 0,
         polish_gain: 0.0,
     };
@@ -197,17 +225,27 @@ pub fn search(
             Outcome::NewBest
         } else if cand.better_than(&current) {
             Outcome::Better
-        } else if annealing.accept(cand.score - current.score, state.progress(input, &main), &mut rng) {
+        } else if annealing.accept(
+            cand.score - current.score,
+            state.progress(input, &main),
+            &mut rng,
+        ) {
             Outcome::Accepted
         } else {
             Outcome::Rejected
         };
         destroys.reward(d, outcome);
         repairs.reward(r, outcome);
+        // Any route no longer than the best plan's J may be part of a better allocation.
+        if cand.unassigned.is_empty() {
+            let longest = best.objective.min(if cand.feasible {
+                cand.objective
+            } else {
+                f64::INFINITY
+            });
+            pool.add_solution(&inst, &cand, false, longest.max(best.objective), &best);
+        }
         if outcome != Outcome::Rejected {
-            if cand.feasible {
-                pool.add_solution(&inst, &cand, false);
-            }
             current = cand;
         }
         if outcome == Outcome::NewBest {
@@ -221,22 +259,48 @@ pub fn search(
             progress(best.objective, state.iterations);
         }
         if cfg.polish && pool.fresh >= set.polish_batch {
-            let limit = main.remaining_s() * set.polish_share;
-            if state.polish(&inst, &mut pool, &mut best, limit, input.planner.mip_gap) {
+            let limit = main.remaining_s() * set.polish_share * SOLVER_ROOM;
+            let focus = Focus::Around(best.critical());
+            if state.polish(
+                &inst,
+                &mut pool,
+                &mut best,
+                focus,
+                limit,
+                input.planner.mip_gap,
+            ) {
                 current = best.clone();
                 progress(best.objective, state.iterations);
             }
         }
-        if state.iterations - state.last_best > set.restart_after && best.better_than(&current) {
-            current = best.clone();
+        if state.iterations - state.last_best.max(state.last_restart) > restart_after {
+            state.last_restart = state.iterations;
+            state.restarts += 1;
+            current = if state.restarts % 2 == 1 {
+                fresh_start(&inst, &mut rng)
+            } else {
+                best.clone()
+            };
         }
     };
     if cfg.polish && stop != Stop::LowerBound {
-        let limit = input.budget.solver_limit_s();
-        state.polish(&inst, &mut pool, &mut best, limit, input.planner.mip_gap);
+        // HiGHS checks its clock between phases: leave it room to overrun a little. The share
+        // also bounds it when iterations, not time, bound the search.
+        let limit = (input.budget.remaining_s() * SOLVER_ROOM)
+            .min(input.budget.limit_s() * set.final_polish_share);
+        state.polish(
+            &inst,
+            &mut pool,
+            &mut best,
+            Focus::Full,
+            limit,
+            input.planner.mip_gap,
+        );
     }
     if !best.feasible {
-        return Err(SearchError::Infeasible(unplaced_reason(&inst, input, &best)));
+        return Err(SearchError::Infeasible(unplaced_reason(
+            &inst, input, &best,
+        )));
     }
     Ok(SearchOutcome {
         routes: best.routes,
@@ -252,6 +316,8 @@ pub fn search(
 struct Loop {
     iterations: u64,
     last_best: u64,
+    last_restart: u64,
+    restarts: u64,
     polishes: usize,
     polish_gain: f64,
 }
@@ -288,12 +354,13 @@ impl Loop {
         inst: &Instance,
         pool: &mut Pool,
         best: &mut Solution,
+        focus: Focus,
         limit_s: f64,
         mip_gap: f64,
     ) -> bool {
         self.polishes += 1;
         let limit = limit_s.max(super::budget::MIN_SOLVER_S);
-        let Some(routes) = pool.polish(inst, best, limit, mip_gap) else {
+        let Some(routes) = pool.polish(inst, best, focus, limit, mip_gap) else {
             return false;
         };
         let polished = Solution::from_routes(inst, routes);
@@ -347,6 +414,17 @@ fn construct(
     Ok(sol)
 }
 
+/// A randomised construction (random insertion order with blinks) for a restart; with
+/// every_vehicle_used, empty vehicles are filled by the repair.
+fn fresh_start(inst: &Instance, rng: &mut ChaCha8Rng) -> Solution {
+    let mut sol = Solution::empty(inst);
+    sol.unassigned = (0..inst.nw).collect();
+    sol.evaluate(inst);
+    repair::repair(inst, &mut sol, Repair::Blink, rng);
+    improve(inst, &mut sol, f64::INFINITY);
+    sol
+}
+
 /// Local search on the changed routes, then (when the candidate is promising) around the
 /// longest route; leaves `sol` evaluated.
 fn improve(inst: &Instance, sol: &mut Solution, window: f64) {
@@ -354,6 +432,9 @@ fn improve(inst: &Instance, sol: &mut Solution, window: f64) {
         if sol.touched[v] {
             local::intra(inst, sol, v);
         }
+    }
+    if !inst.rows.is_empty() {
+        local::respect_timing_order(inst, sol);
     }
     sol.evaluate(inst);
     if sol.feasible && sol.score <= window {
@@ -412,4 +493,4 @@ fn unplaced_reason(inst: &Instance, input: &SearchInput, best: &Solution) -> Str
     )
 }
 
-use pool::Pool;
+use pool::{Focus, Pool};

@@ -172,7 +172,8 @@ fn regret(inst: &Instance, sol: &mut Solution, k: usize) {
                 continue;
             }
             let r: f64 = (1..k.min(3)).map(|j| top[j] - top[0]).sum();
-            let better = pick.is_none_or(|(pr, pc, ..)| r > pr + 1e-12 || (r >= pr - 1e-12 && top[0] < pc));
+            let better =
+                pick.is_none_or(|(pr, pc, ..)| r > pr + 1e-12 || (r >= pr - 1e-12 && top[0] < pc));
             if better {
                 pick = Some((r, top[0], i, arg.0, arg.1));
             }
@@ -243,7 +244,8 @@ fn blink(inst: &Instance, sol: &mut Solution, rng: &mut ChaCha8Rng) {
         if best.is_none() {
             // Every place blinked: fall back to the plain best place.
             for v in 0..inst.nv {
-                if let Some((extra, pos)) = inst.best_insertion(v, &sol.routes[v], sol.travel[v], w) {
+                if let Some((extra, pos)) = inst.best_insertion(v, &sol.routes[v], sol.travel[v], w)
+                {
                     let c = fin.cost(inst, sol, v, extra * inst.inv_speed[v]);
                     if best.is_none_or(|(bc, ..)| c < bc) {
                         best = Some((c, v, pos));

@@ -2,9 +2,10 @@
 //! the waypoints not placed yet, and its score.
 //!
 //! J = max f_p + alpha / N_V * sum f_p is flat wherever a change misses the longest route,
-//! so the search compares by `score` = J + TIE_WEIGHT * mean f_p (which also shortens the
-//! other routes, making room for the longest one's waypoints) plus a penalty per unplaced
-//! waypoint, unused vehicle (with every_vehicle_used) or unmet timing constraint.
+//! so the search compares by `score` = J + TIE_WEIGHT * (mean of f_p^q)^(1/q) (which also
+//! shortens the other routes, the longer ones most, making room for the longest one's
+//! waypoints) plus a penalty per unplaced waypoint, unused vehicle (with every_vehicle_used)
+//! or unmet timing constraint.
 //! Finish times are the travel times, or with timing constraints the earliest schedule of
 //! `timing::schedule` (the same function that times the final plan).
 
@@ -12,8 +13,15 @@ use super::super::costs::Column;
 use super::super::timing;
 use super::instance::Instance;
 
-/// Weight of the mean finish time in the score: breaks J's ties without trading J away.
+/// Weight of the tie-breaking term in the score: breaks J's ties without trading J away.
 pub const TIE_WEIGHT: f64 = 1e-3;
+
+/// The power mean (sum f^q / N)^(1/q) from the sum of powers: with q above 1 it weighs the
+/// longer routes more (towards the max), so shortening the second-longest route counts when
+/// the longest cannot move.
+pub fn power_mean(sum_q: f64, n: usize, q: f64) -> f64 {
+    (sum_q / n.max(1) as f64).powf(1.0 / q)
+}
 
 #[derive(Debug, Clone)]
 pub struct Solution {
@@ -88,14 +96,18 @@ impl Solution {
         };
         let faults = self.unassigned.len() + unused + broken;
         self.objective = inst.objective(&self.finish);
-        let mean = self.finish.iter().sum::<f64>() / inst.nv.max(1) as f64;
-        self.score = self.objective + TIE_WEIGHT * mean + inst.penalty * faults as f64;
+        let q = inst.tie_q;
+        let sum_q: f64 = self.finish.iter().map(|f| f.powf(q)).sum();
+        let tie = power_mean(sum_q, inst.nv, q);
+        self.score = self.objective + TIE_WEIGHT * tie + inst.penalty * faults as f64;
         self.feasible = faults == 0;
     }
 
     /// Each route as a column (order, arrivals without waiting, travel time).
     pub fn columns(&self, inst: &Instance) -> Vec<Column> {
-        (0..inst.nv).map(|v| column(inst, v, &self.routes[v])).collect()
+        (0..inst.nv)
+            .map(|v| column(inst, v, &self.routes[v]))
+            .collect()
     }
 
     /// Is `self` better than `other` (score first, then J, by more than round-off)?
