@@ -11,11 +11,11 @@ use tokio::sync::{oneshot, watch};
 
 use crate::bridge::events::{Event, EventKind};
 use crate::demo::{DemoOptions, DEMO_ORIGIN};
+use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::Point;
-use crate::io::scenario_file::{Coordinates, Document};
 use crate::link::LinkAddress;
-use crate::scenario::{BridgeSettings, FleetVehicle, OnFinish, Scenario, Waypoint};
+use crate::scenario::{Scenario, Waypoint};
 use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink};
 
 /// CPU seconds (user + system) this process has used, from /proc (Linux).
@@ -108,8 +108,10 @@ async fn fifty(n: usize) -> String {
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
         bridge: Some(BridgeSettings {
-            links: vec![LinkAddress::UdpIn(([127, 0, 0, 1], 0).into())],
-            system_id: crate::scenario::DEFAULT_BRIDGE_SYSTEM_ID,
+            links: vec![LinkAddress::UdpIn(
+                std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
+            )],
+            system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 3.0,
             startup_timeout_s: 20.0,
             altitude_m: 30.0,
@@ -121,11 +123,15 @@ async fn fifty(n: usize) -> String {
             target_type: None,
             attempts: 8,
             backoff_s: 0.5,
+            accept_unknown: None,
+            arm_timeout_s: 60.0,
+            arm_retry_s: 1.0,
         }),
         vehicles,
         waypoints,
         zones: Vec::new(),
         timing: Vec::new(),
+        profiles: Vec::new(),
     };
     // (missions acknowledged, plan time, last acknowledgement time)
     type Progress = (usize, Option<f64>, Option<f64>);
@@ -155,8 +161,12 @@ async fn fifty(n: usize) -> String {
     let (ready_tx, ready_rx) = oneshot::channel();
     let cpu0 = cpu_seconds();
     let wall0 = Instant::now();
+    let config = match crate::fleet::FleetConfig::new(doc) {
+        Ok(c) => c,
+        Err(e) => return format!("the benchmark's fleet is not valid: {e}"),
+    };
     let bridge = tokio::spawn(crate::bridge::run::run(
-        doc,
+        config,
         on_event,
         async {
             let _ = done_rx.await;

@@ -12,11 +12,11 @@ use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
 
 use crate::bridge::events::{Event, EventKind};
+use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
-use crate::io::scenario_file::{Coordinates, Document};
 use crate::link::LinkAddress;
-use crate::scenario::{BridgeSettings, FleetVehicle, OnFinish, Scenario, Waypoint, Zone};
+use crate::scenario::{Scenario, Waypoint, Zone};
 use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
 
 /// ArduPilot's default SITL home (CMAC, Canberra).
@@ -103,8 +103,10 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
         bridge: Some(BridgeSettings {
-            links: vec![LinkAddress::UdpIn(([127, 0, 0, 1], 0).into())],
-            system_id: crate::scenario::DEFAULT_BRIDGE_SYSTEM_ID,
+            links: vec![LinkAddress::UdpIn(
+                std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
+            )],
+            system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 1.5,
             startup_timeout_s: 10.0,
             altitude_m: 30.0,
@@ -116,6 +118,9 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             target_type: None,
             attempts: 8,
             backoff_s: 0.5,
+            accept_unknown: None,
+            arm_timeout_s: 60.0,
+            arm_retry_s: 0.2,
         }),
         vehicles: s
             .vehicles
@@ -133,6 +138,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         waypoints: s.waypoints.clone(),
         zones: s.zones.clone(),
         timing: s.timing.clone(),
+        profiles: Vec::new(),
     };
 
     let events: Arc<Mutex<Vec<Event>>> = Arc::default();
@@ -170,8 +176,10 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             v.push(e.clone());
         }
     };
+    // Built here with a [bridge] table and a system id per vehicle.
+    let config = crate::fleet::FleetConfig::new(doc).map_err(std::io::Error::other)?;
     let bridge = tokio::spawn(crate::bridge::run::run(
-        doc,
+        config,
         on_event,
         std::future::pending(),
         true,
@@ -188,9 +196,9 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             i as u8 + 1,
             LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
         );
-        cfg.speed_m_s = opts.speed_m_s;
+        cfg.speed_m_s = Some(opts.speed_m_s);
         cfg.speedup = opts.speedup;
-        cfg.ardupilot = true;
+        cfg.flavour = crate::sim::Flavour::ArduPilot;
         tokio::spawn(spawn_udp(
             cfg,
             SimLink {
@@ -228,7 +236,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
     })
     .await;
     let _ = stop.send(true);
-    let all_visited = matches!(&summary, Ok(Ok(Ok(r))) if r.all_visited);
+    let all_visited = matches!(&summary, Ok(Ok(r)) if r.all_visited);
     let lost = lose_index.and_then(|i| {
         let at = lost_at.lock().ok().and_then(|l| *l).map(|p| offsets[i] + p);
         at.map(|p| (s.vehicles[i].id.clone(), p))

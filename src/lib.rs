@@ -8,6 +8,7 @@ pub mod bench_bridge;
 pub mod bench_scale;
 pub mod bridge;
 pub mod demo;
+pub mod fleet;
 pub mod geodesy;
 pub mod geometry;
 pub mod io;

@@ -95,9 +95,10 @@ enum Command {
         /// Home position LAT,LON,ALT (degrees, degrees, metres).
         #[arg(long, default_value = "-35.3632,149.1652,584.0")]
         home: String,
-        /// Cruise speed, m/s.
-        #[arg(long, default_value_t = 10.0)]
-        speed: f64,
+        /// The autopilot's own cruise speed, m/s, until a DO_CHANGE_SPEED (default 10; 5 with
+        /// --px4, PX4's MPC_XY_CRUISE).
+        #[arg(long)]
+        speed: Option<f64>,
         /// Simulated seconds per real second.
         #[arg(long, default_value_t = 1.0)]
         speedup: f64,
@@ -107,9 +108,19 @@ enum Command {
         /// Seed of the loss pattern.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Behave like ArduCopter SITL (see README).
-        #[arg(long)]
+        /// Behave like ArduCopter SITL as observed on the wire (see README).
+        #[arg(long, conflicts_with = "px4")]
         ardupilot: bool,
+        /// Behave like PX4 SITL as observed on the wire (see README).
+        #[arg(long)]
+        px4: bool,
+        /// Refuse arming until this many simulated seconds after boot (default: ArduPilot 4.8,
+        /// PX4 the position delay + 2).
+        #[arg(long)]
+        arm_after: Option<f64>,
+        /// PX4: send no position until this many simulated seconds after boot (default 30).
+        #[arg(long, requires = "px4")]
+        position_after: Option<f64>,
     },
     /// Run the planner benchmarks and print their tables.
     Bench {
@@ -343,15 +354,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Bridge { config, events } => {
-            let doc =
-                scenario_file::load_document(&config).map_err(|e| InputError(e.to_string()))?;
-            if doc.bridge.is_none() {
-                return Err(InputError(format!(
-                    "{}: a fleet file needs a [bridge] table",
-                    config.display()
-                ))
-                .into());
-            }
+            let fleet =
+                scenario_file::load_fleet(&config).map_err(|e| InputError(e.to_string()))?;
             let mut log = match &events {
                 Some(p) => Some(
                     std::fs::File::create(p)
@@ -371,7 +375,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             });
             let summary = rt.block_on(mavfleet::bridge::run::run(
-                doc,
+                fleet,
                 move |e| {
                     println!("{}", mavfleet::io::events::summary_line(e));
                     if let Some(f) = log.as_mut() {
@@ -385,7 +389,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 },
                 false,
                 Some(ready_tx),
-            ))?;
+            ));
             println!("stopped: {} targets visited", summary.visited.len());
             Ok(())
         }
@@ -399,11 +403,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             loss,
             seed,
             ardupilot,
+            px4,
+            arm_after,
+            position_after,
         } => {
             let remote = match mavfleet::link::LinkAddress::parse(&connect)
                 .map_err(|e| InputError(e.to_string()))?
             {
-                mavfleet::link::LinkAddress::UdpOut(a) => a,
+                mavfleet::link::LinkAddress::UdpOut(a) => {
+                    use std::net::ToSocketAddrs;
+                    (a.host.as_str(), a.port)
+                        .to_socket_addrs()
+                        .ok()
+                        .and_then(|mut i| i.next())
+                        .ok_or_else(|| {
+                            InputError(format!("--connect {connect}: cannot resolve {a}"))
+                        })?
+                }
                 _ => {
                     return Err(InputError(format!(
                         "--connect {connect}: the simulator sends with udpout:HOST:PORT"
@@ -413,11 +429,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let home = parse_home(&home)?;
             let positive = |x: f64| x.is_finite() && x > 0.0;
-            if !positive(speed) || !positive(speedup) {
+            if !speed.is_none_or(positive) || !positive(speedup) {
                 return Err(
                     InputError("--speed and --speedup must be positive numbers".into()).into(),
                 );
             }
+            let seconds = |flag: &str, x: Option<f64>| match x {
+                Some(s) if !(s.is_finite() && s >= 0.0) => Err(InputError(format!(
+                    "{flag} {s}: must be a number of seconds >= 0"
+                ))),
+                _ => Ok(x.map(std::time::Duration::from_secs_f64)),
+            };
+            let arm_after = seconds("--arm-after", arm_after)?;
+            let position_after = seconds("--position-after", position_after)?;
+            let flavour = match (ardupilot, px4) {
+                (true, _) => mavfleet::sim::Flavour::ArduPilot,
+                (_, true) => mavfleet::sim::Flavour::Px4,
+                _ => mavfleet::sim::Flavour::Generic,
+            };
             if !(0.0..1.0).contains(&loss) {
                 return Err(InputError(format!("--loss {loss}: must be in [0, 1)")).into());
             }
@@ -440,7 +469,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     let mut cfg = mavfleet::sim::SimConfig::new(*id, home);
                     cfg.speed_m_s = speed;
                     cfg.speedup = speedup;
-                    cfg.ardupilot = ardupilot;
+                    cfg.flavour = flavour;
+                    cfg.arm_after = arm_after;
+                    if let Some(p) = position_after {
+                        cfg.position_after = p;
+                    }
                     let link = mavfleet::sim::SimLink {
                         connect: remote,
                         loss,

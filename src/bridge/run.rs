@@ -7,18 +7,11 @@ use std::net::SocketAddr;
 
 use tokio::sync::{mpsc, oneshot};
 
-use super::core::Bridge;
+use super::core::{Action, Bridge};
 use super::events::{Event, EventKind};
-use crate::io::scenario_file::Document;
+use crate::fleet::FleetConfig;
 use crate::link::{self, Identity, LinkEvent, LinkHandle};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
-
-/// Why the bridge could not run.
-#[derive(Debug, thiserror::Error)]
-pub enum BridgeError {
-    #[error("the configuration has no [bridge] table")]
-    NotAFleetFile,
-}
 
 /// What a finished run leaves behind.
 #[derive(Debug, Clone)]
@@ -31,15 +24,14 @@ pub struct RunSummary {
 /// Runs the bridge until `shutdown` resolves or, with `until_done`, every target is visited.
 /// `ready` receives the links' local addresses once they are open (for tests binding port 0).
 pub async fn run(
-    doc: Document,
+    config: FleetConfig,
     mut on_event: impl FnMut(&Event),
     shutdown: impl Future<Output = ()>,
     until_done: bool,
     ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
-) -> Result<RunSummary, BridgeError> {
-    let mut bridge = Bridge::new(doc.clone(), tokio::time::Instant::now().into_std())
-        .ok_or(BridgeError::NotAFleetFile)?;
-    let settings = doc.bridge.clone().ok_or(BridgeError::NotAFleetFile)?;
+) -> RunSummary {
+    let links_to_open = config.bridge.links.clone();
+    let mut bridge = Bridge::new(config, tokio::time::Instant::now().into_std());
     let me = bridge.identity();
     let (tx, mut events) = mpsc::unbounded_channel();
     let identity = Identity {
@@ -47,14 +39,15 @@ pub async fn run(
         component: me.component,
         heartbeat: Some(GCS_HEARTBEAT_PERIOD),
     };
-    let links: Vec<LinkHandle> = settings
-        .links
+    let links: Vec<LinkHandle> = links_to_open
         .iter()
         .enumerate()
         .map(|(i, a)| link::spawn(i, a.clone(), identity, tx.clone()))
         .collect();
     drop(tx);
     let mut ready = ready;
+    // Plans are solved on the blocking pool, so frames and deadlines keep being handled.
+    let (plans_tx, mut plans) = mpsc::unbounded_channel();
     let started = tokio::time::Instant::now();
     let mut opened = vec![false; links.len()];
     tokio::pin!(shutdown);
@@ -84,9 +77,19 @@ pub async fn run(
                 }
                 None => break,
             },
+            Some(outcome) = plans.recv() => {
+                bridge.on_plan_result(outcome, tokio::time::Instant::now().into_std());
+            }
             _ = sleep_until(deadline) => {
                 bridge.handle_timeout(tokio::time::Instant::now().into_std());
             }
+        }
+        while let Some(Action::Plan(job)) = bridge.poll_action() {
+            let tx = plans_tx.clone();
+            tokio::task::spawn_blocking(move || {
+                // The bridge may have stopped meanwhile; then nobody needs the plan.
+                let _ = tx.send(job.solve());
+            });
         }
         while let Some((system, msg)) = bridge.poll_transmit() {
             match bridge.link_of(system) {
@@ -109,10 +112,10 @@ pub async fn run(
             break;
         }
     }
-    Ok(RunSummary {
+    RunSummary {
         visited: bridge.visited(),
         all_visited: bridge.is_done(),
-    })
+    }
 }
 
 async fn sleep_until(t: Option<tokio::time::Instant>) {

@@ -16,17 +16,28 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::fleet::{
+    BridgeSettings, FleetConfig, FleetVehicle, OnFinish, Profile, DEFAULT_BRIDGE_SYSTEM_ID,
+};
+pub use crate::fleet::{Coordinates, Document};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::scenario::{
-    BridgeSettings, Deconfliction, DetailConfig, Dynamics, FleetVehicle, Method, OnFinish,
-    PlannerConfig, Scenario, SearchConfig, TimingConstraint, TimingFirst, Vehicle, WaitMode,
-    Waypoint, Zone, DEFAULT_BRIDGE_SYSTEM_ID, DEFAULT_MAX_ACCEL,
+    capability_allows, Deconfliction, DetailConfig, Dynamics, Method, PlannerConfig, Scenario,
+    SearchConfig, TimingConstraint, TimingFirst, WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
 };
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
 pub const DEFAULT_MIP_GAP: f64 = 1e-6;
+/// `[bridge] startup_timeout_s`: long enough for freshly booted PX4s, which report no position
+/// for about 30 s (research notes 9.2); vehicles heard later join at a replan.
+pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 60.0;
+/// `[bridge] arm_timeout_s`: how long a vehicle that refuses arming is asked again (ArduCopter
+/// refuses for seconds after boot, longer on a loaded machine: research notes 9.1).
+pub const DEFAULT_ARM_TIMEOUT_S: f64 = 60.0;
+/// `[bridge] arm_retry_s`: the pause between arming attempts while the vehicle refuses.
+pub const DEFAULT_ARM_RETRY_S: f64 = 1.0;
 /// Default wall-clock limit of a whole plan.
 pub const DEFAULT_TIME_LIMIT_S: f64 = 30.0;
 /// Default column budget of the exact engine (see ARCHITECTURE.md "Column budget": about
@@ -74,6 +85,18 @@ struct ScenarioDoc {
     nfz: Vec<ZoneDoc>,
     #[serde(default)]
     timing: Vec<TimingDoc>,
+    #[serde(default)]
+    profile: Vec<ProfileDoc>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProfileDoc {
+    id: String,
+    speed: f64,
+    capabilities: Option<Vec<String>>,
+    max_accel: Option<f64>,
+    min_turn_radius: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -107,8 +130,11 @@ struct BridgeDoc {
     step_timeout_s: Option<f64>,
     retries: Option<i64>,
     target_type: Option<String>,
+    accept_unknown: Option<String>,
     attempts: Option<i64>,
     backoff_s: Option<f64>,
+    arm_timeout_s: Option<f64>,
+    arm_retry_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -219,90 +245,6 @@ pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
         source,
     })?;
     parse_document(&text, path)
-}
-
-/// How positions in a document are written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Coordinates {
-    /// Metres east and north in a local frame.
-    Local,
-    /// `[lat, lon]` in degrees; stored internally as points (x = lon, y = lat).
-    Wgs84,
-}
-
-impl Coordinates {
-    /// A raw document point in the local frame (`frame` is needed for wgs84).
-    pub fn to_local(self, frame: Option<&LocalFrame>, raw: Point) -> Point {
-        match (self, frame) {
-            (Coordinates::Wgs84, Some(f)) => {
-                let enu = f.to_enu(LatLonAlt::new(raw.y, raw.x, f.origin().alt_m));
-                Point::new(enu.x, enu.y)
-            }
-            _ => raw,
-        }
-    }
-}
-
-/// A validated document: the planning problem in the file's own coordinates, plus what the
-/// bridge needs (system ids, links, mission settings).
-#[derive(Debug, Clone)]
-pub struct Document {
-    pub planner: PlannerConfig,
-    pub coordinates: Coordinates,
-    pub origin: Option<LatLonAlt>,
-    pub bridge: Option<BridgeSettings>,
-    pub vehicles: Vec<FleetVehicle>,
-    /// Waypoints with raw positions.
-    pub waypoints: Vec<Waypoint>,
-    /// Zones with raw vertices.
-    pub zones: Vec<Zone>,
-    pub timing: Vec<TimingConstraint>,
-}
-
-impl Document {
-    /// The planning problem in the local frame, with the given starts (one per vehicle, local).
-    pub fn scenario(&self, frame: Option<&LocalFrame>, starts: &[Point]) -> Scenario {
-        let c = self.coordinates;
-        let local_polygon = |p: &Polygon| {
-            let vs: Vec<Point> = p.vertices().iter().map(|&v| c.to_local(frame, v)).collect();
-            // A simple polygon stays simple under the (locally affine) map to the local frame.
-            Polygon::new(vs).unwrap_or_else(|_| p.clone())
-        };
-        Scenario {
-            planner: self.planner.clone(),
-            vehicles: self
-                .vehicles
-                .iter()
-                .zip(starts)
-                .map(|(v, &start)| Vehicle {
-                    id: v.id.clone(),
-                    start,
-                    speed: v.speed,
-                    capabilities: v.capabilities.clone(),
-                    dynamics: v.dynamics,
-                    velocity: Point::new(0.0, 0.0),
-                })
-                .collect(),
-            waypoints: self
-                .waypoints
-                .iter()
-                .map(|w| Waypoint {
-                    id: w.id.clone(),
-                    pos: c.to_local(frame, w.pos),
-                    kind: w.kind.clone(),
-                })
-                .collect(),
-            zones: self
-                .zones
-                .iter()
-                .map(|z| Zone {
-                    id: z.id.clone(),
-                    polygon: local_polygon(&z.polygon),
-                })
-                .collect(),
-            timing: self.timing.clone(),
-        }
-    }
 }
 
 /// Parses and validates a scenario or fleet document without placing it in a frame.
@@ -427,7 +369,40 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
             ));
         }
     }
-    let serves = |w: &Waypoint| vehicles.iter().any(|v| v.can_serve(w));
+    let mut profiles = Vec::new();
+    for (i, p) in doc.profile.into_iter().enumerate() {
+        let entry = format!("profile '{}' (entry {})", p.id, i + 1);
+        check_id(&p.id, "profile", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
+        if !(p.speed.is_finite() && p.speed > 0.0) {
+            return Err(invalid(
+                entry,
+                format!("speed must be a positive number, got {}", p.speed),
+            ));
+        }
+        let dynamics =
+            dynamics(p.max_accel, p.min_turn_radius).map_err(|r| invalid(entry.clone(), r))?;
+        profiles.push(Profile {
+            id: p.id,
+            speed: p.speed,
+            capabilities: p.capabilities,
+            dynamics,
+        });
+    }
+    if let Some(id) = bridge.as_ref().and_then(|b| b.accept_unknown.as_ref()) {
+        if !profiles.iter().any(|p| &p.id == id) {
+            return Err(invalid(
+                "[bridge] accept_unknown".into(),
+                format!("no [[profile]] with id '{id}'"),
+            ));
+        }
+    }
+    // A target only an accepted unknown vehicle can serve waits for one.
+    let serves = |w: &Waypoint| {
+        vehicles.iter().any(|v| v.can_serve(w))
+            || profiles
+                .iter()
+                .any(|p| capability_allows(p.capabilities.as_deref(), w.kind.as_deref()))
+    };
 
     let mut waypoints = Vec::new();
     for (i, w) in doc.waypoint.into_iter().enumerate() {
@@ -537,6 +512,18 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
         waypoints,
         zones,
         timing,
+        profiles,
+    })
+}
+
+/// Reads and validates a fleet file for the bridge: a document with a `[bridge]` table whose
+/// every vehicle has a system id.
+pub fn load_fleet(path: &Path) -> Result<FleetConfig, ScenarioError> {
+    let doc = load_document(path)?;
+    FleetConfig::new(doc).map_err(|e| ScenarioError::Invalid {
+        path: path.to_owned(),
+        entry: "[bridge]".into(),
+        reason: e.to_string(),
     })
 }
 
@@ -606,7 +593,11 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         links,
         system_id,
         heartbeat_timeout_s: positive("heartbeat_timeout_s", b.heartbeat_timeout_s, 3.0)?,
-        startup_timeout_s: positive("startup_timeout_s", b.startup_timeout_s, 20.0)?,
+        startup_timeout_s: positive(
+            "startup_timeout_s",
+            b.startup_timeout_s,
+            DEFAULT_STARTUP_TIMEOUT_S,
+        )?,
         altitude_m: positive("altitude_m", b.altitude_m, 30.0)?,
         on_finish,
         start: b.start.unwrap_or(true),
@@ -614,11 +605,14 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         step_timeout_s: positive("step_timeout_s", b.step_timeout_s, 1.5)?,
         retries,
         target_type: b.target_type,
+        accept_unknown: b.accept_unknown,
         attempts: match b.attempts.unwrap_or(8) {
             a if (1..=1000).contains(&a) => a as u32,
             a => return Err(invalid("attempts", format!("must be 1..1000, got {a}"))),
         },
         backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
+        arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
+        arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
     })
 }
 
@@ -918,6 +912,28 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
             e(&FLEET.replace("on_finish = \"rtl\"", "on_finish = \"crash\"")).contains("on_finish")
         );
         assert!(e(&FLEET.replace("system_id = 1\n", "")).contains("needs a system_id"));
+        let no_profile = FLEET.replace("start = true", "start = true\naccept_unknown = \"scout\"");
+        assert!(
+            e(&no_profile).contains("no [[profile]] with id 'scout'"),
+            "{}",
+            e(&no_profile)
+        );
+        let zero_window = FLEET.replace("start = true", "start = true\narm_timeout_s = 0.0");
+        assert!(
+            e(&zero_window).contains("[bridge] arm_timeout_s"),
+            "{}",
+            e(&zero_window)
+        );
+        let d = parse_document(
+            &FLEET.replace("startup_timeout_s = 20.0\n", ""),
+            Path::new("f"),
+        );
+        let b = d.unwrap().bridge.unwrap();
+        assert_eq!(
+            (b.startup_timeout_s, b.arm_timeout_s, b.arm_retry_s),
+            (60.0, 60.0, 1.0),
+            "documented defaults"
+        );
         assert!(e(&FLEET.replace("system_id = 245", "system_id = 1")).contains("also a vehicle"));
         assert!(
             e(&FLEET.replace("coordinates = \"wgs84\"", "coordinates = \"utm\""))

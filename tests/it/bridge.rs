@@ -5,185 +5,15 @@ use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use mavfleet::bridge::events::{Event, EventKind};
+use mavfleet::bridge::events::{Event, EventKind, Trigger};
 use mavfleet::bridge::run::run;
-use mavfleet::geodesy::{LatLonAlt, LocalFrame};
+use mavfleet::geodesy::LocalFrame;
 use mavfleet::io::scenario_file::parse_document;
-use mavfleet::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
+use mavfleet::sim::Flavour;
+
+use crate::bridge_support::*;
 use nalgebra::Vector3;
-use tokio::sync::{oneshot, watch};
-
-const ORIGIN: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
-
-fn fleet_file(n_vehicles: usize, targets: &[(f64, f64)], zones: &str) -> String {
-    let mut s = String::from(
-        r#"coordinates = "local"
-[origin]
-lat = -35.3632
-lon = 149.1652
-alt = 584.0
-[bridge]
-links = ["udpin:127.0.0.1:0"]
-system_id = 245
-heartbeat_timeout_s = 1.5
-startup_timeout_s = 10.0
-altitude_m = 20.0
-on_finish = "loiter"
-step_timeout_s = 0.3
-[planner]
-alpha = 0.1
-"#,
-    );
-    for v in 0..n_vehicles {
-        s += &format!(
-            "[[vehicle]]\nid = \"uav{}\"\nsystem_id = {}\nspeed = 10.0\n",
-            v + 1,
-            v + 1
-        );
-    }
-    for (k, (e, n)) in targets.iter().enumerate() {
-        s += &format!(
-            "[[waypoint]]\nid = \"t{}\"\npos = [{e:.1}, {n:.1}]\n",
-            k + 1
-        );
-    }
-    s + zones
-}
-
-struct Sims {
-    stop: watch::Sender<bool>,
-    controls: Vec<Arc<SimControl>>,
-    states: Vec<Arc<Mutex<Option<SimSnapshot>>>>,
-}
-
-fn start_sims(addr: std::net::SocketAddr, n: usize, ardupilot: bool, speedup: f64) -> Sims {
-    start_sims_with(addr, n, speedup, 0.0, |_, cfg| cfg.ardupilot = ardupilot)
-}
-
-fn start_sims_with(
-    addr: std::net::SocketAddr,
-    n: usize,
-    speedup: f64,
-    loss: f64,
-    tweak: impl Fn(usize, &mut SimConfig),
-) -> Sims {
-    let frame = LocalFrame::new(ORIGIN);
-    let (stop, rx) = watch::channel(false);
-    let mut controls = Vec::new();
-    let mut states = Vec::new();
-    for v in 0..n {
-        // Homes 40 m apart along the west edge.
-        let home = frame.to_geodetic(Vector3::new(-50.0, 40.0 * v as f64, 0.0));
-        let mut cfg = SimConfig::new(
-            v as u8 + 1,
-            LatLonAlt::new(home.lat_deg, home.lon_deg, ORIGIN.alt_m),
-        );
-        cfg.speedup = speedup;
-        tweak(v, &mut cfg);
-        let control = Arc::new(SimControl::default());
-        let state = Arc::new(Mutex::new(None));
-        controls.push(control.clone());
-        states.push(state.clone());
-        tokio::spawn(spawn_udp(
-            cfg,
-            SimLink {
-                connect: addr,
-                loss,
-                seed: 7,
-            },
-            control,
-            state,
-            rx.clone(),
-        ));
-    }
-    Sims {
-        stop,
-        controls,
-        states,
-    }
-}
-
-/// Waypoint positions (local frame) of the mission a simulated vehicle holds.
-fn mission_points(snap: &SimSnapshot) -> Vec<mavfleet::geometry::Point> {
-    let frame = LocalFrame::new(ORIGIN);
-    snap.mission
-        .iter()
-        .filter(|it| it.command == 16 && (it.x != 0 || it.y != 0))
-        .map(|it| {
-            let e = frame.to_enu(LatLonAlt::new(
-                it.x as f64 / 1e7,
-                it.y as f64 / 1e7,
-                ORIGIN.alt_m,
-            ));
-            mavfleet::geometry::Point::new(e.x, e.y)
-        })
-        .collect()
-}
-
-/// Every leg of every mission the vehicles hold avoids `zone`.
-fn assert_missions_avoid(sims: &Sims, zone: mavfleet::geometry::Polygon, what: &str) {
-    let zone = mavfleet::geometry::ObstacleSet::new(vec![zone], 0.0, 0.3);
-    for s in &sims.states {
-        let pts = mission_points(&s.lock().unwrap().clone().unwrap());
-        for w in pts.windows(2) {
-            assert!(zone.segment_is_free(w[0], w[1]), "leg {w:?} crosses {what}");
-        }
-    }
-}
-
-/// A bridge running on a fleet file: its task, its event log, a stream of event names (to wait
-/// on) and the address of its link.
-struct Running {
-    bridge: tokio::task::JoinHandle<
-        Result<mavfleet::bridge::run::RunSummary, mavfleet::bridge::run::BridgeError>,
-    >,
-    log: Arc<Mutex<Vec<Event>>>,
-    names: tokio::sync::mpsc::UnboundedReceiver<&'static str>,
-    addr: std::net::SocketAddr,
-}
-
-async fn start_bridge(text: &str) -> Running {
-    let doc = parse_document(text, std::path::Path::new("fleet.toml")).unwrap();
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let sink = log.clone();
-    let (tx, names) = tokio::sync::mpsc::unbounded_channel();
-    let on_event = move |e: &Event| {
-        let _ = tx.send(e.kind.name());
-        sink.lock().unwrap().push(e.clone());
-    };
-    let bridge = tokio::spawn(run(
-        doc,
-        on_event,
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-    ));
-    let addr = ready_rx.await.unwrap()[0];
-    Running {
-        bridge,
-        log,
-        names,
-        addr,
-    }
-}
-
-impl Running {
-    /// Waits (at most two minutes) for the bridge to visit every target and stop.
-    async fn finish(self) -> (mavfleet::bridge::run::RunSummary, Vec<Event>) {
-        let summary = tokio::time::timeout(Duration::from_secs(120), self.bridge)
-            .await
-            .expect("finishes")
-            .unwrap()
-            .unwrap();
-        let events = self.log.lock().unwrap().clone();
-        (summary, events)
-    }
-}
-
-fn names(events: &[Event]) -> Vec<&'static str> {
-    events.iter().map(|e| e.kind.name()).collect()
-}
+use tokio::sync::oneshot;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_vehicles_fly_every_target_once_around_a_zone() {
@@ -200,30 +30,26 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         std::path::Path::new("fleet.toml"),
     )
     .unwrap();
-    for ardupilot in [false, true] {
+    for flavour in [Flavour::Generic, Flavour::ArduPilot, Flavour::Px4] {
         let (ready_tx, ready_rx) = oneshot::channel();
         let log: Arc<Mutex<Vec<Event>>> = Arc::default();
         let sink = log.clone();
+        let config = mavfleet::fleet::FleetConfig::new(doc.clone()).unwrap();
         let bridge = tokio::spawn(run(
-            doc.clone(),
+            config,
             move |e| sink.lock().unwrap().push(e.clone()),
             std::future::pending(),
             true,
             Some(ready_tx),
         ));
         let addr = ready_rx.await.unwrap()[0];
-        let sims = start_sims(addr, 3, ardupilot, 20.0);
+        let sims = start_sims(addr, 3, flavour, 20.0);
         let summary = tokio::time::timeout(Duration::from_secs(90), bridge)
             .await
             .expect("the bridge finishes")
-            .unwrap()
             .unwrap();
         let events = log.lock().unwrap().clone();
-        assert!(
-            summary.all_visited,
-            "ardupilot={ardupilot}: {:?}",
-            names(&events)
-        );
+        assert!(summary.all_visited, "{flavour:?}: {:?}", names(&events));
         let mut visited: Vec<String> = summary.visited.iter().map(|(t, _, _)| t.clone()).collect();
         visited.sort();
         assert_eq!(
@@ -275,19 +101,42 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
                 }
             }
         }
-        assert_eq!(target_hits, vec![1; targets.len()], "ardupilot={ardupilot}");
+        assert_eq!(target_hits, vec![1; targets.len()], "{flavour:?}");
         let _ = sims.stop.send(true);
     }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lost_vehicle_s_targets_are_reallocated_to_the_survivors() {
+    lost_vehicle_s_targets_reallocated(Flavour::Generic, None).await;
+}
+
+/// ArduCopters refusing arming for 9 s after boot, with only two quick retries configured for
+/// everything else: the arming window, not `attempts`, decides.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_vehicles_refusing_arming_for_nine_seconds_lose_one_and_finish() {
+    lost_vehicle_s_targets_reallocated(Flavour::ArduPilot, Some(9.0)).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_vehicles_lose_one_and_finish() {
+    lost_vehicle_s_targets_reallocated(Flavour::Px4, None).await;
+}
+
+async fn lost_vehicle_s_targets_reallocated(flavour: Flavour, arm_after: Option<f64>) {
     let targets: Vec<(f64, f64)> = (0..6)
         .map(|k| (300.0 + 40.0 * (k % 2) as f64, 40.0 * (k / 2) as f64))
         .collect();
-    let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
+    let text = fleet_file(3, &targets, "").replace(
+        "step_timeout_s = 0.3\n",
+        "step_timeout_s = 0.3\nattempts = 2\nbackoff_s = 0.1\n",
+    );
+    let mut running = start_bridge(&text).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, false, 10.0);
+    let sims = start_sims_with(addr, 3, 10.0, 0.0, |_, cfg| {
+        cfg.flavour = flavour;
+        cfg.arm_after = arm_after.map(Duration::from_secs_f64);
+    });
     // Silence vehicle 2 once all three missions have started (mid-mission: the targets are 350 m away).
     wait_for(&mut running.names, "mission_started", 3).await;
     sims.controls[1].silent.store(true, Ordering::Relaxed);
@@ -405,20 +254,17 @@ async fn operator(
         component: 190,
         heartbeat: Some(Duration::from_secs(1)),
     };
-    let l = mavfleet::link::spawn(9, mavfleet::link::LinkAddress::UdpOut(bridge_addr), me, tx);
+    let l = mavfleet::link::spawn(
+        9,
+        mavfleet::link::LinkAddress::UdpOut(bridge_addr.into()),
+        me,
+        tx,
+    );
     assert!(matches!(
         rx.recv().await,
         Some(mavfleet::link::LinkEvent::Opened { .. })
     ));
     (l, rx)
-}
-
-fn geodetic_e7(e: f64, n: f64) -> (i32, i32) {
-    let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(e, n, 0.0));
-    (
-        mavfleet::geodesy::deg_to_e7(g.lat_deg),
-        mavfleet::geodesy::deg_to_e7(g.lon_deg),
-    )
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -429,7 +275,7 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 40.0 * k as f64)).collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, false, 5.0);
+    let sims = start_sims(addr, 3, Flavour::Generic, 5.0);
     wait_for(&mut running.names, "mission_started", 3).await;
     // A wall across every straight path to the targets.
     let wall = [
@@ -494,24 +340,15 @@ async fn an_operator_fence_and_new_targets_replan_the_fleet_around_the_new_zone(
     let _ = sims.stop.send(true);
 }
 
-/// Runs the bridge on `text` with vehicles started by `start` once its port is known; returns
-/// the summary and the events.
-async fn fly(
-    text: String,
-    start: impl FnOnce(std::net::SocketAddr) -> Option<Sims>,
-) -> (mavfleet::bridge::run::RunSummary, Vec<Event>, Option<Sims>) {
-    let running = start_bridge(&text).await;
-    let sims = start(running.addr);
-    let (summary, events) = running.finish().await;
-    (summary, events, sims)
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_vehicle_that_never_appears_is_reported_and_the_others_fly_its_share() {
     let targets = [(120.0, 0.0), (140.0, 60.0), (100.0, 120.0), (160.0, -40.0)];
     let text =
         fleet_file(3, &targets, "").replace("startup_timeout_s = 10.0", "startup_timeout_s = 1.0");
-    let (summary, events, sims) = fly(text, |addr| Some(start_sims(addr, 2, false, 20.0))).await;
+    let (summary, events, sims) = fly(text, |addr| {
+        Some(start_sims(addr, 2, Flavour::Generic, 20.0))
+    })
+    .await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert!(events
         .iter()
@@ -537,7 +374,7 @@ async fn a_vehicle_that_refuses_every_upload_is_given_up_and_its_targets_realloc
         Some(start_sims_with(addr, 3, 20.0, 0.0, |v, cfg| {
             if v == 1 {
                 // uav2 answers every MISSION_COUNT with NO_SPACE, forever.
-                cfg.ardupilot = true;
+                cfg.flavour = Flavour::ArduPilot;
                 cfg.uploads_refused_for = Duration::from_secs(1_000_000);
             }
         }))
@@ -554,7 +391,7 @@ async fn a_vehicle_that_refuses_every_upload_is_given_up_and_its_targets_realloc
         matches!(failures[2], EventKind::UploadFailed { final_attempt: true, reason, .. } if reason.contains("NO_SPACE"))
     );
     assert!(events.iter().any(
-        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "gave_up:uav2")
+        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if *trigger == Trigger::GaveUp("uav2".into()))
     ));
     assert!(summary.visited.iter().all(|(_, v, _)| v != "uav2"));
     let _ = sims.map(|s| s.stop.send(true));
@@ -641,7 +478,7 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (380.0, 60.0 * k as f64)).collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, true, 5.0);
+    let sims = start_sims(addr, 3, Flavour::ArduPilot, 5.0);
     wait_for(&mut running.names, "mission_started", 3).await;
     let frame = LocalFrame::new(ORIGIN);
     let corner = |e: f64, n: f64| {
@@ -680,28 +517,11 @@ async fn a_pymavlink_ground_station_fence_upload_makes_the_fleet_fly_around_the_
     let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert!(events.iter().any(
-        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if trigger == "fence_received")
+        |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if *trigger == Trigger::FenceReceived)
     ));
     let zone = mavfleet::geometry::Polygon::rect(150.0, -150.0, 200.0, 300.0).unwrap();
     assert_missions_avoid(&sims, zone, "the zone uploaded by pymavlink");
     let _ = sims.stop.send(true);
-}
-
-/// Waits until the event `name` has been seen `count` times.
-async fn wait_for(
-    rx: &mut tokio::sync::mpsc::UnboundedReceiver<&'static str>,
-    name: &'static str,
-    count: usize,
-) {
-    let mut seen = 0;
-    while let Some(n) = rx.recv().await {
-        if n == name {
-            seen += 1;
-            if seen == count {
-                return;
-            }
-        }
-    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -712,7 +532,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
     let targets: Vec<(f64, f64)> = (0..3).map(|k| (400.0, 60.0 * k as f64)).collect();
     let mut running = start_bridge(&fleet_file(3, &targets, "")).await;
     let addr = running.addr;
-    let sims = start_sims(addr, 3, false, 4.0);
+    let sims = start_sims(addr, 3, Flavour::Generic, 4.0);
     wait_for(&mut running.names, "mission_started", 3).await;
     sims.controls[1].silent.store(true, Ordering::Relaxed);
     wait_for(&mut running.names, "vehicle_lost", 1).await;
@@ -743,7 +563,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
         .find_map(|e| match &e.kind {
             EventKind::Plan {
                 trigger, vehicles, ..
-            } if trigger == "targets_received" => Some(vehicles.clone()),
+            } if *trigger == Trigger::TargetsReceived => Some(vehicles.clone()),
             _ => None,
         })
         .expect("a replan for the new target");
@@ -758,7 +578,7 @@ async fn a_vehicle_that_comes_back_is_readmitted_at_the_next_replan() {
 async fn a_vehicle_without_targets_gets_only_its_finish_and_stays_on_the_ground() {
     // One target right next to uav1's home: uav2 has nothing to do.
     let (summary, events, sims) = fly(fleet_file(2, &[(-40.0, 0.0)], ""), |addr| {
-        Some(start_sims(addr, 2, false, 10.0))
+        Some(start_sims(addr, 2, Flavour::Generic, 10.0))
     })
     .await;
     assert!(summary.all_visited, "{:?}", names(&events));
@@ -781,16 +601,6 @@ async fn a_vehicle_without_targets_gets_only_its_finish_and_stays_on_the_ground(
     let _ = sims.stop.send(true);
 }
 
-/// Seconds (bridge clock) at which each target was visited.
-fn visit_time(summary: &mavfleet::bridge::run::RunSummary, target: &str) -> (String, f64) {
-    summary
-        .visited
-        .iter()
-        .find(|(t, _, _)| t == target)
-        .map(|(_, v, at)| (v.clone(), *at))
-        .unwrap_or_else(|| panic!("{target} not visited: {:?}", summary.visited))
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn timing_constraints_make_vehicles_wait_for_real_and_are_replanned_after_a_loss() {
     // t1 must be visited at least 40 s before t2; one target per vehicle (n_max = 1), so uav2
@@ -800,7 +610,7 @@ async fn timing_constraints_make_vehicles_wait_for_real_and_are_replanned_after_
         .replace("alpha = 0.1\n", "alpha = 0.1\nn_max = 1\n");
     for lose_uav2 in [false, true] {
         let mut running = start_bridge(&text).await;
-        let sims = start_sims(running.addr, 2, true, 20.0);
+        let sims = start_sims(running.addr, 2, Flavour::ArduPilot, 20.0);
         if lose_uav2 {
             // uav2 goes silent while it waits: uav1 must take t2, still 40 s after t1.
             wait_for(&mut running.names, "target_reached", 1).await;
@@ -851,7 +661,7 @@ async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again(
     // replans at once instead of waiting for another trigger.
     let targets = [(400.0, 0.0), (400.0, 60.0)];
     let mut running = start_bridge(&fleet_file(2, &targets, "")).await;
-    let sims = start_sims(running.addr, 2, false, 4.0);
+    let sims = start_sims(running.addr, 2, Flavour::Generic, 4.0);
     wait_for(&mut running.names, "mission_started", 2).await;
     for c in &sims.controls {
         c.silent.store(true, Ordering::Relaxed);
@@ -872,7 +682,7 @@ async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again(
     assert!(
         events.iter().any(|e| matches!(
             &e.kind,
-            EventKind::Replan { trigger, .. } if trigger.starts_with("vehicle_returned:")
+            EventKind::Replan { trigger, .. } if matches!(trigger, Trigger::VehicleReturned(_))
         )),
         "{:?}",
         names(&events)
@@ -906,7 +716,7 @@ async fn crossing_vehicles_fly_on_different_altitude_layers() {
             "pos = [100.0, 0.0]\ntype = \"south\"\n",
         );
     let running = start_bridge(&text).await;
-    let sims = start_sims(running.addr, 2, true, 10.0);
+    let sims = start_sims(running.addr, 2, Flavour::ArduPilot, 10.0);
     let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{:?}", names(&events));
     assert_eq!(visit_time(&summary, "t1").0, "uav1");

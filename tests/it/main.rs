@@ -1,10 +1,13 @@
 //! One integration-test binary (ripgrep's layout): each module covers one part of the system.
 
 mod bridge;
+mod bridge_autopilots;
+mod bridge_support;
 mod cli;
 mod configs;
 mod detail;
 mod exhaustive;
+mod flavours;
 mod interop;
 mod mavlink_links;
 mod scale;

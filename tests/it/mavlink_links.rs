@@ -52,7 +52,9 @@ pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> F
     let mut controls = Vec::new();
     for &sys in systems {
         let mut cfg = SimConfig::new(sys, HOME);
-        cfg.ardupilot = ardupilot;
+        if ardupilot {
+            cfg.flavour = mavfleet::sim::Flavour::ArduPilot;
+        }
         cfg.speedup = 20.0;
         let control = Arc::new(SimControl::default());
         controls.push(control.clone());
@@ -228,9 +230,16 @@ async fn several_vehicles_on_one_udpin_port_each_get_their_own_mission() {
         else {
             panic!()
         };
-        // Its own mission (seq 0 reads back as home in the ArduPilot flavour).
+        // Its own mission, in ArduPilot's stored form (seq 0 reads back as home).
         assert_eq!(got.len(), 5 + k);
-        assert_eq!(&got[1..], &mission(5 + k as u16)[1..], "vehicle {sys}");
+        let family = mavfleet::mavlink::autopilot::Family::ArduPilot;
+        let same = mavfleet::mavlink::readback::compare(
+            family,
+            MissionKind::Mission,
+            &mission(5 + k as u16),
+            &got,
+        );
+        assert_eq!(same, Ok(()), "vehicle {sys}");
     }
     let _ = f.stop.send(true);
 }
@@ -276,6 +285,24 @@ async fn malformed_frames_on_a_link_are_counted_and_skipped() {
     assert_eq!(s.unknown_id, 1, "{s:?}");
     assert!(s.junk_bytes > 0);
     let _ = f.stop.send(true);
+}
+
+#[tokio::test]
+async fn sim_command_line_rejects_contradictory_flavours_with_exit_2() {
+    for args in [
+        vec!["--ardupilot", "--px4"],
+        vec!["--position-after", "3"],
+        vec!["--px4", "--arm-after", "-1"],
+    ] {
+        let out = tokio::process::Command::new(env!("CARGO_BIN_EXE_mavfleet"))
+            .args(["sim", "--system-id", "5", "--connect", "udpout:127.0.0.1:9"])
+            .args(&args)
+            .output()
+            .await
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!out.stderr.is_empty(), "{args:?}: a message");
+    }
 }
 
 #[tokio::test]

@@ -97,3 +97,39 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
         }
     }
 }
+
+#[test]
+fn the_bridge_asks_the_autopilot_table_instead_of_testing_the_autopilot() {
+    // Start sequences, mode numbers and mission layouts per family live in mavlink/autopilot.rs.
+    for needle in [
+        "MAV_AUTOPILOT_ARDUPILOTMEGA",
+        "MAV_AUTOPILOT_PX4",
+        "MAV_CMD_DO_SET_MODE",
+        "MAV_CMD_MISSION_START",
+        "MAV_CMD_DO_SET_MISSION_CURRENT",
+    ] {
+        for f in files_naming(needle) {
+            let test = f.ends_with("tests.rs");
+            assert!(!f.starts_with("bridge/") || test, "{f} names {needle}");
+        }
+    }
+}
+
+#[test]
+fn no_cycle_through_the_file_format_and_no_transport_in_the_planning_problem() {
+    // io/ depends on the bridge's events and the fleet's types; the bridge must not depend on
+    // io/ (the fleet document is plain data in fleet.rs). Tests may use the file format.
+    for f in files_naming("crate::io::") {
+        let test = f.ends_with("tests.rs");
+        assert!(
+            !f.starts_with("bridge/") || test,
+            "{f} depends on the file format"
+        );
+    }
+    for f in files_naming("link::") {
+        assert!(
+            f != "scenario.rs" && !f.starts_with("plan/") && !f.starts_with("geometry/"),
+            "{f} names a transport type"
+        );
+    }
+}
