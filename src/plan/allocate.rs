@@ -135,8 +135,8 @@ impl Context<'_> {
                     milp_objective: Some(allocation.objective),
                 })
             }
-            // The search's routes come through `from_routes`; asked here, greedy stands in.
-            Engine::Greedy | Engine::Lns => {
+            // The search's and given routes come through `from_routes`; asked here, greedy stands in.
+            Engine::Greedy | Engine::Lns | Engine::Given => {
                 let n_max = p.n_max.unwrap_or(self.scenario.waypoints.len());
                 let routes =
                     greedy::allocate(self.times, n_max, p.t_max, p.alpha, p.every_vehicle_used)
@@ -196,7 +196,7 @@ impl Context<'_> {
         let schedule = timing::schedule(&routes, self.rows, p.wait, &[]).map_err(|u| {
             PlanError::TimingInfeasible {
                 constraints: labels(self.rows, &u.constraints),
-                reason: "the search's allocation cannot meet them by waiting".into(),
+                reason: "these routes cannot meet them by waiting".into(),
             }
         })?;
         Ok(Allocated {

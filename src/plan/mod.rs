@@ -12,6 +12,7 @@ pub mod corridor;
 pub mod costs;
 pub mod detail;
 mod diagnose;
+mod engine;
 pub mod estimate;
 pub mod greedy;
 pub mod lns;
@@ -27,7 +28,7 @@ use crate::geometry::{ObstacleSet, PathTable, Point, PointClass};
 pub use crate::scenario::Method;
 use crate::scenario::Scenario;
 pub use alloc::SolveStatus;
-use allocate::{Allocated, Context};
+use allocate::Context;
 use budget::Budget;
 pub use costs::{Column, CostLimits, CostMethod, VehicleTimes};
 pub use estimate::ColumnEstimate;
@@ -38,6 +39,8 @@ pub enum Engine {
     Exact,
     Lns,
     Greedy,
+    /// Routes given by the caller, only evaluated ([`from_routes`]).
+    Given,
 }
 
 impl Engine {
@@ -46,6 +49,7 @@ impl Engine {
             Engine::Exact => "exact",
             Engine::Lns => "lns",
             Engine::Greedy => "greedy",
+            Engine::Given => "given",
         }
     }
 }
@@ -201,6 +205,10 @@ pub enum PlanError {
         constraints: Vec<String>,
         reason: String,
     },
+    #[error("given routes: {reason}")]
+    GivenRoutes { reason: String },
+    #[error("time limit must be a positive number of seconds, got {0}")]
+    BadTimeLimit(f64),
     #[error("MILP solver failed: {0}")]
     Solver(String),
 }
@@ -472,9 +480,59 @@ pub fn plan_with_progress(
     options: &PlanOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Plan, PlanError> {
+    let limit = scenario.planner.time_limit_s;
+    run(scenario, Request::Engine(options), limit, progress)
+}
+
+/// Repairs an existing allocation within `time_limit_s` (for replanning): starts from
+/// `routes` (waypoint indices in visiting order, one route per scenario vehicle; waypoints
+/// in no route are the open ones), inserts the open waypoints by regret-2 insertion, then
+/// runs the large-scale search and its pooled set-partitioning polish as `plan` does
+/// (`[planner] seed`, `iterations`, `stall_iterations`, `pool_size` and `polish` apply; with
+/// `iterations = Some(0)` and `polish = false` it only inserts and improves each route
+/// locally). The result may move any waypoint: the given routes are the start, not a
+/// constraint. Given routes must be valid for the scenario (see [`PlanError::GivenRoutes`]).
+pub fn repair(
+    scenario: &Scenario,
+    routes: &[Vec<usize>],
+    time_limit_s: f64,
+) -> Result<Plan, PlanError> {
+    if time_limit_s.is_nan() || time_limit_s <= 0.0 {
+        return Err(PlanError::BadTimeLimit(time_limit_s));
+    }
+    run(scenario, Request::Repair(routes), time_limit_s, &mut |_| {})
+}
+
+/// The plan of given routes (one per scenario vehicle, every waypoint exactly once, within
+/// the capabilities, n_max, t_max and every_vehicle_used): their earliest schedule under the
+/// timing constraints, polylines, statistics and (when `[planner]` asks) the detailed stage.
+/// Its engine is [`Engine::Given`] and its status `heuristic`.
+pub fn from_routes(scenario: &Scenario, routes: &[Vec<usize>]) -> Result<Plan, PlanError> {
+    let limit = scenario.planner.time_limit_s;
+    run(scenario, Request::Given(routes), limit, &mut |_| {})
+}
+
+/// What a plan starts from.
+#[derive(Clone, Copy)]
+enum Request<'r> {
+    /// The engine the options' method picks.
+    Engine(&'r PlanOptions),
+    /// Given routes, repaired and improved by the search.
+    Repair(&'r [Vec<usize>]),
+    /// Given routes, only evaluated.
+    Given(&'r [Vec<usize>]),
+}
+
+/// The pipeline behind [`plan_with_progress`], [`repair`] and [`from_routes`].
+fn run(
+    scenario: &Scenario,
+    request: Request,
+    limit_s: f64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Plan, PlanError> {
     let started = Instant::now();
     let p = &scenario.planner;
-    let budget = Budget::new(started, p.time_limit_s);
+    let budget = Budget::new(started, limit_s);
     let obstacles = obstacles(scenario);
     check_positions(scenario, &obstacles)?;
     let times = Times::new(scenario, &obstacles);
@@ -493,7 +551,32 @@ pub fn plan_with_progress(
     };
 
     let cost_started = Instant::now();
-    let choice = choose_engine(&times, scenario, options)?;
+    let (choice, requested, given) = match request {
+        Request::Engine(options) => (
+            engine::choose_engine(&times, scenario, options)?,
+            options.method,
+            None,
+        ),
+        Request::Repair(routes) => {
+            engine::check_routes(scenario, &times, routes, false)?;
+            let why =
+                "repair: the given routes, open waypoints inserted by regret, then the search";
+            (
+                engine::EngineChoice::given(Engine::Lns, why),
+                Method::Lns,
+                Some(routes),
+            )
+        }
+        Request::Given(routes) => {
+            engine::check_routes(scenario, &times, routes, true)?;
+            let why = "the given routes, evaluated";
+            (
+                engine::EngineChoice::given(Engine::Given, why),
+                p.method,
+                Some(routes),
+            )
+        }
+    };
     let cost_ms = ms(cost_started);
     progress(&Progress {
         engine: choice.engine,
@@ -508,12 +591,13 @@ pub fn plan_with_progress(
         columns: &choice.columns,
         rows: &rows,
         budget: engine_budget,
-        requested: options.method,
+        requested,
     };
     let lower = bound::lower_bound(&times, p.alpha);
-    let (allocated, search) = match choice.engine {
-        Engine::Exact | Engine::Greedy => (ctx.allocate(choice.engine, &[])?, None),
-        Engine::Lns => run_search(&ctx, lower, progress)?,
+    let (allocated, search) = match (choice.engine, given) {
+        (Engine::Given, Some(routes)) => (ctx.from_routes(routes, PlanStatus::Heuristic)?, None),
+        (Engine::Lns, start) => engine::run_search(&ctx, lower, start, progress)?,
+        (engine, _) => (ctx.allocate(engine, &[])?, None),
     };
     let solve_ms = ms(solve_started);
     let mut plan = ctx.to_plan(choice.engine, &allocated);
@@ -568,128 +652,6 @@ fn check_servable(scenario: &Scenario, times: &Times) -> Result<(), PlanError> {
         }
     }
     Ok(())
-}
-
-/// The engine that will allocate, why, and the exact engine's columns when it is the one.
-struct EngineChoice {
-    engine: Engine,
-    reason: Option<String>,
-    estimate: Option<f64>,
-    columns: Vec<Column>,
-}
-
-/// `auto`: exact when its columns fit `max_columns` and every vehicle has at most 64
-/// candidates (the bitmask limit), else the large-scale search. `exact` refuses what does not
-/// fit instead of running out of memory.
-fn choose_engine(
-    times: &Times,
-    scenario: &Scenario,
-    options: &PlanOptions,
-) -> Result<EngineChoice, PlanError> {
-    let p = &scenario.planner;
-    let simple = |engine| EngineChoice {
-        engine,
-        reason: None,
-        estimate: None,
-        columns: Vec::new(),
-    };
-    match options.method {
-        Method::Greedy => return Ok(simple(Engine::Greedy)),
-        Method::Lns => return Ok(simple(Engine::Lns)),
-        Method::Exact | Method::Auto => {}
-    }
-    let auto = options.method == Method::Auto;
-    let n_max = p.n_max.unwrap_or(scenario.waypoints.len());
-    let est = estimate::estimate(times, n_max, p.t_max);
-    let switch = |reason: String| EngineChoice {
-        engine: Engine::Lns,
-        reason: Some(reason),
-        estimate: Some(est.total),
-        columns: Vec::new(),
-    };
-    let (widest, k) = est.widest();
-    if auto && k > costs::MAX_CANDIDATES {
-        return Ok(switch(format!(
-            "auto chose lns: vehicle '{}' has {k} candidate waypoints, more than the exact engine's bitmask limit of {}",
-            scenario.vehicles[widest].id,
-            costs::MAX_CANDIDATES
-        )));
-    }
-    // Without t_max the estimate is the exact count: refuse before enumerating anything.
-    if p.t_max.is_none() && est.total > p.max_columns as f64 {
-        if !auto {
-            return Err(PlanError::TooManyColumns {
-                estimate: est.total,
-                max: p.max_columns,
-            });
-        }
-        return Ok(switch(format!(
-            "auto chose lns: the exact engine would need {} columns (about {} MB), more than max_columns = {}",
-            fmt_count(est.total),
-            (est.bytes() / 1e6).round(),
-            p.max_columns
-        )));
-    }
-    match estimate_costs_within(times, scenario, options.costs, p.max_columns) {
-        Ok(columns) => Ok(EngineChoice {
-            engine: Engine::Exact,
-            reason: auto.then(|| {
-                format!(
-                    "auto chose exact: {} columns fit max_columns = {}",
-                    columns.len(),
-                    p.max_columns
-                )
-            }),
-            estimate: Some(est.total),
-            columns,
-        }),
-        Err(PlanError::TooManyColumns { .. }) if auto => Ok(switch(format!(
-            "auto chose lns: more than max_columns = {} columns remain within t_max (estimated at most {})",
-            p.max_columns,
-            fmt_count(est.total)
-        ))),
-        Err(e) => Err(e),
-    }
-}
-
-/// The large-scale search within the context's budget, as an allocation.
-fn run_search(
-    ctx: &Context,
-    lower_bound: f64,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<(Allocated, Option<SearchStats>), PlanError> {
-    let input = lns::SearchInput {
-        times: ctx.times,
-        rows: ctx.rows,
-        planner: &ctx.scenario.planner,
-        budget: ctx.budget,
-        lower_bound,
-        settings: lns::Settings::default(),
-    };
-    let outcome = lns::search(&input, &mut |best, iterations| {
-        progress(&Progress {
-            engine: Engine::Lns,
-            best: Some(best),
-            iterations,
-        })
-    })
-    .map_err(|e| match e {
-        lns::SearchError::Infeasible(reason) => PlanError::Infeasible { reason },
-    })?;
-    let mut allocated = ctx.from_routes(&outcome.routes, PlanStatus::Heuristic)?;
-    // Meeting a valid lower bound proves optimality.
-    let j = objective(&allocated.schedule.finish, ctx.scenario.planner.alpha);
-    if j <= lower_bound * (1.0 + 1e-9) {
-        allocated.status = PlanStatus::Optimal;
-    }
-    let stats = SearchStats {
-        iterations: outcome.iterations,
-        pool_columns: outcome.pool_columns,
-        polishes: outcome.polishes,
-        polish_gain: outcome.polish_gain,
-        stop: outcome.stop,
-    };
-    Ok((allocated, Some(stats)))
 }
 
 /// A count for messages: exact below a million, else in scientific notation.

@@ -377,3 +377,90 @@ fn the_search_meets_timing_constraints_where_a_plan_exists() {
         planned + missed
     );
 }
+
+/// A 4-vehicle, 20-waypoint case with zones and capabilities for the replanning entry points.
+fn replanning_case() -> Scenario {
+    let shape = RandomShape {
+        vehicles: 4,
+        waypoints: 20,
+        zones: 2,
+        types: 2,
+        size: 100.0,
+    };
+    let mut cfg = open_config(0.1);
+    cfg.search.iterations = Some(300);
+    cfg.search.stall_iterations = None;
+    cfg.seed = 7;
+    random_scenario(77, shape, cfg)
+}
+
+fn routes_of(p: &plan::Plan) -> Vec<Vec<usize>> {
+    p.vehicles.iter().map(|v| v.waypoints.clone()).collect()
+}
+
+#[test]
+fn given_routes_are_evaluated_and_checked() {
+    let s = replanning_case();
+    let searched = plan::plan(&s, &options(Method::Lns)).expect("the search plans it");
+    let routes = routes_of(&searched);
+    let given = plan::from_routes(&s, &routes).expect("its own routes are valid");
+    assert_eq!(given.method, Engine::Given);
+    assert_eq!(given.status, PlanStatus::Heuristic);
+    assert!((given.objective - searched.objective).abs() <= 1e-9 * searched.objective);
+    assert_eq!(routes_of(&given), routes);
+    check_plan(&s, &given);
+
+    let mut twice = routes.clone();
+    let w = twice[0][0];
+    twice[1].push(w);
+    let mut missing = routes.clone();
+    missing[0].remove(0);
+    let mut out_of_range = routes.clone();
+    out_of_range[0].push(99);
+    for (bad, needle) in [
+        (twice, "more than one place"),
+        (missing, "in no route"),
+        (out_of_range, "out of range"),
+        (routes[..3].to_vec(), "3 routes for 4 vehicles"),
+    ] {
+        match plan::from_routes(&s, &bad) {
+            Err(PlanError::GivenRoutes { reason }) => {
+                assert!(reason.contains(needle), "{reason}")
+            }
+            other => panic!("expected GivenRoutes({needle}), got {other:?}"),
+        }
+    }
+    assert!(matches!(
+        plan::repair(&s, &routes, 0.0),
+        Err(PlanError::BadTimeLimit(_))
+    ));
+}
+
+#[test]
+fn repair_inserts_open_waypoints_and_the_search_only_improves_it() {
+    let s = replanning_case();
+    let searched = plan::plan(&s, &options(Method::Lns)).expect("the search plans it");
+    // Half the waypoints open again (every other one of each route), as after a loss.
+    let kept: Vec<Vec<usize>> = routes_of(&searched)
+        .iter()
+        .map(|r| r.iter().copied().step_by(2).collect())
+        .collect();
+    let mut insert_only = s.clone();
+    insert_only.planner.search.iterations = Some(0);
+    insert_only.planner.search.polish = false;
+    let inserted = plan::repair(&insert_only, &kept, 60.0).expect("insertion places them all");
+    check_plan(&s, &inserted);
+    assert_eq!(inserted.method, Engine::Lns);
+    assert_eq!(
+        inserted.stats.search.as_ref().map(|x| x.iterations),
+        Some(0)
+    );
+    let repaired = plan::repair(&s, &kept, 60.0).expect("the repair plans it");
+    check_plan(&s, &repaired);
+    assert!(repaired.objective <= inserted.objective + 1e-9);
+    // A plan the exact engine proved optimal comes back unchanged in J.
+    let small = small(4);
+    let exact = plan::plan(&small, &options(Method::Exact)).expect("exact plans it");
+    let again = plan::repair(&small, &routes_of(&exact), 60.0).expect("repair keeps it");
+    assert!((again.objective - exact.objective).abs() <= 1e-6 * exact.objective.max(1.0));
+}

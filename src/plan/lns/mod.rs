@@ -104,6 +104,9 @@ pub struct SearchInput<'a> {
     /// A valid lower bound of J: the search stops when it is met.
     pub lower_bound: f64,
     pub settings: Settings,
+    /// Routes to start from instead of the construction (a repair): kept as they are, the
+    /// waypoints they leave out inserted by regret-2, then the usual search.
+    pub start: Option<&'a [Vec<usize>]>,
 }
 
 /// Why the search stopped.
@@ -186,7 +189,10 @@ pub fn search(
         .iter()
         .map(|v| v.id.as_str())
         .collect();
-    let mut current = construct(&inst, &names, &mut rng)?;
+    let mut current = match input.start {
+        Some(routes) => start_from(&inst, routes, &mut rng),
+        None => construct(&inst, &names, &mut rng)?,
+    };
     let mut best = current.clone();
     let mut pool = Pool::new(&inst, cfg.pool_size);
     pool.add_solution(&inst, &best, true, f64::INFINITY, &best);
@@ -412,6 +418,29 @@ fn construct(
     repair::repair(inst, &mut sol, Repair::Regret(2), rng);
     improve(inst, &mut sol, f64::INFINITY);
     Ok(sol)
+}
+
+/// The given routes (waypoints out of range, repeated or not allowed for their vehicle are
+/// dropped: the caller checked them), the other waypoints inserted by regret-2, local search.
+fn start_from(inst: &Instance, given: &[Vec<usize>], rng: &mut ChaCha8Rng) -> Solution {
+    let mut placed = vec![false; inst.nw];
+    let mut sol = Solution::empty(inst);
+    for (v, route) in given.iter().enumerate().take(inst.nv) {
+        for &w in route {
+            if w < inst.nw && !placed[w] && inst.can(v, w) {
+                placed[w] = true;
+                sol.routes[v].push(w);
+            }
+        }
+    }
+    sol.unassigned = (0..inst.nw).filter(|&w| !placed[w]).collect();
+    for v in 0..inst.nv {
+        sol.refresh(inst, v);
+    }
+    sol.evaluate(inst);
+    repair::repair(inst, &mut sol, Repair::Regret(2), rng);
+    improve(inst, &mut sol, f64::INFINITY);
+    sol
 }
 
 /// A randomised construction (random insertion order with blinks) for a restart; with
