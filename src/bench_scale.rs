@@ -340,6 +340,10 @@ fn pct(a: f64, b: f64) -> String {
     format!("{:+.2}%", 100.0 * (a - b) / b)
 }
 
+/// Plans of the paper case in its process: the first pays for the thread pool and HiGHS's
+/// first call, so the median is reported.
+pub const PAPER_RUNS: usize = 7;
+
 /// Runs every case at every time limit and returns the README's tables.
 pub fn run(setup: &Setup, runner: &mut dyn Runner, quick: bool) -> String {
     let mut out = String::new();
@@ -349,9 +353,12 @@ pub fn run(setup: &Setup, runner: &mut dyn Runner, quick: bool) -> String {
     );
     let _ = writeln!(
         out,
-        "| case | time limit s | mavfleet J | engine | iterations | mavfleet s | mavfleet peak MB | OR-Tools J | mavfleet vs OR-Tools | OR-Tools peak MB | best known | mavfleet above best | OR-Tools above best |"
+        "| case | time limit s | mavfleet J | engine | iterations | mavfleet s | mavfleet peak MB | OR-Tools J | mavfleet vs OR-Tools | OR-Tools s | OR-Tools peak MB | best known | mavfleet above best | OR-Tools above best |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for case in cases(setup, quick) {
         for &seconds in setup.seconds {
             let _ = writeln!(out, "{}", row(setup, runner, &case, seconds));
@@ -363,7 +370,7 @@ pub fn run(setup: &Setup, runner: &mut dyn Runner, quick: bool) -> String {
             Ok(r) => {
                 let j = evaluate(setup.paper, &r.routes).map_or_else(|e| e, |j| format!("{j:.3}"));
                 format!(
-                    "paper_6x12: engine {} ({}), J {j}, {:.1} ms, peak {:.0} MB",
+                    "paper_6x12: engine {} ({}), J {j}, whole plan {:.1} ms (median of {PAPER_RUNS} in one process, no detailed stage), peak {:.0} MB",
                     r.engine,
                     r.status,
                     r.total_ms,
@@ -421,17 +428,27 @@ fn row(setup: &Setup, runner: &mut dyn Runner, case: &Case, seconds: f64) -> Str
             "-".into(),
         ),
     };
-    let (oj, vs, opeak) = match (&ort, &mav) {
-        (Ok((oj, r)), Ok((j, _))) => (format!("{oj:.3}"), pct(*j, *oj), mb(r.peak_kb)),
-        (Ok((oj, r)), Err(_)) => (format!("{oj:.3}"), "-".into(), mb(r.peak_kb)),
-        (Err(e), _) => (format!("n/a ({e})"), "-".into(), "-".into()),
+    let (oj, vs, osecs, opeak) = match (&ort, &mav) {
+        (Ok((oj, r)), Ok((j, _))) => (
+            format!("{oj:.3}"),
+            pct(*j, *oj),
+            format!("{:.2}", r.solve_s),
+            mb(r.peak_kb),
+        ),
+        (Ok((oj, r)), Err(_)) => (
+            format!("{oj:.3}"),
+            "-".into(),
+            format!("{:.2}", r.solve_s),
+            mb(r.peak_kb),
+        ),
+        (Err(e), _) => (format!("n/a ({e})"), "-".into(), "-".into(), "-".into()),
     };
     let above = |j: Option<f64>| match (j, best) {
         (Some(j), Some(b)) => pct(j, b),
         _ => "-".into(),
     };
     format!(
-        "| {} | {seconds} | {mj} | {engine} | {iters} | {msecs} | {mpeak} | {oj} | {vs} | {opeak} | {} | {} | {} |",
+        "| {} | {seconds} | {mj} | {engine} | {iters} | {msecs} | {mpeak} | {oj} | {vs} | {osecs} | {opeak} | {} | {} | {} |",
         case.label(),
         best.map_or("-".into(), |b| format!("{b:.3}")),
         above(mav.as_ref().ok().map(|m| m.0)),

@@ -782,7 +782,16 @@ fn bench_case(
         method: s.planner.method,
         costs: CostMethod::Dp,
     };
-    let p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+    let mut p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+    if case == Case::Paper {
+        let mut totals = vec![p.stats.total_ms];
+        for _ in 1..bench_scale::PAPER_RUNS {
+            p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+            totals.push(p.stats.total_ms);
+        }
+        totals.sort_by(f64::total_cmp);
+        p.stats.total_ms = totals[totals.len() / 2];
+    }
     let peak_kb = std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|t| mavfleet::io::peer::peak_kb(&t))

@@ -135,7 +135,7 @@ impl Context<'_> {
                     milp_objective: Some(allocation.objective),
                 })
             }
-            // The search's and given routes come through `from_routes`; asked here, greedy stands in.
+            // The search's and given routes come through `allocation_of`; asked here, greedy stands in.
             Engine::Greedy | Engine::Lns | Engine::Given => {
                 let n_max = p.n_max.unwrap_or(self.scenario.waypoints.len());
                 let routes =
@@ -182,7 +182,7 @@ impl Context<'_> {
     }
 
     /// The allocation of given orders (one per vehicle) with its earliest schedule.
-    pub fn from_routes(
+    pub fn allocation_of(
         &self,
         orders: &[Vec<usize>],
         status: PlanStatus,

@@ -22,21 +22,7 @@ pub fn lower_bound(times: &Times, alpha: f64) -> f64 {
     if nw == 0 || nv == 0 {
         return 0.0;
     }
-    let longest_single = (0..nw)
-        .map(|w| {
-            (0..nv)
-                .filter(|&v| times.can_serve(v, w))
-                .map(|v| {
-                    let go = times.from_start(v, w);
-                    if times.return_to_start {
-                        go + times.back(v, w)
-                    } else {
-                        go
-                    }
-                })
-                .fold(f64::INFINITY, f64::min)
-        })
-        .fold(0.0, f64::max);
+    let longest_single = (0..nw).map(|w| times.fastest_trip(w)).fold(0.0, f64::max);
     let fastest = (0..nv).map(|v| times.speed(v)).fold(0.0, f64::max);
     let spanning = spanning_length(times) / fastest;
     if !(longest_single.is_finite() && spanning.is_finite()) {

@@ -3,7 +3,7 @@
 
 use super::costs::Column;
 use super::Times;
-use crate::scenario::Scenario;
+use crate::scenario::{PlannerConfig, Scenario};
 
 /// The first reason found, from the most specific check to the most general.
 pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) -> String {
@@ -15,17 +15,7 @@ pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) ->
     }
     for (w, wp) in scenario.waypoints.iter().enumerate() {
         if !columns.iter().any(|c| c.waypoints.contains(&w)) {
-            let fastest = (0..nv)
-                .filter(|&v| times.can_serve(v, w))
-                .map(|v| {
-                    let go = times.from_start(v, w);
-                    if times.return_to_start {
-                        go + times.back(v, w)
-                    } else {
-                        go
-                    }
-                })
-                .fold(f64::INFINITY, f64::min);
+            let fastest = times.fastest_trip(w);
             return match p.t_max {
                 Some(t) => format!(
                     "no sequence within t_max = {t} visits waypoint '{}' (the fastest capable vehicle needs {fastest:.2})",
@@ -71,6 +61,15 @@ pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) ->
             }
         }
     }
+    format!(
+        "no combination of sequences visits every waypoint exactly once under {}",
+        limits(p, false)
+    )
+}
+
+/// The limits in force, for messages: "n_max = 3, t_max = 60, every_vehicle_used" (with
+/// `timing`, also "the timing constraints"), or "the capabilities" when none is.
+pub(super) fn limits(p: &PlannerConfig, timing: bool) -> String {
     let mut limits = Vec::new();
     if let Some(n) = p.n_max {
         limits.push(format!("n_max = {n}"));
@@ -81,12 +80,12 @@ pub fn why_infeasible(scenario: &Scenario, times: &Times, columns: &[Column]) ->
     if p.every_vehicle_used {
         limits.push("every_vehicle_used".to_owned());
     }
-    format!(
-        "no combination of sequences visits every waypoint exactly once under {}",
-        if limits.is_empty() {
-            "the capabilities".to_owned()
-        } else {
-            limits.join(", ")
-        }
-    )
+    if timing {
+        limits.push("the timing constraints".to_owned());
+    }
+    if limits.is_empty() {
+        "the capabilities".to_owned()
+    } else {
+        limits.join(", ")
+    }
 }

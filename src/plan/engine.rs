@@ -128,7 +128,7 @@ pub(super) fn run_search(
     .map_err(|e| match e {
         lns::SearchError::Infeasible(reason) => PlanError::Infeasible { reason },
     })?;
-    let mut allocated = ctx.from_routes(&outcome.routes, PlanStatus::Heuristic)?;
+    let mut allocated = ctx.allocation_of(&outcome.routes, PlanStatus::Heuristic)?;
     // Meeting a valid lower bound proves optimality.
     let j = objective(&allocated.schedule.finish, ctx.scenario.planner.alpha);
     if j <= lower_bound * (1.0 + 1e-9) {

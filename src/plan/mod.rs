@@ -275,6 +275,22 @@ impl<'a> Times<'a> {
         self.table.length(self.wkey(w), v) / self.speed(v)
     }
 
+    /// The fastest capable vehicle's time from its start to waypoint w (and back with
+    /// return_to_start); infinite when no capable vehicle reaches it.
+    pub fn fastest_trip(&self, w: usize) -> f64 {
+        (0..self.vehicles())
+            .filter(|&v| self.can_serve(v, w))
+            .map(|v| {
+                let go = self.from_start(v, w);
+                if self.return_to_start {
+                    go + self.back(v, w)
+                } else {
+                    go
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Shortest path length between key points: vehicle starts 0..N_V, then waypoints.
     pub fn key_length(&self, a: usize, b: usize) -> f64 {
         self.table.length(a, b)
@@ -595,7 +611,7 @@ fn run(
     };
     let lower = bound::lower_bound(&times, p.alpha);
     let (allocated, search) = match (choice.engine, given) {
-        (Engine::Given, Some(routes)) => (ctx.from_routes(routes, PlanStatus::Heuristic)?, None),
+        (Engine::Given, Some(routes)) => (ctx.allocation_of(routes, PlanStatus::Heuristic)?, None),
         (Engine::Lns, start) => engine::run_search(&ctx, lower, start, progress)?,
         (engine, _) => (ctx.allocate(engine, &[])?, None),
     };

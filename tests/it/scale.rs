@@ -268,7 +268,7 @@ fn the_search_is_deterministic_for_a_seed() {
     let run = |seed: u64| {
         let mut s = small(11);
         s.planner.seed = seed;
-        s.planner.search.polish = seed % 2 == 0;
+        s.planner.search.polish = seed.is_multiple_of(2);
         plan::plan(&s, &options(Method::Lns)).unwrap()
     };
     for seed in [1, 2] {

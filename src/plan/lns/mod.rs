@@ -259,7 +259,7 @@ pub fn search(
             state.last_best = state.iterations;
             progress(best.objective, state.iterations);
         }
-        if state.iterations % set.segment == 0 {
+        if state.iterations.is_multiple_of(set.segment) {
             destroys.update();
             repairs.update();
             progress(best.objective, state.iterations);
@@ -490,20 +490,6 @@ fn removal_size(inst: &Instance, set: &Settings, rng: &mut ChaCha8Rng) -> usize 
 
 /// Why the best solution still leaves waypoints out, in the user's terms.
 fn unplaced_reason(inst: &Instance, input: &SearchInput, best: &Solution) -> String {
-    let p = input.planner;
-    let mut limits = Vec::new();
-    if let Some(n) = p.n_max {
-        limits.push(format!("n_max = {n}"));
-    }
-    if let Some(t) = p.t_max {
-        limits.push(format!("t_max = {t}"));
-    }
-    if p.every_vehicle_used {
-        limits.push("every_vehicle_used".into());
-    }
-    if !input.rows.is_empty() {
-        limits.push("the timing constraints".into());
-    }
     let left = best.unassigned.len();
     let what = if left > 0 {
         format!("{left} waypoint(s) could not be placed")
@@ -514,11 +500,7 @@ fn unplaced_reason(inst: &Instance, input: &SearchInput, best: &Solution) -> Str
     };
     format!(
         "the large-scale search found no allocation: {what} under {}",
-        if limits.is_empty() {
-            "the capabilities".to_owned()
-        } else {
-            limits.join(", ")
-        }
+        super::diagnose::limits(input.planner, !input.rows.is_empty())
     )
 }
 
