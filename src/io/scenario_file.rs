@@ -24,8 +24,8 @@ use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::scenario::{
-    capability_allows, Deconfliction, DetailConfig, Dynamics, Method, PlannerConfig, Scenario,
-    SearchConfig, TimingConstraint, TimingFirst, WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
+    capability_allows, Dynamics, Scenario, TimingConstraint, TimingFirst, Waypoint, Zone,
+    DEFAULT_MAX_ACCEL,
 };
 pub use planner::parse_method;
 use planner::{planner_config, PlannerDoc};
