@@ -43,10 +43,20 @@ enum Command {
     /// Plan a scenario file and print the allocation.
     Plan {
         scenario: PathBuf,
-        #[arg(long, value_enum, default_value_t = MethodArg::Milp)]
-        method: MethodArg,
+        /// The engine: auto (exact when its columns fit max_columns, else lns), exact (subset
+        /// columns + MILP; `milp` is accepted too), lns (large-scale search) or greedy.
+        /// Default: the file's `[planner] method`, else auto.
+        #[arg(long, value_enum)]
+        method: Option<MethodArg>,
         #[arg(long, value_enum, default_value_t = CostsArg::Dp)]
         costs: CostsArg,
+        /// Seed of the large-scale search (default: the file's `[planner] seed`, else 0).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Seconds the whole plan may take (default: the file's `[planner] time_limit_s`,
+        /// else 30).
+        #[arg(long, value_name = "S")]
+        time_limit: Option<f64>,
         /// Write the plan as JSON.
         #[arg(long, value_name = "OUT.json")]
         json: Option<PathBuf>,
@@ -120,13 +130,63 @@ enum Command {
         /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
         #[arg(long)]
         bridge: bool,
+        /// Instead: planning at scale against OR-Tools and the mTSPLib best-known values.
+        #[arg(long)]
+        scale: bool,
+        /// The shared benchmark data (mtsp/tsplib/*.tsp, mtsp/mtsplib_minmax_summary.csv).
+        #[arg(long, value_name = "DIR", default_value = "../shared/bench-data")]
+        data: PathBuf,
+        /// Time limits of the scale benchmark, seconds, comma-separated.
+        #[arg(
+            long,
+            value_name = "S,S",
+            default_value = "1,10",
+            value_delimiter = ','
+        )]
+        seconds: Vec<f64>,
+        /// Only the scale cases whose label contains one of these (e.g. eil51,20x100).
+        #[arg(long, value_name = "TEXT,TEXT", value_delimiter = ',')]
+        only: Vec<String>,
+    },
+    /// One case of `bench --scale` in its own process (so its peak memory is its own).
+    #[command(hide = true)]
+    BenchCase {
+        #[arg(long)]
+        case: String,
+        #[arg(long)]
+        seconds: f64,
+        #[arg(long, value_name = "DIR")]
+        data: PathBuf,
+        /// The file defaults (stall rule on, 30 s limit) instead of using exactly `seconds`.
+        #[arg(long)]
+        default_settings: bool,
+        /// Bound the search by iterations too (reproducible runs).
+        #[arg(long)]
+        iterations: Option<u64>,
+        /// Seed of the search (default 0).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum MethodArg {
-    Milp,
+    Auto,
+    #[value(alias = "milp")]
+    Exact,
+    Lns,
     Greedy,
+}
+
+impl MethodArg {
+    fn method(self) -> Method {
+        match self {
+            MethodArg::Auto => Method::Auto,
+            MethodArg::Exact => Method::Exact,
+            MethodArg::Lns => Method::Lns,
+            MethodArg::Greedy => Method::Greedy,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -168,21 +228,35 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             scenario,
             method,
             costs,
+            seed,
+            time_limit,
             json,
             svg,
         } => {
-            let s = scenario_file::load(&scenario).map_err(|e| InputError(e.to_string()))?;
+            let mut s = scenario_file::load(&scenario).map_err(|e| InputError(e.to_string()))?;
+            if let Some(seed) = seed {
+                s.planner.seed = seed;
+            }
+            if let Some(t) = time_limit {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(InputError(format!(
+                        "--time-limit {t}: must be a finite number of seconds > 0"
+                    ))
+                    .into());
+                }
+                s.planner.time_limit_s = t;
+            }
+            if let Some(m) = method {
+                s.planner.method = m.method();
+            }
             let options = PlanOptions {
-                method: match method {
-                    MethodArg::Milp => Method::Milp,
-                    MethodArg::Greedy => Method::Greedy,
-                },
+                method: s.planner.method,
                 costs: match costs {
                     CostsArg::Dp => CostMethod::Dp,
                     CostsArg::Brute => CostMethod::Brute,
                 },
             };
-            let p = plan_or_input_error(&s, &options, &scenario)?;
+            let p = plan_with_spinner(&s, &options, &scenario)?;
             print!("{}", report::summary(&s, &p));
             if let Some(out) = json {
                 write(&out, &plan_json::to_json(&s, &p))?;
@@ -199,7 +273,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let milp = plan_or_input_error(
                 &s,
                 &PlanOptions {
-                    method: Method::Milp,
+                    method: Method::Exact,
                     costs: CostMethod::Dp,
                 },
                 path,
@@ -427,7 +501,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             });
             Ok(())
         }
-        Command::Bench { quick, bridge } => {
+        Command::Bench {
+            quick,
+            scale: true,
+            data,
+            seconds,
+            only,
+            ..
+        } => bench_scale(quick, &data, &seconds, &only),
+        Command::BenchCase {
+            case,
+            seconds,
+            data,
+            default_settings,
+            iterations,
+            seed,
+        } => bench_case(&case, seconds, &data, default_settings, iterations, seed),
+        Command::Bench { quick, bridge, .. } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
             let mut shipped = Vec::new();
@@ -458,13 +548,266 @@ fn plan_or_input_error(
     options: &PlanOptions,
     path: &Path,
 ) -> anyhow::Result<plan::Plan> {
-    plan::plan(s, options).map_err(|e| {
+    input_or_plan_error(plan::plan(s, options), path)
+}
+
+/// Plans with a progress line on stderr (spinner, engine, best J, elapsed) when stderr is a
+/// terminal and the plan takes more than a second; the line is erased at the end.
+fn plan_with_spinner(
+    s: &Scenario,
+    options: &PlanOptions,
+    path: &Path,
+) -> anyhow::Result<plan::Plan> {
+    use std::io::IsTerminal;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, Mutex};
+    if !std::io::stderr().is_terminal() {
+        return plan_or_input_error(s, options, path);
+    }
+    let latest: Arc<Mutex<Option<plan::Progress>>> = Arc::new(Mutex::new(None));
+    let done = Arc::new(AtomicBool::new(false));
+    let spinner = {
+        let (latest, done) = (latest.clone(), done.clone());
+        std::thread::spawn(move || {
+            let started = std::time::Instant::now();
+            let frames = ['|', '/', '-', '\\'];
+            let mut drawn = false;
+            let mut tick = 0usize;
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                if started.elapsed().as_secs_f64() < 1.0 {
+                    continue;
+                }
+                // A poisoned lock only means the planner panicked; show nothing more then.
+                let Ok(p) = latest.lock().map(|p| *p) else {
+                    break;
+                };
+                let what = match p {
+                    Some(p) => match p.best {
+                        Some(j) => format!(
+                            "{}: best J {j:.3}, {} iterations",
+                            p.engine.as_str(),
+                            p.iterations
+                        ),
+                        None => p.engine.as_str().to_owned(),
+                    },
+                    None => "preparing".to_owned(),
+                };
+                eprint!(
+                    "\r\x1b[2K{} planning ({what}) {:.1} s",
+                    frames[tick % frames.len()],
+                    started.elapsed().as_secs_f64()
+                );
+                drawn = true;
+                tick += 1;
+            }
+            if drawn {
+                eprint!("\r\x1b[2K");
+            }
+        })
+    };
+    let result = plan::plan_with_progress(s, options, &mut |p| {
+        if let Ok(mut slot) = latest.lock() {
+            *slot = Some(*p);
+        }
+    });
+    done.store(true, Ordering::Relaxed);
+    // The spinner thread only prints; if it panicked there is nothing to recover.
+    let _ = spinner.join();
+    input_or_plan_error(result, path)
+}
+
+fn input_or_plan_error(
+    result: Result<plan::Plan, plan::PlanError>,
+    path: &Path,
+) -> anyhow::Result<plan::Plan> {
+    result.map_err(|e| {
         if e.is_input_error() {
             anyhow::Error::new(InputError(format!("{}: {e}", path.display())))
         } else {
             anyhow::Error::new(e).context(format!("planning {}", path.display()))
         }
     })
+}
+
+/// `mavfleet bench --scale`: the cases run in child processes, OR-Tools in its peer script.
+fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> anyhow::Result<()> {
+    use mavfleet::bench_scale::{Setup, MTSP_INSTANCES};
+    use mavfleet::io::tsplib;
+    if seconds.is_empty() || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(InputError("--seconds: give positive numbers, e.g. 1,10".into()).into());
+    }
+    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let mut instances = Vec::new();
+    for name in MTSP_INSTANCES {
+        match tsplib::load(&data.join("mtsp/tsplib").join(format!("{name}.tsp"))) {
+            Ok(t) => instances.push(t),
+            Err(e) => println!("skipping {name}: {e}"),
+        }
+    }
+    let best_known = tsplib::load_best_known(&data.join("mtsp/mtsplib_minmax_summary.csv"))
+        .unwrap_or_else(|e| {
+            println!("no best-known values: {e}");
+            Vec::new()
+        });
+    let exe = std::env::current_exe().context("locating the mavfleet binary")?;
+    let mut runner = ProcessRunner {
+        exe,
+        data: data.to_owned(),
+        python: PathBuf::from(".venv/bin/python"),
+        script: PathBuf::from("scripts/ortools_peer.py"),
+    };
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines().find_map(|l| {
+                l.strip_prefix("model name")
+                    .map(|m| m.trim_start_matches([' ', '\t', ':']).to_owned())
+            })
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    println!(
+        "machine: {cpu}, {} cores; release build: {}",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        !cfg!(debug_assertions)
+    );
+    let setup = Setup {
+        paper: &paper,
+        instances: &instances,
+        best_known: &best_known,
+        seconds,
+        random_seeds: &[1],
+        only,
+    };
+    print!("{}", mavfleet::bench_scale::run(&setup, &mut runner, quick));
+    Ok(())
+}
+
+/// Starts `mavfleet bench-case` children and the OR-Tools peer.
+struct ProcessRunner {
+    exe: PathBuf,
+    data: PathBuf,
+    python: PathBuf,
+    script: PathBuf,
+}
+
+impl mavfleet::bench_scale::Runner for ProcessRunner {
+    fn mavfleet(
+        &mut self,
+        case: &mavfleet::bench_scale::Case,
+        seconds: f64,
+    ) -> Result<mavfleet::bench_scale::MavfleetRun, String> {
+        let out = std::process::Command::new(&self.exe)
+            .arg("bench-case")
+            .args(["--case", &case.to_arg(), "--seconds", &seconds.to_string()])
+            .arg("--data")
+            .arg(&self.data)
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", self.exe.display()))?;
+        if !out.status.success() {
+            return Err(String::from_utf8_lossy(&out.stderr).trim().to_owned());
+        }
+        mavfleet::io::peer::parse_run(&String::from_utf8_lossy(&out.stdout))
+    }
+
+    fn ortools(
+        &mut self,
+        problem: &mavfleet::bench_scale::PeerProblem,
+    ) -> Result<mavfleet::bench_scale::PeerRun, String> {
+        use std::io::Write;
+        if !self.python.exists() {
+            return Err("no .venv: run scripts/setup.sh".into());
+        }
+        let mut child = std::process::Command::new(&self.python)
+            .arg(&self.script)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("cannot run {}: {e}", self.script.display()))?;
+        let input = mavfleet::io::peer::problem_json(problem);
+        if let Some(mut stdin) = child.stdin.take() {
+            stdin
+                .write_all(input.as_bytes())
+                .map_err(|e| format!("writing to the peer: {e}"))?;
+        }
+        let out = child
+            .wait_with_output()
+            .map_err(|e| format!("waiting for the peer: {e}"))?;
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            let last = err.lines().last().unwrap_or("failed").to_owned();
+            return Err(if last.contains("No module named 'ortools'") {
+                "ortools is not installed in .venv: run scripts/setup.sh".into()
+            } else {
+                last
+            });
+        }
+        mavfleet::io::peer::parse_peer_answer(&String::from_utf8_lossy(&out.stdout))
+    }
+}
+
+/// One scale case, planned in this process; prints the result as one JSON line.
+fn bench_case(
+    case: &str,
+    seconds: f64,
+    data: &Path,
+    default_settings: bool,
+    iterations: Option<u64>,
+    seed: u64,
+) -> anyhow::Result<()> {
+    use mavfleet::bench_scale::{self, Case};
+    let case = Case::parse(case).ok_or_else(|| InputError(format!("--case {case}: unknown")))?;
+    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let tsp = match &case {
+        Case::Mtsp { instance, .. } => Some(
+            mavfleet::io::tsplib::load(&data.join("mtsp/tsplib").join(format!("{instance}.tsp")))
+                .map_err(|e| InputError(e.to_string()))?,
+        ),
+        _ => None,
+    };
+    let mut s = bench_scale::scenario(&case, &paper, tsp.as_ref(), seconds).map_err(InputError)?;
+    if default_settings {
+        let defaults = mavfleet::bench::open_config(s.planner.alpha);
+        s.planner.time_limit_s = defaults.time_limit_s;
+        s.planner.search = defaults.search;
+    }
+    if iterations.is_some() {
+        s.planner.search.iterations = iterations;
+    }
+    s.planner.seed = seed;
+    let options = PlanOptions {
+        method: s.planner.method,
+        costs: CostMethod::Dp,
+    };
+    let mut p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+    if case == Case::Paper {
+        let mut totals = vec![p.stats.total_ms];
+        for _ in 1..bench_scale::PAPER_RUNS {
+            p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+            totals.push(p.stats.total_ms);
+        }
+        totals.sort_by(f64::total_cmp);
+        p.stats.total_ms = totals[totals.len() / 2];
+    }
+    let peak_kb = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|t| mavfleet::io::peer::peak_kb(&t))
+        .unwrap_or(0);
+    let run = bench_scale::MavfleetRun {
+        routes: p.vehicles.iter().map(|v| v.waypoints.clone()).collect(),
+        objective: p.objective,
+        engine: p.method.as_str().to_owned(),
+        status: p.status.as_str().to_owned(),
+        iterations: p.stats.search.as_ref().map(|x| x.iterations),
+        lower_bound: p.stats.lower_bound,
+        total_ms: p.stats.total_ms,
+        peak_kb,
+    };
+    println!("{}", mavfleet::io::peer::run_json(&run));
+    Ok(())
 }
 
 fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {

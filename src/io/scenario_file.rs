@@ -2,7 +2,10 @@
 //! [`Scenario`]. Every error names the file, the entry and the reason.
 //!
 //! Defaults: `n_max` = all waypoints, no `t_max`, `margin` = 0, `every_vehicle_used` = false,
-//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30, `arc_step_deg` = 15,
+//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30 (the whole plan),
+//! `method` = "auto", `max_columns` = [`DEFAULT_MAX_COLUMNS`], `seed` = 0, no `iterations`
+//! limit, `stall_iterations` = [`DEFAULT_STALL_ITERATIONS`] (0 = never stop on a stall),
+//! `pool_size` = [`DEFAULT_POOL_SIZE`], `polish` = true, `arc_step_deg` = 15,
 //! `wait` = "loiter", `trajectories` = true, `dt` = longest estimate / 100, no `separation`,
 //! `deconflict` = "delay", `altitude_step` = `separation`, `replan_tolerance` = 0.05,
 //! `replan_candidates` = 3; per vehicle `max_accel` = 2.5 m/s² (ArduCopter's WPNAV_ACCEL) and
@@ -23,9 +26,13 @@ use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::mavlink::signing::SigningKey;
 use crate::scenario::{
-    capability_allows, Deconfliction, DetailConfig, Dynamics, PlannerConfig, Scenario,
-    TimingConstraint, TimingFirst, WaitMode, Waypoint, Zone, DEFAULT_MAX_ACCEL,
+    capability_allows, Dynamics, Scenario, TimingConstraint, TimingFirst, Waypoint, Zone,
+    DEFAULT_MAX_ACCEL,
 };
+pub use planner::parse_method;
+use planner::{planner_config, PlannerDoc};
+
+mod planner;
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
 pub const DEFAULT_MIP_GAP: f64 = 1e-6;
@@ -40,8 +47,15 @@ pub const DEFAULT_ARM_TIMEOUT_S: f64 = 60.0;
 pub const DEFAULT_MAX_FENCE_VERTICES: i64 = 500;
 /// `[bridge] arm_retry_s`: the pause between arming attempts while the vehicle refuses.
 pub const DEFAULT_ARM_RETRY_S: f64 = 1.0;
-/// Default wall-clock limit of one MILP solve.
+/// Default wall-clock limit of a whole plan.
 pub const DEFAULT_TIME_LIMIT_S: f64 = 30.0;
+/// Default column budget of the exact engine (see ARCHITECTURE.md "Column budget": about
+/// 1 KB per column from enumeration to the solved MILP, so the exact path peaks near 300 MB).
+pub const DEFAULT_MAX_COLUMNS: usize = 300_000;
+/// Default number of search iterations without a better plan after which the search stops.
+pub const DEFAULT_STALL_ITERATIONS: u64 = 20_000;
+/// Default number of distinct routes the search keeps for the set-partitioning polish.
+pub const DEFAULT_POOL_SIZE: usize = 20_000;
 /// Default chord angle for rounded corners of inflated zones.
 pub const DEFAULT_ARC_STEP_DEG: f64 = 15.0;
 /// Default relative difference between detailed and estimated times that triggers loop A.
@@ -152,28 +166,6 @@ struct BridgeDoc {
     backoff_s: Option<f64>,
     arm_timeout_s: Option<f64>,
     arm_retry_s: Option<f64>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PlannerDoc {
-    alpha: f64,
-    n_max: Option<i64>,
-    t_max: Option<f64>,
-    margin: Option<f64>,
-    every_vehicle_used: Option<bool>,
-    return_to_start: Option<bool>,
-    mip_gap: Option<f64>,
-    time_limit_s: Option<f64>,
-    arc_step_deg: Option<f64>,
-    wait: Option<String>,
-    trajectories: Option<bool>,
-    dt: Option<f64>,
-    separation: Option<f64>,
-    deconflict: Option<String>,
-    altitude_step: Option<f64>,
-    replan_tolerance: Option<f64>,
-    replan_candidates: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -703,90 +695,6 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
         arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
         arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
-    })
-}
-
-fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static str, String)> {
-    let finite_nonneg = |key: &'static str, x: f64| {
-        if x.is_finite() && x >= 0.0 {
-            Ok(x)
-        } else {
-            Err((key, format!("must be a finite number >= 0, got {x}")))
-        }
-    };
-    let positive = |key: &'static str, x: f64| {
-        if x.is_finite() && x > 0.0 {
-            Ok(x)
-        } else {
-            Err((key, format!("must be a finite number > 0, got {x}")))
-        }
-    };
-    let n_max = match p.n_max {
-        None => None,
-        Some(n) if n >= 1 => Some(n as usize),
-        Some(n) => return Err(("n_max", format!("must be at least 1, got {n}"))),
-    };
-    Ok(PlannerConfig {
-        alpha: finite_nonneg("alpha", p.alpha)?,
-        n_max,
-        t_max: p.t_max.map(|t| positive("t_max", t)).transpose()?,
-        margin: finite_nonneg("margin", p.margin.unwrap_or(0.0))?,
-        every_vehicle_used: p.every_vehicle_used.unwrap_or(false),
-        return_to_start: p.return_to_start.unwrap_or(false),
-        mip_gap: finite_nonneg("mip_gap", p.mip_gap.unwrap_or(DEFAULT_MIP_GAP))?,
-        time_limit_s: positive(
-            "time_limit_s",
-            p.time_limit_s.unwrap_or(DEFAULT_TIME_LIMIT_S),
-        )?,
-        arc_step_deg: match p.arc_step_deg.unwrap_or(DEFAULT_ARC_STEP_DEG) {
-            a if a.is_finite() && a > 0.0 && a <= 90.0 => a,
-            a => return Err(("arc_step_deg", format!("must be in (0, 90], got {a}"))),
-        },
-        wait: match p.wait.as_deref().unwrap_or("loiter") {
-            "loiter" => WaitMode::Loiter,
-            "start_delay" => WaitMode::StartDelay,
-            other => {
-                return Err((
-                    "wait",
-                    format!("must be \"loiter\" or \"start_delay\", got \"{other}\""),
-                ))
-            }
-        },
-        detail: if p.trajectories.unwrap_or(true) {
-            Some(DetailConfig {
-                dt: p.dt.map(|d| positive("dt", d)).transpose()?,
-                separation: p
-                    .separation
-                    .map(|d| positive("separation", d))
-                    .transpose()?,
-                deconfliction: match p.deconflict.as_deref().unwrap_or("delay") {
-                    "delay" => Deconfliction::Delay,
-                    "redesign" => Deconfliction::Redesign,
-                    "altitude" => Deconfliction::Altitude,
-                    "none" => Deconfliction::None,
-                    other => {
-                        return Err((
-                            "deconflict",
-                            format!("must be delay, redesign, altitude or none, got \"{other}\""),
-                        ))
-                    }
-                },
-                altitude_step: p
-                    .altitude_step
-                    .map(|d| positive("altitude_step", d))
-                    .transpose()?,
-                replan_tolerance: finite_nonneg(
-                    "replan_tolerance",
-                    p.replan_tolerance.unwrap_or(DEFAULT_REPLAN_TOLERANCE),
-                )?,
-                replan_candidates: match p.replan_candidates.unwrap_or(3) {
-                    n if (1..=50).contains(&n) => n as usize,
-                    n => return Err(("replan_candidates", format!("must be 1..50, got {n}"))),
-                },
-            })
-        } else {
-            None
-        },
     })
 }
 

@@ -10,6 +10,7 @@ mod exhaustive;
 mod flavours;
 mod interop;
 mod mavlink_links;
+mod scale;
 mod support;
 mod tidy;
 mod trust;

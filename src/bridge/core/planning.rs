@@ -19,7 +19,7 @@ use crate::fleet::Coordinates;
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, PointClass, Polygon};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
-use crate::plan::{self, timing, Column, CostMethod, Method, Plan, PlanOptions};
+use crate::plan::{self, timing, Column, CostMethod, Plan, PlanOptions};
 use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
 
 /// A plan's problem: the scenario and which fleet vehicle and target each entry is.
@@ -56,7 +56,7 @@ impl PlanJob {
 
     pub fn solve(self) -> PlanOutcome {
         let options = PlanOptions {
-            method: Method::Milp,
+            method: self.problem.scenario.planner.method,
             costs: CostMethod::Dp,
         };
         let result = plan::plan(&self.problem.scenario, &options);
