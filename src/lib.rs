@@ -8,6 +8,7 @@ pub mod bench_bridge;
 pub mod bridge;
 pub mod demo;
 pub mod fleet;
+pub mod fuzz;
 pub mod geodesy;
 pub mod geometry;
 pub mod io;

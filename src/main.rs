@@ -120,6 +120,16 @@ enum Command {
         /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
         #[arg(long)]
         bridge: bool,
+        /// Instead, fuzz every input-facing part (decoder, protocol engines, config parser,
+        /// bridge core) and print inputs, panics, outcomes, peak memory and time per target.
+        #[arg(long, conflicts_with_all = ["quick", "bridge"])]
+        fuzz: bool,
+        /// Inputs per fuzz target.
+        #[arg(long, requires = "fuzz", default_value_t = 1_000_000)]
+        inputs: u64,
+        /// Seed of the fuzz run.
+        #[arg(long, requires = "fuzz", default_value_t = 1)]
+        seed: u64,
     },
 }
 
@@ -427,7 +437,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             });
             Ok(())
         }
-        Command::Bench { quick, bridge } => {
+        Command::Bench {
+            fuzz: true,
+            inputs,
+            seed,
+            ..
+        } => fuzz_bench(inputs, seed),
+        Command::Bench { quick, bridge, .. } => {
             let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
                 .map_err(|e| InputError(e.to_string()))?;
             let mut shipped = Vec::new();
@@ -451,6 +467,63 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `mavfleet bench --fuzz`: every target in turn, with the peak resident memory (VmHWM)
+/// before and after it; exit 1 when anything panicked or broke an invariant.
+fn fuzz_bench(inputs: u64, seed: u64) -> anyhow::Result<()> {
+    use mavfleet::fuzz;
+    println!("fuzzing, {inputs} inputs per target, seed {seed}");
+    println!("| target | inputs | episodes | panics | violations | distinct outcomes | peak memory before → after | time |");
+    println!("|---|---|---|---|---|---|---|---|");
+    // Panics are caught and counted per input; the default hook would print each one.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let mut failures = Vec::new();
+    for target in fuzz::Target::ALL {
+        let before = peak_memory_kib();
+        let r = fuzz::run(target, inputs, seed);
+        let after = peak_memory_kib();
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} → {} | {:.1} s |",
+            target.name(),
+            r.inputs,
+            r.episodes,
+            r.panics,
+            r.violations,
+            r.outcomes.len(),
+            mib(before),
+            mib(after),
+            r.elapsed.as_secs_f64()
+        );
+        failures.extend(r.failures.iter().map(|f| (target, f.clone())));
+    }
+    std::panic::set_hook(hook);
+    for (target, f) in &failures {
+        println!(
+            "{}: episode seed {} input {}: {}",
+            target.name(),
+            f.episode_seed,
+            f.input,
+            f.what
+        );
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        anyhow::bail!("{} fuzz failures", failures.len())
+    }
+}
+
+/// VmHWM (peak resident set) from /proc/self/status, KiB; `None` where there is no procfs.
+fn peak_memory_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn mib(kib: Option<u64>) -> String {
+    kib.map_or("?".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
 }
 
 fn plan_or_input_error(
