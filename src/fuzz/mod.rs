@@ -219,7 +219,7 @@ fn run_episode(target: Target, seed: u64, budget: u64) -> (u64, EpisodeResult) {
     };
     let mut episode = match catch_unwind(AssertUnwindSafe(|| target.episode(&mut rng))) {
         Ok(e) => e,
-        Err(p) => return (1, EpisodeResult::Failed(fail(0, true, panic_text(&p)))),
+        Err(p) => return (1, EpisodeResult::Failed(fail(0, true, panic_text(&*p)))),
     };
     let mut input = 0;
     while input < budget {
@@ -230,7 +230,7 @@ fn run_episode(target: Target, seed: u64, budget: u64) -> (u64, EpisodeResult) {
             Ok(Ok(Step::Ended(label))) => return (input, EpisodeResult::Ended(label)),
             Ok(Err(what)) => return (input, EpisodeResult::Failed(fail(input - 1, false, what))),
             Err(p) => {
-                let what = format!("{}{}", panic_text(&p), episode.context());
+                let what = format!("{}{}", panic_text(&*p), episode.context());
                 return (input, EpisodeResult::Failed(fail(input - 1, true, what)));
             }
         }
@@ -238,7 +238,7 @@ fn run_episode(target: Target, seed: u64, budget: u64) -> (u64, EpisodeResult) {
     (input, EpisodeResult::OutOfInputs)
 }
 
-fn panic_text(payload: &Box<dyn std::any::Any + Send>) -> String {
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
         format!("panic: {s}")
     } else if let Some(s) = payload.downcast_ref::<String>() {
