@@ -9,6 +9,7 @@ pub mod bench_scale;
 pub mod bridge;
 pub mod demo;
 pub mod fleet;
+pub mod fuzz;
 pub mod geodesy;
 pub mod geometry;
 pub mod io;
