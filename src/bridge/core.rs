@@ -126,6 +126,9 @@ struct Target {
     visited: Option<(String, f64)>,
 }
 
+/// The longest STATUSTEXT kept: 256 chunks of 50 bytes.
+const STATUS_TEXT_MAX: usize = 256 * 50;
+
 pub struct Bridge {
     me: Endpoint,
     doc: Document,
@@ -448,10 +451,13 @@ impl Bridge {
                 _ => String::new(),
             };
             text.push_str(&part);
-            if end.is_none() {
+            // chunk_seq is one byte: a real text has at most 256 chunks of 50 bytes. A longer
+            // one (a vehicle that never ends its text) is cut there, so memory stays bounded.
+            if end.is_none() && text.len() < STATUS_TEXT_MAX {
                 v.status_chunks = Some((t.id, text));
                 return;
             }
+            text.truncate(STATUS_TEXT_MAX);
             text
         };
         let text = text.trim().to_string();

@@ -30,16 +30,12 @@ use rand_chacha::ChaCha8Rng;
 /// Defects the fuzzers found that are not fixed yet, one line each. While this list is not
 /// empty the generators steer clear of exactly these inputs (`AVOID_KNOWN_DEFECTS`), so the
 /// rest stays fuzzed and the suite green; whoever fixes one removes it here and the switch.
-pub const KNOWN_DEFECTS: &[&str] = &[
-    "mavlink::server::MissionServer::on_item: `item.seq + 1` overflows for a MISSION_ITEM_INT \
-     with seq 65535 from a sender whose last upload completed (a panic where overflow checks are \
-     on, i.e. debug builds and the test suite; wraps in release)",
-    "io::scenario_file / bridge::core::Bridge::new: [bridge] durations are checked finite and \
-     positive but not bounded, so e.g. step_timeout_s = 1e300 passes load_fleet and panics in \
-     Bridge::new (Duration::from_secs_f64: value too big)",
-];
+pub const KNOWN_DEFECTS: &[&str] = &[];
+// Fixed, with regression tests in tests/it/hostile.rs: MissionServer's `item.seq + 1` overflow
+// at seq 65535, unbounded [bridge] durations panicking in Bridge::new, unbounded STATUSTEXT
+// reassembly, and an upload kept alive by a vehicle cycling through old requests.
 /// Whether the generators avoid the inputs of `KNOWN_DEFECTS`.
-pub const AVOID_KNOWN_DEFECTS: bool = true;
+pub const AVOID_KNOWN_DEFECTS: bool = false;
 
 /// A part of the system under fuzzing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

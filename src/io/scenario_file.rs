@@ -42,6 +42,8 @@ pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 60.0;
 /// `[bridge] arm_timeout_s`: how long a vehicle that refuses arming is asked again (ArduCopter
 /// refuses for seconds after boot, longer on a loaded machine: research notes 9.1).
 pub const DEFAULT_ARM_TIMEOUT_S: f64 = 60.0;
+/// Largest `[bridge]` duration (s) or distance (m): a million (over eleven days, 1000 km).
+pub const MAX_BRIDGE_VALUE: f64 = 1e6;
 /// `[bridge] max_fence_vertices`: a fence of 1,000 vertices kept the bridge planning for over a
 /// minute; 500 leaves room for detailed zones and bounds the work of one upload.
 pub const DEFAULT_MAX_FENCE_VERTICES: i64 = 500;
@@ -620,11 +622,13 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         reason,
     };
     let positive = |key: &str, x: Option<f64>, default: f64| -> Result<f64, ScenarioError> {
+        // Bounded too: these become durations and distances, and a `1e300` must be refused
+        // here rather than overflow a `Duration` later.
         match x.unwrap_or(default) {
-            v if v.is_finite() && v > 0.0 => Ok(v),
+            v if v.is_finite() && v > 0.0 && v <= MAX_BRIDGE_VALUE => Ok(v),
             v => Err(invalid(
                 key,
-                format!("must be a finite number > 0, got {v}"),
+                format!("must be a number in (0, {MAX_BRIDGE_VALUE}], got {v}"),
             )),
         }
     };

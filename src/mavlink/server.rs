@@ -378,7 +378,7 @@ impl MissionServer {
         let Some(r) = slot.map(|k| &mut self.receiving[k]) else {
             // The final ACK was lost and the sender repeated its last item: acknowledge again.
             if let Some((f, k, count)) = self.last_completed {
-                if f == from && k == kind && item.seq + 1 == count {
+                if f == from && k == kind && u32::from(item.seq) + 1 == u32::from(count) {
                     let id = self.plans.get(&kind).map_or(0, |p| p.opaque_id);
                     self.queue.push_back(ack(
                         from,

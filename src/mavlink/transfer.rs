@@ -289,8 +289,9 @@ impl Upload {
                 .protocol(format!("vehicle requested item {seq} of a {n}-item plan"));
             return;
         }
-        if self.last_sent == Some(seq) {
-            // A repeated request: our item was lost. It counts against the retry budget.
+        if self.sent_all[seq as usize] {
+            // A repeated request (our item was lost) or one going back: it counts against the
+            // retry budget, so a vehicle cycling through old requests cannot hold us forever.
             if !self.core.retry(now, "the next item request") {
                 return;
             }

@@ -9,6 +9,7 @@ mod detail;
 mod exhaustive;
 mod flavours;
 mod fuzz;
+mod hostile;
 mod interop;
 mod mavlink_links;
 mod scale;
