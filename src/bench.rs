@@ -114,6 +114,7 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
         })
         .collect();
     Scenario {
+        area: None,
         planner,
         vehicles,
         waypoints,

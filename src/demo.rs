@@ -88,6 +88,9 @@ fn scaled(s: &Scenario, k: f64) -> Scenario {
             })
             .collect(),
         timing: s.timing.clone(),
+        area: s.area.as_ref().map(|a| {
+            Polygon::new(a.vertices().iter().map(|&v| p(v)).collect()).unwrap_or_else(|_| a.clone())
+        }),
     }
 }
 
@@ -139,6 +142,8 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         zones: s.zones.clone(),
         timing: s.timing.clone(),
         profiles: Vec::new(),
+        area: s.area.clone(),
+        notes: Vec::new(),
     };
 
     let events: Arc<Mutex<Vec<Event>>> = Arc::default();

@@ -48,6 +48,10 @@ pub struct Document {
     pub timing: Vec<TimingConstraint>,
     /// Vehicle kinds for systems heard but not configured (`[bridge] accept_unknown`).
     pub profiles: Vec<Profile>,
+    /// The operating area with raw vertices (an inclusion fence, e.g. from a QGC plan).
+    pub area: Option<Polygon>,
+    /// What imported files held that is not used (the CLI prints it).
+    pub notes: Vec<String>,
 }
 
 /// A kind of vehicle (`[[profile]]`): what an unconfigured system that is accepted flies like.
@@ -160,6 +164,7 @@ impl Document {
                 })
                 .collect(),
             timing: self.timing.clone(),
+            area: self.area.as_ref().map(local_polygon),
         }
     }
 }

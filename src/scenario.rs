@@ -188,4 +188,7 @@ pub struct Scenario {
     pub waypoints: Vec<Waypoint>,
     pub zones: Vec<Zone>,
     pub timing: Vec<TimingConstraint>,
+    /// The operating area (an inclusion geofence): every start, waypoint and leg lies inside
+    /// it, at least `margin` from its edge; `None` = unbounded.
+    pub area: Option<Polygon>,
 }

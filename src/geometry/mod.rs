@@ -10,7 +10,7 @@ mod paths;
 mod point;
 mod polygon;
 
-pub use obstacles::{ObstacleSet, PointClass};
+pub use obstacles::{AreaClass, ObstacleSet, PointClass};
 pub use paths::{PathTable, ShortestPath};
 pub use point::{orient, Orientation, Point};
-pub use polygon::{Polygon, PolygonError};
+pub use polygon::{Location, Polygon, PolygonError};

@@ -166,6 +166,44 @@ impl Polygon {
         }
     }
 
+    /// The unit normal of edge `i` (from vertex `i` to `i + 1`) pointing out of the polygon.
+    fn outward_normal(&self, i: usize) -> Point {
+        let n = self.vertices.len();
+        let d = self.vertices[(i + 1) % n] - self.vertices[i];
+        // Outward normal of a counter-clockwise edge points to its right.
+        Point::new(d.y, -d.x) * (1.0 / d.norm())
+    }
+
+    /// Pieces inside this polygon whose union contains every point of it closer than `margin`
+    /// to its boundary (the band a vehicle keeping `margin` from the edge of an operating area
+    /// may not enter): one rectangle per edge, reaching `margin` inwards, and a fan at every
+    /// reflex corner, its arc circumscribed like [`Polygon::inflate`]'s (chords of at most
+    /// `max_arc_step` radians). Empty when `margin` is 0.
+    pub fn inner_margin(&self, margin: f64, max_arc_step: f64) -> Vec<Polygon> {
+        if margin <= 0.0 {
+            return Vec::new();
+        }
+        let n = self.vertices.len();
+        let inward = |i: usize| self.outward_normal(i) * -1.0;
+        let mut pieces = Vec::new();
+        for i in 0..n {
+            let (a, b) = (self.vertices[i], self.vertices[(i + 1) % n]);
+            let off = inward(i) * margin;
+            if let Ok(rect) = Polygon::new(vec![a, b, b + off, a + off]) {
+                pieces.push(rect);
+            }
+            if orient(self.vertices[(i + n - 1) % n], a, b) == Orientation::Right {
+                // A reflex corner: the inward normals turn clockwise from edge i-1 to edge i.
+                let mut fan = vec![a];
+                fan.extend(corner_arc(a, inward((i + n - 1) % n), inward(i), margin, max_arc_step, false));
+                if let Ok(p) = Polygon::new(fan) {
+                    pieces.push(p);
+                }
+            }
+        }
+        pieces
+    }
+
     /// Pieces whose union contains every point within `margin` of this polygon (its Minkowski
     /// sum with a disc), approximated from outside: round corners become circumscribed polygonal
     /// arcs whose chords never come closer than `margin`. `max_arc_step` (radians) bounds the
@@ -176,32 +214,12 @@ impl Polygon {
             return vec![self.clone()];
         }
         let n = self.vertices.len();
-        let normal = |i: usize| {
-            let (a, b) = (self.vertices[i], self.vertices[(i + 1) % n]);
-            let d = b - a;
-            // Outward normal of a counter-clockwise edge points to its right.
-            Point::new(d.y, -d.x) * (1.0 / d.norm())
-        };
+        let normal = |i: usize| self.outward_normal(i);
         let arc = |i: usize| -> Vec<Point> {
             // Corner i joins edge i-1 (normal n1) and edge i (normal n2).
-            let v = self.vertices[i];
             let n1 = normal((i + n - 1) % n);
             let n2 = normal(i);
-            let a1 = n1.y.atan2(n1.x);
-            let mut sweep = n2.y.atan2(n2.x) - a1;
-            while sweep < 0.0 {
-                sweep += std::f64::consts::TAU;
-            }
-            let steps = ((sweep / max_arc_step).ceil() as usize).max(1);
-            let step = sweep / steps as f64;
-            let r = margin / (step / 2.0).cos();
-            let mut pts = vec![v + n1 * margin];
-            for k in 0..steps {
-                let ang = a1 + step * (k as f64 + 0.5);
-                pts.push(v + Point::new(ang.cos(), ang.sin()) * r);
-            }
-            pts.push(v + n2 * margin);
-            pts
+            corner_arc(self.vertices[i], n1, n2, margin, max_arc_step, true)
         };
         if self.is_convex() {
             let mut ring = Vec::new();
@@ -232,6 +250,30 @@ impl Polygon {
         }
         pieces
     }
+}
+
+/// The polygonal arc around corner `v` from `v + n1 * margin` to `v + n2 * margin` (unit
+/// normals), turning counter-clockwise (`ccw`) or clockwise, circumscribing the true circular
+/// arc: each chord spans at most `max_arc_step` radians and touches the circle of radius
+/// `margin` at its middle, so no chord comes closer to `v` than `margin`.
+fn corner_arc(v: Point, n1: Point, n2: Point, margin: f64, max_arc_step: f64, ccw: bool) -> Vec<Point> {
+    let a1 = n1.y.atan2(n1.x);
+    let a2 = n2.y.atan2(n2.x);
+    let mut sweep = if ccw { a2 - a1 } else { a1 - a2 };
+    while sweep < 0.0 {
+        sweep += std::f64::consts::TAU;
+    }
+    let steps = ((sweep / max_arc_step).ceil() as usize).max(1);
+    let step = sweep / steps as f64;
+    let r = margin / (step / 2.0).cos();
+    let turn = if ccw { step } else { -step };
+    let mut pts = vec![v + n1 * margin];
+    for k in 0..steps {
+        let ang = a1 + turn * (k as f64 + 0.5);
+        pts.push(v + Point::new(ang.cos(), ang.sin()) * r);
+    }
+    pts.push(v + n2 * margin);
+    pts
 }
 
 fn signed_area(v: &[Point]) -> f64 {

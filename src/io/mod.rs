@@ -1,7 +1,12 @@
-//! The edge where plain data meets files: the scenario TOML format, the plan JSON format and
-//! the SVG picture. The only module that uses serde.
+//! The edge where plain data meets files: the scenario TOML format, the plan JSON format, the
+//! SVG picture, QGroundControl plans, GeoJSON, telemetry logs and the bridge's live view as
+//! JSON. The only module that uses serde.
 
 pub mod events;
+pub mod geojson;
+mod import;
+pub(crate) mod json_walk;
 pub mod plan_json;
+pub mod qgc;
 pub mod scenario_file;
 pub mod svg;

@@ -77,6 +77,7 @@ struct ScenarioDoc {
     timing: Vec<TimingDoc>,
     #[serde(default)]
     profile: Vec<ProfileDoc>,
+    import: Option<super::import::ImportDoc>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -176,22 +177,48 @@ struct ZoneDoc {
     id: String,
     rect: Option<[f64; 4]>,
     polygon: Option<Vec<[f64; 2]>>,
+    /// A GeoJSON file (relative to this file) whose polygons become zones.
+    geojson: Option<String>,
 }
 
 /// Reads and validates a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+    load_placed(path, None).map(|p| p.scenario)
+}
+
+/// A scenario with where it lies on the earth and what its imports held that is not used.
+#[derive(Debug, Clone)]
+pub struct Placed {
+    pub scenario: Scenario,
+    /// The local frame of a geodetic scenario (wgs84, or local with an `[origin]`).
+    pub frame: Option<LocalFrame>,
+    pub document: Document,
+}
+
+/// Reads a scenario file for `mavfleet plan`, importing `qgc_plan` (the `--qgc-plan` flag,
+/// which replaces the file's `[import] qgc_plan`) when given.
+pub fn load_placed(path: &Path, qgc_plan: Option<&Path>) -> Result<Placed, ScenarioError> {
     let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
         path: path.to_owned(),
         source,
     })?;
-    parse(&text, path)
+    parse_placed(&text, path, qgc_plan)
 }
 
 /// Parses and validates scenario text for `mavfleet plan`; `path` is only used in error
 /// messages. Every vehicle needs a `start`; geodetic files are placed in a local frame around
 /// `[origin]` or, without one, around the first vehicle's start.
 pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-    let doc = parse_document(text, path)?;
+    parse_placed(text, path, None).map(|p| p.scenario)
+}
+
+/// [`parse`] with the scenario's frame and document, importing `qgc_plan` when given.
+pub fn parse_placed(
+    text: &str,
+    path: &Path,
+    qgc_plan: Option<&Path>,
+) -> Result<Placed, ScenarioError> {
+    let doc = parse_document_importing(text, path, qgc_plan)?;
     let invalid = |entry: String, reason: String| ScenarioError::Invalid {
         path: path.to_owned(),
         entry,
@@ -218,7 +245,14 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         .iter()
         .map(|&p| doc.coordinates.to_local(frame.as_ref(), p))
         .collect();
-    Ok(doc.scenario(frame.as_ref(), &starts))
+    let frame = frame.or(doc.origin.map(LocalFrame::new));
+    let scenario = doc.scenario(frame.as_ref(), &starts);
+    super::import::check_margins(&scenario).map_err(|(entry, reason)| invalid(entry, reason))?;
+    Ok(Placed {
+        scenario,
+        frame,
+        document: doc,
+    })
 }
 
 /// Reads and validates a scenario or fleet file.
@@ -230,8 +264,29 @@ pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
     parse_document(&text, path)
 }
 
+/// Reads and validates a fleet file for the bridge, importing `qgc_plan` when given.
+pub fn load_document_importing(
+    path: &Path,
+    qgc_plan: Option<&Path>,
+) -> Result<Document, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse_document_importing(&text, path, qgc_plan)
+}
+
 /// Parses and validates a scenario or fleet document without placing it in a frame.
 pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError> {
+    parse_document_importing(text, path, None)
+}
+
+/// [`parse_document`], importing `qgc_plan` (which replaces the file's `[import] qgc_plan`).
+pub fn parse_document_importing(
+    text: &str,
+    path: &Path,
+    qgc_plan: Option<&Path>,
+) -> Result<Document, ScenarioError> {
     let doc: ScenarioDoc = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
         path: path.to_owned(),
         message: e.to_string().trim_end().to_owned(),
@@ -410,6 +465,16 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
     let mut zones = Vec::new();
     for (i, z) in doc.nfz.into_iter().enumerate() {
         let entry = format!("nfz '{}' (entry {})", z.id, i + 1);
+        if let (None, None, Some(file)) = (&z.rect, &z.polygon, &z.geojson) {
+            let file = super::import::relative_to(path, file);
+            let read = super::import::geojson_zones(&z.id, &file, coordinates, origin, &entry)
+                .map_err(|(e, r)| invalid(e, r))?;
+            for zone in read {
+                check_id(&zone.id, "nfz", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
+                zones.push(zone);
+            }
+            continue;
+        }
         check_id(&z.id, "nfz", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
         let polygon = match (z.rect, z.polygon) {
             (Some(r), None) => {
@@ -436,7 +501,7 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
             _ => {
                 return Err(invalid(
                     entry,
-                    "give exactly one of `rect` or `polygon`".into(),
+                    "give exactly one of `rect`, `polygon` or `geojson`".into(),
                 ))
             }
         }
@@ -486,7 +551,7 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
         });
     }
 
-    Ok(Document {
+    let mut document = Document {
         planner,
         coordinates,
         origin,
@@ -496,7 +561,24 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
         zones,
         timing,
         profiles,
-    })
+        area: None,
+        notes: Vec::new(),
+    };
+    let (qgc_plan, entry, target_type) = match (qgc_plan, &doc.import) {
+        (Some(p), i) => (Some(p.to_owned()), "--qgc-plan", i.as_ref().and_then(|i| i.target_type.clone())),
+        (None, Some(i)) => (
+            i.qgc_plan.as_ref().map(|f| super::import::relative_to(path, f)),
+            "[import] qgc_plan",
+            i.target_type.clone(),
+        ),
+        (None, None) => (None, "", None),
+    };
+    if let Some(plan) = qgc_plan {
+        let notes = super::import::apply_qgc(&mut document, &plan, target_type.as_deref(), entry)
+            .map_err(|(e, r)| invalid(e, r))?;
+        document.notes.extend(notes);
+    }
+    Ok(document)
 }
 
 /// Reads and validates a fleet file for the bridge: a document with a `[bridge]` table whose

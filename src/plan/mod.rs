@@ -338,6 +338,7 @@ pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
         scenario.planner.margin,
         scenario.planner.arc_step_deg.to_radians(),
     )
+    .with_area(scenario.area.clone())
 }
 
 /// Every feasible column of every vehicle, and the time it took.

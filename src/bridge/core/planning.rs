@@ -237,6 +237,7 @@ impl Bridge {
                 })
                 .collect(),
             timing: self.open_timing(&targets, now),
+            area: None,
         };
         let mut problem = Problem {
             scenario,
