@@ -132,6 +132,8 @@ async fn fifty(n: usize) -> String {
         zones: Vec::new(),
         timing: Vec::new(),
         profiles: Vec::new(),
+        area: None,
+        notes: Vec::new(),
     };
     // (missions acknowledged, plan time, last acknowledgement time)
     type Progress = (usize, Option<f64>, Option<f64>);

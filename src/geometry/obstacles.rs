@@ -225,7 +225,7 @@ impl ObstacleSet {
     /// corners already); never a point outside the area or within its margin.
     pub fn graph_vertices(&self) -> Vec<Point> {
         let mut out: Vec<Point> = Vec::new();
-        let mut consider = |v: Point, out: &mut Vec<Point>| {
+        let consider = |v: Point, out: &mut Vec<Point>| {
             let buried = self
                 .pieces
                 .iter()
