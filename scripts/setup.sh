@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what building and testing mavfleet needs on a fresh Debian machine with Rust and
 # Python: cmake and libclang-dev for the HiGHS build (highs-sys runs cmake and bindgen).
-# Also creates .venv with pymavlink for the independent simulated vehicle in sitl/.
+# Also creates .venv with pymavlink for the independent simulated vehicle in sitl/ and the
+# tlog reader, and shapely + geojson, the independent GeoJSON readers of tests/it/formats.rs.
 # Idempotent: does nothing when everything is already there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,4 +25,10 @@ if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink" >/dev/n
   echo "setup: creating .venv with pymavlink" >&2
   python3 -m venv .venv
   .venv/bin/pip install -q "pymavlink==2.4.50"
+fi
+
+# Independent GeoJSON readers for the format tests (pinned versions).
+if ! .venv/bin/python -c "import shapely, geojson" >/dev/null 2>&1; then
+  echo "setup: installing shapely and geojson into .venv" >&2
+  .venv/bin/pip install -q "shapely==2.2.0" "geojson==3.3.0"
 fi

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
-use mavfleet::io::{plan_json, scenario_file, svg};
+use mavfleet::io::{geojson, plan_json, qgc, scenario_file, svg};
 use mavfleet::plan::{self, CostMethod, Method, PlanOptions};
 use mavfleet::report;
 use mavfleet::scenario::Scenario;
@@ -53,6 +53,17 @@ enum Command {
         /// Draw the plan as SVG.
         #[arg(long, value_name = "OUT.svg")]
         svg: Option<PathBuf>,
+        /// Take targets, zones and the operating area from a QGroundControl plan (replaces
+        /// the file's `[import] qgc_plan`).
+        #[arg(long, value_name = "AREA.plan")]
+        qgc_plan: Option<PathBuf>,
+        /// Write one QGroundControl `.plan` per vehicle and `fleet.json` into this directory
+        /// (needs a geodetic scenario: wgs84, or an `[origin]`).
+        #[arg(long, value_name = "DIR")]
+        qgc: Option<PathBuf>,
+        /// Write zones, area, targets, paths and trajectories as a GeoJSON FeatureCollection.
+        #[arg(long, value_name = "OUT.geojson")]
+        geojson: Option<PathBuf>,
     },
     /// The whole system: the bridge flies the embedded 6x12 scenario with six simulated
     /// vehicles over loopback UDP, loses one mid-mission, replans, and draws the flown tracks.
@@ -170,8 +181,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             costs,
             json,
             svg,
+            qgc_plan,
+            qgc,
+            geojson,
         } => {
-            let s = scenario_file::load(&scenario).map_err(|e| InputError(e.to_string()))?;
+            let placed = scenario_file::load_placed(&scenario, qgc_plan.as_deref())
+                .map_err(|e| InputError(e.to_string()))?;
+            for note in &placed.document.notes {
+                eprintln!("note: {note}");
+            }
+            if qgc.is_some() && placed.frame.is_none() {
+                return Err(InputError(format!(
+                    "--qgc: {} is in local metres without an [origin]; QGroundControl plans need \
+                     geodetic positions (add [origin] or use coordinates = \"wgs84\")",
+                    scenario.display()
+                ))
+                .into());
+            }
+            let s = placed.scenario.clone();
             let options = PlanOptions {
                 method: match method {
                     MethodArg::Milp => Method::Milp,
@@ -189,6 +216,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             if let Some(out) = svg {
                 write(&out, &svg::render(&s, &p, &plan::obstacles(&s)))?;
+            }
+            if let Some(out) = geojson {
+                write(&out, &geojson::plan_features(&s, &p, placed.frame.as_ref()))?;
+            }
+            if let (Some(dir), Some(frame)) = (qgc, placed.frame.as_ref()) {
+                write_qgc_dir(&dir, &placed.document, &s, &p, frame)?;
             }
             Ok(())
         }
@@ -486,6 +519,40 @@ fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {
         ))
         .into()),
     }
+}
+
+/// `plan --qgc DIR`: each vehicle's `.plan` as the bridge would upload it, and `fleet.json`.
+fn write_qgc_dir(
+    dir: &Path,
+    doc: &mavfleet::fleet::Document,
+    s: &Scenario,
+    p: &plan::Plan,
+    frame: &mavfleet::geodesy::LocalFrame,
+) -> anyhow::Result<()> {
+    let settings = qgc::ExportSettings {
+        altitude_m: doc.bridge.as_ref().map_or(30.0, |b| b.altitude_m),
+        on_finish: doc
+            .bridge
+            .as_ref()
+            .map_or(mavfleet::fleet::OnFinish::Rtl, |b| b.on_finish),
+        firmware: 0,
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let exports = qgc::plan_exports(s, p, frame, settings);
+    for (export, entry) in &exports {
+        write(&dir.join(&entry.file), &qgc::vehicle_plan(export))?;
+    }
+    let entries: Vec<qgc::FleetEntry> = exports.into_iter().map(|(_, e)| e).collect();
+    write(
+        &dir.join("fleet.json"),
+        &qgc::fleet_json(&entries, p.mission_time),
+    )?;
+    println!(
+        "wrote {} plans and fleet.json to {}",
+        entries.len(),
+        dir.display()
+    );
+    Ok(())
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {

@@ -244,7 +244,10 @@ impl ObstacleSet {
         if let (Some(area), true) = (&self.area, self.margin <= 0.0) {
             let n = area.vertices().len();
             for (i, &v) in area.vertices().iter().enumerate() {
-                let (prev, next) = (area.vertices()[(i + n - 1) % n], area.vertices()[(i + 1) % n]);
+                let (prev, next) = (
+                    area.vertices()[(i + n - 1) % n],
+                    area.vertices()[(i + 1) % n],
+                );
                 if orient(prev, v, next) == Orientation::Right {
                     consider(v, &mut out);
                 }
@@ -324,7 +327,8 @@ impl ObstacleSet {
             let tm = 0.5 * (t0 + t1);
             let m = a.lerp(b, tm);
             let (mut left, mut right) = (false, false);
-            let mut side = |covers: &[Cover]| match covers.iter().find(|c| c.t0 <= tm && tm <= c.t1) {
+            let mut side = |covers: &[Cover]| match covers.iter().find(|c| c.t0 <= tm && tm <= c.t1)
+            {
                 Some(c) if c.left => {
                     left = true;
                     true

@@ -195,7 +195,14 @@ impl Polygon {
             if orient(self.vertices[(i + n - 1) % n], a, b) == Orientation::Right {
                 // A reflex corner: the inward normals turn clockwise from edge i-1 to edge i.
                 let mut fan = vec![a];
-                fan.extend(corner_arc(a, inward((i + n - 1) % n), inward(i), margin, max_arc_step, false));
+                fan.extend(corner_arc(
+                    a,
+                    inward((i + n - 1) % n),
+                    inward(i),
+                    margin,
+                    max_arc_step,
+                    false,
+                ));
                 if let Ok(p) = Polygon::new(fan) {
                     pieces.push(p);
                 }
@@ -256,7 +263,14 @@ impl Polygon {
 /// normals), turning counter-clockwise (`ccw`) or clockwise, circumscribing the true circular
 /// arc: each chord spans at most `max_arc_step` radians and touches the circle of radius
 /// `margin` at its middle, so no chord comes closer to `v` than `margin`.
-fn corner_arc(v: Point, n1: Point, n2: Point, margin: f64, max_arc_step: f64, ccw: bool) -> Vec<Point> {
+fn corner_arc(
+    v: Point,
+    n1: Point,
+    n2: Point,
+    margin: f64,
+    max_arc_step: f64,
+    ccw: bool,
+) -> Vec<Point> {
     let a1 = n1.y.atan2(n1.x);
     let a2 = n2.y.atan2(n2.x);
     let mut sweep = if ccw { a2 - a1 } else { a1 - a2 };

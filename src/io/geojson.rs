@@ -243,7 +243,11 @@ pub fn plan_features(s: &Scenario, p: &Plan, frame: Option<&LocalFrame>) -> Stri
         ));
         if vp.path.len() >= 2 {
             let line: Vec<Value> = vp.path.iter().map(|&q| pos(q)).collect();
-            let targets: Vec<&str> = vp.waypoints.iter().map(|&w| s.waypoints[w].id.as_str()).collect();
+            let targets: Vec<&str> = vp
+                .waypoints
+                .iter()
+                .map(|&w| s.waypoints[w].id.as_str())
+                .collect();
             features.push(feature(
                 json!({"type": "LineString", "coordinates": line}),
                 json!({"kind": "path", "vehicle": v.id, "targets": targets, "finish_time": vp.finish_time}),

@@ -145,7 +145,9 @@ pub(crate) fn apply_qgc(
     let mut seen = ids(doc);
     for (k, t) in plan.targets.iter().enumerate() {
         let here = named(&t.entry);
-        let id = t.id.clone().unwrap_or_else(|| format!("{stem}-wp{}", k + 1));
+        let id =
+            t.id.clone()
+                .unwrap_or_else(|| format!("{stem}-wp{}", k + 1));
         let id = unique(id, &mut seen, &here)?;
         let kind = t.kind.clone().or(target_type.map(str::to_owned));
         let wp = Waypoint {
@@ -160,17 +162,23 @@ pub(crate) fn apply_qgc(
                 .any(|p| capability_allows(p.capabilities.as_deref(), wp.kind.as_deref()));
         if !served {
             let kind = wp.kind.unwrap_or_default();
-            return Err((here, format!("target '{}': no vehicle has the capability '{kind}'", wp.id)));
+            return Err((
+                here,
+                format!("target '{}': no vehicle has the capability '{kind}'", wp.id),
+            ));
         }
         doc.waypoints.push(wp);
     }
     for shape in &plan.exclusions {
         let here = named(shape.entry());
         let (id, polygon) = match shape {
-            FenceShape::Polygon { vertices, .. } => {
-                (format!("{stem}-polygon{}", index(shape.entry())), place.polygon(vertices))
-            }
-            FenceShape::Circle { centre, radius_m, .. } => (
+            FenceShape::Polygon { vertices, .. } => (
+                format!("{stem}-polygon{}", index(shape.entry())),
+                place.polygon(vertices),
+            ),
+            FenceShape::Circle {
+                centre, radius_m, ..
+            } => (
                 format!("{stem}-circle{}", index(shape.entry())),
                 place.circle(*centre, *radius_m, true),
             ),
@@ -180,7 +188,10 @@ pub(crate) fn apply_qgc(
         doc.zones.push(Zone { id, polygon });
     }
     doc.area = area(&plan, &place, &named)?.or(doc.area.take());
-    check_inside_area(doc).map_err(|(e, r)| (format!("{e} (operating area from {entry})"), r))?;
+    check_inside_area(doc).map_err(|(e, r)| {
+        let from = format!("operating area from {entry} {}", plan_path.display());
+        (format!("{e} ({from})"), r)
+    })?;
     Ok(notes(&plan, plan_path))
 }
 
@@ -203,9 +214,9 @@ fn area(
         [one] => {
             let polygon = match one {
                 FenceShape::Polygon { vertices, .. } => place.polygon(vertices),
-                FenceShape::Circle { centre, radius_m, .. } => {
-                    place.circle(*centre, *radius_m, false)
-                }
+                FenceShape::Circle {
+                    centre, radius_m, ..
+                } => place.circle(*centre, *radius_m, false),
             };
             polygon.map(Some).map_err(|r| (named(one.entry()), r))
         }
@@ -214,7 +225,10 @@ fn area(
             format!(
                 "{} inclusion fences ({}): mavfleet plans inside one operating area",
                 many.len(),
-                many.iter().map(FenceShape::entry).collect::<Vec<_>>().join(", ")
+                many.iter()
+                    .map(FenceShape::entry)
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         )),
     }
@@ -243,12 +257,18 @@ pub(crate) fn check_inside_area(doc: &Document) -> Result<(), ImportError> {
     let outside = |p: Point| area.locate(p) == Location::Outside;
     for v in &doc.vehicles {
         if v.start.is_some_and(outside) {
-            return Err((format!("vehicle '{}'", v.id), "start lies outside the operating area".into()));
+            return Err((
+                format!("vehicle '{}'", v.id),
+                "start lies outside the operating area".into(),
+            ));
         }
     }
     for w in &doc.waypoints {
         if outside(w.pos) {
-            return Err((format!("waypoint '{}'", w.id), "lies outside the operating area".into()));
+            return Err((
+                format!("waypoint '{}'", w.id),
+                "lies outside the operating area".into(),
+            ));
         }
     }
     Ok(())
@@ -269,20 +289,29 @@ pub(crate) fn geojson_zones(
     zones
         .into_iter()
         .enumerate()
-        .map(|(k, GeoZone { name, entry: at, ring })| {
-            let id = name.unwrap_or_else(|| {
-                if many {
-                    format!("{nfz_id}-{}", k + 1)
-                } else {
-                    nfz_id.to_owned()
-                }
-            });
-            let vertices: Vec<(f64, f64)> = ring.iter().map(|&(lon, lat)| (lat, lon)).collect();
-            let polygon = place
-                .polygon(&vertices)
-                .map_err(|r| (format!("{entry} ({}: {at})", file.display()), r))?;
-            Ok(Zone { id, polygon })
-        })
+        .map(
+            |(
+                k,
+                GeoZone {
+                    name,
+                    entry: at,
+                    ring,
+                },
+            )| {
+                let id = name.unwrap_or_else(|| {
+                    if many {
+                        format!("{nfz_id}-{}", k + 1)
+                    } else {
+                        nfz_id.to_owned()
+                    }
+                });
+                let vertices: Vec<(f64, f64)> = ring.iter().map(|&(lon, lat)| (lat, lon)).collect();
+                let polygon = place
+                    .polygon(&vertices)
+                    .map_err(|r| (format!("{entry} ({}: {at})", file.display()), r))?;
+                Ok(Zone { id, polygon })
+            },
+        )
         .collect()
 }
 
@@ -292,7 +321,8 @@ pub(crate) fn relative_to(toml: &Path, file: &str) -> PathBuf {
     if f.is_absolute() {
         return f.to_owned();
     }
-    toml.parent().map_or_else(|| f.to_owned(), |dir| dir.join(f))
+    toml.parent()
+        .map_or_else(|| f.to_owned(), |dir| dir.join(f))
 }
 
 /// Every start and waypoint of a placed scenario lies inside its operating area, at least the

@@ -70,7 +70,10 @@ impl<'a> Node<'a> {
     pub fn f64(&self) -> Result<f64, WalkError> {
         match self.value.as_f64() {
             Some(x) if x.is_finite() => Ok(x),
-            _ => self.fail(format!("expected a finite number, got {}", kind(self.value))),
+            _ => self.fail(format!(
+                "expected a finite number, got {}",
+                kind(self.value)
+            )),
         }
     }
 

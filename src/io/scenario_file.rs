@@ -565,9 +565,15 @@ pub fn parse_document_importing(
         notes: Vec::new(),
     };
     let (qgc_plan, entry, target_type) = match (qgc_plan, &doc.import) {
-        (Some(p), i) => (Some(p.to_owned()), "--qgc-plan", i.as_ref().and_then(|i| i.target_type.clone())),
+        (Some(p), i) => (
+            Some(p.to_owned()),
+            "--qgc-plan",
+            i.as_ref().and_then(|i| i.target_type.clone()),
+        ),
         (None, Some(i)) => (
-            i.qgc_plan.as_ref().map(|f| super::import::relative_to(path, f)),
+            i.qgc_plan
+                .as_ref()
+                .map(|f| super::import::relative_to(path, f)),
             "[import] qgc_plan",
             i.target_type.clone(),
         ),

@@ -8,6 +8,7 @@ mod configs;
 mod detail;
 mod exhaustive;
 mod flavours;
+mod formats;
 mod interop;
 mod mavlink_links;
 mod support;

@@ -11,7 +11,10 @@ use crate::mavlink::items::MissionItem;
 /// What a mission item is to mavfleet (written into the plan so it reads back the same).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ItemRole {
-    Target { id: String, kind: Option<String> },
+    Target {
+        id: String,
+        kind: Option<String>,
+    },
     /// A corner of the path around the zones.
     Corner,
     /// Takeoff, speed, waits, finish.

@@ -91,7 +91,11 @@ pub fn plan_exports(
             let export = VehicleExport {
                 vehicle: v.id.clone(),
                 firmware: settings.firmware,
-                vehicle_type: if v.dynamics.min_turn_radius.is_some() { 1 } else { 2 },
+                vehicle_type: if v.dynamics.min_turn_radius.is_some() {
+                    1
+                } else {
+                    2
+                },
                 speed_m_s: v.speed,
                 home: (home.0, home.1, frame.origin().alt_m),
                 items,
@@ -101,7 +105,11 @@ pub fn plan_exports(
             let entry = FleetEntry {
                 vehicle: v.id.clone(),
                 file: plan_file_name(&v.id),
-                targets: vp.waypoints.iter().map(|&w| s.waypoints[w].id.clone()).collect(),
+                targets: vp
+                    .waypoints
+                    .iter()
+                    .map(|&w| s.waypoints[w].id.clone())
+                    .collect(),
                 finish_time: finish,
             };
             (export, entry)
@@ -114,7 +122,13 @@ pub fn plan_exports(
 pub fn plan_file_name(vehicle: &str) -> String {
     let safe: String = vehicle
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     format!("{safe}.plan")
 }

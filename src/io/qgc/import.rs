@@ -190,7 +190,10 @@ fn waypoint(item: &Node<'_>, targets: &mut Vec<PlanTarget>) -> Result<(), WalkEr
             "corner" => return Ok(()),
             "target" => {
                 id = Some(mark.key("target")?.str()?.to_owned());
-                kind = mark.opt("type")?.map(|t| t.str().map(str::to_owned)).transpose()?;
+                kind = mark
+                    .opt("type")?
+                    .map(|t| t.str().map(str::to_owned))
+                    .transpose()?;
             }
             other => {
                 return mark.fail(format!(
