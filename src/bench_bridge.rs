@@ -126,6 +126,7 @@ async fn fifty(n: usize) -> String {
             accept_unknown: None,
             arm_timeout_s: 60.0,
             arm_retry_s: 1.0,
+            tlog: None,
         }),
         vehicles,
         waypoints,

@@ -22,6 +22,9 @@ use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
 /// ArduPilot's default SITL home (CMAC, Canberra).
 pub const DEMO_ORIGIN: LatLonAlt = LatLonAlt::new(-35.363_261, 149.165_230, 584.0);
 
+/// How often the live map's picture is refreshed.
+pub const LIVE_VIEW_EVERY: Duration = Duration::from_millis(100);
+
 /// Knobs of the demo, with the defaults the CLI uses.
 #[derive(Debug, Clone)]
 pub struct DemoOptions {
@@ -33,6 +36,15 @@ pub struct DemoOptions {
     pub lose: Option<(String, usize)>,
     /// Hard limit on the run (real seconds).
     pub timeout: Duration,
+    /// Where the scenario's local frame lies (default [`DEMO_ORIGIN`]).
+    pub origin: LatLonAlt,
+    /// A copy of every byte on the bridge's link (`--tlog`).
+    pub tlog: Option<crate::link::RawTap>,
+    /// The live map's feed (`--http`): the bridge's picture and its events.
+    pub live: Option<(
+        watch::Sender<crate::bridge::core::FleetView>,
+        crate::live::EventSink,
+    )>,
 }
 
 impl Default for DemoOptions {
@@ -43,6 +55,9 @@ impl Default for DemoOptions {
             speedup: 25.0,
             lose: Some(("multi1".into(), 3)),
             timeout: Duration::from_secs(180),
+            origin: DEMO_ORIGIN,
+            tlog: None,
+            live: None,
         }
     }
 }
@@ -97,14 +112,14 @@ fn scaled(s: &Scenario, k: f64) -> Scenario {
 /// Runs the demo on `scenario` (local coordinates, as in configs/paper_6x12.toml).
 pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<DemoReport> {
     let s = scaled(scenario, opts.scale);
-    let frame = LocalFrame::new(DEMO_ORIGIN);
+    let frame = LocalFrame::new(opts.origin);
     let mut planner = s.planner.clone();
     // Missions are a few hundred metres long: the paper-scale time limit is ample.
     planner.time_limit_s = planner.time_limit_s.min(10.0);
     let doc = Document {
         planner,
         coordinates: Coordinates::Local,
-        origin: Some(DEMO_ORIGIN),
+        origin: Some(opts.origin),
         bridge: Some(BridgeSettings {
             links: vec![LinkAddress::UdpIn(
                 std::net::SocketAddr::from(([127, 0, 0, 1], 0)).into(),
@@ -124,6 +139,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             accept_unknown: None,
             arm_timeout_s: 60.0,
             arm_retry_s: 0.2,
+            tlog: None,
         }),
         vehicles: s
             .vehicles
@@ -165,7 +181,11 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
     let (ctl, st, lost) = (controls.clone(), states.clone(), lost_at.clone());
     let lose_after = opts.lose.as_ref().map_or(usize::MAX, |(_, n)| *n);
     let mut reached = 0;
+    let (view_tx, live_sink) = opts.live.clone().unzip();
     let on_event = move |e: &Event| {
+        if let Some(sink) = &live_sink {
+            sink.push(e);
+        }
         if matches!(e.kind, EventKind::TargetReached { .. }) {
             reached += 1;
             if let (true, Some(i)) = (reached == lose_after, lose_index) {
@@ -183,12 +203,18 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
     };
     // Built here with a [bridge] table and a system id per vehicle.
     let config = crate::fleet::FleetConfig::new(doc).map_err(std::io::Error::other)?;
-    let bridge = tokio::spawn(crate::bridge::run::run(
+    let taps = crate::bridge::run::Taps {
+        raw: opts.tlog.clone(),
+        view: view_tx,
+        view_every: LIVE_VIEW_EVERY,
+    };
+    let bridge = tokio::spawn(crate::bridge::run::run_with(
         config,
         on_event,
         std::future::pending(),
         true,
         Some(ready_tx),
+        taps,
     ));
     let addr = ready_rx
         .await
@@ -199,7 +225,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         let home = frame.to_geodetic(Vector3::new(v.start.x, v.start.y, 0.0));
         let mut cfg = SimConfig::new(
             i as u8 + 1,
-            LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
+            LatLonAlt::new(home.lat_deg, home.lon_deg, opts.origin.alt_m),
         );
         cfg.speed_m_s = Some(opts.speed_m_s);
         cfg.speedup = opts.speedup;

@@ -233,6 +233,9 @@ pub struct BridgeSettings {
     /// A `[[profile]]` id: systems heard but not configured join as vehicles of that profile
     /// (named `<profile>-<system id>`); `None` (default) = they are ignored.
     pub accept_unknown: Option<String>,
+    /// Record every frame in and out to this `.tlog` file (resolved against the fleet
+    /// file's directory); `None` (default) = no log.
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

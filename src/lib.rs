@@ -12,6 +12,7 @@ pub mod geodesy;
 pub mod geometry;
 pub mod io;
 pub mod link;
+pub mod live;
 pub mod mavlink;
 pub mod plan;
 pub mod report;

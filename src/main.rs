@@ -73,6 +73,26 @@ enum Command {
         /// Write the bridge's events as JSON lines.
         #[arg(long, value_name = "FILE")]
         events: Option<PathBuf>,
+        /// Fly this scenario file instead (local metres around its `[origin]`, e.g.
+        /// configs/area.toml, which imports a QGroundControl plan); flown at scale 1.
+        #[arg(long, value_name = "FILE.toml")]
+        scenario: Option<PathBuf>,
+        /// Take targets and geofence from this QGroundControl plan (with --scenario).
+        #[arg(long, value_name = "AREA.plan", requires = "scenario")]
+        qgc_plan: Option<PathBuf>,
+        /// The vehicle that goes silent after 3 targets (default multi1; with --scenario the
+        /// file's first vehicle).
+        #[arg(long, value_name = "VEHICLE")]
+        lose: Option<String>,
+        /// Record every frame in and out of the bridge as a .tlog.
+        #[arg(long, value_name = "FILE.tlog")]
+        tlog: Option<PathBuf>,
+        /// Serve the live map here, e.g. 127.0.0.1:8080.
+        #[arg(long, value_name = "ADDR")]
+        http: Option<std::net::SocketAddr>,
+        /// With --http: keep the page up this many seconds after the demo (Ctrl-C ends it).
+        #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+        linger: f64,
     },
     /// Run the bridge on a fleet file until Ctrl-C.
     Bridge {
@@ -81,6 +101,12 @@ enum Command {
         /// Write every event as a JSON line.
         #[arg(long, value_name = "FILE")]
         events: Option<PathBuf>,
+        /// Record every frame in and out as a .tlog (replaces `[bridge] tlog`).
+        #[arg(long, value_name = "FILE.tlog")]
+        tlog: Option<PathBuf>,
+        /// Serve the live map here, e.g. 127.0.0.1:8080 (off by default).
+        #[arg(long, value_name = "ADDR")]
+        http: Option<std::net::SocketAddr>,
     },
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
     Sim {
@@ -122,6 +148,9 @@ enum Command {
         /// PX4: send no position until this many simulated seconds after boot (default 30).
         #[arg(long, requires = "px4")]
         position_after: Option<f64>,
+        /// Record every frame in and out of the vehicles as a .tlog.
+        #[arg(long, value_name = "FILE.tlog")]
+        tlog: Option<PathBuf>,
     },
     /// Run the planner benchmarks and print their tables.
     Bench {
@@ -225,10 +254,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Demo { svg: out, events } => {
-            let path = Path::new("configs/paper_6x12.toml (embedded)");
-            let s =
-                scenario_file::parse(DEMO_SCENARIO, path).map_err(|e| InputError(e.to_string()))?;
+        Command::Demo {
+            svg: out,
+            events,
+            scenario,
+            qgc_plan,
+            lose,
+            tlog,
+            http,
+            linger,
+        } => {
+            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            let (s, mut opts, name) = demo_scenario(scenario.as_deref(), qgc_plan.as_deref())?;
+            let path = Path::new(&name);
+            if let Some(id) = lose {
+                if !s.vehicles.iter().any(|v| v.id == id) {
+                    return Err(
+                        InputError(format!("--lose {id}: no such vehicle in {name}")).into(),
+                    );
+                }
+                opts.lose = Some((id, 3));
+            }
+            if !(linger.is_finite() && linger >= 0.0) {
+                return Err(InputError(format!("--linger {linger}: must be seconds >= 0")).into());
+            }
+            {
+                let _inside = rt.enter();
+                opts.tlog = start_tlog(tlog.as_deref())?;
+            }
+            if let Some(addr) = http {
+                opts.live = Some(rt.block_on(start_live(addr))?);
+            }
             let milp = plan_or_input_error(
                 &s,
                 &PlanOptions {
@@ -246,23 +302,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 path,
             )?;
             println!(
-                "offline plan of the 6x12 scenario: MILP J {:.3} ({} columns, {:.1} ms) vs greedy J {:.3} ({:+.1}%)",
+                "offline plan of {name}: MILP J {:.3} ({} columns, {:.1} ms) vs greedy J {:.3} ({:+.1}%)",
                 milp.objective,
                 milp.stats.columns,
                 milp.stats.total_ms,
                 greedy.objective,
                 100.0 * (greedy.objective - milp.objective) / milp.objective
             );
-            let opts = mavfleet::demo::DemoOptions::default();
             println!(
-                "flying it: 6 simulated ArduPilot-like vehicles over loopback UDP, scale {} m, {} m/s, speed-up {}x; {} goes silent after {} targets\n",
+                "flying it: {} simulated ArduPilot-like vehicles over loopback UDP, scale {} m, {} m/s, speed-up {}x; {} goes silent after {} targets\n",
+                s.vehicles.len(),
                 opts.scale,
                 opts.speed_m_s,
                 opts.speedup,
                 opts.lose.as_ref().map_or("none", |l| l.0.as_str()),
                 opts.lose.as_ref().map_or(0, |l| l.1)
             );
-            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
             let report = rt
                 .block_on(mavfleet::demo::run(&s, opts))
                 .context("running the demo")?;
@@ -306,13 +361,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 ),
             )?;
             println!("\n{title}\nwrote {}", out.display());
+            if http.is_some() {
+                println!("the live map stays up for {linger} s; Ctrl-C ends it");
+                rt.block_on(async {
+                    tokio::select! {
+                        _ = tokio::time::sleep(std::time::Duration::from_secs_f64(linger)) => {}
+                        _ = tokio::signal::ctrl_c() => {}
+                    }
+                });
+            }
             if report.all_visited {
                 Ok(())
             } else {
                 anyhow::bail!("the demo ended before every target was visited")
             }
         }
-        Command::Bridge { config, events } => {
+        Command::Bridge {
+            config,
+            events,
+            tlog,
+            http,
+        } => {
             let fleet =
                 scenario_file::load_fleet(&config).map_err(|e| InputError(e.to_string()))?;
             let mut log = match &events {
@@ -323,6 +392,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => None,
             };
             let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            let raw = {
+                let _inside = rt.enter();
+                start_tlog(
+                    tlog.as_ref()
+                        .or(fleet.bridge.tlog.as_ref())
+                        .map(PathBuf::as_path),
+                )?
+            };
+            let (view, sink) = match http {
+                Some(addr) => Some(rt.block_on(start_live(addr))?),
+                None => None,
+            }
+            .unzip();
+            let taps = mavfleet::bridge::run::Taps {
+                raw,
+                view,
+                view_every: mavfleet::demo::LIVE_VIEW_EVERY,
+            };
             let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<Vec<std::net::SocketAddr>>();
             rt.spawn(async move {
                 if let Ok(addrs) = ready_rx.await {
@@ -333,9 +420,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     );
                 }
             });
-            let summary = rt.block_on(mavfleet::bridge::run::run(
+            let summary = rt.block_on(mavfleet::bridge::run::run_with(
                 fleet,
                 move |e| {
+                    if let Some(s) = &sink {
+                        s.push(e);
+                    }
                     println!("{}", mavfleet::io::events::summary_line(e));
                     if let Some(f) = log.as_mut() {
                         use std::io::Write;
@@ -348,6 +438,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 },
                 false,
                 Some(ready_tx),
+                taps,
             ));
             println!("stopped: {} targets visited", summary.visited.len());
             Ok(())
@@ -365,6 +456,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             px4,
             arm_after,
             position_after,
+            tlog,
         } => {
             let remote = match mavfleet::link::LinkAddress::parse(&connect)
                 .map_err(|e| InputError(e.to_string()))?
@@ -421,6 +513,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     })?
             };
             let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+            let remote = {
+                let _inside = rt.enter();
+                match start_tlog(tlog.as_deref())? {
+                    // The vehicles talk through a relay that copies every datagram to the log.
+                    Some(tap) => rt
+                        .block_on(mavfleet::link::relay::udp_relay(remote, tap))
+                        .context("starting the tlog relay")?,
+                    None => remote,
+                }
+            };
             rt.block_on(async move {
                 let (stop, stop_rx) = tokio::sync::watch::channel(false);
                 let mut tasks = Vec::new();
@@ -557,4 +659,54 @@ fn write_qgc_dir(
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Starts a telemetry log (exit 2 when the file cannot be created).
+fn start_tlog(path: Option<&Path>) -> anyhow::Result<Option<mavfleet::link::RawTap>> {
+    path.map(|p| mavfleet::io::tlog::start(p).map_err(|e| InputError(e.to_string()).into()))
+        .transpose()
+}
+
+/// Starts the live map at `addr` and says where it is.
+async fn start_live(
+    addr: std::net::SocketAddr,
+) -> anyhow::Result<(
+    tokio::sync::watch::Sender<mavfleet::bridge::core::FleetView>,
+    mavfleet::live::EventSink,
+)> {
+    let (live, view) = mavfleet::live::Live::new();
+    let sink = live.sink();
+    let bound = live
+        .serve(addr)
+        .await
+        .map_err(|e| InputError(format!("--http {addr}: {e}")))?;
+    println!("live map on http://{bound}/");
+    Ok((view, sink))
+}
+
+/// The demo's scenario, options and name: the embedded 6x12 scaled around the SITL home, or a
+/// scenario file flown at scale 1 around its own origin.
+fn demo_scenario(
+    file: Option<&Path>,
+    qgc_plan: Option<&Path>,
+) -> anyhow::Result<(Scenario, mavfleet::demo::DemoOptions, String)> {
+    let mut opts = mavfleet::demo::DemoOptions::default();
+    let Some(file) = file else {
+        let name = "configs/paper_6x12.toml (embedded)";
+        let s = scenario_file::parse(DEMO_SCENARIO, Path::new(name))
+            .map_err(|e| InputError(e.to_string()))?;
+        return Ok((s, opts, name.to_owned()));
+    };
+    let placed =
+        scenario_file::load_placed(file, qgc_plan).map_err(|e| InputError(e.to_string()))?;
+    for note in &placed.document.notes {
+        eprintln!("note: {note}");
+    }
+    opts.scale = 1.0;
+    if let Some(f) = &placed.frame {
+        opts.origin = f.origin();
+    }
+    let first = placed.scenario.vehicles.first().map(|v| v.id.clone());
+    opts.lose = first.map(|id| (id, 3));
+    Ok((placed.scenario, opts, file.display().to_string()))
 }

@@ -5,12 +5,12 @@
 use std::future::Future;
 use std::net::SocketAddr;
 
-use tokio::sync::{mpsc, oneshot};
+use tokio::sync::{mpsc, oneshot, watch};
 
-use super::core::{Action, Bridge};
+use super::core::{Action, Bridge, FleetView};
 use super::events::{Event, EventKind};
 use crate::fleet::FleetConfig;
-use crate::link::{self, Identity, LinkEvent, LinkHandle};
+use crate::link::{self, Identity, LinkEvent, LinkHandle, RawTap};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
 
 /// What a finished run leaves behind.
@@ -21,14 +21,45 @@ pub struct RunSummary {
     pub all_visited: bool,
 }
 
+/// Optional outputs of a run that never slow it down: a copy of every byte on the links (the
+/// telemetry log) and the bridge's picture (the live map), published at most every
+/// `view_every` on a watch channel that keeps only the newest.
+#[derive(Debug, Default)]
+pub struct Taps {
+    pub raw: Option<RawTap>,
+    pub view: Option<watch::Sender<FleetView>>,
+    /// Default 0: after every step.
+    pub view_every: std::time::Duration,
+}
+
 /// Runs the bridge until `shutdown` resolves or, with `until_done`, every target is visited.
 /// `ready` receives the links' local addresses once they are open (for tests binding port 0).
 pub async fn run(
+    config: FleetConfig,
+    on_event: impl FnMut(&Event),
+    shutdown: impl Future<Output = ()>,
+    until_done: bool,
+    ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
+) -> RunSummary {
+    run_with(
+        config,
+        on_event,
+        shutdown,
+        until_done,
+        ready,
+        Taps::default(),
+    )
+    .await
+}
+
+/// [`run`] with taps.
+pub async fn run_with(
     config: FleetConfig,
     mut on_event: impl FnMut(&Event),
     shutdown: impl Future<Output = ()>,
     until_done: bool,
     ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
+    taps: Taps,
 ) -> RunSummary {
     let links_to_open = config.bridge.links.clone();
     let mut bridge = Bridge::new(config, tokio::time::Instant::now().into_std());
@@ -42,7 +73,7 @@ pub async fn run(
     let links: Vec<LinkHandle> = links_to_open
         .iter()
         .enumerate()
-        .map(|(i, a)| link::spawn(i, a.clone(), identity, tx.clone()))
+        .map(|(i, a)| link::spawn_tapped(i, a.clone(), identity, tx.clone(), taps.raw.clone()))
         .collect();
     drop(tx);
     let mut ready = ready;
@@ -50,6 +81,7 @@ pub async fn run(
     let (plans_tx, mut plans) = mpsc::unbounded_channel();
     let started = tokio::time::Instant::now();
     let mut opened = vec![false; links.len()];
+    let mut last_view: Option<tokio::time::Instant> = None;
     tokio::pin!(shutdown);
     loop {
         let deadline = bridge.poll_timeout().map(tokio::time::Instant::from_std);
@@ -106,6 +138,14 @@ pub async fn run(
         }
         while let Some(e) = bridge.poll_event() {
             on_event(&e);
+        }
+        if let Some(view) = &taps.view {
+            let now = tokio::time::Instant::now();
+            if last_view.is_none_or(|l| now - l >= taps.view_every) {
+                last_view = Some(now);
+                // Nobody watching is fine: the picture is only for whoever looks.
+                let _ = view.send(bridge.view(started.elapsed().as_secs_f64()));
+            }
         }
         // Queued messages still go out: a link drains its queue before it sees the close.
         if until_done && bridge.is_done() {

@@ -126,6 +126,7 @@ struct BridgeDoc {
     backoff_s: Option<f64>,
     arm_timeout_s: Option<f64>,
     arm_retry_s: Option<f64>,
+    tlog: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -684,6 +685,7 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
         arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
         arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
+        tlog: b.tlog.map(|f| super::import::relative_to(path, &f)),
     })
 }
 

@@ -5,6 +5,7 @@
 //! keeps one connection per client. A link that fails is reported and reopened after a pause.
 
 mod address;
+pub mod relay;
 pub mod session;
 
 use std::collections::HashMap;
@@ -44,6 +45,20 @@ pub enum LinkEvent {
         error: String,
     },
 }
+
+/// A chunk of bytes a link received or sent, for a telemetry log (`io::tlog`).
+#[derive(Debug, Clone)]
+pub struct RawChunk {
+    pub at: std::time::SystemTime,
+    /// Who produced the bytes: `2 * link` for what it received, `2 * link + 1` for what it
+    /// sent (a recorder keeps an incomplete frame per source until the rest arrives).
+    pub source: u64,
+    pub bytes: Vec<u8>,
+}
+
+/// Where a link copies every byte it receives and sends (never awaited: a slow log cannot
+/// hold the link up).
+pub type RawTap = mpsc::UnboundedSender<RawChunk>;
 
 /// A message to send: to one system (`Some(sysid)`) or to every peer of the link (`None`).
 #[derive(Debug, Clone)]
@@ -92,6 +107,17 @@ pub fn spawn(
     me: Identity,
     events: mpsc::UnboundedSender<LinkEvent>,
 ) -> LinkHandle {
+    spawn_tapped(id, address, me, events, None)
+}
+
+/// [`spawn`], copying every byte received and sent to `tap` when given.
+pub fn spawn_tapped(
+    id: usize,
+    address: LinkAddress,
+    me: Identity,
+    events: mpsc::UnboundedSender<LinkEvent>,
+    tap: Option<RawTap>,
+) -> LinkHandle {
     let (tx, rx) = mpsc::unbounded_channel();
     let handle = LinkHandle {
         tx,
@@ -125,7 +151,7 @@ pub fn spawn(
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));
         loop {
-            let result = run_once(id, &address, me, &events, &rx, &h).await;
+            let result = run_once(id, &address, me, &events, &rx, &h, tap.clone()).await;
             let error = match result {
                 // The owner dropped its handle: nothing more to do.
                 Ok(()) => return,
@@ -148,18 +174,33 @@ struct Ctx<'a> {
     events: &'a mpsc::UnboundedSender<LinkEvent>,
     handle: &'a LinkHandle,
     seq: u8,
+    tap: Option<RawTap>,
 }
 
 impl Ctx<'_> {
     fn encode(&mut self, msg: &Msg) -> Vec<u8> {
         let bytes = encode_v2(self.me.system, self.me.component, self.seq, msg);
         self.seq = self.seq.wrapping_add(1);
+        self.copy_to_tap(1, &bytes);
         bytes
+    }
+
+    /// Copies bytes to the tap, if any (`direction` 0 received, 1 sent).
+    fn copy_to_tap(&self, direction: u64, bytes: &[u8]) {
+        if let Some(tap) = &self.tap {
+            // A closed log only stops the logging.
+            let _ = tap.send(RawChunk {
+                at: std::time::SystemTime::now(),
+                source: 2 * self.id as u64 + direction,
+                bytes: bytes.to_vec(),
+            });
+        }
     }
 
     /// Decodes what arrived; returns the senders' system ids seen. Err when nobody listens.
     fn deliver(&self, decoder: &mut Decoder, bytes: &[u8]) -> Result<Vec<u8>, ()> {
         let before = decoder.stats();
+        self.copy_to_tap(0, bytes);
         decoder.push(bytes);
         let mut systems = Vec::new();
         while let Some(frame) = decoder.next_frame() {
@@ -186,6 +227,7 @@ async fn run_once(
     events: &mpsc::UnboundedSender<LinkEvent>,
     rx: &Rx,
     handle: &LinkHandle,
+    tap: Option<RawTap>,
 ) -> std::io::Result<()> {
     let mut ctx = Ctx {
         id,
@@ -193,6 +235,7 @@ async fn run_once(
         events,
         handle,
         seq: 0,
+        tap,
     };
     let mut rx = rx.lock().await;
     match address {

@@ -468,3 +468,120 @@ fn qgc_export_needs_a_place_on_the_earth() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("--qgc") && err.contains("[origin]"), "{err}");
 }
+
+/// Reads a .tlog with pymavlink: per (source system, message type) counts, and whether the
+/// timestamps are in order and inside [t0, t1] (Unix seconds).
+fn pymavlink_read(log: &Path, t0: f64, t1: f64) -> serde_json::Value {
+    let script = r#"
+import json, sys
+from pymavlink import mavutil
+m = mavutil.mavlink_connection(sys.argv[1], dialect="common")
+t0, t1 = float(sys.argv[2]), float(sys.argv[3])
+counts, last, ordered, inside, n = {}, 0.0, True, True, 0
+while True:
+    msg = m.recv_match()
+    if msg is None:
+        break
+    if msg.get_type() == "BAD_DATA":
+        counts["BAD_DATA"] = counts.get("BAD_DATA", 0) + 1
+        continue
+    n += 1
+    ts = msg._timestamp
+    ordered = ordered and ts >= last
+    inside = inside and t0 <= ts <= t1
+    last = ts
+    key = "%d:%s" % (msg.get_srcSystem(), msg.get_type())
+    counts[key] = counts.get(key, 0) + 1
+print(json.dumps({"n": n, "ordered": ordered, "inside": inside, "counts": counts}))
+"#;
+    let out = Command::new(crate::interop::python())
+        .args([
+            "-c",
+            script,
+            log.to_str().unwrap(),
+            &t0.to_string(),
+            &t1.to_string(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "pymavlink (run scripts/setup.sh): {}",
+        stderr(&out)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn unix_now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_qgc_plan_flies_in_the_demo_with_a_loss_and_its_tlog_reads_back_in_pymavlink() {
+    let placed = scenario_file::load_placed(&config("area.toml"), None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("demo.tlog");
+    let t0 = unix_now() - 1.0;
+    let opts = mavfleet::demo::DemoOptions {
+        scale: 1.0,
+        origin: placed.frame.as_ref().unwrap().origin(),
+        lose: Some(("quad2".into(), 3)),
+        tlog: Some(mavfleet::io::tlog::start(&log).unwrap()),
+        ..Default::default()
+    };
+    let report = mavfleet::demo::run(&placed.scenario, opts).await.unwrap();
+    let kinds: Vec<String> = report
+        .events
+        .iter()
+        .map(|e| mavfleet::io::events::summary_line(e))
+        .collect();
+    assert!(report.all_visited, "{kinds:#?}");
+    assert!(report.lost.is_some(), "quad2 was silenced");
+    let area = placed.scenario.area.as_ref().unwrap();
+    for (vehicle, track) in &report.tracks {
+        for q in track {
+            // Flown positions keep to the area (the plan keeps 5 m; the autopilot's turns cut
+            // corners by less).
+            assert!(
+                area.locate(*q) != Location::Outside
+                    || boundary_distance(area.vertices(), *q) < 1.0,
+                "{vehicle} flew outside the area at {q:?}"
+            );
+        }
+    }
+
+    // The log holds both directions: the vehicles' heartbeats and acknowledgements, the
+    // bridge's (system 245) heartbeats and mission items. Frames still queued for the
+    // recorder are written within moments: poll with a deadline.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let got = pymavlink_read(&log, t0, unix_now() + 1.0);
+        let c = &got["counts"];
+        let has = |k: &str| c[k].as_u64().unwrap_or(0) > 0;
+        let complete = (1..=3)
+            .all(|s| has(&format!("{s}:HEARTBEAT")) && has(&format!("{s}:MISSION_ACK")))
+            && has("245:HEARTBEAT")
+            && has("245:MISSION_ITEM_INT")
+            && has("245:MISSION_COUNT");
+        if complete {
+            assert_eq!(got["ordered"], true, "timestamps in order: {got}");
+            assert_eq!(
+                got["inside"], true,
+                "timestamps are the run's wall-clock time: {got}"
+            );
+            assert!(
+                c.get("BAD_DATA").is_none(),
+                "every record is a whole frame: {got}"
+            );
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the tlog lacks frames: {got}"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    }
+}

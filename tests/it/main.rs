@@ -10,6 +10,7 @@ mod exhaustive;
 mod flavours;
 mod formats;
 mod interop;
+mod live;
 mod mavlink_links;
 mod support;
 mod tidy;

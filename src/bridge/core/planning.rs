@@ -237,7 +237,10 @@ impl Bridge {
                 })
                 .collect(),
             timing: self.open_timing(&targets, now),
-            area: None,
+            area: self.doc.area.as_ref().map(|a| {
+                let vs: Vec<Point> = a.vertices().iter().map(|&p| raw_to_local(p)).collect();
+                Polygon::new(vs).unwrap_or_else(|_| a.clone())
+            }),
         };
         let mut problem = Problem {
             scenario,
