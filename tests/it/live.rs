@@ -27,23 +27,46 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&Value>) -> (u1
         body.len()
     )
     .unwrap();
+    // Read the head, then exactly the body (ChromeDriver keeps the connection open).
     let mut raw = Vec::new();
-    s.read_to_end(&mut raw).unwrap();
-    let text = String::from_utf8_lossy(&raw).into_owned();
-    let (head, rest) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let mut buf = [0u8; 8192];
+    let head_end = loop {
+        if let Some(i) = raw.windows(4).position(|w| w == b"\r\n\r\n") {
+            break i + 4;
+        }
+        let n = s.read(&mut buf).unwrap();
+        assert!(n > 0, "connection closed before the response head");
+        raw.extend_from_slice(&buf[..n]);
+    };
+    let head = String::from_utf8_lossy(&raw[..head_end]).to_ascii_lowercase();
     let status = head
         .split(' ')
         .nth(1)
         .and_then(|c| c.parse().ok())
         .unwrap_or(0);
-    let body = if head
-        .to_ascii_lowercase()
-        .contains("transfer-encoding: chunked")
-    {
-        dechunk(rest)
-    } else {
-        rest.to_owned()
-    };
+    let length = head
+        .lines()
+        .find_map(|l| l.strip_prefix("content-length:"))
+        .and_then(|v| v.trim().parse::<usize>().ok());
+    let chunked = head.contains("transfer-encoding: chunked");
+    loop {
+        let have = raw.len() - head_end;
+        let complete = match length {
+            Some(n) => have >= n,
+            None if chunked => raw.ends_with(b"0\r\n\r\n"),
+            None => false,
+        };
+        if complete {
+            break;
+        }
+        let n = s.read(&mut buf).unwrap();
+        if n == 0 {
+            break;
+        }
+        raw.extend_from_slice(&buf[..n]);
+    }
+    let rest = String::from_utf8_lossy(&raw[head_end..]).into_owned();
+    let body = if chunked { dechunk(&rest) } else { rest };
     (status, body)
 }
 
@@ -221,6 +244,7 @@ fn the_live_map_shows_the_demo_and_its_vehicle_loss_in_headless_chromium() {
     ))
     .unwrap();
     let s = mavfleet::io::scenario_file::parse(&text, Path::new("paper_6x12.toml")).unwrap();
+    let zones = s.zones.len();
     let browser = Browser::start();
     let opts = mavfleet::demo::DemoOptions {
         live: Some((view, sink)),
@@ -233,7 +257,7 @@ fn the_live_map_shows_the_demo_and_its_vehicle_loss_in_headless_chromium() {
     let seen = browser.wait_for(DOM, "six vehicle markers", |v| {
         v["vehicles"].as_array().is_some_and(|a| a.len() == 6)
     });
-    assert_eq!(seen["zones"], 3, "{seen}");
+    assert_eq!(seen["zones"], zones, "{seen}");
     let report = rt.block_on(demo).unwrap().unwrap();
     assert!(report.all_visited);
 

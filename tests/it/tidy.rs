@@ -85,10 +85,12 @@ fn rust_mavlink_types_stay_in_the_mavlink_layer() {
 fn the_core_does_no_io_and_knows_no_anyhow() {
     for needle in ["std::fs", "std::net", "tokio", "anyhow", "println!"] {
         for f in files_naming(needle) {
-            // The edges: the binary, file formats, transports and the simulator's socket runner.
+            // The edges: the binary, file formats, transports, the live map's HTTP server and
+            // the simulator's socket runner.
             let allowed = f == "main.rs"
                 || f.starts_with("io/")
                 || f.starts_with("link/")
+                || f.starts_with("live/")
                 || f == "sim/run.rs"
                 || f == "bridge/run.rs"
                 || f == "demo.rs"
