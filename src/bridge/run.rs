@@ -152,6 +152,10 @@ pub async fn run_with(
             break;
         }
     }
+    // The final picture, whatever the throttle skipped.
+    if let Some(view) = &taps.view {
+        let _ = view.send(bridge.view(started.elapsed().as_secs_f64()));
+    }
     RunSummary {
         visited: bridge.visited(),
         all_visited: bridge.is_done(),
