@@ -32,9 +32,9 @@ const IFLAG_SIGNED: u8 = 0x01;
 
 /// The length of the frame starting at `bytes[0]`, if `bytes` holds its header.
 fn frame_len(bytes: &[u8]) -> Option<usize> {
-    match bytes.first()? {
-        &MAGIC_V1 => Some(usize::from(*bytes.get(1)?) + 8),
-        &MAGIC_V2 => {
+    match *bytes.first()? {
+        MAGIC_V1 => Some(usize::from(*bytes.get(1)?) + 8),
+        MAGIC_V2 => {
             let len = usize::from(*bytes.get(1)?);
             let signed = bytes.get(2)? & IFLAG_SIGNED != 0;
             Some(len + 12 + if signed { 13 } else { 0 })
