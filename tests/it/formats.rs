@@ -536,7 +536,7 @@ async fn the_qgc_plan_flies_in_the_demo_with_a_loss_and_its_tlog_reads_back_in_p
     let kinds: Vec<String> = report
         .events
         .iter()
-        .map(|e| mavfleet::io::events::summary_line(e))
+        .map(mavfleet::io::events::summary_line)
         .collect();
     assert!(report.all_visited, "{kinds:#?}");
     assert!(report.lost.is_some(), "quad2 was silenced");
