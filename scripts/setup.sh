@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs what building and testing mavfleet needs on a fresh Debian machine with Rust and
-# Python: cmake and libclang-dev for the HiGHS build (highs-sys runs cmake and bindgen).
-# Also creates .venv with pymavlink for the independent simulated vehicle in sitl/, and
+# Python: cmake and libclang-dev for the HiGHS build (highs-sys runs cmake and bindgen),
+# chromium and chromium-driver for the live map's browser test.
+# Also creates .venv with pymavlink for the independent simulated vehicle in sitl/ and the
+# tlog reader, shapely + geojson (the independent GeoJSON readers of tests/it/formats.rs), and
 # OR-Tools for the routing peer of `mavfleet bench --scale` (tests do not need it).
 # Idempotent: does nothing when everything is already there.
 set -euo pipefail
@@ -12,6 +14,9 @@ command -v cmake >/dev/null 2>&1 || need+=(cmake)
 if ! ls /usr/lib/llvm-*/lib/libclang.so* /usr/lib/x86_64-linux-gnu/libclang*.so* >/dev/null 2>&1; then
   need+=(libclang-dev)
 fi
+# Chromium and its WebDriver for the live map's browser test (tests/it/live.rs).
+command -v chromium >/dev/null 2>&1 || need+=(chromium)
+command -v chromedriver >/dev/null 2>&1 || need+=(chromium-driver)
 if [ ${#need[@]} -gt 0 ]; then
   echo "setup: installing ${need[*]} from Debian's packages" >&2
   sudo=""
@@ -31,4 +36,10 @@ fi
 if ! .venv/bin/python -c "import ortools" >/dev/null 2>&1; then
   echo "setup: installing ortools into .venv" >&2
   .venv/bin/pip install -q "ortools==9.15.6755"
+fi
+
+# Independent GeoJSON readers for the format tests (pinned versions).
+if ! .venv/bin/python -c "import shapely, geojson" >/dev/null 2>&1; then
+  echo "setup: installing shapely and geojson into .venv" >&2
+  .venv/bin/pip install -q "shapely==2.2.0" "geojson==3.3.0"
 fi

@@ -123,6 +123,7 @@ pub fn random_scenario(seed: u64, shape: RandomShape, planner: PlannerConfig) ->
         })
         .collect();
     Scenario {
+        area: None,
         planner,
         vehicles,
         waypoints,

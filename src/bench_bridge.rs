@@ -130,12 +130,15 @@ async fn fifty(n: usize) -> String {
             link_stats_s: 10.0,
             arm_timeout_s: 60.0,
             arm_retry_s: 1.0,
+            tlog: None,
         }),
         vehicles,
         waypoints,
         zones: Vec::new(),
         timing: Vec::new(),
         profiles: Vec::new(),
+        area: None,
+        notes: Vec::new(),
     };
     // (missions acknowledged, plan time, last acknowledgement time)
     type Progress = (usize, Option<f64>, Option<f64>);

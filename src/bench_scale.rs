@@ -115,6 +115,7 @@ pub fn mtsp_scenario(tsp: &TspInstance, salesmen: usize) -> Scenario {
         vehicles,
         waypoints,
         zones: Vec::new(),
+        area: None,
         timing: Vec::new(),
     }
 }

@@ -48,6 +48,10 @@ pub struct Document {
     pub timing: Vec<TimingConstraint>,
     /// Vehicle kinds for systems heard but not configured (`[bridge] accept_unknown`).
     pub profiles: Vec<Profile>,
+    /// The operating area with raw vertices (an inclusion fence, e.g. from a QGC plan).
+    pub area: Option<Polygon>,
+    /// What imported files held that is not used (the CLI prints it).
+    pub notes: Vec<String>,
 }
 
 /// A kind of vehicle (`[[profile]]`): what an unconfigured system that is accepted flies like.
@@ -160,6 +164,7 @@ impl Document {
                 })
                 .collect(),
             timing: self.timing.clone(),
+            area: self.area.as_ref().map(local_polygon),
         }
     }
 }
@@ -257,6 +262,9 @@ pub struct BridgeSettings {
     pub max_fence_vertices: usize,
     /// Period of the `link_stats` events. Default 10 s.
     pub link_stats_s: f64,
+    /// Record every frame in and out to this `.tlog` file (resolved against the fleet
+    /// file's directory); `None` (default) = no log.
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

@@ -6,6 +6,7 @@
 
 mod address;
 pub mod peers;
+pub mod relay;
 pub mod session;
 
 use std::collections::HashMap;
@@ -59,6 +60,20 @@ pub enum LinkEvent {
     },
 }
 
+/// A chunk of bytes a link received or sent, for a telemetry log (`io::tlog`).
+#[derive(Debug, Clone)]
+pub struct RawChunk {
+    pub at: std::time::SystemTime,
+    /// Who produced the bytes: `2 * link` for what it received, `2 * link + 1` for what it
+    /// sent (a recorder keeps an incomplete frame per source until the rest arrives).
+    pub source: u64,
+    pub bytes: Vec<u8>,
+}
+
+/// Where a link copies every byte it receives and sends (never awaited: a slow log cannot
+/// hold the link up).
+pub type RawTap = mpsc::UnboundedSender<RawChunk>;
+
 /// A message to send: to one system (`Some(sysid)`) or to every peer of the link (`None`).
 #[derive(Debug, Clone)]
 pub struct Outbound {
@@ -83,6 +98,8 @@ pub struct LinkOptions {
     pub relearn_after: Duration,
     /// MAVLink 2 signing of this link, if any.
     pub signing: Option<LinkSigning>,
+    /// Copies every byte received and sent (for the tlog), if given.
+    pub tap: Option<RawTap>,
 }
 
 impl Default for LinkOptions {
@@ -90,6 +107,7 @@ impl Default for LinkOptions {
         Self {
             relearn_after: Duration::from_secs(3),
             signing: None,
+            tap: None,
         }
     }
 }
@@ -149,6 +167,21 @@ impl LinkHandle {
     }
 }
 
+/// [`spawn`], copying every byte received and sent to `tap` when given.
+pub fn spawn_tapped(
+    id: usize,
+    address: LinkAddress,
+    me: Identity,
+    events: mpsc::UnboundedSender<LinkEvent>,
+    tap: Option<RawTap>,
+) -> LinkHandle {
+    let options = LinkOptions {
+        tap,
+        ..LinkOptions::default()
+    };
+    spawn_with(id, address, me, options, events)
+}
+
 /// Starts the task of link `id` at `address` with default options; frames and errors go to
 /// `events`.
 pub fn spawn(
@@ -202,7 +235,17 @@ pub fn spawn_with(
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));
         loop {
-            let result = run_once(id, &address, me, &options, &events, &rx, &h).await;
+            let result = run_once(
+                id,
+                &address,
+                me,
+                &options,
+                &events,
+                &rx,
+                &h,
+                options.tap.clone(),
+            )
+            .await;
             let error = match result {
                 // The owner dropped its handle: nothing more to do.
                 Ok(()) => return,
@@ -228,6 +271,7 @@ struct Ctx<'a> {
     events: &'a mpsc::UnboundedSender<LinkEvent>,
     handle: &'a LinkHandle,
     seq: u8,
+    tap: Option<RawTap>,
 }
 
 impl Ctx<'_> {
@@ -237,6 +281,7 @@ impl Ctx<'_> {
         if let Some(s) = self.signer.as_mut() {
             s.sign(&mut bytes, signing_now());
         }
+        self.copy_to_tap(1, &bytes);
         bytes
     }
 
@@ -265,6 +310,18 @@ impl Ctx<'_> {
         check == SignatureCheck::Valid || (check == SignatureCheck::Unsigned && !required)
     }
 
+    /// Copies bytes to the tap, if any (`direction` 0 received, 1 sent).
+    fn copy_to_tap(&self, direction: u64, bytes: &[u8]) {
+        if let Some(tap) = &self.tap {
+            // A closed log only stops the logging.
+            let _ = tap.send(RawChunk {
+                at: std::time::SystemTime::now(),
+                source: 2 * self.id as u64 + direction,
+                bytes: bytes.to_vec(),
+            });
+        }
+    }
+
     /// Decodes what arrived from `peer`, judging each frame's claimed system against the
     /// link's peer table. Err when nobody listens.
     fn deliver<K: Copy + Eq + std::fmt::Debug>(
@@ -275,6 +332,7 @@ impl Ctx<'_> {
         peer: K,
     ) -> Result<(), ()> {
         let before = decoder.stats();
+        self.copy_to_tap(0, bytes);
         decoder.push(bytes);
         while let Some(frame) = decoder.next_frame() {
             // A frame the signing policy drops is not heard at all: it teaches no route.
@@ -312,6 +370,7 @@ async fn run_once(
     events: &mpsc::UnboundedSender<LinkEvent>,
     rx: &Rx,
     handle: &LinkHandle,
+    tap: Option<RawTap>,
 ) -> std::io::Result<()> {
     let mut ctx = Ctx {
         id,
@@ -328,6 +387,7 @@ async fn run_once(
         events,
         handle,
         seq: 0,
+        tap,
     };
     let mut rx = rx.lock().await;
     match address {
