@@ -88,7 +88,12 @@ pub fn start(path: &Path) -> Result<RawTap, TlogError> {
     tokio::task::spawn_blocking(move || {
         let mut out = std::io::BufWriter::new(file);
         let mut pending: HashMap<u64, Vec<u8>> = HashMap::new();
-        while let Some(chunk) = rx.blocking_recv() {
+        // Links stamp their chunks, then queue them: two links can queue out of stamp order.
+        // Readers expect a tlog in time order, so a late chunk takes the latest time so far.
+        let mut latest = std::time::UNIX_EPOCH;
+        while let Some(mut chunk) = rx.blocking_recv() {
+            latest = latest.max(chunk.at);
+            chunk.at = latest;
             let buf = pending.entry(chunk.source).or_default();
             buf.extend_from_slice(&chunk.bytes);
             for frame in split_frames(buf) {

@@ -235,17 +235,7 @@ pub fn spawn_with(
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));
         loop {
-            let result = run_once(
-                id,
-                &address,
-                me,
-                &options,
-                &events,
-                &rx,
-                &h,
-                options.tap.clone(),
-            )
-            .await;
+            let result = run_once(id, &address, me, &options, &events, &rx, &h).await;
             let error = match result {
                 // The owner dropped its handle: nothing more to do.
                 Ok(()) => return,
@@ -370,7 +360,6 @@ async fn run_once(
     events: &mpsc::UnboundedSender<LinkEvent>,
     rx: &Rx,
     handle: &LinkHandle,
-    tap: Option<RawTap>,
 ) -> std::io::Result<()> {
     let mut ctx = Ctx {
         id,
@@ -387,7 +376,7 @@ async fn run_once(
         events,
         handle,
         seq: 0,
-        tap,
+        tap: options.tap.clone(),
     };
     let mut rx = rx.lock().await;
     match address {

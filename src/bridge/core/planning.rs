@@ -237,7 +237,8 @@ impl Bridge {
                 })
                 .collect(),
             timing: self.open_timing(&targets, now),
-            area: self.doc.area.as_ref().map(|a| {
+            // The operators' inclusion fence, else the configured operating area.
+            area: self.area.as_ref().or(self.doc.area.as_ref()).map(|a| {
                 let vs: Vec<Point> = a.vertices().iter().map(|&p| raw_to_local(p)).collect();
                 Polygon::new(vs).unwrap_or_else(|_| a.clone())
             }),
