@@ -289,9 +289,11 @@ fn the_search_is_deterministic_for_a_seed() {
 /// (min-max 159.573 for m = 3) scores the same under the benchmark's J.
 #[test]
 fn mtsplib_instances_parse_and_known_tours_score_their_published_value() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bench-data/mtsp");
+    // A copy of the shared data (eil51, one LKH-3 tour, the summary) in the repository: CI
+    // clones the repository alone.
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mtsp");
     let tsp = mavfleet::io::tsplib::load(&data.join("tsplib/eil51.tsp"))
-        .unwrap_or_else(|e| panic!("the shared benchmark data must be beside the repository: {e}"));
+        .unwrap_or_else(|e| panic!("tests/data/mtsp: {e}"));
     assert_eq!(tsp.nodes.len(), 51);
     assert_eq!(tsp.nodes[0], (37.0, 52.0));
     let tour =
