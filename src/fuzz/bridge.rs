@@ -109,9 +109,11 @@ impl BridgeEpisode {
     pub fn new(rng: &mut ChaCha8Rng) -> Self {
         let text = fleet_text(rng.gen_bool(0.5));
         let now = Instant::now();
-        // The text is ours and valid (the bridge tests parse the same form).
+        // Cannot fail: `fleet_text` writes a fixed, valid fleet (the bridge tests parse the same
+        // form), so parsing and validating it are not under fuzzing here.
         let doc =
             parse_document(&text, Path::new("fuzz-fleet.toml")).expect("the fuzz fleet parses");
+        // Cannot fail: the same fixed fleet has a [bridge] table and system ids.
         let config = FleetConfig::new(doc).expect("the fuzz fleet is a fleet");
         let bridge = Bridge::new(config, now);
         let sims = (1..=2u8)

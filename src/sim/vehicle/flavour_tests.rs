@@ -64,6 +64,7 @@ fn send(v: &mut SimVehicle, cmd: MavCmd, p: [f32; 3], now: Instant) -> (MavResul
             Msg::COMMAND_ACK(a) if a.command == cmd => Some(a.result),
             _ => None,
         })
+        // Test helper: a missing acknowledgement is the failure the test reports.
         .expect("an acknowledgement");
     (result, texts)
 }

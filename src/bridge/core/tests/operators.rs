@@ -360,6 +360,7 @@ fn a_mavproxy_style_fence_and_mission_are_taken_as_meant() {
         .bridge
         .area
         .clone()
+        // Test assertion: no area is the failure this test reports.
         .expect("the inclusion polygon is the operating area");
     assert_eq!(area.vertices().len(), 4);
     assert!(h.zone_ids().is_empty(), "an inclusion region is not a zone");
