@@ -265,6 +265,10 @@ pub struct BridgeSettings {
     /// Record every frame in and out to this `.tlog` file (resolved against the fleet
     /// file's directory); `None` (default) = no log.
     pub tlog: Option<std::path::PathBuf>,
+    /// How replans are made: tier policy (`replan`, default auto), latency budget
+    /// (`replan_budget_s`, 1 s), least gain of an upgrade (`replan_min_gain`, 1%), sub-team
+    /// size (`replan_subteam`, 3).
+    pub replan: crate::plan::replan::ReplanConfig,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

@@ -159,6 +159,8 @@ pub struct Bridge {
     replan_due: Option<(Trigger, Instant)>,
     /// The plan being solved by the runner, if any.
     planning: Option<planning::InFlight>,
+    /// The last plan applied (what a replan starts from).
+    last_plan: Option<planning::AppliedPlan>,
     next_job: u64,
     actions: VecDeque<Action>,
     out: VecDeque<(u8, Msg)>,
@@ -232,6 +234,7 @@ impl Bridge {
             }),
             received_targets: 0,
             replan_due: None,
+            last_plan: None,
             planning: None,
             next_job: 0,
             actions: VecDeque::new(),

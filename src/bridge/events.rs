@@ -1,5 +1,6 @@
 //! Every decision the bridge takes, as plain data. `io::events` writes them as JSON lines.
 
+pub use crate::plan::replan::Tier;
 /// Why the bridge planned. Written `startup`, `vehicle_lost:<id>`, `vehicle_returned:<id>`,
 /// `vehicle_joined:<id>`, `gave_up:<id>`, `fence_received`, `targets_received`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -110,9 +111,18 @@ pub enum EventKind {
     VehicleReturned {
         vehicle: String,
     },
+    /// A replan applied: its tier, the time from trigger to missions built, J of the routes
+    /// being flown (on the new problem, open targets unserved; `None` without a previous
+    /// plan) and of the chosen ones, the vehicles whose missions changed, and every tier tried
+    /// (tier, its J or `None` when it gave nothing, milliseconds).
     Replan {
         trigger: Trigger,
+        tier: Tier,
         latency_ms: f64,
+        objective_before: Option<f64>,
+        objective_after: f64,
+        touched: Vec<String>,
+        tried: Vec<(Tier, Option<f64>, f64)>,
     },
     AllTargetsVisited {
         mission_time: f64,

@@ -76,8 +76,17 @@ pub fn to_json_line(e: &Event) -> String {
         EventKind::VehicleReturned { vehicle } => json!({"vehicle": vehicle}),
         EventKind::Replan {
             trigger,
+            tier,
             latency_ms,
-        } => json!({"trigger": trigger.to_string(), "latency_ms": latency_ms}),
+            objective_before,
+            objective_after,
+            touched,
+            tried,
+        } => json!({
+            "trigger": trigger.to_string(), "tier": tier.as_str(), "latency_ms": latency_ms,
+            "j_before": objective_before, "j_after": objective_after, "vehicles_touched": touched,
+            "tiers_tried": tried.iter().map(|(t, j, ms)| json!({"tier": t.as_str(), "j": j, "ms": ms})).collect::<Vec<_>>(),
+        }),
         EventKind::AllTargetsVisited { mission_time } => json!({"mission_time": mission_time}),
         EventKind::LinkError { link, error } => json!({"link": link, "error": error}),
         EventKind::FenceReceived { from_system, zones } => {
@@ -230,8 +239,24 @@ pub fn summary_line(e: &Event) -> String {
         EventKind::VehicleReturned { vehicle } => vehicle.clone(),
         EventKind::Replan {
             trigger,
+            tier,
             latency_ms,
-        } => format!("{trigger} in {latency_ms:.1} ms"),
+            objective_before,
+            objective_after,
+            touched,
+            ..
+        } => {
+            let before = objective_before.map_or("-".into(), |j| format!("{j:.1}"));
+            let who = if touched.is_empty() {
+                "no mission changed".to_string()
+            } else {
+                format!("missions changed: {}", touched.join(","))
+            };
+            format!(
+                "{trigger}: {} in {latency_ms:.1} ms, J {before} -> {objective_after:.1}, {who}",
+                tier.as_str()
+            )
+        }
         EventKind::AllTargetsVisited { mission_time } => format!("after {mission_time:.1} s"),
         EventKind::LinkError { link, error } => format!("link {link}: {error} (reopening)"),
         EventKind::FenceReceived { from_system, zones } => format!(

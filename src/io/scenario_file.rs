@@ -25,6 +25,7 @@ use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::link::LinkAddress;
 use crate::mavlink::signing::SigningKey;
+use crate::plan::replan::{ReplanConfig, Tier, TierPolicy};
 use crate::scenario::{
     capability_allows, Dynamics, Scenario, TimingConstraint, TimingFirst, Waypoint, Zone,
     DEFAULT_MAX_ACCEL,
@@ -170,6 +171,10 @@ struct BridgeDoc {
     arm_timeout_s: Option<f64>,
     arm_retry_s: Option<f64>,
     tlog: Option<String>,
+    replan: Option<String>,
+    replan_budget_s: Option<f64>,
+    replan_min_gain: Option<f64>,
+    replan_subteam: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -722,6 +727,7 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         }
     };
     let links = link_configs(&b, path)?;
+    let replan = replan_config(&b, &invalid, &positive)?;
     let system_id = match b.system_id.unwrap_or(i64::from(DEFAULT_BRIDGE_SYSTEM_ID)) {
         id if (1..=255).contains(&id) => id as u8,
         id => return Err(invalid("system_id", format!("must be 1..255, got {id}"))),
@@ -788,7 +794,53 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
         arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
         arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
+        replan,
         tlog: b.tlog.map(|f| super::import::relative_to(path, &f)),
+    })
+}
+
+/// `[bridge] replan`, `replan_budget_s`, `replan_min_gain`, `replan_subteam`.
+fn replan_config(
+    b: &BridgeDoc,
+    invalid: &dyn Fn(&str, String) -> ScenarioError,
+    positive: &dyn Fn(&str, Option<f64>, f64) -> Result<f64, ScenarioError>,
+) -> Result<ReplanConfig, ScenarioError> {
+    let defaults = ReplanConfig::default();
+    let policy = match b.replan.as_deref().unwrap_or("auto") {
+        "auto" => TierPolicy::Auto,
+        "local" => TierPolicy::Only(Tier::Local),
+        "subteam" => TierPolicy::Only(Tier::SubTeam),
+        "full" => TierPolicy::Only(Tier::Full),
+        other => {
+            return Err(invalid(
+                "replan",
+                format!("must be auto, local, subteam or full, got \"{other}\""),
+            ))
+        }
+    };
+    let min_gain = match b.replan_min_gain.unwrap_or(defaults.min_gain) {
+        g if (0.0..1.0).contains(&g) => g,
+        g => {
+            return Err(invalid(
+                "replan_min_gain",
+                format!("must be a fraction in [0, 1), got {g}"),
+            ))
+        }
+    };
+    let subteam_size = match b.replan_subteam.unwrap_or(defaults.subteam_size as i64) {
+        n if (1..=1000).contains(&n) => n as usize,
+        n => {
+            return Err(invalid(
+                "replan_subteam",
+                format!("must be 1..1000, got {n}"),
+            ))
+        }
+    };
+    Ok(ReplanConfig {
+        policy,
+        budget_s: positive("replan_budget_s", b.replan_budget_s, defaults.budget_s)?,
+        min_gain,
+        subteam_size,
     })
 }
 

@@ -17,6 +17,7 @@ pub mod estimate;
 pub mod greedy;
 pub mod lns;
 pub mod matching;
+pub mod replan;
 pub mod timing;
 pub mod trajectory;
 

@@ -19,6 +19,7 @@ use crate::fleet::Coordinates;
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, PointClass, Polygon};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
+use crate::plan::replan::{self, Change, ReplanConfig, Replanned, Tier};
 use crate::plan::{self, timing, Column, CostMethod, Plan, PlanOptions};
 use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
 
@@ -39,6 +40,17 @@ pub struct Problem {
 pub struct PlanJob {
     id: u64,
     problem: Problem,
+    /// A replan from the routes being flown (`None`: the whole problem afresh, at start-up).
+    replan: Option<ReplanRequest>,
+}
+
+/// What a replan starts from: each planned vehicle's remaining route (scenario indices), what
+/// changed since, and the tiers it may use.
+#[derive(Debug, Clone)]
+struct ReplanRequest {
+    current: Vec<Vec<usize>>,
+    change: Change,
+    config: ReplanConfig,
 }
 
 /// A solved job, to be fed back with `Bridge::on_plan_result`.
@@ -46,7 +58,14 @@ pub struct PlanJob {
 pub struct PlanOutcome {
     id: u64,
     problem: Problem,
-    result: Result<Plan, plan::PlanError>,
+    result: Result<Solved, plan::PlanError>,
+}
+
+/// A plan and, for a replan, how its tiers chose it.
+#[derive(Debug)]
+struct Solved {
+    plan: Plan,
+    replan: Option<Replanned>,
 }
 
 impl PlanJob {
@@ -59,13 +78,33 @@ impl PlanJob {
             method: self.problem.scenario.planner.method,
             costs: CostMethod::Dp,
         };
-        let result = plan::plan(&self.problem.scenario, &options);
+        let s = &self.problem.scenario;
+        let result = match &self.replan {
+            None => plan::plan(s, &options).map(|plan| Solved { plan, replan: None }),
+            Some(r) => {
+                replan::replan(s, &r.current, &r.change, &r.config, &options).and_then(|chosen| {
+                    let plan = plan::from_routes(s, &chosen.routes)?;
+                    Ok(Solved {
+                        plan,
+                        replan: Some(chosen),
+                    })
+                })
+            }
+        };
         PlanOutcome {
             id: self.id,
             problem: self.problem,
             result,
         }
     }
+}
+
+/// What the last plan flown was made for: its vehicles (fleet indices) and zones (local
+/// frame). A replan starts from it.
+#[derive(Debug, Clone)]
+pub(super) struct AppliedPlan {
+    vehicles: Vec<usize>,
+    zones: Vec<Zone>,
 }
 
 /// The job being solved: its id, why, and when it was asked for.
@@ -122,11 +161,48 @@ impl Bridge {
         }
         self.planning = Some(InFlight {
             id,
-            trigger,
+            trigger: trigger.clone(),
             requested: now,
         });
-        self.actions
-            .push_back(super::Action::Plan(PlanJob { id, problem }));
+        let replan = match (&trigger, &self.last_plan) {
+            (Trigger::Startup, _) | (_, None) => None,
+            (_, Some(last)) => Some(self.replan_request(&problem, last)),
+        };
+        self.actions.push_back(super::Action::Plan(PlanJob {
+            id,
+            problem,
+            replan,
+        }));
+    }
+
+    /// The routes being flown by the vehicles of `problem` (those the last applied plan gave
+    /// work), and what changed since that plan: its zones if they differ, its newcomers.
+    fn replan_request(&self, problem: &Problem, last: &AppliedPlan) -> ReplanRequest {
+        let current = problem
+            .vehicles
+            .iter()
+            .map(|i| {
+                if !last.vehicles.contains(i) {
+                    return Vec::new();
+                }
+                self.vehicles[*i]
+                    .assigned
+                    .iter()
+                    .filter_map(|t| problem.targets.iter().position(|x| x == t))
+                    .collect()
+            })
+            .collect();
+        let change = Change {
+            previous_zones: (last.zones != problem.scenario.zones).then(|| last.zones.clone()),
+            joined: (0..problem.vehicles.len())
+                .filter(|k| !last.vehicles.contains(&problem.vehicles[*k]))
+                .collect(),
+        };
+        ReplanRequest {
+            current,
+            change,
+            config: self.settings.replan,
+        }
     }
 
     /// A solved job: discarded if a newer one superseded it, else reconciled with what happened
@@ -137,15 +213,27 @@ impl Bridge {
         };
         let latency_ms = (now - job.requested).as_secs_f64() * 1e3;
         let trigger = job.trigger;
-        let p = match outcome.result {
-            Ok(p) => p,
+        let Solved { plan: p, replan } = match outcome.result {
+            Ok(solved) => solved,
             Err(e) => {
                 let reason = e.to_string();
                 self.emit(now, EventKind::PlanFailed { trigger, reason });
                 return;
             }
         };
-        let summary = self.assign(&outcome.problem, &p, now);
+        let problem = &outcome.problem;
+        let keep = self.untouched(problem, replan.as_ref());
+        let summary = self.assign(problem, &p, &keep, now);
+        for (i, v) in self.vehicles.iter_mut().enumerate() {
+            if !problem.vehicles.contains(&i) {
+                // Its targets went to others in this plan.
+                v.assigned.clear();
+            }
+        }
+        self.last_plan = Some(AppliedPlan {
+            vehicles: problem.vehicles.clone(),
+            zones: problem.scenario.zones.clone(),
+        });
         self.emit(
             now,
             EventKind::Plan {
@@ -157,15 +245,59 @@ impl Bridge {
                 latency_ms,
             },
         );
-        if trigger != Trigger::Startup {
-            self.emit(
-                now,
-                EventKind::Replan {
-                    trigger,
-                    latency_ms,
-                },
-            );
+        if trigger == Trigger::Startup {
+            return;
         }
+        let touched = (0..problem.vehicles.len())
+            .filter(|k| !keep[*k])
+            .map(|k| problem.scenario.vehicles[k].id.clone())
+            .collect();
+        let kind = match replan {
+            Some(r) => EventKind::Replan {
+                trigger,
+                tier: r.tier,
+                latency_ms,
+                objective_before: Some(r.objective_before),
+                objective_after: r.objective,
+                touched,
+                tried: r
+                    .attempts
+                    .iter()
+                    .map(|a| (a.tier, a.outcome.as_ref().ok().copied(), a.ms))
+                    .collect(),
+            },
+            None => EventKind::Replan {
+                trigger,
+                tier: Tier::Full,
+                latency_ms,
+                objective_before: None,
+                objective_after: p.objective,
+                touched,
+                tried: Vec::new(),
+            },
+        };
+        self.emit(now, kind);
+    }
+
+    /// Which planned vehicles keep the mission they fly (by scenario index): those a replan
+    /// left untouched that the last plan gave a mission, unless timing constraints are open (a
+    /// new schedule may move anyone's waits).
+    fn untouched(&self, problem: &Problem, replan: Option<&Replanned>) -> Vec<bool> {
+        let n = problem.vehicles.len();
+        let (Some(r), Some(last)) = (replan, &self.last_plan) else {
+            return vec![false; n];
+        };
+        if !problem.scenario.timing.is_empty() {
+            return vec![false; n];
+        }
+        (0..n)
+            .map(|k| {
+                let i = problem.vehicles[k];
+                !r.touched.contains(&k)
+                    && last.vehicles.contains(&i)
+                    && self.vehicles[i].mission.is_some()
+            })
+            .collect()
     }
 
     /// The planning problem of the live fleet, or why there is none. Targets a new fence put
@@ -303,7 +435,13 @@ impl Bridge {
 
     /// Builds every planned vehicle's mission from the plan and starts its upload; returns the
     /// assignment summary (vehicle id, target ids) for the event log.
-    fn assign(&mut self, problem: &Problem, p: &Plan, now: Instant) -> Vec<(String, Vec<String>)> {
+    fn assign(
+        &mut self,
+        problem: &Problem,
+        p: &Plan,
+        keep: &[bool],
+        now: Instant,
+    ) -> Vec<(String, Vec<String>)> {
         let s = &problem.scenario;
         let flown = flown_schedule(s, p);
         let mut summary = Vec::new();
@@ -313,6 +451,17 @@ impl Bridge {
                 continue;
             }
             let vp = &p.vehicles[k];
+            let ids = || {
+                vp.waypoints
+                    .iter()
+                    .map(|&w| s.waypoints[w].id.clone())
+                    .collect()
+            };
+            if keep[k] {
+                // Untouched by the replan: it flies on, not even re-uploaded.
+                summary.push((self.vehicles[i].id.clone(), ids()));
+                continue;
+            }
             let start = s.vehicles[k].start;
             let path = if vp.path.is_empty() {
                 vec![start]
@@ -343,13 +492,7 @@ impl Bridge {
                 speed_m_s: (takeoff || v.airborne).then_some(s.vehicles[k].speed as f32),
             };
             let built = mission::build(&problem.frame, &path, &targets, way_home.as_deref(), spec);
-            summary.push((
-                v.id.clone(),
-                vp.waypoints
-                    .iter()
-                    .map(|&w| s.waypoints[w].id.clone())
-                    .collect(),
-            ));
+            summary.push((v.id.clone(), ids()));
             v.assigned = targets.iter().map(|(t, _, _)| *t).collect();
             let run = MissionRun {
                 family: v.family,

@@ -505,3 +505,97 @@ fn unplaced_reason(inst: &Instance, input: &SearchInput, best: &Solution) -> Str
 }
 
 use pool::{Focus, Pool};
+
+/// The search's tables over given routes, for replanning (`plan::replan`): scores, travel
+/// times, cheapest insertions, and regret insertion of the open waypoints into routes that
+/// otherwise stay as they are.
+pub struct RouteTable<'a> {
+    inst: Instance<'a>,
+    seed: u64,
+}
+
+/// J of routes (their earliest schedule under the timing constraints) and whether they place
+/// every waypoint and meet every constraint (and every_vehicle_used).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RouteScore {
+    pub objective: f64,
+    pub complete: bool,
+}
+
+impl<'a> RouteTable<'a> {
+    pub fn new(times: &Times, rows: &'a [TimingRow], planner: &PlannerConfig) -> Self {
+        Self {
+            inst: Instance::new(times, rows, planner, Settings::default().tie_power),
+            seed: planner.seed,
+        }
+    }
+
+    /// May vehicle v serve, reach and (alone, within t_max) visit waypoint w?
+    pub fn can(&self, v: usize, w: usize) -> bool {
+        self.inst.can(v, w)
+    }
+
+    /// Travel time of vehicle v over `route`.
+    pub fn travel(&self, v: usize, route: &[usize]) -> f64 {
+        self.inst.travel(v, route)
+    }
+
+    /// The score of `routes`, with the waypoints in none of them counted as unplaced.
+    pub fn score(&self, routes: &[Vec<usize>]) -> RouteScore {
+        let mut sol = Solution::from_routes(&self.inst, routes.to_vec());
+        sol.unassigned = self.open(routes);
+        sol.evaluate(&self.inst);
+        RouteScore {
+            objective: sol.objective,
+            complete: sol.feasible,
+        }
+    }
+
+    /// Finish times of `routes` (travel, or their earliest schedule with timing constraints).
+    pub fn finish(&self, routes: &[Vec<usize>]) -> Vec<f64> {
+        Solution::from_routes(&self.inst, routes.to_vec()).finish
+    }
+
+    /// The waypoints in no route.
+    pub fn open(&self, routes: &[Vec<usize>]) -> Vec<usize> {
+        let mut placed = vec![false; self.inst.nw];
+        for &w in routes.iter().flatten() {
+            placed[w] = true;
+        }
+        (0..self.inst.nw).filter(|&w| !placed[w]).collect()
+    }
+
+    /// The vehicles that may serve waypoint w, cheapest extra time of inserting it into their
+    /// route first (n_max and t_max aside: a full route may still trade waypoints).
+    pub fn cheapest_hosts(&self, routes: &[Vec<usize>], w: usize) -> Vec<usize> {
+        let inst = &self.inst;
+        let k = inst.key(w);
+        let mut hosts: Vec<(f64, usize)> = (0..inst.nv)
+            .filter(|&v| inst.can(v, w))
+            .map(|v| {
+                let route = &routes[v];
+                let extra = (0..=route.len())
+                    .map(|i| {
+                        let (a, b) = (inst.before(v, route, i), inst.at(v, route, i));
+                        inst.d(a, k) + inst.d(k, b) - inst.d(a, b)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                (extra * inst.inv_speed[v], v)
+            })
+            .collect();
+        hosts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        hosts.into_iter().map(|(_, v)| v).collect()
+    }
+
+    /// Local repair: the open waypoints inserted one by one in regret-2 order, each at its
+    /// cheapest place (the rise of J), within n_max and t_max; nothing already placed moves.
+    /// Returns the routes and the waypoints that found no place.
+    pub fn insert_open(&self, routes: Vec<Vec<usize>>) -> (Vec<Vec<usize>>, Vec<usize>) {
+        let open = self.open(&routes);
+        let mut sol = Solution::from_routes(&self.inst, routes);
+        sol.unassigned = open;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        repair::repair(&self.inst, &mut sol, Repair::Regret(2), &mut rng);
+        (sol.routes, sol.unassigned)
+    }
+}
