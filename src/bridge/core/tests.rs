@@ -3,6 +3,7 @@
 //! (seeded), silence a vehicle, boot one late, or hide its heartbeats for a while.
 
 mod operators;
+mod tiers;
 
 use std::time::{Duration, Instant};
 

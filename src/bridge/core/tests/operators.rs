@@ -16,13 +16,13 @@ use crate::mavlink::{Endpoint, RetryConfig};
 const GCS_COMP: u8 = 190;
 
 /// (lat, lon) in degE7 of a local point (east, north metres from the origin).
-fn e7(e: f64, n: f64) -> (i32, i32) {
+pub(super) fn e7(e: f64, n: f64) -> (i32, i32) {
     let g = LocalFrame::new(ORIGIN).to_geodetic(Vector3::new(e, n, 0.0));
     (deg_to_e7(g.lat_deg), deg_to_e7(g.lon_deg))
 }
 
 /// A no-fly polygon through the given local corners.
-fn exclusion(corners: &[(f64, f64)]) -> FenceRegion {
+pub(super) fn exclusion(corners: &[(f64, f64)]) -> FenceRegion {
     FenceRegion::Polygon {
         vertices: corners.iter().map(|&(e, n)| e7(e, n)).collect(),
         inclusion: false,
@@ -35,7 +35,7 @@ fn wall() -> FenceRegion {
 }
 
 /// Three vehicles flying the spread targets, `operators = [250, 251]` plus `bridge_extra`.
-fn flying(bridge_extra: &str, extra: &str) -> Harness {
+pub(super) fn flying(bridge_extra: &str, extra: &str) -> Harness {
     let text = fleet(
         3,
         &spread_targets(),
@@ -54,7 +54,7 @@ fn flying(bridge_extra: &str, extra: &str) -> Harness {
 impl Harness {
     /// Runs one upload from system `sys`'s ground station to the bridge (over link 1) while
     /// the fleet keeps flying; its outcome.
-    fn operator_upload(
+    pub(super) fn operator_upload(
         &mut self,
         sys: u8,
         kind: MissionKind,
