@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
 
-use crate::bridge::events::{Event, EventKind};
+use crate::bridge::events::{Event, EventKind, Trigger};
 use crate::demo::{DemoOptions, DEMO_ORIGIN};
 use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
@@ -48,7 +48,7 @@ fn replan_latency(events: &[Event]) -> Option<(f64, f64)> {
 }
 
 pub async fn run(scenario_6x12: &Scenario, runs: usize) -> String {
-    let mut out = String::new();
+    let mut out = crate::bench_tiers::run(runs);
     let _ = writeln!(
         out,
         "## replan latency, 6 vehicles (demo scenario, loopback UDP, {runs} runs)"
@@ -78,14 +78,154 @@ pub async fn run(scenario_6x12: &Scenario, runs: usize) -> String {
         "\n## one bridge, 50 simulated vehicles on one udpin port (n_max 1)"
     );
     let _ = writeln!(out, "{}", fifty(50).await);
+    let _ = writeln!(
+        out,
+        "\n## answering while a 5 s plan is computed (20 vehicles, 60 targets, heartbeat timeout 1 s)"
+    );
+    let _ = writeln!(out, "{}", slow_plan().await);
     out
 }
 
-/// Time and CPU until every one of `n` vehicles has its mission acknowledged.
-async fn fifty(n: usize) -> String {
-    let frame = LocalFrame::new(DEMO_ORIGIN);
+/// While a 5 s plan is solved (the large-scale search held for its whole time limit), an
+/// operator uploads a target: how long the bridge takes to acknowledge it, and whether any
+/// vehicle was declared lost (the heartbeat timeout, 1 s, is far shorter than the plan).
+async fn slow_plan() -> String {
+    let n = 20;
     let mut planner = crate::bench::open_config(0.1);
-    planner.n_max = Some(1);
+    planner.method = crate::scenario::Method::Lns;
+    planner.time_limit_s = 5.0;
+    planner.search.stall_iterations = None;
+    let mut doc = loopback_doc(n, 60, planner);
+    if let Some(b) = doc.bridge.as_mut() {
+        b.heartbeat_timeout_s = 1.0;
+        b.operators = vec![OPERATOR.system];
+    }
+    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let sink = log.clone();
+    let (done_tx, done_rx) = oneshot::channel();
+    let mut done_tx = Some(done_tx);
+    let on_event = move |e: &Event| {
+        if let Ok(mut l) = sink.lock() {
+            l.push(e.clone());
+        }
+        // Done once the plan that took the operator's target in is made.
+        if matches!(
+            &e.kind,
+            EventKind::Plan {
+                trigger: Trigger::TargetsReceived,
+                ..
+            }
+        ) {
+            if let Some(tx) = done_tx.take() {
+                let _ = tx.send(());
+            }
+        }
+    };
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let config = match crate::fleet::FleetConfig::new(doc) {
+        Ok(c) => c,
+        Err(e) => return format!("the benchmark's fleet is not valid: {e}"),
+    };
+    let bridge = tokio::spawn(crate::bridge::run::run(
+        config,
+        on_event,
+        async {
+            let _ = done_rx.await;
+        },
+        false,
+        Some(ready_tx),
+    ));
+    let Ok(addrs) = ready_rx.await else {
+        return "the bridge did not open its link".into();
+    };
+    let (stop, stop_rx) = watch::channel(false);
+    spawn_sims(n, addrs[0], &stop_rx);
+    let count = |what: &str| {
+        log.lock()
+            .map(|l| l.iter().filter(|e| e.kind.name() == what).count())
+            .unwrap_or(0)
+    };
+    // The start-up plan is asked for once every vehicle reported a position.
+    let wait_start = Instant::now();
+    while count("vehicle_discovered") < n && wait_start.elapsed() < Duration::from_secs(20) {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let upload = operator_target(addrs[0]).await;
+    let finished = tokio::time::timeout(Duration::from_secs(60), bridge)
+        .await
+        .is_ok();
+    let _ = stop.send(true);
+    let events = log.lock().map(|l| l.clone()).unwrap_or_default();
+    let plan = events.iter().find_map(|e| match &e.kind {
+        EventKind::Plan { latency_ms, .. } => Some((e.t, *latency_ms)),
+        _ => None,
+    });
+    let received = events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::TargetsReceived { .. }))
+        .map(|e| e.t);
+    format!(
+        "operator upload {} at t = {}; {} start-up plan superseded; first plan at t = {} after {} ms of solving; {} vehicles declared lost{}",
+        match &upload {
+            Ok(ms) => format!("acknowledged in {ms:.1} ms"),
+            Err(e) => format!("failed ({e})"),
+        },
+        received.map_or("-".into(), |t| format!("{t:.2} s")),
+        count("plan_superseded"),
+        plan.map_or("-".into(), |(t, _)| format!("{t:.2} s")),
+        plan.map_or("-".into(), |(_, ms)| format!("{ms:.0}")),
+        count("vehicle_lost"),
+        if finished { "" } else { " (timed out)" },
+    )
+}
+
+/// The operator of [`slow_plan`].
+const OPERATOR: crate::mavlink::Endpoint = crate::mavlink::Endpoint::new(250, 190);
+
+/// Uploads one target to the bridge at `bridge` as [`OPERATOR`]; milliseconds to its
+/// acknowledgement.
+async fn operator_target(bridge: std::net::SocketAddr) -> Result<f64, String> {
+    use crate::mavlink::items::{MissionItem, CMD_NAV_WAYPOINT};
+    use crate::mavlink::transfer::Upload;
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    let me = crate::link::Identity {
+        system: OPERATOR.system,
+        component: OPERATOR.component,
+        heartbeat: Some(Duration::from_secs(1)),
+    };
+    let link = crate::link::spawn(9, LinkAddress::UdpOut(bridge.into()), me, tx);
+    let g = LocalFrame::new(DEMO_ORIGIN).to_geodetic(Vector3::new(600.0, 100.0, 0.0));
+    let item = MissionItem::global(
+        0,
+        CMD_NAV_WAYPOINT,
+        crate::geodesy::deg_to_e7(g.lat_deg),
+        crate::geodesy::deg_to_e7(g.lon_deg),
+        20.0,
+    );
+    let retry = crate::mavlink::RetryConfig {
+        step_timeout: Duration::from_millis(300),
+        retries: 5,
+    };
+    let system = crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID;
+    let started = Instant::now();
+    let mut up = Upload::new(
+        OPERATOR,
+        crate::mavlink::Endpoint::new(system, crate::mavlink::COMP_MISSIONPLANNER),
+        crate::mavlink::MissionKind::Mission,
+        vec![item],
+        retry,
+        started,
+    );
+    crate::link::session::run_transfer(&mut up, &link, system, &mut rx)
+        .await
+        .map_err(|e| e.to_string())?;
+    Ok(started.elapsed().as_secs_f64() * 1e3)
+}
+
+/// A fleet file of `n` vehicles (v1.. on system ids 1..) at 10 m/s and `targets` targets in
+/// rows of ten, one udpin link on a free loopback port, nothing started.
+fn loopback_doc(n: usize, targets: usize, planner: crate::scenario::PlannerConfig) -> Document {
     let vehicles: Vec<FleetVehicle> = (0..n)
         .map(|i| FleetVehicle {
             id: format!("v{}", i + 1),
@@ -96,14 +236,14 @@ async fn fifty(n: usize) -> String {
             dynamics: crate::scenario::Dynamics::default(),
         })
         .collect();
-    let waypoints: Vec<Waypoint> = (0..n)
+    let waypoints: Vec<Waypoint> = (0..targets)
         .map(|k| Waypoint {
             id: format!("t{}", k + 1),
             pos: Point::new(400.0 + 20.0 * (k % 10) as f64, 20.0 * (k / 10) as f64),
             kind: None,
         })
         .collect();
-    let doc = Document {
+    Document {
         planner,
         coordinates: Coordinates::Local,
         origin: Some(DEMO_ORIGIN),
@@ -140,7 +280,37 @@ async fn fifty(n: usize) -> String {
         profiles: Vec::new(),
         area: None,
         notes: Vec::new(),
-    };
+    }
+}
+
+/// `n` simulated vehicles 10 m apart on the west edge, talking to `bridge` until `stop`.
+fn spawn_sims(n: usize, bridge: std::net::SocketAddr, stop: &watch::Receiver<bool>) {
+    let frame = LocalFrame::new(DEMO_ORIGIN);
+    for i in 0..n {
+        let home = frame.to_geodetic(Vector3::new(-50.0, 10.0 * i as f64, 0.0));
+        let cfg = SimConfig::new(
+            i as u8 + 1,
+            LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
+        );
+        tokio::spawn(spawn_udp(
+            cfg,
+            SimLink {
+                connect: bridge,
+                loss: 0.0,
+                seed: 1,
+            },
+            Arc::new(SimControl::default()),
+            Arc::default(),
+            stop.clone(),
+        ));
+    }
+}
+
+/// Time and CPU until every one of `n` vehicles has its mission acknowledged.
+async fn fifty(n: usize) -> String {
+    let mut planner = crate::bench::open_config(0.1);
+    planner.n_max = Some(1);
+    let doc = loopback_doc(n, n, planner);
     // (missions acknowledged, plan time, last acknowledgement time)
     type Progress = (usize, Option<f64>, Option<f64>);
     let acked: Arc<Mutex<Progress>> = Arc::default();
@@ -186,24 +356,7 @@ async fn fifty(n: usize) -> String {
         return "the bridge did not open its link".into();
     };
     let (stop, stop_rx) = watch::channel(false);
-    for i in 0..n {
-        let home = frame.to_geodetic(Vector3::new(-50.0, 10.0 * i as f64, 0.0));
-        let cfg = SimConfig::new(
-            i as u8 + 1,
-            LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
-        );
-        tokio::spawn(spawn_udp(
-            cfg,
-            SimLink {
-                connect: addrs[0],
-                loss: 0.0,
-                seed: 1,
-            },
-            Arc::new(SimControl::default()),
-            Arc::default(),
-            stop_rx.clone(),
-        ));
-    }
+    spawn_sims(n, addrs[0], &stop_rx);
     let finished = tokio::time::timeout(Duration::from_secs(120), bridge)
         .await
         .is_ok();

@@ -353,7 +353,7 @@ fn rerouted(
 }
 
 /// Sub-team re-allocation: the influenced vehicles re-plan their own waypoints and the open
-/// ones among themselves (the configured engine, allocation only); the others keep theirs.
+/// ones among themselves (allocation only); the others keep theirs.
 fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
     let (s, current) = (input.scenario, input.current);
     let team = influenced(
@@ -383,7 +383,16 @@ fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
                 TimingFirst::At(_) => true,
             }
     });
-    let plan = super::plan(&sub, input.options)?;
+    // A sub-team is small: the exact engine when its columns fit (auto), whatever engine the
+    // whole fleet needs; greedy stays greedy.
+    let options = PlanOptions {
+        method: match input.options.method {
+            Method::Greedy => Method::Greedy,
+            _ => Method::Auto,
+        },
+        ..*input.options
+    };
+    let plan = super::plan(&sub, &options)?;
     for (k, &v) in team.iter().enumerate() {
         routes[v] = plan.vehicles[k]
             .waypoints

@@ -24,9 +24,9 @@ fn uploads_since(h: &Harness, since: usize, kind: &str) -> Vec<String> {
     h.events[since..]
         .iter()
         .filter_map(|e| match &e.kind {
-            EventKind::UploadStarted { vehicle, kind: k, .. } if *k == kind => {
-                Some(vehicle.clone())
-            }
+            EventKind::UploadStarted {
+                vehicle, kind: k, ..
+            } if *k == kind => Some(vehicle.clone()),
             _ => None,
         })
         .collect()
@@ -52,7 +52,11 @@ fn a_new_target_by_local_repair_goes_to_one_vehicle_and_no_other_is_re_uploaded(
     let wp = vec![MissionItem::global(0, CMD_NAV_WAYPOINT, la, lo, 20.0)];
     let r = h.operator_upload(250, MissionKind::Mission, wp);
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
-    assert!(h.run_until(60.0, |h| h.count("replan") >= 1), "{:#?}", h.names());
+    assert!(
+        h.run_until(60.0, |h| h.count("replan") >= 1),
+        "{:#?}",
+        h.names()
+    );
     let (tier, touched) = replans(&h).remove(0);
     assert_eq!(tier, Tier::Local);
     assert_eq!(touched.len(), 1, "{:#?}", h.names());
@@ -65,7 +69,11 @@ fn a_new_target_by_local_repair_goes_to_one_vehicle_and_no_other_is_re_uploaded(
         "{:?}",
         h.last_plan()
     );
-    assert!(h.run_until(200.0, |h| h.count("all_targets_visited") == 1), "{:#?}", h.names());
+    assert!(
+        h.run_until(200.0, |h| h.count("all_targets_visited") == 1),
+        "{:#?}",
+        h.names()
+    );
     assert_eq!(uploads_since(&h, mark, "mission"), vec![host.clone()]);
     assert_all_visited_once(&h, None);
 }
@@ -75,7 +83,12 @@ fn a_fence_across_one_route_re_plans_that_vehicle_only_and_re_uploads_nothing_el
     let mut h = flying("replan = \"subteam\"", "");
     // A leg far ahead on some vehicle's route that no other route comes near.
     let pos = |id: &str| {
-        let t = h.bridge.targets.iter().find(|t| t.waypoint.id == id).unwrap();
+        let t = h
+            .bridge
+            .targets
+            .iter()
+            .find(|t| t.waypoint.id == id)
+            .unwrap();
         t.waypoint.pos
     };
     let plan = h.last_plan();
@@ -109,9 +122,17 @@ fn a_fence_across_one_route_re_plans_that_vehicle_only_and_re_uploads_nothing_el
     ];
     let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[exclusion(&square)]));
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
-    assert!(h.run_until(60.0, |h| h.count("replan") >= 1), "{:#?}", h.names());
+    assert!(
+        h.run_until(60.0, |h| h.count("replan") >= 1),
+        "{:#?}",
+        h.names()
+    );
     assert_eq!(replans(&h), vec![(Tier::SubTeam, vec![vehicle.clone()])]);
-    assert!(h.run_until(200.0, |h| h.count("all_targets_visited") == 1), "{:#?}", h.names());
+    assert!(
+        h.run_until(200.0, |h| h.count("all_targets_visited") == 1),
+        "{:#?}",
+        h.names()
+    );
     assert_eq!(uploads_since(&h, mark, "mission"), vec![vehicle.clone()]);
     assert_eq!(uploads_since(&h, mark, "fence"), vec![vehicle]);
     assert_all_visited_once(&h, None);
@@ -122,7 +143,11 @@ fn a_lost_vehicle_s_targets_are_all_re_inserted_by_local_repair() {
     let mut h = flying("replan = \"local\"", "");
     assert!(h.run_until(60.0, |h| h.count("target_reached") >= 1));
     h.slots[0].silent = true;
-    assert!(h.run_until(90.0, |h| h.count("replan") >= 1), "{:#?}", h.names());
+    assert!(
+        h.run_until(90.0, |h| h.count("replan") >= 1),
+        "{:#?}",
+        h.names()
+    );
     let (tier, touched) = replans(&h).remove(0);
     assert_eq!(tier, Tier::Local);
     assert!(!touched.contains(&"uav1".to_string()));
@@ -143,6 +168,10 @@ fn a_lost_vehicle_s_targets_are_all_re_inserted_by_local_repair() {
             "{t} re-inserted: {plan:?}"
         );
     }
-    assert!(h.run_until(300.0, |h| h.count("all_targets_visited") == 1), "{:#?}", h.names());
+    assert!(
+        h.run_until(300.0, |h| h.count("all_targets_visited") == 1),
+        "{:#?}",
+        h.names()
+    );
     assert_all_visited_once(&h, Some("uav1"));
 }
