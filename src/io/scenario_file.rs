@@ -1083,6 +1083,38 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
     }
 
     #[test]
+    fn replan_tiers_are_read_with_documented_defaults_and_bad_values_named() {
+        let with = |extra: &str| {
+            parse_document(
+                &FLEET.replace("start = true", &format!("start = true\n{extra}")),
+                Path::new("fleet.toml"),
+            )
+        };
+        let r = with("").unwrap().bridge.unwrap().replan;
+        assert_eq!(r, ReplanConfig::default());
+        assert_eq!(
+            (r.policy, r.budget_s, r.min_gain, r.subteam_size),
+            (TierPolicy::Auto, 1.0, 0.01, 3)
+        );
+        let r = with("replan = \"subteam\"\nreplan_budget_s = 0.2\nreplan_min_gain = 0.05")
+            .unwrap()
+            .bridge
+            .unwrap()
+            .replan;
+        assert_eq!(r.policy, TierPolicy::Only(Tier::SubTeam));
+        assert_eq!((r.budget_s, r.min_gain), (0.2, 0.05));
+        for (bad, key) in [
+            ("replan = \"fast\"", "[bridge] replan"),
+            ("replan_budget_s = 0.0", "[bridge] replan_budget_s"),
+            ("replan_min_gain = 1.5", "[bridge] replan_min_gain"),
+            ("replan_subteam = 0", "[bridge] replan_subteam"),
+        ] {
+            let err = with(bad).unwrap_err().to_string();
+            assert!(err.contains(key) && err.contains("fleet.toml"), "{bad}: {err}");
+        }
+    }
+
+    #[test]
     fn plan_accepts_a_geodetic_file_with_starts() {
         let text = FLEET.replace(
             "system_id = 1\n",
