@@ -189,8 +189,11 @@ fn replans(case: &Case, c: &Changed, notes: &mut Vec<String>) -> Vec<Sample> {
                 ..ReplanConfig::default()
             };
             let started = Instant::now();
-            let result = replan::replan(&c.scenario, &c.current, &c.change, &config, &options)
-                .and_then(|r| plan::from_routes(&c.scenario, &r.routes).map(|p| (r, p)));
+            let s = &c.scenario;
+            let result = plan::geometry(s).and_then(|g| {
+                let r = replan::replan(s, &g, &c.current, &c.change, &config, &options)?;
+                plan::from_routes_in(s, &g, &r.routes).map(|p| (r, p))
+            });
             let ms = started.elapsed().as_secs_f64() * 1e3;
             match result {
                 Ok((r, p)) => Some(Sample {

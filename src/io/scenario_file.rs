@@ -1110,7 +1110,10 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
             ("replan_subteam = 0", "[bridge] replan_subteam"),
         ] {
             let err = with(bad).unwrap_err().to_string();
-            assert!(err.contains(key) && err.contains("fleet.toml"), "{bad}: {err}");
+            assert!(
+                err.contains(key) && err.contains("fleet.toml"),
+                "{bad}: {err}"
+            );
         }
     }
 

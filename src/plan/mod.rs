@@ -476,9 +476,22 @@ pub fn estimate_costs_within(
 /// Obstacles, position checks and the travel-time tables of a scenario (for benchmarks that
 /// time the cost estimation alone).
 pub fn cost_tables(scenario: &Scenario) -> Result<Times<'_>, PlanError> {
+    geometry(scenario).map(|g| g.times)
+}
+
+/// What every plan of a scenario starts from: its obstacles (the zones inflated by the margin)
+/// and the shortest-path tables between its key points, with the positions checked. Built once
+/// and shared by a replan's tiers and the plan of the routes they choose.
+pub struct Geometry<'a> {
+    pub obstacles: ObstacleSet,
+    pub times: Times<'a>,
+}
+
+pub fn geometry(scenario: &Scenario) -> Result<Geometry<'_>, PlanError> {
     let obstacles = obstacles(scenario);
     check_positions(scenario, &obstacles)?;
-    Ok(Times::new(scenario, &obstacles))
+    let times = Times::new(scenario, &obstacles);
+    Ok(Geometry { obstacles, times })
 }
 
 /// Plans a scenario: shortest paths, the engine (exact columns + MILP, the large-scale search
@@ -530,6 +543,24 @@ pub fn from_routes(scenario: &Scenario, routes: &[Vec<usize>]) -> Result<Plan, P
     run(scenario, Request::Given(routes), limit, &mut |_| {})
 }
 
+/// [`from_routes`] on geometry already built for `scenario` (by [`geometry`]).
+pub fn from_routes_in(
+    scenario: &Scenario,
+    geometry: &Geometry,
+    routes: &[Vec<usize>],
+) -> Result<Plan, PlanError> {
+    let limit = scenario.planner.time_limit_s;
+    let started = Instant::now();
+    run_in(
+        scenario,
+        geometry,
+        started,
+        Request::Given(routes),
+        limit,
+        &mut |_| {},
+    )
+}
+
 /// What a plan starts from.
 #[derive(Clone, Copy)]
 enum Request<'r> {
@@ -549,12 +580,23 @@ fn run(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Plan, PlanError> {
     let started = Instant::now();
+    let g = geometry(scenario)?;
+    run_in(scenario, &g, started, request, limit_s, progress)
+}
+
+/// [`run`] on built geometry; `started` is when the plan was asked for.
+fn run_in(
+    scenario: &Scenario,
+    g: &Geometry,
+    started: Instant,
+    request: Request,
+    limit_s: f64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Plan, PlanError> {
     let p = &scenario.planner;
     let budget = Budget::new(started, limit_s);
-    let obstacles = obstacles(scenario);
-    check_positions(scenario, &obstacles)?;
-    let times = Times::new(scenario, &obstacles);
-    check_servable(scenario, &times)?;
+    let (obstacles, times) = (&g.obstacles, &g.times);
+    check_servable(scenario, times)?;
     let rows = timing::rows(scenario)?;
     if let Some(cycle) = timing::contradictions(&rows, scenario.waypoints.len()) {
         return Err(PlanError::TimingInfeasible {

@@ -19,7 +19,7 @@
 use std::time::Instant;
 
 use super::lns::{RouteScore, RouteTable};
-use super::{timing, PlanError, PlanOptions};
+use super::{timing, Geometry, PlanError, PlanOptions};
 use crate::scenario::{Method, Scenario, TimingFirst, Zone};
 
 /// One of the method's replanning levels.
@@ -109,10 +109,12 @@ pub struct Replanned {
 
 /// Replans `scenario` (the live vehicles at their positions, the unvisited waypoints) from
 /// `current` (one route per scenario vehicle; waypoints a vehicle may no longer serve are
-/// dropped from it and become open). Returns routes, not a plan: `plan::from_routes` times
-/// them and draws their paths.
+/// dropped from it and become open), on `geometry` built for it (`plan::geometry`). Returns
+/// routes, not a plan: `plan::from_routes_in` on the same geometry times them and draws their
+/// paths.
 pub fn replan(
     scenario: &Scenario,
+    geometry: &Geometry,
     current: &[Vec<usize>],
     change: &Change,
     config: &ReplanConfig,
@@ -120,9 +122,8 @@ pub fn replan(
 ) -> Result<Replanned, PlanError> {
     let started = Instant::now();
     let deadline = started + std::time::Duration::from_secs_f64(config.budget_s.max(0.0));
-    let times = super::cost_tables(scenario)?;
     let rows = timing::rows(scenario)?;
-    let table = RouteTable::new(&times, &rows, &scenario.planner);
+    let table = RouteTable::new(&geometry.times, &rows, &scenario.planner);
     let current = sanitized(&table, scenario, current);
     let before = table.score(&current).objective;
     let order: &[Tier] = match config.policy {
@@ -408,6 +409,7 @@ mod tests {
     use super::*;
     use crate::bench::{open_config, random_scenario, RandomShape};
     use crate::geometry::{Point, Polygon};
+    use crate::plan::geometry;
     use crate::plan::CostMethod;
     use crate::scenario::{Dynamics, Vehicle, Waypoint};
 
@@ -495,6 +497,7 @@ mod tests {
         }
         let r = replan(
             &s,
+            &geometry(&s).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::Local),
@@ -528,6 +531,7 @@ mod tests {
         current.remove(0);
         let r = replan(
             &s,
+            &geometry(&s).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::Local),
@@ -556,7 +560,15 @@ mod tests {
         let table = RouteTable::new(&table_times, &rows, &s.planner);
         assert_eq!(influenced(&s, &table, &current, &change, 3), vec![0]);
         for tier in [Tier::SubTeam, Tier::Local] {
-            let r = replan(&s, &current, &change, &only(tier), &exact()).unwrap();
+            let r = replan(
+                &s,
+                &geometry(&s).unwrap(),
+                &current,
+                &change,
+                &only(tier),
+                &exact(),
+            )
+            .unwrap();
             assert_eq!(r.tier, tier);
             assert_eq!(r.touched, vec![0], "{tier:?}: the detour changes v1's path");
             assert_eq!(r.routes[1], current[1]);
@@ -564,6 +576,7 @@ mod tests {
         // Without the zone change nothing is touched.
         let r = replan(
             &s,
+            &geometry(&s).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::SubTeam),
@@ -584,6 +597,7 @@ mod tests {
         let current = vec![vec![0, 1, 2], vec![3]];
         let r = replan(
             &s,
+            &geometry(&s).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::Local),
@@ -606,12 +620,28 @@ mod tests {
             budget_s: 30.0,
             ..ReplanConfig::default()
         };
-        let r = replan(&s, &current, &Change::default(), &auto(0.01), &exact()).unwrap();
+        let r = replan(
+            &s,
+            &geometry(&s).unwrap(),
+            &current,
+            &Change::default(),
+            &auto(0.01),
+            &exact(),
+        )
+        .unwrap();
         assert_ne!(r.tier, Tier::Local, "{:?}", r.attempts);
         let local_j = r.attempts[0].outcome.clone().unwrap();
         assert!(r.objective < local_j * 0.99);
         // Asking for a 99.99% gain keeps local repair, though every tier ran.
-        let r = replan(&s, &current, &Change::default(), &auto(0.9999), &exact()).unwrap();
+        let r = replan(
+            &s,
+            &geometry(&s).unwrap(),
+            &current,
+            &Change::default(),
+            &auto(0.9999),
+            &exact(),
+        )
+        .unwrap();
         assert_eq!(r.tier, Tier::Local);
         assert_eq!(r.attempts.len(), 3);
         assert_eq!(

@@ -81,15 +81,14 @@ impl PlanJob {
         let s = &self.problem.scenario;
         let result = match &self.replan {
             None => plan::plan(s, &options).map(|plan| Solved { plan, replan: None }),
-            Some(r) => {
-                replan::replan(s, &r.current, &r.change, &r.config, &options).and_then(|chosen| {
-                    let plan = plan::from_routes(s, &chosen.routes)?;
-                    Ok(Solved {
-                        plan,
-                        replan: Some(chosen),
-                    })
+            Some(r) => plan::geometry(s).and_then(|g| {
+                let chosen = replan::replan(s, &g, &r.current, &r.change, &r.config, &options)?;
+                let plan = plan::from_routes_in(s, &g, &chosen.routes)?;
+                Ok(Solved {
+                    plan,
+                    replan: Some(chosen),
                 })
-            }
+            }),
         };
         PlanOutcome {
             id: self.id,
