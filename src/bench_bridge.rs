@@ -49,6 +49,7 @@ fn replan_latency(events: &[Event]) -> Option<(f64, f64)> {
 
 pub async fn run(scenario_6x12: &Scenario, runs: usize) -> String {
     let mut out = crate::bench_tiers::run(runs);
+    out += &geometry_estimate();
     let _ = writeln!(
         out,
         "## replan latency, 6 vehicles (demo scenario, loopback UDP, {runs} runs)"
@@ -304,6 +305,63 @@ fn spawn_sims(n: usize, bridge: std::net::SocketAddr, stop: &watch::Receiver<boo
             stop.clone(),
         ));
     }
+}
+
+/// The estimate that refuses operator fences too big for the replan budget
+/// (`plan::estimate::geometry_seconds`) against the geometry really built: a star-shaped
+/// (non-convex) zone of 100 to 1,000 vertices and 80 key points around it, margin 1 m.
+fn geometry_estimate() -> String {
+    let mut out = String::from(
+        "\n## geometry estimate (operator fences refused above replan_budget_s)\n\
+         | zone vertices | keys | estimated s | measured s | steps/s |\n|---|---|---|---|---|\n",
+    );
+    for vertices in [100, 300, 500, 1000] {
+        let star: Vec<Point> = (0..vertices)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / vertices as f64;
+                let r = if i % 2 == 0 { 200.0 } else { 150.0 };
+                Point::new(500.0 + r * a.cos(), 500.0 + r * a.sin())
+            })
+            .collect();
+        let Ok(polygon) = crate::geometry::Polygon::new(star) else {
+            continue;
+        };
+        let keys = 80;
+        let mut planner = crate::bench::open_config(0.1);
+        planner.margin = 1.0;
+        let s = Scenario {
+            planner,
+            vehicles: Vec::new(),
+            waypoints: (0..keys)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / keys as f64;
+                    Waypoint {
+                        id: format!("k{k}"),
+                        pos: Point::new(500.0 + 400.0 * a.cos(), 500.0 + 400.0 * a.sin()),
+                        kind: None,
+                    }
+                })
+                .collect(),
+            zones: vec![crate::scenario::Zone {
+                id: "star".into(),
+                polygon,
+            }],
+            timing: Vec::new(),
+            area: None,
+        };
+        let started = Instant::now();
+        let built = crate::plan::geometry(&s).is_ok();
+        let measured = started.elapsed().as_secs_f64();
+        let steps = crate::plan::estimate::geometry_steps(keys, vertices);
+        let _ = writeln!(
+            out,
+            "| {vertices} | {keys} | {:.3} | {measured:.3}{} | {:.2e} |",
+            crate::plan::estimate::geometry_seconds(keys, vertices),
+            if built { "" } else { " (failed)" },
+            steps / measured
+        );
+    }
+    out
 }
 
 /// Time and CPU until every one of `n` vehicles has its mission acknowledged.

@@ -96,3 +96,28 @@ mod tests {
         assert!(subsets_up_to(2000, 2000).is_infinite());
     }
 }
+
+/// Graph nodes one zone vertex becomes once the zone is inflated by the margin (the corner's
+/// arc points and, for a non-convex zone, its edge rectangles' corners): an upper estimate.
+const NODES_PER_VERTEX: f64 = 3.0;
+/// Obstacle edges one zone vertex becomes (its edge, the edge rectangle, the corner fan).
+const EDGES_PER_VERTEX: f64 = 8.0;
+/// Elementary steps per second of the geometry work of [`geometry_steps`], measured with
+/// `mavfleet bench --bridge` ("geometry estimate") on the project's 2-core machine and rounded
+/// down, so the estimate errs towards refusing.
+pub const GEOMETRY_STEPS_PER_S: f64 = 2.0e9;
+
+/// Elementary steps of the geometry every plan starts with (`plan::geometry`): the visibility
+/// test of every pair of graph nodes (the `keys`, vehicle starts and waypoints, and the zones'
+/// inflated corners) against the zone edges, then one dense Dijkstra per key.
+pub fn geometry_steps(keys: usize, zone_vertices: usize) -> f64 {
+    let v = zone_vertices as f64;
+    let nodes = keys as f64 + NODES_PER_VERTEX * v;
+    let edges = (EDGES_PER_VERTEX * v).max(1.0);
+    nodes * nodes / 2.0 * edges + keys as f64 * nodes * nodes
+}
+
+/// Estimated seconds of that geometry on the project's machine.
+pub fn geometry_seconds(keys: usize, zone_vertices: usize) -> f64 {
+    geometry_steps(keys, zone_vertices) / GEOMETRY_STEPS_PER_S
+}

@@ -280,6 +280,7 @@ impl Bridge {
                 ),
             ));
         }
+        self.check_geometry_budget(vertices)?;
         let mut upload = FenceUpload {
             zones: Vec::new(),
             area: None,
@@ -299,6 +300,27 @@ impl Bridge {
             }
         }
         Ok(upload)
+    }
+
+    /// A fence whose zones would make the geometry of the next replan alone take longer than
+    /// `replan_budget_s` (estimated from the vertices and the live vehicles and open targets,
+    /// `plan::estimate::geometry_seconds`) is refused before it is run.
+    fn check_geometry_budget(&self, new_vertices: usize) -> Result<(), Refusal> {
+        let configured: usize = self.zones.iter().map(|z| z.polygon.vertices().len()).sum();
+        let keys =
+            self.vehicles.len() + self.targets.iter().filter(|t| t.visited.is_none()).count();
+        let seconds = crate::plan::estimate::geometry_seconds(keys, configured + new_vertices);
+        let budget = self.settings.replan.budget_s;
+        if seconds > budget {
+            return Err(Refusal::new(
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+                format!(
+                    "planning around {} zone vertices with {keys} vehicles and open targets would take about {seconds:.1} s, more than replan_budget_s = {budget}",
+                    configured + new_vertices
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// A fence region as a simple polygon in the document's coordinates.

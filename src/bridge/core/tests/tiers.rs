@@ -175,3 +175,33 @@ fn a_lost_vehicle_s_targets_are_all_re_inserted_by_local_repair() {
     );
     assert_all_visited_once(&h, Some("uav1"));
 }
+
+#[test]
+fn a_fence_too_big_for_the_replan_budget_is_refused_before_it_is_run() {
+    use crate::mavlink::dialect::MavMissionResult;
+    let mut h = flying("replan_budget_s = 0.01", "");
+    let zones = h.bridge.all_zones().len();
+    // A 200-vertex star far from the fleet: within max_fence_vertices, too big for 10 ms.
+    let star: Vec<(f64, f64)> = (0..200)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 200.0;
+            let r = if i % 2 == 0 { 60.0 } else { 45.0 };
+            (600.0 + r * a.cos(), 600.0 + r * a.sin())
+        })
+        .collect();
+    let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[exclusion(&star)]));
+    let code = r.as_ref().err().and_then(|e| e.denial());
+    assert_eq!(
+        code,
+        Some(MavMissionResult::MAV_MISSION_NO_SPACE as u8),
+        "{r:?}"
+    );
+    assert!(h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::OperatorRefused { reason, .. } if reason.contains("replan_budget_s"))));
+    assert_eq!(h.bridge.all_zones().len(), zones, "nothing changed");
+    assert_eq!(h.count("replan"), 0);
+    // A small fence fits the same budget.
+    let square = [(600.0, 600.0), (610.0, 600.0), (610.0, 610.0), (600.0, 610.0)];
+    let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[exclusion(&square)]));
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+}
