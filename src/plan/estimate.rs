@@ -103,9 +103,10 @@ const NODES_PER_VERTEX: f64 = 3.0;
 /// Obstacle edges one zone vertex becomes (its edge, the edge rectangle, the corner fan).
 const EDGES_PER_VERTEX: f64 = 8.0;
 /// Elementary steps per second of the geometry work of [`geometry_steps`], measured with
-/// `mavfleet bench --bridge` ("geometry estimate") on the project's 2-core machine and rounded
-/// down, so the estimate errs towards refusing.
-pub const GEOMETRY_STEPS_PER_S: f64 = 2.0e9;
+/// `mavfleet bench --bridge` ("geometry estimate": 2.0e7 to 2.5e7 for star-shaped zones of 50
+/// to 400 vertices on the project's 2-core machine) and rounded down, so the estimate errs
+/// towards refusing.
+pub const GEOMETRY_STEPS_PER_S: f64 = 1.5e7;
 
 /// Elementary steps of the geometry every plan starts with (`plan::geometry`): the visibility
 /// test of every pair of graph nodes (the `keys`, vehicle starts and waypoints, and the zones'

@@ -22,6 +22,9 @@ use super::lns::{RouteScore, RouteTable};
 use super::{timing, Geometry, PlanError, PlanOptions};
 use crate::scenario::{Method, Scenario, TimingFirst, Zone};
 
+/// Share of `budget_s` the sub-team tier may use (and the least any tier that must run gets).
+const SUBTEAM_SHARE: f64 = 0.1;
+
 /// One of the method's replanning levels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Tier {
@@ -140,12 +143,16 @@ pub fn replan(
         if best.is_some() && (config.policy != TierPolicy::Auto || now >= deadline) {
             break;
         }
-        // A tier that must run to place every waypoint gets at least a tenth of the budget.
-        let left = deadline
+        // A tier that must run to place every waypoint gets at least a tenth of the budget;
+        // the sub-team, meant as the quick upgrade, at most a tenth.
+        let mut left = deadline
             .saturating_duration_since(now)
             .as_secs_f64()
-            .max(config.budget_s * 0.1)
+            .max(config.budget_s * SUBTEAM_SHARE)
             .max(1e-3);
+        if tier == Tier::SubTeam {
+            left = left.min(config.budget_s * SUBTEAM_SHARE);
+        }
         let input = TierInput {
             scenario,
             table: &table,
