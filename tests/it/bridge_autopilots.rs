@@ -93,9 +93,18 @@ async fn pymavlink_fleet_loses_a_vehicle(flags: &[&str]) {
         .iter()
         .filter(|n| **n == "mission_started")
         .count();
+    // The survivors whose missions the replan changed start again; the others fly on.
+    let restarted: usize = events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Replan { touched, .. } => Some(touched.len()),
+            _ => None,
+        })
+        .sum();
+    assert!(restarted >= 1, "{flags:?}: {:?}", names(&events));
     assert!(
-        started >= 5,
-        "three starts and the survivors' restarts: {started}"
+        started >= 3 + restarted,
+        "three starts and the changed survivors' restarts: {started}"
     );
     let refused = events.iter().any(|e| {
         matches!(&e.kind,

@@ -279,8 +279,8 @@ impl Bridge {
     }
 
     /// Which planned vehicles keep the mission they fly (by scenario index): those a replan
-    /// left untouched that the last plan gave a mission, unless timing constraints are open (a
-    /// new schedule may move anyone's waits).
+    /// left untouched that the last plan gave a mission still being worked on, unless timing
+    /// constraints are open (a new schedule may move anyone's waits).
     fn untouched(&self, problem: &Problem, replan: Option<&Replanned>) -> Vec<bool> {
         let n = problem.vehicles.len();
         let (Some(r), Some(last)) = (replan, &self.last_plan) else {
@@ -292,9 +292,11 @@ impl Bridge {
         (0..n)
             .map(|k| {
                 let i = problem.vehicles[k];
+                // A vehicle lost meanwhile had its pipeline stopped: it starts again.
                 !r.touched.contains(&k)
                     && last.vehicles.contains(&i)
                     && self.vehicles[i].mission.is_some()
+                    && self.vehicles[i].pipeline.is_active()
             })
             .collect()
     }

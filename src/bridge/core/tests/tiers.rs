@@ -201,7 +201,12 @@ fn a_fence_too_big_for_the_replan_budget_is_refused_before_it_is_run() {
     assert_eq!(h.bridge.all_zones().len(), zones, "nothing changed");
     assert_eq!(h.count("replan"), 0);
     // A small fence fits the same budget.
-    let square = [(600.0, 600.0), (610.0, 600.0), (610.0, 610.0), (600.0, 610.0)];
+    let square = [
+        (600.0, 600.0),
+        (610.0, 600.0),
+        (610.0, 610.0),
+        (600.0, 610.0),
+    ];
     let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[exclusion(&square)]));
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
 }
