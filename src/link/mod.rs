@@ -138,10 +138,17 @@ fn signing_now() -> u64 {
     timestamp_from_unix_micros(us)
 }
 
-/// A running link: send with `send`, inspect decoder counters with `stats`.
+/// A running link: send with `send`, inspect decoder counters with `stats`. The link ends
+/// when its last handle is dropped (its task and heartbeat hold no sender of their own).
 #[derive(Clone)]
 pub struct LinkHandle {
     tx: mpsc::UnboundedSender<Outbound>,
+    shared: Shared,
+}
+
+/// What the link task reports to its handles.
+#[derive(Clone, Default)]
+struct Shared {
     stats: Arc<std::sync::Mutex<DecodeStats>>,
     signing: Arc<std::sync::Mutex<SigningStats>>,
     local: Arc<std::sync::Mutex<Option<SocketAddr>>>,
@@ -154,16 +161,16 @@ impl LinkHandle {
     }
 
     pub fn stats(&self) -> DecodeStats {
-        self.stats.lock().map(|s| *s).unwrap_or_default()
+        self.shared.stats.lock().map(|s| *s).unwrap_or_default()
     }
 
     pub fn signing_stats(&self) -> SigningStats {
-        self.signing.lock().map(|s| *s).unwrap_or_default()
+        self.shared.signing.lock().map(|s| *s).unwrap_or_default()
     }
 
     /// The bound local address (useful with port 0), once open.
     pub fn local_addr(&self) -> Option<SocketAddr> {
-        self.local.lock().ok().and_then(|a| *a)
+        self.shared.local.lock().ok().and_then(|a| *a)
     }
 }
 
@@ -204,20 +211,19 @@ pub fn spawn_with(
     let (tx, rx) = mpsc::unbounded_channel();
     let handle = LinkHandle {
         tx,
-        stats: Arc::new(std::sync::Mutex::new(DecodeStats::default())),
-        signing: Arc::new(std::sync::Mutex::new(SigningStats::default())),
-        local: Arc::new(std::sync::Mutex::new(None)),
+        shared: Shared::default(),
     };
     if let Some(period) = me.heartbeat {
-        // Fed through the link's own queue: when the link task ends, the channel closes and
-        // the heartbeat stops with it.
-        let tx = handle.tx.clone();
+        // Fed through the link's own queue, by a weak sender: the heartbeat neither keeps the
+        // link alive once its owner dropped every handle nor outlives it.
+        let weak = handle.tx.downgrade();
         tokio::spawn(async move {
             let mut emitter = HeartbeatEmitter::new(period, tokio::time::Instant::now().into_std());
             loop {
                 tokio::time::sleep_until(tokio::time::Instant::from_std(emitter.poll_timeout()))
                     .await;
                 if let Some(msg) = emitter.poll(tokio::time::Instant::now().into_std()) {
+                    let Some(tx) = weak.upgrade() else { return };
                     if tx
                         .send(Outbound {
                             target_system: None,
@@ -231,7 +237,7 @@ pub fn spawn_with(
             }
         });
     }
-    let h = handle.clone();
+    let h = handle.shared.clone();
     tokio::spawn(async move {
         let rx = Arc::new(Mutex::new(rx));
         loop {
@@ -259,7 +265,7 @@ struct Ctx<'a> {
     signer: Option<Signer>,
     verifier: Option<Verifier>,
     events: &'a mpsc::UnboundedSender<LinkEvent>,
-    handle: &'a LinkHandle,
+    handle: &'a Shared,
     seq: u8,
     tap: Option<RawTap>,
 }
@@ -359,7 +365,7 @@ async fn run_once(
     options: &LinkOptions,
     events: &mpsc::UnboundedSender<LinkEvent>,
     rx: &Rx,
-    handle: &LinkHandle,
+    handle: &Shared,
 ) -> std::io::Result<()> {
     let mut ctx = Ctx {
         id,

@@ -471,13 +471,13 @@ fn qgc_export_needs_a_place_on_the_earth() {
 
 /// Reads a .tlog with pymavlink: per (source system, message type) counts, and whether the
 /// timestamps are in order and inside [t0, t1] (Unix seconds).
-fn pymavlink_read(log: &Path, t0: f64, t1: f64) -> serde_json::Value {
+pub(crate) fn pymavlink_read(log: &Path, t0: f64, t1: f64) -> serde_json::Value {
     let script = r#"
 import json, sys
 from pymavlink import mavutil
 m = mavutil.mavlink_connection(sys.argv[1], dialect="common")
 t0, t1 = float(sys.argv[2]), float(sys.argv[3])
-counts, last, ordered, inside, n = {}, 0.0, True, True, 0
+counts, last, ordered, inside, n, outside = {}, 0.0, True, True, 0, None
 while True:
     msg = m.recv_match()
     if msg is None:
@@ -488,11 +488,14 @@ while True:
     n += 1
     ts = msg._timestamp
     ordered = ordered and ts >= last
+    if inside and not t0 <= ts <= t1:
+        outside = {"record": n, "ts": ts, "type": msg.get_type(), "src": msg.get_srcSystem()}
     inside = inside and t0 <= ts <= t1
     last = ts
     key = "%d:%s" % (msg.get_srcSystem(), msg.get_type())
     counts[key] = counts.get(key, 0) + 1
-print(json.dumps({"n": n, "ordered": ordered, "inside": inside, "counts": counts}))
+print(json.dumps({"n": n, "ordered": ordered, "inside": inside, "first_outside": outside,
+                  "t0": t0, "t1": t1, "last": last, "counts": counts}))
 "#;
     let out = Command::new(crate::interop::python())
         .args([
@@ -512,7 +515,7 @@ print(json.dumps({"n": n, "ordered": ordered, "inside": inside, "counts": counts
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-fn unix_now() -> f64 {
+pub(crate) fn unix_now() -> f64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()

@@ -580,3 +580,58 @@ async fn a_silent_vehicle_is_lost_and_comes_back() {
     );
     let _ = f.stop.send(true);
 }
+
+/// A link is its owner's: once the last handle is dropped the link task ends (and with it its
+/// heartbeat and its copy of the tap), even while a peer keeps talking and the event receiver
+/// is alive. It used to live on — its own task and heartbeat held senders of its queue — and
+/// kept logging the ground station's heartbeats after a bridge run had ended.
+#[tokio::test]
+async fn a_link_ends_with_its_last_handle_and_closes_its_tap() {
+    let (tap, mut raw) = mpsc::unbounded_channel();
+    let (tx, mut events) = mpsc::unbounded_channel();
+    let gcs = link::spawn_tapped(
+        0,
+        LinkAddress::parse("udpin:127.0.0.1:0").unwrap(),
+        Identity {
+            system: GCS.system,
+            component: GCS.component,
+            heartbeat: Some(Duration::from_millis(50)),
+        },
+        tx,
+        Some(tap),
+    );
+    assert!(matches!(
+        events.recv().await,
+        Some(LinkEvent::Opened { link: 0 })
+    ));
+    let (peer_tx, _peer_events) = mpsc::unbounded_channel();
+    let _peer = link::spawn(
+        1,
+        LinkAddress::UdpOut(gcs.local_addr().unwrap().into()),
+        Identity {
+            system: 1,
+            component: 1,
+            heartbeat: Some(Duration::from_millis(50)),
+        },
+        peer_tx,
+    );
+    // The peer is heard, and the link's own heartbeat goes out to it (source 1: sent).
+    let step = Duration::from_secs(30);
+    loop {
+        let chunk = tokio::time::timeout(step, raw.recv())
+            .await
+            .unwrap()
+            .unwrap();
+        if chunk.source == 1 {
+            break;
+        }
+    }
+    drop(gcs);
+    // What was queued drains, then the tap closes: the link task has ended.
+    while tokio::time::timeout(step, raw.recv())
+        .await
+        .expect("the link ends once its handle is dropped")
+        .is_some()
+    {}
+    drop(events);
+}
