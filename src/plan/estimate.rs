@@ -82,21 +82,6 @@ pub fn estimate(times: &Times, n_max: usize, t_max: Option<f64>) -> ColumnEstima
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn subset_counts_are_binomial_sums() {
-        assert_eq!(subsets_up_to(6, 3), 6.0 + 15.0 + 20.0);
-        assert_eq!(subsets_up_to(4, 10), 15.0);
-        assert_eq!(subsets_up_to(0, 3), 0.0);
-        assert!((subsets_up_to(30, 30) - (2f64.powi(30) - 1.0)).abs() < 1.0);
-        assert!(subsets_up_to(200, 200) > 1e59);
-        assert!(subsets_up_to(2000, 2000).is_infinite());
-    }
-}
-
 /// Graph nodes one zone vertex becomes once the zone is inflated by the margin (the corner's
 /// arc points and, for a non-convex zone, its edge rectangles' corners): an upper estimate.
 const NODES_PER_VERTEX: f64 = 3.0;
@@ -121,4 +106,19 @@ pub fn geometry_steps(keys: usize, zone_vertices: usize) -> f64 {
 /// Estimated seconds of that geometry on the project's machine.
 pub fn geometry_seconds(keys: usize, zone_vertices: usize) -> f64 {
     geometry_steps(keys, zone_vertices) / GEOMETRY_STEPS_PER_S
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subset_counts_are_binomial_sums() {
+        assert_eq!(subsets_up_to(6, 3), 6.0 + 15.0 + 20.0);
+        assert_eq!(subsets_up_to(4, 10), 15.0);
+        assert_eq!(subsets_up_to(0, 3), 0.0);
+        assert!((subsets_up_to(30, 30) - (2f64.powi(30) - 1.0)).abs() < 1.0);
+        assert!(subsets_up_to(200, 200) > 1e59);
+        assert!(subsets_up_to(2000, 2000).is_infinite());
+    }
 }

@@ -613,12 +613,12 @@ fn run_in(
     let cost_started = Instant::now();
     let (choice, requested, given) = match request {
         Request::Engine(options) => (
-            engine::choose_engine(&times, scenario, options)?,
+            engine::choose_engine(times, scenario, options)?,
             options.method,
             None,
         ),
         Request::Repair(routes) => {
-            engine::check_routes(scenario, &times, routes, false)?;
+            engine::check_routes(scenario, times, routes, false)?;
             let why =
                 "repair: the given routes, open waypoints inserted by regret, then the search";
             (
@@ -628,7 +628,7 @@ fn run_in(
             )
         }
         Request::Given(routes) => {
-            engine::check_routes(scenario, &times, routes, true)?;
+            engine::check_routes(scenario, times, routes, true)?;
             let why = "the given routes, evaluated";
             (
                 engine::EngineChoice::given(Engine::Given, why),
@@ -647,13 +647,13 @@ fn run_in(
     let solve_started = Instant::now();
     let mut ctx = Context {
         scenario,
-        times: &times,
+        times,
         columns: &choice.columns,
         rows: &rows,
         budget: engine_budget,
         requested,
     };
-    let lower = bound::lower_bound(&times, p.alpha);
+    let lower = bound::lower_bound(times, p.alpha);
     let (allocated, search) = match (choice.engine, given) {
         (Engine::Given, Some(routes)) => (ctx.allocation_of(routes, PlanStatus::Heuristic)?, None),
         (Engine::Lns, start) => engine::run_search(&ctx, lower, start, progress)?,
@@ -665,7 +665,7 @@ fn run_in(
         let estimates: Vec<f64> = allocated.routes.iter().map(|c| c.cost).collect();
         let input = detail::DetailInput {
             scenario,
-            obstacles: &obstacles,
+            obstacles,
             rows: &rows,
             config,
             dt: detail::time_step(config, &estimates),
