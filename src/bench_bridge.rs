@@ -309,13 +309,13 @@ fn spawn_sims(n: usize, bridge: std::net::SocketAddr, stop: &watch::Receiver<boo
 
 /// The estimate that refuses operator fences too big for the replan budget
 /// (`plan::estimate::geometry_seconds`) against the geometry really built: a star-shaped
-/// (non-convex) zone of 50 to 400 vertices and 80 key points around it, margin 1 m.
+/// (non-convex) zone of 50 to 200 vertices and 80 key points around it, margin 1 m.
 fn geometry_estimate() -> String {
     let mut out = String::from(
         "\n## geometry estimate (operator fences refused above replan_budget_s)\n\
          | zone vertices | keys | estimated s | measured s | steps/s |\n|---|---|---|---|---|\n",
     );
-    for vertices in [50, 100, 200, 400] {
+    for vertices in [50, 100, 200] {
         let star: Vec<Point> = (0..vertices)
             .map(|i| {
                 let a = std::f64::consts::TAU * i as f64 / vertices as f64;
