@@ -131,6 +131,7 @@ async fn fifty(n: usize) -> String {
             arm_timeout_s: 60.0,
             arm_retry_s: 1.0,
             tlog: None,
+            state: None,
         }),
         vehicles,
         waypoints,

@@ -144,6 +144,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             arm_timeout_s: 60.0,
             arm_retry_s: 0.2,
             tlog: None,
+            state: None,
         }),
         vehicles: s
             .vehicles

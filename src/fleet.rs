@@ -265,6 +265,10 @@ pub struct BridgeSettings {
     /// Record every frame in and out to this `.tlog` file (resolved against the fleet
     /// file's directory); `None` (default) = no log.
     pub tlog: Option<std::path::PathBuf>,
+    /// The journal (`[bridge] state`, an SQLite file resolved against the fleet file's
+    /// directory) every decision is committed to before it is acted on, and `--resume` reads;
+    /// `None` (default) = no journal.
+    pub state: Option<std::path::PathBuf>,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

@@ -6,6 +6,7 @@
 pub mod bench;
 pub mod bench_bridge;
 pub mod bench_scale;
+pub mod bench_soak;
 pub mod bridge;
 pub mod demo;
 pub mod fleet;

@@ -117,6 +117,13 @@ enum Command {
         /// Serve the live map here, e.g. 127.0.0.1:8080 (off by default).
         #[arg(long, value_name = "ADDR")]
         http: Option<std::net::SocketAddr>,
+        /// Continue the run recorded in `[bridge] state` (after a crash): visited targets stay
+        /// visited, vehicles flying their journalled missions are kept on them.
+        #[arg(long, conflicts_with = "fresh")]
+        resume: bool,
+        /// Discard the journal in `[bridge] state` and start a new run.
+        #[arg(long)]
+        fresh: bool,
     },
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
     Sim {
@@ -197,6 +204,10 @@ enum Command {
         /// Seed of the fuzz run.
         #[arg(long, requires = "fuzz", default_value_t = 1)]
         seed: u64,
+        /// Instead: the bridge's soak for this many minutes (50 simulated vehicles, 10% loss,
+        /// silences, operator fences and targets, one kill and resume from the journal).
+        #[arg(long, value_name = "MINUTES", conflicts_with_all = ["quick", "bridge", "scale", "fuzz"])]
+        soak: Option<f64>,
     },
     /// One case of `bench --scale` in its own process (so its peak memory is its own).
     #[command(hide = true)]
@@ -465,9 +476,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             events,
             tlog,
             http,
+            resume,
+            fresh,
         } => {
             let fleet =
                 scenario_file::load_fleet(&config).map_err(|e| InputError(e.to_string()))?;
+            let state = open_state(&fleet, &config, resume, fresh)?;
             let mut log = match &events {
                 Some(p) => Some(
                     std::fs::File::create(p)
@@ -504,26 +518,47 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     );
                 }
             });
-            let summary = rt.block_on(mavfleet::bridge::run::run_with(
-                fleet,
-                move |e| {
-                    if let Some(s) = &sink {
-                        s.push(e);
-                    }
-                    println!("{}", mavfleet::io::events::summary_line(e));
-                    if let Some(f) = log.as_mut() {
-                        use std::io::Write;
-                        // A full disk must not stop the fleet: the event still went to stdout.
-                        let _ = writeln!(f, "{}", mavfleet::io::events::to_json_line(e));
-                    }
-                },
-                async {
-                    let _ = tokio::signal::ctrl_c().await;
-                },
-                false,
-                Some(ready_tx),
-                taps,
-            ));
+            let on_event = move |e: &mavfleet::bridge::events::Event| {
+                if let Some(s) = &sink {
+                    s.push(e);
+                }
+                println!("{}", mavfleet::io::events::summary_line(e));
+                if let Some(f) = log.as_mut() {
+                    use std::io::Write;
+                    // A full disk must not stop the fleet: the event still went to stdout.
+                    let _ = writeln!(f, "{}", mavfleet::io::events::to_json_line(e));
+                }
+            };
+            let ctrl_c = async {
+                let _ = tokio::signal::ctrl_c().await;
+            };
+            let summary = match state {
+                None => rt.block_on(mavfleet::bridge::run::run_with(
+                    fleet,
+                    on_event,
+                    ctrl_c,
+                    false,
+                    Some(ready_tx),
+                    taps,
+                )),
+                Some((mut journal, start)) => rt
+                    .block_on(mavfleet::bridge::run::run_journaled(
+                        fleet,
+                        start,
+                        &mut journal,
+                        on_event,
+                        ctrl_c,
+                        false,
+                        Some(ready_tx),
+                        taps,
+                    ))
+                    .map_err(|e| match e {
+                        mavfleet::bridge::run::RunError::Resume(_) => {
+                            anyhow::Error::new(InputError(format!("{}: {e}", config.display())))
+                        }
+                        e => anyhow::Error::new(e),
+                    })?,
+            };
             println!("stopped: {} targets visited", summary.visited.len());
             Ok(())
         }
@@ -653,6 +688,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             ..
         } => fuzz_bench(inputs, seed),
         Command::Bench {
+            soak: Some(minutes),
+            ..
+        } => soak_bench(minutes),
+        Command::Bench {
             quick,
             scale: true,
             data,
@@ -691,6 +730,56 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+    }
+}
+
+/// `mavfleet bench --soak MINUTES`: the journalled bridge under chaos; the journal lives in a
+/// temporary directory. Exit 1 when a target was lost or flown twice.
+fn soak_bench(minutes: f64) -> anyhow::Result<()> {
+    if !(minutes.is_finite() && minutes > 0.0) {
+        return Err(InputError(format!(
+            "--soak {minutes}: must be a positive number of minutes"
+        ))
+        .into());
+    }
+    let dir = std::env::temp_dir().join(format!("mavfleet-soak-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let options = mavfleet::bench_soak::SoakOptions {
+        minutes,
+        vehicles: 50,
+        loss: 0.1,
+        speedup: 10.0,
+        operator_every_s: 5.0,
+        silence_every_s: 4.0,
+        seed: 1,
+        dir: dir.clone(),
+    };
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let report = rt.block_on(mavfleet::bench_soak::run(&options))?;
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    print!(
+        "{}",
+        mavfleet::bench_soak::render(&options, &report, &format!("{cpu}, {cores} cores"))
+    );
+    // The journal stays for inspection with the sqlite3 CLI.
+    println!(
+        "
+journal: {}",
+        dir.join("soak-state.db").display()
+    );
+    if report.lost.is_empty() && report.twice.is_empty() {
+        Ok(())
+    } else {
+        anyhow::bail!("the soak lost or re-flew targets")
     }
 }
 
@@ -741,6 +830,87 @@ fn fuzz_bench(inputs: u64, seed: u64) -> anyhow::Result<()> {
 }
 
 /// VmHWM (peak resident set) from /proc/self/status, KiB; `None` where there is no procfs.
+/// The journal of `[bridge] state`, opened for a new run or (with `--resume`) for the run it
+/// records. Refused with exit code 2: `--resume`/`--fresh` without `[bridge] state`, `--resume`
+/// without a journal, a journal that is corrupt, not a mavfleet journal, of a newer schema or of
+/// another fleet, and (without `--resume` or `--fresh`) a journal whose run is unfinished. A
+/// finished run's journal is emptied for the new run.
+fn open_state(
+    fleet: &mavfleet::fleet::FleetConfig,
+    config: &Path,
+    resume: bool,
+    fresh: bool,
+) -> anyhow::Result<
+    Option<(
+        mavfleet::io::journal::SqliteJournal,
+        mavfleet::bridge::run::Start,
+    )>,
+> {
+    use mavfleet::bridge::journal::replay;
+    use mavfleet::bridge::run::Start;
+    use mavfleet::io::journal::{fingerprint, SqliteJournal};
+    let input = |e: mavfleet::io::journal::JournalError| InputError(e.to_string());
+    let Some(path) = fleet.bridge.state.as_deref() else {
+        if resume || fresh {
+            let flag = if resume { "--resume" } else { "--fresh" };
+            return Err(InputError(format!(
+                "{flag}: {} has no [bridge] state (the journal file to resume from)",
+                config.display()
+            ))
+            .into());
+        }
+        return Ok(None);
+    };
+    let fp = fingerprint(&fleet.doc);
+    let exists = path.exists();
+    if resume {
+        if !exists {
+            return Err(InputError(format!(
+                "--resume: {}: no journal to resume from",
+                path.display()
+            ))
+            .into());
+        }
+        let (journal, loaded) = SqliteJournal::open(path, &fp).map_err(input)?;
+        let now_ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis() as i64);
+        let elapsed =
+            std::time::Duration::from_millis((now_ms - loaded.created_unix_ms).max(0) as u64);
+        let recovered = replay(&loaded.records);
+        return Ok(Some((journal, Start::Resume { recovered, elapsed })));
+    }
+    if exists && fresh {
+        for suffix in ["", "-wal", "-shm"] {
+            let mut p = path.as_os_str().to_owned();
+            p.push(suffix);
+            match std::fs::remove_file(&p) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(e).with_context(|| format!("removing {}", path.display()));
+                }
+                _ => {}
+            }
+        }
+    } else if exists {
+        let (mut journal, loaded) = SqliteJournal::open(path, &fp).map_err(input)?;
+        let recovered = replay(&loaded.records);
+        let configured: Vec<String> = fleet.doc.waypoints.iter().map(|w| w.id.clone()).collect();
+        if recovered.records > 0 && recovered.unfinished(&configured) {
+            return Err(InputError(format!(
+                "{}: the journal holds an unfinished run ({} of {} targets visited):                  --resume continues it, --fresh discards it",
+                path.display(),
+                recovered.visited.len(),
+                configured.len() + recovered.added_targets.len()
+            ))
+            .into());
+        }
+        journal.restart().map_err(input)?;
+        return Ok(Some((journal, Start::Fresh)));
+    }
+    let journal = SqliteJournal::create(path, &fp).map_err(input)?;
+    Ok(Some((journal, Start::Fresh)))
+}
+
 fn peak_memory_kib() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;

@@ -12,6 +12,7 @@
 
 mod operator;
 mod planning;
+mod resume;
 #[cfg(test)]
 mod tests;
 mod view;
@@ -20,6 +21,7 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use super::events::{Event, EventKind, Trigger};
+use super::journal::JournalRecord;
 use super::mission::BuiltMission;
 use super::pipeline::{Pipeline, PipelineConfig, PipelineEvent};
 use crate::fleet::{BridgeSettings, Document, FleetConfig, FleetVehicle, OnFinish, Profile};
@@ -35,6 +37,7 @@ use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLA
 use crate::scenario::{Waypoint, Zone};
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
+pub use resume::ResumeError;
 pub use view::{FleetView, TargetState, TargetView, VehicleView, ZoneView};
 
 /// Work the core asks its runner to do away from the event loop.
@@ -83,6 +86,8 @@ struct VehicleState {
     in_plans: bool,
     /// Frames claiming this vehicle from another peer of its link (see `handle_suspect_frame`).
     suspect_frames: u64,
+    /// After a restart: reading back the mission the journal says it was flying.
+    recovery: Option<resume::Recovery>,
 }
 
 impl VehicleState {
@@ -105,6 +110,7 @@ impl VehicleState {
             status_chunks: None,
             given_up: false,
             in_plans: false,
+            recovery: None,
         }
     }
 }
@@ -118,6 +124,9 @@ enum Phase {
     Flying,
     /// Every target visited (until an operator adds more).
     Done,
+    /// Restarted from a journal: reading back what the vehicles fly, until every vehicle the
+    /// journal names has been judged (or the start-up wait ends).
+    Resuming { until: Instant },
 }
 
 #[derive(Debug, Clone)]
@@ -163,6 +172,14 @@ pub struct Bridge {
     actions: VecDeque<Action>,
     out: VecDeque<(u8, Msg)>,
     events: VecDeque<Event>,
+    /// Decisions for the journal, queued only once a runner asked for them (`enable_journal`).
+    records: VecDeque<JournalRecord>,
+    journal_enabled: bool,
+    /// The frame's origin is in the journal.
+    journaled_origin: bool,
+    /// Vehicles a resumed bridge keeps on the missions they fly: the resume plan leaves them
+    /// and their targets out (set only while that plan's problem is built).
+    scope: Option<Vec<usize>>,
 }
 
 impl Bridge {
@@ -237,6 +254,10 @@ impl Bridge {
             actions: VecDeque::new(),
             out: VecDeque::new(),
             events: VecDeque::new(),
+            records: VecDeque::new(),
+            journal_enabled: false,
+            journaled_origin: false,
+            scope: None,
             settings,
             doc,
         };
@@ -256,6 +277,24 @@ impl Bridge {
 
     pub fn poll_event(&mut self) -> Option<Event> {
         self.events.pop_front()
+    }
+
+    /// Next decision to append to the journal. The runner commits every pending record before
+    /// it sends the frames of the same step (ARCHITECTURE.md, "records before frames").
+    pub fn poll_record(&mut self) -> Option<JournalRecord> {
+        self.records.pop_front()
+    }
+
+    /// From now on decisions are queued for `poll_record` (a bridge without a journal queues
+    /// none, so nothing piles up).
+    pub fn enable_journal(&mut self) {
+        self.journal_enabled = true;
+    }
+
+    fn record(&mut self, r: JournalRecord) {
+        if self.journal_enabled {
+            self.records.push_back(r);
+        }
     }
 
     /// Next piece of work for the runner (a plan to solve off the event loop).
@@ -339,7 +378,7 @@ impl Bridge {
 
     pub fn poll_timeout(&self) -> Option<Instant> {
         let mut t: Vec<Instant> = Vec::new();
-        if let Phase::WaitingForFleet { until } = self.phase {
+        if let Phase::WaitingForFleet { until } | Phase::Resuming { until } = self.phase {
             t.push(until);
         }
         t.extend(self.fleet.poll_timeout());
@@ -348,6 +387,7 @@ impl Bridge {
         for v in &self.vehicles {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
             t.extend(v.pipeline.poll_timeout());
+            t.extend(v.recovery.as_ref().and_then(|r| r.poll_timeout()));
         }
         t.into_iter().min()
     }
@@ -374,6 +414,7 @@ impl Bridge {
             return;
         };
         self.on_vehicle_message(i, msg, now);
+        self.recovery_message(i, from, msg, now);
         let v = &mut self.vehicles[i];
         if let Some(c) = v.stream.as_mut() {
             c.handle_message(from, msg);
@@ -382,6 +423,7 @@ impl Bridge {
         self.after_pipeline(i, now);
         self.maybe_plan(now);
         self.check_join(i, now);
+        self.maybe_end_resume(now);
     }
 
     /// What a fleet vehicle's own reports change: heartbeat state, position, its reasons, and
@@ -527,7 +569,9 @@ impl Bridge {
             }
             v.pipeline.handle_timeout(now);
             self.after_pipeline(i, now);
+            self.recovery_timeout(i, now);
         }
+        self.maybe_end_resume(now);
         if let Phase::WaitingForFleet { until } = self.phase {
             if now >= until {
                 let missing: Vec<String> = (0..self.vehicles.len())
@@ -541,7 +585,8 @@ impl Bridge {
             }
         }
         if let Some((trigger, at)) = self.replan_due.clone() {
-            if now >= at {
+            // A resumed bridge plans once it knows what the vehicles fly (`end_resume`).
+            if now >= at && !matches!(self.phase, Phase::Resuming { .. }) {
                 self.replan_due = None;
                 self.plan_now(trigger, now);
             }
@@ -575,12 +620,18 @@ impl Bridge {
                     kind,
                     latency,
                     verified,
-                } => EventKind::UploadDone {
-                    vehicle,
-                    kind: kind.as_str(),
-                    latency_ms: latency.as_secs_f64() * 1e3,
-                    verified,
-                },
+                } => {
+                    if kind == crate::mavlink::MissionKind::Mission {
+                        let vehicle = vehicle.clone();
+                        self.record(JournalRecord::UploadDone { vehicle });
+                    }
+                    EventKind::UploadDone {
+                        vehicle,
+                        kind: kind.as_str(),
+                        latency_ms: latency.as_secs_f64() * 1e3,
+                        verified,
+                    }
+                }
                 PipelineEvent::UploadFailed {
                     kind,
                     reason,
@@ -606,6 +657,8 @@ impl Bridge {
                     final_attempt,
                 },
                 PipelineEvent::MissionStarted { first_seq } => {
+                    let v = vehicle.clone();
+                    self.record(JournalRecord::MissionStarted { vehicle: v });
                     EventKind::MissionStarted { vehicle, first_seq }
                 }
                 PipelineEvent::Held { hold, result } => EventKind::VehicleHeld {
@@ -665,6 +718,8 @@ impl Bridge {
                     .map(|&t| self.targets[t].waypoint.id.clone())
                     .collect();
                 let vehicle = self.vehicles[i].id.clone();
+                let v = vehicle.clone();
+                self.record(JournalRecord::VehicleLost { vehicle: v });
                 self.emit(
                     now,
                     EventKind::VehicleLost {
@@ -686,6 +741,8 @@ impl Bridge {
                 let v = &mut self.vehicles[i];
                 v.given_up = false;
                 let vehicle = v.id.clone();
+                let v = vehicle.clone();
+                self.record(JournalRecord::VehicleReturned { vehicle: v });
                 self.emit(
                     now,
                     EventKind::VehicleReturned {
@@ -741,6 +798,7 @@ impl Bridge {
                 autopilot,
             },
         );
+        self.begin_recovery(i, now);
     }
 
     /// An unconfigured system becomes a vehicle of the `accept_unknown` profile (it joins at
@@ -792,6 +850,11 @@ impl Bridge {
         let at = (now - self.started).as_secs_f64();
         self.targets[t].visited = Some((vehicle.clone(), at));
         let target = self.targets[t].waypoint.id.clone();
+        self.record(JournalRecord::TargetReached {
+            target: target.clone(),
+            vehicle: vehicle.clone(),
+            at_s: at,
+        });
         self.emit(now, EventKind::TargetReached { vehicle, target });
         if self.targets.iter().all(|t| t.visited.is_some()) && self.phase != Phase::Done {
             self.phase = Phase::Done;

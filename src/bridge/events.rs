@@ -15,6 +15,8 @@ pub enum Trigger {
     GaveUp(String),
     FenceReceived,
     TargetsReceived,
+    /// A bridge resumed from its journal plans the work no vehicle is flying any more.
+    Resumed,
 }
 
 impl std::fmt::Display for Trigger {
@@ -27,6 +29,7 @@ impl std::fmt::Display for Trigger {
             Trigger::GaveUp(v) => write!(f, "gave_up:{v}"),
             Trigger::FenceReceived => write!(f, "fence_received"),
             Trigger::TargetsReceived => write!(f, "targets_received"),
+            Trigger::Resumed => write!(f, "resumed"),
         }
     }
 }
@@ -116,6 +119,26 @@ pub enum EventKind {
     },
     AllTargetsVisited {
         mission_time: f64,
+    },
+    /// Restarted from the journal: `records` replayed, `visited` targets already done.
+    Resuming {
+        records: usize,
+        visited: usize,
+    },
+    /// What a resumed bridge found a vehicle flying: `adopted` when it flies the mission the
+    /// journal gave it (not re-uploaded, not restarted; `counted` are targets before its
+    /// current item that the journal had not recorded), else why it is replanned.
+    VehicleResumed {
+        vehicle: String,
+        adopted: bool,
+        current_seq: Option<u16>,
+        counted: Vec<String>,
+        reason: String,
+    },
+    /// The resume is over: vehicles kept on their missions, targets planned anew.
+    Resumed {
+        adopted: Vec<String>,
+        open: Vec<String>,
     },
     /// An operator uploaded a fence to the bridge: the new zone set.
     FenceReceived {
@@ -216,6 +239,9 @@ impl EventKind {
             EventKind::VehicleReturned { .. } => "vehicle_returned",
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",
+            EventKind::Resuming { .. } => "resuming",
+            EventKind::VehicleResumed { .. } => "vehicle_resumed",
+            EventKind::Resumed { .. } => "resumed",
             EventKind::LinkError { .. } => "link_error",
             EventKind::VehicleBlocked { .. } => "vehicle_blocked",
             EventKind::FenceReceived { .. } => "fence_received",

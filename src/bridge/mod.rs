@@ -2,10 +2,12 @@
 //! and replans when the fleet or the work changes. `mission` turns plans into items (pure);
 //! `pipeline` takes one vehicle from a plan to a flying mission (sans-IO, like the protocol
 //! engines); `core` is the whole bridge as a sans-IO state machine that asks for plans as
-//! actions; `run` connects it to links, the clock, a worker pool for plans and the event log.
+//! actions; `journal` is its durable record of decisions as plain data (and the state a
+//! resumed bridge rebuilds from it); `run` connects it to links, the clock, a worker pool for plans and the event log.
 
 pub mod core;
 pub mod events;
+pub mod journal;
 pub mod mission;
 pub mod pipeline;
 pub mod run;

@@ -179,6 +179,14 @@ impl Pipeline {
         self.flush(now);
     }
 
+    /// Takes over a mission the vehicle already flies (a resumed bridge read it back as the
+    /// journal recorded it, and it was started): nothing is uploaded, nothing is sent.
+    pub fn adopt(&mut self, run: MissionRun) {
+        self.run = Some(run);
+        self.attempts = 0;
+        self.step = Step::Flying;
+    }
+
     /// Tells a flying vehicle to stop its mission and hold, whatever the pipeline was doing.
     pub fn hold(&mut self, family: Family, hold: Hold, now: Instant) {
         let c = family.hold_command(hold);

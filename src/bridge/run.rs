@@ -1,14 +1,17 @@
 //! The bridge's I/O edge: opens the configured links, feeds every frame and deadline to the
 //! sans-IO [`Bridge`], routes each outbound message to the link its vehicle was heard on, and
-//! hands every event to the caller (the CLI writes them as JSON lines).
+//! hands every event to the caller (the CLI writes them as JSON lines). With a journal
+//! ([`run_journaled`]) every decision the core queues in a step is appended and committed
+//! before any frame of that step is sent: what the fleet is told is always in the journal.
 
 use std::future::Future;
 use std::net::SocketAddr;
 
 use tokio::sync::{mpsc, oneshot, watch};
 
-use super::core::{Action, Bridge, FleetView};
+use super::core::{Action, Bridge, FleetView, ResumeError};
 use super::events::{Event, EventKind};
+use super::journal::{JournalRecord, JournalSink, MemoryJournal, Recovered};
 use crate::fleet::FleetConfig;
 use crate::link::{self, Identity, LinkEvent, LinkHandle, LinkOptions, RawTap};
 use crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
@@ -30,6 +33,30 @@ pub struct Taps {
     pub view: Option<watch::Sender<FleetView>>,
     /// Default 0: after every step.
     pub view_every: std::time::Duration,
+}
+
+/// How a journalled run begins.
+#[derive(Debug)]
+pub enum Start {
+    /// A new run: the journal is empty.
+    Fresh,
+    /// Continue the run the journal describes, `elapsed` after it began.
+    Resume {
+        recovered: Recovered,
+        elapsed: std::time::Duration,
+    },
+}
+
+/// Why a journalled run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("cannot resume: {0}")]
+    Resume(#[from] ResumeError),
+    /// The journal refused a write: the bridge stops rather than act on what it cannot record.
+    #[error("writing the journal: {source}")]
+    Journal {
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
 }
 
 /// Runs the bridge until `shutdown` resolves or, with `until_done`, every target is visited.
@@ -55,12 +82,79 @@ pub async fn run(
 /// [`run`] with taps.
 pub async fn run_with(
     config: FleetConfig,
-    mut on_event: impl FnMut(&Event),
+    on_event: impl FnMut(&Event),
     shutdown: impl Future<Output = ()>,
     until_done: bool,
     ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
     taps: Taps,
 ) -> RunSummary {
+    let io = RunIo {
+        shutdown,
+        until_done,
+        ready,
+        taps,
+    };
+    match run_inner(
+        config,
+        Start::Fresh,
+        None::<&mut MemoryJournal>,
+        on_event,
+        io,
+    )
+    .await
+    {
+        Ok(summary) => summary,
+        // Without a journal nothing is resumed and nothing is written.
+        Err(_) => RunSummary {
+            visited: Vec::new(),
+            all_visited: false,
+        },
+    }
+}
+
+/// [`run_with`] with a journal: every step's records are committed through `journal` before
+/// that step's frames go out; `start` says whether the journal's run is continued.
+#[allow(clippy::too_many_arguments)]
+pub async fn run_journaled<J: JournalSink>(
+    config: FleetConfig,
+    start: Start,
+    journal: &mut J,
+    on_event: impl FnMut(&Event),
+    shutdown: impl Future<Output = ()>,
+    until_done: bool,
+    ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
+    taps: Taps,
+) -> Result<RunSummary, RunError> {
+    let io = RunIo {
+        shutdown,
+        until_done,
+        ready,
+        taps,
+    };
+    run_inner(config, start, Some(journal), on_event, io).await
+}
+
+/// The runner's edges other than the journal and the event sink.
+struct RunIo<S> {
+    shutdown: S,
+    until_done: bool,
+    ready: Option<oneshot::Sender<Vec<SocketAddr>>>,
+    taps: Taps,
+}
+
+async fn run_inner<J: JournalSink>(
+    config: FleetConfig,
+    start: Start,
+    mut journal: Option<&mut J>,
+    mut on_event: impl FnMut(&Event),
+    io: RunIo<impl Future<Output = ()>>,
+) -> Result<RunSummary, RunError> {
+    let RunIo {
+        shutdown,
+        until_done,
+        ready,
+        taps,
+    } = io;
     let links_to_open = config.bridge.links.clone();
     // A vehicle heard from a new address is taken there only once its old one has been silent
     // as long as it takes to call it lost.
@@ -69,7 +163,15 @@ pub async fn run_with(
         config.bridge.link_stats_s,
     ));
     stats_tick.tick().await;
-    let mut bridge = Bridge::new(config, tokio::time::Instant::now().into_std());
+    let now = tokio::time::Instant::now().into_std();
+    let mut bridge = match start {
+        Start::Fresh => Bridge::new(config, now),
+        Start::Resume { recovered, elapsed } => Bridge::resume(config, recovered, elapsed, now)?,
+    };
+    if journal.is_some() {
+        bridge.enable_journal();
+    }
+    let mut failure = None;
     let me = bridge.identity();
     let (tx, mut events) = mpsc::unbounded_channel();
     let identity = Identity {
@@ -137,6 +239,14 @@ pub async fn run_with(
                 bridge.handle_timeout(tokio::time::Instant::now().into_std());
             }
         }
+        // Records before frames: the decisions of this step are durable before anyone hears
+        // of them. A journal that cannot write stops the bridge before it acts.
+        if let Some(j) = journal.as_deref_mut() {
+            if let Err(e) = commit(&mut bridge, j) {
+                failure = Some(e);
+                break;
+            }
+        }
         while let Some(Action::Plan(job)) = bridge.poll_action() {
             let tx = plans_tx.clone();
             tokio::task::spawn_blocking(move || {
@@ -174,14 +284,29 @@ pub async fn run_with(
         }
     }
     emit_link_stats(&links, started, &mut on_event);
+    if let Some(source) = failure {
+        return Err(RunError::Journal { source });
+    }
     // The final picture, whatever the throttle skipped.
     if let Some(view) = &taps.view {
         let _ = view.send(bridge.view(started.elapsed().as_secs_f64()));
     }
-    RunSummary {
+    Ok(RunSummary {
         visited: bridge.visited(),
         all_visited: bridge.is_done(),
+    })
+}
+
+/// Appends every pending record of the bridge in one commit.
+fn commit<J: JournalSink>(
+    bridge: &mut Bridge,
+    journal: &mut J,
+) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let records: Vec<JournalRecord> = std::iter::from_fn(|| bridge.poll_record()).collect();
+    if records.is_empty() {
+        return Ok(());
     }
+    journal.append(&records).map_err(Into::into)
 }
 
 fn emit_link_stats(

@@ -79,6 +79,18 @@ pub fn to_json_line(e: &Event) -> String {
             latency_ms,
         } => json!({"trigger": trigger.to_string(), "latency_ms": latency_ms}),
         EventKind::AllTargetsVisited { mission_time } => json!({"mission_time": mission_time}),
+        EventKind::Resuming { records, visited } => {
+            json!({"records": records, "visited": visited})
+        }
+        EventKind::VehicleResumed {
+            vehicle,
+            adopted,
+            current_seq,
+            counted,
+            reason,
+        } => json!({"vehicle": vehicle, "adopted": adopted, "current_seq": current_seq,
+                    "counted": counted, "reason": reason}),
+        EventKind::Resumed { adopted, open } => json!({"adopted": adopted, "open": open}),
         EventKind::LinkError { link, error } => json!({"link": link, "error": error}),
         EventKind::FenceReceived { from_system, zones } => {
             json!({"from_system": from_system, "zones": zones})
@@ -233,6 +245,32 @@ pub fn summary_line(e: &Event) -> String {
             latency_ms,
         } => format!("{trigger} in {latency_ms:.1} ms"),
         EventKind::AllTargetsVisited { mission_time } => format!("after {mission_time:.1} s"),
+        EventKind::Resuming { records, visited } => {
+            format!("{records} journal records, {visited} targets visited")
+        }
+        EventKind::VehicleResumed {
+            vehicle,
+            adopted: true,
+            current_seq,
+            counted,
+            ..
+        } => format!(
+            "{vehicle} kept on its mission at item {}{}",
+            current_seq.map_or("?".into(), |s| s.to_string()),
+            if counted.is_empty() {
+                String::new()
+            } else {
+                format!("; passed meanwhile: {}", counted.join(","))
+            }
+        ),
+        EventKind::VehicleResumed {
+            vehicle, reason, ..
+        } => format!("{vehicle} replanned: {reason}"),
+        EventKind::Resumed { adopted, open } => format!(
+            "kept {}; planning {}",
+            if adopted.is_empty() { "none".into() } else { adopted.join(",") },
+            if open.is_empty() { "nothing".into() } else { open.join(",") }
+        ),
         EventKind::LinkError { link, error } => format!("link {link}: {error} (reopening)"),
         EventKind::FenceReceived { from_system, zones } => format!(
             "from system {from_system}: {} zone(s) {}",

@@ -6,6 +6,7 @@
 pub mod events;
 pub mod geojson;
 mod import;
+pub mod journal;
 pub(crate) mod json_walk;
 pub mod live_json;
 pub mod peer;

@@ -170,6 +170,7 @@ struct BridgeDoc {
     arm_timeout_s: Option<f64>,
     arm_retry_s: Option<f64>,
     tlog: Option<String>,
+    state: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -789,6 +790,7 @@ fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, Scenario
         arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
         arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
         tlog: b.tlog.map(|f| super::import::relative_to(path, &f)),
+        state: b.state.map(|f| super::import::relative_to(path, &f)),
     })
 }
 

@@ -57,6 +57,7 @@ pub async fn spawn_udp(
     let mut decoder = Decoder::new();
     let mut seq: u8 = 0;
     let mut buf = vec![0u8; 2048];
+    let mut flown = Flown::default();
     loop {
         let deadline = tokio::time::Instant::from_std(vehicle.poll_timeout());
         tokio::select! {
@@ -101,8 +102,9 @@ pub async fn spawn_udp(
                 Err(e) => return Err(e),
             }
         }
+        flown.update(&vehicle);
         if let Ok(mut s) = state.lock() {
-            *s = Some(SimSnapshot::of(&vehicle));
+            *s = Some(SimSnapshot::of(&vehicle, &flown));
         }
     }
 }
@@ -119,10 +121,33 @@ pub struct SimSnapshot {
     pub position_enu: [f64; 3],
     /// The speed it flies now (its own cruise speed until a DO_CHANGE_SPEED), m/s.
     pub cruise_m_s: f64,
+    /// Where each item it reached was (degE7 latitude, longitude), in the order reached, taken
+    /// from the mission it flew then: the vehicle's own record of what it flew, whatever
+    /// missions it was given since.
+    pub flown: Vec<(i32, i32)>,
+}
+
+/// The positions of the items a vehicle reached, kept as it reaches them.
+#[derive(Debug, Default)]
+struct Flown {
+    seen: usize,
+    points: Vec<(i32, i32)>,
+}
+
+impl Flown {
+    fn update(&mut self, v: &SimVehicle) {
+        let reached = v.reached();
+        for &seq in &reached[self.seen.min(reached.len())..] {
+            if let Some(it) = v.mission().get(usize::from(seq)) {
+                self.points.push((it.x, it.y));
+            }
+        }
+        self.seen = reached.len();
+    }
 }
 
 impl SimSnapshot {
-    fn of(v: &SimVehicle) -> Self {
+    fn of(v: &SimVehicle, flown: &Flown) -> Self {
         let p = v.position_enu();
         Self {
             mission: v.mission().to_vec(),
@@ -132,6 +157,7 @@ impl SimSnapshot {
             mode: v.mode(),
             position_enu: [p.x, p.y, p.z],
             cruise_m_s: v.cruise_m_s(),
+            flown: flown.points.clone(),
         }
     }
 }

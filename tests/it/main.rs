@@ -14,6 +14,7 @@ mod hostile;
 mod interop;
 mod live;
 mod mavlink_links;
+mod resume;
 mod scale;
 mod support;
 mod tidy;

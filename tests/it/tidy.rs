@@ -94,7 +94,8 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
                 || f == "sim/run.rs"
                 || f == "bridge/run.rs"
                 || f == "demo.rs"
-                || f == "bench_bridge.rs";
+                || f == "bench_bridge.rs"
+                || f == "bench_soak.rs";
             assert!(allowed, "{f} uses {needle}");
         }
     }
@@ -134,4 +135,27 @@ fn no_cycle_through_the_file_format_and_no_transport_in_the_planning_problem() {
             "{f} names a transport type"
         );
     }
+}
+
+#[test]
+fn only_the_journal_file_names_sqlite() {
+    // The journal's storage is an edge: the bridge sees `JournalSink` and plain records.
+    assert_eq!(files_naming("rusqlite"), vec!["io/journal.rs"]);
+}
+
+#[test]
+fn the_runner_commits_the_journal_before_it_sends_a_step_s_frames() {
+    // ARCHITECTURE.md, "records before frames": in the event loop the commit of the pending
+    // records comes before the first frame is handed to a link.
+    let run = std::fs::read_to_string(src().join("bridge/run.rs")).unwrap();
+    let commit = run
+        .find("commit(&mut bridge")
+        .expect("the loop commits the journal");
+    let send = run
+        .find("bridge.poll_transmit()")
+        .expect("the loop sends frames");
+    assert!(
+        commit < send,
+        "bridge/run.rs sends frames before it commits the journal"
+    );
 }

@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use super::{Bridge, Phase, Target};
 use crate::bridge::events::{EventKind, Trigger};
+use crate::bridge::journal::JournalRecord;
 use crate::fleet::Coordinates;
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
@@ -209,6 +210,11 @@ impl Bridge {
             self.validate_fence(items)?
         };
         let names = upload.zones.iter().map(|z| z.id.clone()).collect();
+        self.record(JournalRecord::Fence {
+            zones: upload.zones.clone(),
+            area: upload.area.clone(),
+            cleared_configured: items.is_empty() && self.settings.operator_may_clear,
+        });
         self.operator_zones = upload.zones;
         self.area = upload.area;
         self.emit(
@@ -397,6 +403,11 @@ impl Bridge {
         if ids.is_empty() {
             return Ok(());
         }
+        let added = self.targets[self.targets.len() - ids.len()..]
+            .iter()
+            .map(|t| t.waypoint.clone())
+            .collect();
+        self.record(JournalRecord::TargetsAdded { targets: added });
         if self.phase == Phase::Done {
             self.phase = Phase::Flying;
         }

@@ -189,6 +189,7 @@ impl Bridge {
         let targets: Vec<usize> = (0..self.targets.len())
             .filter(|&t| self.targets[t].visited.is_none())
             .collect();
+        let (vehicles, targets) = self.resume_scope(vehicles, targets);
         let mut planner = self.doc.planner.clone();
         planner.margin = planner.margin.max(MIN_CLEARANCE_M);
         let scenario = Scenario {
@@ -363,6 +364,7 @@ impl Bridge {
             v.mission = Some(built);
             v.pipeline.run(run, now);
             self.after_pipeline(i, now);
+            self.journal_plan(i);
         }
         summary
     }

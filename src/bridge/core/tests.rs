@@ -3,6 +3,7 @@
 //! (seeded), silence a vehicle, boot one late, or hide its heartbeats for a while.
 
 mod operators;
+mod resume;
 
 use std::time::{Duration, Instant};
 
@@ -52,6 +53,13 @@ struct Harness {
     solving: Vec<(Instant, super::PlanOutcome)>,
     /// What the bridge sent to systems that are not simulated vehicles (operators).
     others: Vec<(u8, Msg)>,
+    /// Every record the bridge queued, in order (a journal that never loses a commit).
+    journal: Vec<crate::bridge::journal::JournalRecord>,
+    /// The bridge is down (crashed): it hears nothing and nothing it queued goes out.
+    down: bool,
+    /// The truth of visits: per target, how many times some vehicle came within 1.5 m of it
+    /// (a new pass once it was more than 10 m away), and whether one is within it now.
+    passes: Vec<(usize, bool)>,
 }
 
 /// A fleet file: `n` vehicles (uav1.. on system ids 1..) at 10 m/s, the targets (local
@@ -112,6 +120,9 @@ impl Harness {
             compute: Duration::ZERO,
             solving: Vec::new(),
             others: Vec::new(),
+            journal: Vec::new(),
+            down: false,
+            passes: Vec::new(),
         }
     }
 
@@ -128,7 +139,15 @@ impl Harness {
         let me = self.bridge.identity();
         for _ in 0..10_000 {
             let mut moved = false;
-            while let Some((system, msg)) = self.bridge.poll_transmit() {
+            // Records before frames, as the runner commits them; a bridge that is down sends
+            // nothing and commits nothing.
+            if !self.down {
+                self.journal
+                    .extend(std::iter::from_fn(|| self.bridge.poll_record()));
+            }
+            while let Some((system, msg)) =
+                (!self.down).then(|| self.bridge.poll_transmit()).flatten()
+            {
                 moved = true;
                 if self.lost() {
                     continue;
@@ -153,7 +172,7 @@ impl Harness {
                     let hidden = matches!(msg, Msg::HEARTBEAT(_))
                         && slot.no_heartbeats_until.is_some_and(|t| self.now < t);
                     let (silent, system) = (slot.silent, slot.cfg.system_id);
-                    if silent || hidden || self.lost() {
+                    if silent || hidden || self.down || self.lost() {
                         continue;
                     }
                     self.bridge
@@ -164,12 +183,21 @@ impl Harness {
                 break;
             }
         }
-        self.events
-            .extend(std::iter::from_fn(|| self.bridge.poll_event()));
+        if !self.down {
+            self.events
+                .extend(std::iter::from_fn(|| self.bridge.poll_event()));
+        }
     }
 
     /// One time step: vehicles boot when due, every due deadline runs, messages flow.
     fn step(&mut self) {
+        self.advance();
+        self.solve_plans();
+        self.track();
+    }
+
+    /// A time step without solving plans: vehicles boot, deadlines run, messages flow.
+    fn advance(&mut self) {
         self.now += STEP;
         let now = self.now;
         for slot in &mut self.slots {
@@ -182,16 +210,19 @@ impl Harness {
                 }
             }
         }
-        if self.bridge.poll_timeout().is_some_and(|t| t <= now) {
+        if !self.down && self.bridge.poll_timeout().is_some_and(|t| t <= now) {
             self.bridge.handle_timeout(now);
         }
         self.exchange();
-        self.solve_plans();
-        self.track();
     }
 
     /// Solves the plans the bridge asked for and hands each result back `compute` later.
     fn solve_plans(&mut self) {
+        if self.down {
+            // A crashed bridge's plans are lost with it.
+            self.solving.clear();
+            return;
+        }
         while let Some(super::Action::Plan(job)) = self.bridge.poll_action() {
             let outcome = job.solve();
             self.solving.push((self.now + self.compute, outcome));
@@ -213,12 +244,24 @@ impl Harness {
         let targets: Vec<crate::geometry::Point> =
             self.bridge.targets.iter().map(|t| t.waypoint.pos).collect();
         self.closest.resize(targets.len(), f64::INFINITY);
+        self.passes.resize(targets.len(), (0, false));
+        let mut near = vec![f64::INFINITY; targets.len()];
         for slot in &self.slots {
             let Some(sim) = &slot.sim else { continue };
             let g = LocalFrame::new(slot.cfg.home).to_geodetic(sim.position_enu());
             let p = origin.to_enu(LatLonAlt::new(g.lat_deg, g.lon_deg, ORIGIN.alt_m));
-            for (c, t) in self.closest.iter_mut().zip(&targets) {
-                *c = c.min(((p.x - t.x).powi(2) + (p.y - t.y).powi(2)).sqrt());
+            for ((c, t), n) in self.closest.iter_mut().zip(&targets).zip(&mut near) {
+                let d = ((p.x - t.x).powi(2) + (p.y - t.y).powi(2)).sqrt();
+                *c = c.min(d);
+                *n = n.min(d);
+            }
+        }
+        for ((count, inside), d) in self.passes.iter_mut().zip(near) {
+            if !*inside && d < 1.5 {
+                *count += 1;
+                *inside = true;
+            } else if *inside && d > 10.0 {
+                *inside = false;
             }
         }
     }

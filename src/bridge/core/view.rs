@@ -116,6 +116,7 @@ impl Bridge {
                 Phase::WaitingForFleet { .. } => "waiting",
                 Phase::Flying => "flying",
                 Phase::Done => "done",
+                Phase::Resuming { .. } => "resuming",
             },
             vehicles,
             targets,

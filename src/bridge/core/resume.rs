@@ -1,0 +1,418 @@
+//! Journalling the core's decisions, and resuming from a journal after a crash.
+//!
+//! `Bridge::resume` rebuilds the state the journal describes (the frame's origin, visited
+//! targets with who and when, the operators' zones, area and targets, each vehicle's latest
+//! mission and the targets it holds, lost vehicles) and enters `Phase::Resuming`: each vehicle
+//! whose latest mission was started is downloaded once it is heard again (the ground-station
+//! `Download` engine) and its MISSION_CURRENT taken. A vehicle that holds that mission, read back
+//! by meaning (`readback::compare`), is *adopted*: its pipeline flies on without an upload or a
+//! start, and every target item before its current item counts as reached by it (the journal
+//! may have missed reports while the bridge was down; the vehicle flies its items in order, so
+//! those were flown). Every other vehicle is replanned. When every such vehicle has been judged
+//! and every configured vehicle is ready (or at `startup_timeout_s`), one plan covers the
+//! targets no adopted vehicle holds, among the vehicles not adopted.
+
+use std::time::{Duration, Instant};
+
+use super::{Bridge, Phase, Target, VehicleState};
+use crate::bridge::events::{EventKind, Trigger};
+use crate::bridge::journal::{JournalRecord, PlanRecord, Recovered};
+use crate::bridge::mission::BuiltMission;
+use crate::bridge::pipeline::MissionRun;
+use crate::fleet::FleetConfig;
+use crate::geodesy::{LatLonAlt, LocalFrame};
+use crate::geometry::Point;
+use crate::mavlink::items::MissionItem;
+use crate::mavlink::readback;
+use crate::mavlink::transfer::{Download, Outcome, Transfer};
+use crate::mavlink::{Endpoint, MissionKind, Msg, COMP_AUTOPILOT};
+
+/// A journal that does not fit the fleet configuration it is resumed with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ResumeError {
+    #[error("the journal names vehicle {vehicle}, which the fleet file does not configure")]
+    UnknownVehicle { vehicle: String },
+    #[error(
+        "the journal names target {target}, which neither the fleet file nor an operator defined"
+    )]
+    UnknownTarget { target: String },
+}
+
+/// One vehicle's read-back after a restart.
+#[derive(Debug)]
+pub(super) struct Recovery {
+    download: Option<Download>,
+    read: Option<Vec<MissionItem>>,
+    /// MISSION_CURRENT: (seq, total).
+    current: Option<(u16, u16)>,
+    /// The download failed: why.
+    failed: Option<String>,
+}
+
+impl Recovery {
+    pub(super) fn poll_timeout(&self) -> Option<Instant> {
+        self.download.as_ref().and_then(|d| d.poll_timeout())
+    }
+}
+
+impl Bridge {
+    /// A bridge that continues the run `recovered` describes, `elapsed` after that run began
+    /// (mission times go on from there).
+    pub fn resume(
+        config: FleetConfig,
+        recovered: Recovered,
+        elapsed: Duration,
+        now: Instant,
+    ) -> Result<Self, ResumeError> {
+        let mut b = Bridge::new(config, now);
+        b.started = now.checked_sub(elapsed).unwrap_or(now);
+        b.journal_enabled = true;
+        if let Some((lat, lon, alt)) = recovered.origin {
+            b.frame = Some(LocalFrame::new(LatLonAlt::new(lat, lon, alt)));
+            b.journaled_origin = true;
+        }
+        if recovered.cleared_configured {
+            b.zones.clear();
+        }
+        b.operator_zones = recovered.operator_zones;
+        b.area = recovered.area;
+        b.received_targets = recovered.added_targets.len();
+        for waypoint in recovered.added_targets {
+            b.targets.push(Target {
+                waypoint,
+                visited: None,
+            });
+        }
+        for (target, vehicle, at) in &recovered.visited {
+            let t = b.target_index(target)?;
+            b.targets[t].visited = Some((vehicle.clone(), *at));
+        }
+        for rv in &recovered.vehicles {
+            let known = b.vehicles.iter().position(|v| v.id == rv.id);
+            let i = match known.or_else(|| b.accept(rv.system)) {
+                Some(i) if b.vehicles[i].id == rv.id => i,
+                _ => {
+                    return Err(ResumeError::UnknownVehicle {
+                        vehicle: rv.id.clone(),
+                    })
+                }
+            };
+            let Some(plan) = &rv.plan else { continue };
+            let built = b.built_from(plan)?;
+            let v = &mut b.vehicles[i];
+            v.home = Some(plan.home);
+            v.in_plans = true;
+            v.assigned = built.target_seqs.iter().map(|&(t, _)| t).collect();
+            v.mission = Some(built);
+            if rv.started {
+                v.recovery = Some(Recovery {
+                    download: None,
+                    read: None,
+                    current: None,
+                    failed: None,
+                });
+            }
+        }
+        b.phase = Phase::Resuming {
+            until: now + Duration::from_secs_f64(b.settings.startup_timeout_s),
+        };
+        let (records, visited) = (recovered.records, recovered.visited.len());
+        b.emit(now, EventKind::Resuming { records, visited });
+        Ok(b)
+    }
+
+    fn target_index(&self, id: &str) -> Result<usize, ResumeError> {
+        self.targets
+            .iter()
+            .position(|t| t.waypoint.id == id)
+            .ok_or_else(|| ResumeError::UnknownTarget { target: id.into() })
+    }
+
+    fn built_from(&self, plan: &PlanRecord) -> Result<BuiltMission, ResumeError> {
+        let target_seqs = plan
+            .target_seqs
+            .iter()
+            .map(|(id, seq)| Ok((self.target_index(id)?, *seq)))
+            .collect::<Result<_, ResumeError>>()?;
+        Ok(BuiltMission {
+            items: plan.items.clone(),
+            target_seqs,
+            first_seq: plan.first_seq,
+        })
+    }
+
+    /// Vehicle i's new mission goes to the journal (after the frame's origin, the first time).
+    pub(super) fn journal_plan(&mut self, i: usize) {
+        if !self.journaled_origin {
+            if let Some(o) = self.frame.map(|f| f.origin()) {
+                self.journaled_origin = true;
+                self.record(JournalRecord::Origin {
+                    lat_deg: o.lat_deg,
+                    lon_deg: o.lon_deg,
+                    alt_m: o.alt_m,
+                });
+            }
+        }
+        let v = &self.vehicles[i];
+        let Some(m) = &v.mission else { return };
+        let plan = PlanRecord {
+            vehicle: v.id.clone(),
+            system: v.system,
+            home: v.home.unwrap_or(Point::new(0.0, 0.0)),
+            items: m.items.clone(),
+            target_seqs: m
+                .target_seqs
+                .iter()
+                .map(|&(t, s)| (self.targets[t].waypoint.id.clone(), s))
+                .collect(),
+            first_seq: m.first_seq,
+        };
+        self.record(JournalRecord::Plan(plan));
+    }
+
+    /// The resume plan leaves out the adopted vehicles and the targets they still hold; every
+    /// other plan takes the problem as it is.
+    pub(super) fn resume_scope(
+        &self,
+        vehicles: Vec<usize>,
+        targets: Vec<usize>,
+    ) -> (Vec<usize>, Vec<usize>) {
+        let Some(kept) = &self.scope else {
+            return (vehicles, targets);
+        };
+        let held = |t: &usize| kept.iter().any(|&i| self.vehicles[i].assigned.contains(t));
+        (
+            vehicles.into_iter().filter(|i| !kept.contains(i)).collect(),
+            targets.into_iter().filter(|t| !held(t)).collect(),
+        )
+    }
+
+    /// A vehicle heard again while resuming: read back what it holds.
+    pub(super) fn begin_recovery(&mut self, i: usize, now: Instant) {
+        let (me, retry) = (self.me, self.retry);
+        let v = &mut self.vehicles[i];
+        let Some(r) = v.recovery.as_mut() else { return };
+        if r.download.is_some() {
+            return;
+        }
+        let target = Endpoint::new(v.system, COMP_AUTOPILOT);
+        r.download = Some(Download::new(me, target, MissionKind::Mission, retry, now));
+        self.flush_recovery(i, now);
+    }
+
+    pub(super) fn recovery_message(&mut self, i: usize, from: Endpoint, msg: &Msg, now: Instant) {
+        let Some(r) = self.vehicles[i].recovery.as_mut() else {
+            return;
+        };
+        if let Msg::MISSION_CURRENT(c) = msg {
+            r.current = Some((c.seq, c.total));
+        }
+        if let Some(d) = r.download.as_mut() {
+            d.handle_message(from, msg, now);
+        }
+        self.flush_recovery(i, now);
+    }
+
+    pub(super) fn recovery_timeout(&mut self, i: usize, now: Instant) {
+        let Some(d) = self.vehicles[i]
+            .recovery
+            .as_mut()
+            .and_then(|r| r.download.as_mut())
+        else {
+            return;
+        };
+        d.handle_timeout(now);
+        self.flush_recovery(i, now);
+    }
+
+    /// Sends what the download wants sent, keeps its outcome, and judges the vehicle once both
+    /// its mission and its current item are known.
+    fn flush_recovery(&mut self, i: usize, now: Instant) {
+        let v = &mut self.vehicles[i];
+        let system = v.system;
+        let Some(r) = v.recovery.as_mut() else { return };
+        if let Some(d) = r.download.as_mut() {
+            while let Some(m) = d.poll_transmit() {
+                self.out.push_back((system, m));
+            }
+            match d.outcome() {
+                Some(Ok(Outcome::Items(items))) => r.read = Some(items.clone()),
+                Some(Ok(Outcome::Accepted { .. })) => r.read = Some(Vec::new()),
+                Some(Err(e)) => r.failed = Some(format!("its mission could not be read: {e}")),
+                None => {}
+            }
+            if d.outcome().is_some() {
+                r.download = None;
+            }
+        }
+        if r.failed.is_some() || (r.read.is_some() && r.current.is_some()) {
+            self.judge(i, now);
+        }
+    }
+
+    /// Adopts vehicle i if it flies the mission the journal gave it, else leaves it for the
+    /// resume plan.
+    fn judge(&mut self, i: usize, now: Instant) {
+        let Some(r) = self.vehicles[i].recovery.take() else {
+            return;
+        };
+        let v = &self.vehicles[i];
+        let verdict = match (&v.mission, r.failed, r.read, r.current) {
+            (_, Some(reason), _, _) => Err(reason),
+            (Some(m), None, Some(read), Some((seq, total))) => {
+                match readback::compare(v.family, MissionKind::Mission, &m.items, &read) {
+                    Ok(()) if usize::from(total) == m.items.len() => Ok(seq),
+                    Ok(()) => Err(format!(
+                        "it reports {total} items, its mission has {}",
+                        m.items.len()
+                    )),
+                    Err(e) => Err(format!("it holds another mission ({e})")),
+                }
+            }
+            _ => Err("it was not heard while resuming".into()),
+        };
+        let vehicle = v.id.clone();
+        match verdict {
+            Ok(seq) => self.adopt(i, seq, now),
+            Err(reason) => {
+                self.forget_mission(i);
+                self.emit(
+                    now,
+                    EventKind::VehicleResumed {
+                        vehicle,
+                        adopted: false,
+                        current_seq: None,
+                        counted: Vec::new(),
+                        reason,
+                    },
+                );
+            }
+        }
+    }
+
+    fn forget_mission(&mut self, i: usize) {
+        let v: &mut VehicleState = &mut self.vehicles[i];
+        v.recovery = None;
+        v.mission = None;
+        v.assigned.clear();
+    }
+
+    /// Vehicle i flies its journalled mission at item `seq`: kept on it, and every target before
+    /// `seq` counts as reached by it.
+    fn adopt(&mut self, i: usize, seq: u16, now: Instant) {
+        let v = &mut self.vehicles[i];
+        let Some(m) = &v.mission else { return };
+        let run = MissionRun {
+            family: v.family,
+            items: m.items.clone(),
+            fence: None,
+            first_seq: m.first_seq,
+            airborne: true,
+            start: true,
+        };
+        let passed: Vec<u16> = m
+            .target_seqs
+            .iter()
+            .map(|&(_, s)| s)
+            .filter(|&s| s < seq)
+            .collect();
+        v.pipeline.adopt(run);
+        let before: Vec<bool> = self.targets.iter().map(|t| t.visited.is_some()).collect();
+        for s in passed {
+            self.on_reached(i, s, now);
+        }
+        let counted = (0..before.len())
+            .filter(|&t| !before[t] && self.targets[t].visited.is_some())
+            .map(|t| self.targets[t].waypoint.id.clone())
+            .collect();
+        let vehicle = self.vehicles[i].id.clone();
+        self.emit(
+            now,
+            EventKind::VehicleResumed {
+                vehicle,
+                adopted: true,
+                current_seq: Some(seq),
+                counted,
+                reason: String::new(),
+            },
+        );
+    }
+
+    /// Ends the resume once every vehicle with a journalled mission has been judged and every
+    /// configured vehicle is ready, or at the start-up deadline: the targets no adopted vehicle
+    /// holds are planned among the others.
+    pub(super) fn maybe_end_resume(&mut self, now: Instant) {
+        let Phase::Resuming { until } = self.phase else {
+            return;
+        };
+        let judged = self.vehicles.iter().all(|v| v.recovery.is_none());
+        let all_ready = (0..self.vehicles.len()).all(|i| self.ready(i));
+        if now < until && !(judged && all_ready) {
+            return;
+        }
+        for i in 0..self.vehicles.len() {
+            if self.vehicles[i].recovery.is_some() {
+                self.judge(i, now);
+            }
+        }
+        self.end_resume(now);
+    }
+
+    fn end_resume(&mut self, now: Instant) {
+        self.phase = super::Phase::Flying;
+        self.replan_due = None;
+        let kept: Vec<usize> = (0..self.vehicles.len())
+            .filter(|&i| self.vehicles[i].pipeline.is_flying())
+            .collect();
+        let open: Vec<usize> = (0..self.targets.len())
+            .filter(|&t| self.targets[t].visited.is_none())
+            .filter(|t| !kept.iter().any(|&i| self.vehicles[i].assigned.contains(t)))
+            .collect();
+        let adopted = kept.iter().map(|&i| self.vehicles[i].id.clone()).collect();
+        let open_ids = open
+            .iter()
+            .map(|&t| self.targets[t].waypoint.id.clone())
+            .collect();
+        self.emit(
+            now,
+            EventKind::Resumed {
+                adopted,
+                open: open_ids,
+            },
+        );
+        let others = (0..self.vehicles.len()).any(|i| self.ready(i) && !kept.contains(&i));
+        if self.targets.iter().all(|t| t.visited.is_some()) {
+            self.phase = Phase::Done;
+            let mission_time = (now - self.started).as_secs_f64();
+            self.emit(now, EventKind::AllTargetsVisited { mission_time });
+        } else if !open.is_empty() {
+            // Without another vehicle the adopted ones are replanned too: no target is dropped.
+            self.scope = others.then_some(kept);
+            self.plan_now(Trigger::Resumed, now);
+            self.scope = None;
+        }
+        // Vehicles flying a mission the journal does not know and given nothing new stop it.
+        if open.is_empty() {
+            self.hold_strays(now);
+        }
+    }
+
+    /// Airborne ready vehicles that were not adopted and have no new mission are told to hold
+    /// (after `on_finish`), so a mission older than the journal's is never flown on.
+    fn hold_strays(&mut self, now: Instant) {
+        for i in 0..self.vehicles.len() {
+            let v = &self.vehicles[i];
+            if !self.ready(i) || !v.airborne || v.pipeline.is_active() {
+                continue;
+            }
+            let hold = match self.settings.on_finish {
+                crate::fleet::OnFinish::Rtl => crate::mavlink::autopilot::Hold::ReturnToLaunch,
+                crate::fleet::OnFinish::Loiter => crate::mavlink::autopilot::Hold::Loiter,
+                crate::fleet::OnFinish::Land => crate::mavlink::autopilot::Hold::Land,
+            };
+            let v = &mut self.vehicles[i];
+            v.pipeline.hold(v.family, hold, now);
+            self.after_pipeline(i, now);
+        }
+    }
+}
