@@ -339,7 +339,9 @@ fn flown_counts(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>
     let mut counts = vec![0; targets.len()];
     for s in states {
         let snap = s.lock().unwrap_or_else(|p| p.into_inner()).clone();
-        for (x, y) in snap.map(|s| s.flown).unwrap_or_default() {
+        let flown = snap.map(|s| s.flown).unwrap_or_default();
+        // Waypoints only: a finishing loiter sits on the last target.
+        for (_, x, y) in flown.into_iter().filter(|&(c, _, _)| c == CMD_NAV_WAYPOINT) {
             for (k, &(tx, ty)) in targets.iter().enumerate() {
                 if (x - tx).abs() <= 2 && (y - ty).abs() <= 2 {
                     counts[k] += 1;

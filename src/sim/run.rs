@@ -121,17 +121,18 @@ pub struct SimSnapshot {
     pub position_enu: [f64; 3],
     /// The speed it flies now (its own cruise speed until a DO_CHANGE_SPEED), m/s.
     pub cruise_m_s: f64,
-    /// Where each item it reached was (degE7 latitude, longitude), in the order reached, taken
-    /// from the mission it flew then: the vehicle's own record of what it flew, whatever
-    /// missions it was given since.
-    pub flown: Vec<(i32, i32)>,
+    /// Each item it reached as (command, degE7 latitude, longitude), in the order reached,
+    /// taken from the mission it flew then: the vehicle's own record of what it flew, whatever
+    /// missions it was given since. (A finishing LOITER_UNLIM sits on the last target: count
+    /// NAV_WAYPOINTs to count targets.)
+    pub flown: Vec<(u16, i32, i32)>,
 }
 
 /// The positions of the items a vehicle reached, kept as it reaches them.
 #[derive(Debug, Default)]
 struct Flown {
     seen: usize,
-    points: Vec<(i32, i32)>,
+    points: Vec<(u16, i32, i32)>,
 }
 
 impl Flown {
@@ -139,7 +140,7 @@ impl Flown {
         let reached = v.reached();
         for &seq in &reached[self.seen.min(reached.len())..] {
             if let Some(it) = v.mission().get(usize::from(seq)) {
-                self.points.push((it.x, it.y));
+                self.points.push((it.command, it.x, it.y));
             }
         }
         self.seen = reached.len();

@@ -14,6 +14,7 @@ use mavfleet::bench_soak::Relay;
 use mavfleet::bridge::journal::{JournalRecord, JournalSink};
 use mavfleet::geodesy::{deg_to_e7, LocalFrame};
 use mavfleet::io::journal::{fingerprint, SqliteJournal};
+use mavfleet::mavlink::items::CMD_NAV_WAYPOINT;
 use mavfleet::sim::Flavour;
 use nalgebra::Vector3;
 use tokio::sync::mpsc;
@@ -136,7 +137,12 @@ fn flown_per_target(sims: &crate::bridge_support::Sims) -> Vec<usize> {
             .unwrap()
             .clone()
             .unwrap_or_else(|| panic!("a vehicle never ran"));
-        for (x, y) in snap.flown {
+        // Waypoints only: the finishing loiter sits on the last target.
+        for (_, x, y) in snap
+            .flown
+            .into_iter()
+            .filter(|&(c, _, _)| c == CMD_NAV_WAYPOINT)
+        {
             for (k, &(tx, ty)) in points.iter().enumerate() {
                 if (x - tx).abs() <= 1 && (y - ty).abs() <= 1 {
                     counts[k] += 1;
@@ -199,7 +205,12 @@ async fn a_sigkilled_bridge_resumes_and_every_target_is_flown_exactly_once() {
     assert_eq!(
         counts,
         vec![1; targets().len()],
-        "times each target was flown, by the vehicles' own records:\n{}",
+        "times each target was flown, by the vehicles' own records ({:?}):\nfirst:\n{}\nsecond:\n{}",
+        sims.states
+            .iter()
+            .map(|s| s.lock().unwrap().clone().map(|s| (s.flown, s.reached, s.mission.len())))
+            .collect::<Vec<_>>(),
+        first.seen.join("\n"),
         second.seen.join("\n")
     );
     let log = second.seen.join("\n");
