@@ -159,7 +159,7 @@ impl Relay {
                 let Ok((n, from)) = front.recv_from(&mut buf).await else {
                     continue;
                 };
-                if !peers.contains_key(&from) {
+                if let std::collections::hash_map::Entry::Vacant(slot) = peers.entry(from) {
                     let Ok(up) = UdpSocket::bind("127.0.0.1:0").await else {
                         continue;
                     };
@@ -172,7 +172,7 @@ impl Relay {
                             let _ = front2.send_to(&buf[..n], from).await;
                         }
                     });
-                    peers.insert(from, up);
+                    slot.insert(up);
                 }
                 let target = *up_addr.lock().unwrap_or_else(|e| e.into_inner());
                 if let (Some(t), Some(up)) = (target, peers.get(&from)) {
@@ -540,7 +540,10 @@ async fn kill_and_resume(
     let from = log.lock().unwrap_or_else(|p| p.into_inner()).len();
     let running = start_bridge(
         config,
-        Start::Resume { recovered, elapsed },
+        Start::Resume {
+            recovered: Box::new(recovered),
+            elapsed,
+        },
         journal,
         log.clone(),
         relay,

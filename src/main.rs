@@ -878,6 +878,7 @@ fn open_state(
         let elapsed =
             std::time::Duration::from_millis((now_ms - loaded.created_unix_ms).max(0) as u64);
         let recovered = replay(&loaded.records);
+        let recovered = Box::new(recovered);
         return Ok(Some((journal, Start::Resume { recovered, elapsed })));
     }
     if exists && fresh {

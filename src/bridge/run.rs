@@ -42,7 +42,8 @@ pub enum Start {
     Fresh,
     /// Continue the run the journal describes, `elapsed` after it began.
     Resume {
-        recovered: Recovered,
+        /// Boxed: far larger than `Fresh`.
+        recovered: Box<Recovered>,
         elapsed: std::time::Duration,
     },
 }
@@ -166,7 +167,7 @@ async fn run_inner<J: JournalSink>(
     let now = tokio::time::Instant::now().into_std();
     let mut bridge = match start {
         Start::Fresh => Bridge::new(config, now),
-        Start::Resume { recovered, elapsed } => Bridge::resume(config, recovered, elapsed, now)?,
+        Start::Resume { recovered, elapsed } => Bridge::resume(config, *recovered, elapsed, now)?,
     };
     if journal.is_some() {
         bridge.enable_journal();
