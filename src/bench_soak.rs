@@ -340,8 +340,16 @@ fn flown_counts(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>
     for s in states {
         let snap = s.lock().unwrap_or_else(|p| p.into_inner()).clone();
         let flown = snap.map(|s| s.flown).unwrap_or_default();
-        // Waypoints only: a finishing loiter sits on the last target.
-        for (_, x, y) in flown.into_iter().filter(|&(c, _, _)| c == CMD_NAV_WAYPOINT) {
+        // Waypoints only (a finishing loiter sits on the last target), and one visit for the
+        // same point reached twice in a row: a new mission that begins where the vehicle stands
+        // (a replan before its report of that target got through) is not a second flight.
+        let mut points: Vec<(i32, i32)> = flown
+            .into_iter()
+            .filter(|&(c, _, _)| c == CMD_NAV_WAYPOINT)
+            .map(|(_, x, y)| (x, y))
+            .collect();
+        points.dedup();
+        for (x, y) in points {
             for (k, &(tx, ty)) in targets.iter().enumerate() {
                 if (x - tx).abs() <= 2 && (y - ty).abs() <= 2 {
                     counts[k] += 1;
