@@ -273,6 +273,7 @@ fn loopback_doc(n: usize, targets: usize, planner: crate::scenario::PlannerConfi
             arm_retry_s: 1.0,
             tlog: None,
             replan: Default::default(),
+            state: None,
         }),
         vehicles,
         waypoints,

@@ -145,6 +145,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             arm_retry_s: 0.2,
             tlog: None,
             replan: Default::default(),
+            state: None,
         }),
         vehicles: s
             .vehicles

@@ -269,6 +269,10 @@ pub struct BridgeSettings {
     /// (`replan_budget_s`, 1 s), least gain of an upgrade (`replan_min_gain`, 1%), sub-team
     /// size (`replan_subteam`, 3).
     pub replan: crate::plan::replan::ReplanConfig,
+    /// The journal (`[bridge] state`, an SQLite file resolved against the fleet file's
+    /// directory) every decision is committed to before it is acted on, and `--resume` reads;
+    /// `None` (default) = no journal.
+    pub state: Option<std::path::PathBuf>,
 }
 
 /// The bridge's default MAVLink system id (MAVSDK's ground-station default).

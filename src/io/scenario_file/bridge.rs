@@ -57,6 +57,7 @@ pub(super) struct BridgeDoc {
     arm_timeout_s: Option<f64>,
     arm_retry_s: Option<f64>,
     tlog: Option<String>,
+    state: Option<String>,
     replan: Option<String>,
     replan_budget_s: Option<f64>,
     replan_min_gain: Option<f64>,
@@ -213,6 +214,7 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
         arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
         replan,
         tlog: b.tlog.map(|f| crate::io::import::relative_to(path, &f)),
+        state: b.state.map(|f| crate::io::import::relative_to(path, &f)),
     })
 }
 
