@@ -117,6 +117,10 @@ enum Command {
         /// Serve the live map here, e.g. 127.0.0.1:8080 (off by default).
         #[arg(long, value_name = "ADDR")]
         http: Option<std::net::SocketAddr>,
+        /// Write each vehicle's mission as uploaded as a QGroundControl .plan, and fleet.json,
+        /// into this directory; rewritten after every plan's uploads.
+        #[arg(long, value_name = "DIR")]
+        qgc: Option<PathBuf>,
     },
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
     Sim {
@@ -465,6 +469,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             events,
             tlog,
             http,
+            qgc,
         } => {
             let fleet =
                 scenario_file::load_fleet(&config).map_err(|e| InputError(e.to_string()))?;
@@ -489,6 +494,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => None,
             }
             .unzip();
+            // `--qgc` reads the bridge's picture too (the live map's, or one of its own).
+            let view = match (&qgc, view) {
+                (Some(_), None) => Some(
+                    tokio::sync::watch::channel(mavfleet::bridge::core::FleetView::waiting()).0,
+                ),
+                (_, view) => view,
+            };
+            if let (Some(dir), Some(view)) = (&qgc, &view) {
+                let out = qgc::QgcDir::create(dir).map_err(|e| InputError(e.to_string()))?;
+                rt.spawn(write_bridge_plans(out, view.subscribe()));
+            }
             let taps = mavfleet::bridge::run::Taps {
                 raw,
                 view,
@@ -678,17 +694,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     .map_err(|e| InputError(e.to_string()))?;
                 shipped.push((name.to_owned(), scenario));
             }
-            print!("{}", mavfleet::bench::scenarios_table(&shipped));
-            print!("{}", mavfleet::bench::run(&s, quick));
-            print!("{}", mavfleet::bench::detail_bench(&shipped, quick));
+            let bar = terminal_progress(3 + u64::from(bridge));
+            // Each table is printed above the progress line as soon as it is done.
+            let section = |name: &str, table: &dyn Fn() -> String| {
+                bar.set_message(name.to_owned());
+                let text = table();
+                bar.suspend(|| print!("{text}"));
+                bar.inc(1);
+            };
+            section("shipped scenarios", &|| {
+                mavfleet::bench::scenarios_table(&shipped)
+            });
+            section("planner", &|| mavfleet::bench::run(&s, quick));
+            section("detailed stage", &|| {
+                mavfleet::bench::detail_bench(&shipped, quick)
+            });
             if bridge {
                 let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-                println!();
-                print!(
-                    "{}",
-                    rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }))
-                );
+                section("bridge", &|| {
+                    let table = rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }));
+                    format!("\n{table}")
+                });
             }
+            bar.finish_and_clear();
             Ok(())
         }
     }
@@ -759,69 +787,56 @@ fn plan_or_input_error(
     input_or_plan_error(plan::plan(s, options), path)
 }
 
-/// Plans with a progress line on stderr (spinner, engine, best J, elapsed) when stderr is a
-/// terminal and the plan takes more than a second; the line is erased at the end.
+/// A progress line on stderr for long work (`plan`, `bench`), drawn only when stderr is a
+/// terminal: piped, redirected or JSON runs see nothing of it. `steps` 0 is a spinner.
+fn terminal_progress(steps: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let (bar, template) = match steps {
+        0 => (
+            indicatif::ProgressBar::new_spinner(),
+            "{spinner} {msg} {elapsed}",
+        ),
+        n => (
+            indicatif::ProgressBar::new(n),
+            "{spinner} [{bar:20}] {pos}/{len} {msg} {elapsed}",
+        ),
+    };
+    // The templates are constants that parse; the default style is only a fallback.
+    let style = indicatif::ProgressStyle::with_template(template)
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner())
+        .progress_chars("=> ");
+    bar.set_style(style);
+    bar.enable_steady_tick(std::time::Duration::from_millis(100));
+    bar
+}
+
+/// Plans with a spinner on a terminal's stderr: the engine, the best J so far and the elapsed
+/// time; the line is erased at the end.
 fn plan_with_spinner(
     s: &Scenario,
     options: &PlanOptions,
     path: &Path,
 ) -> anyhow::Result<plan::Plan> {
-    use std::io::IsTerminal;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::{Arc, Mutex};
-    if !std::io::stderr().is_terminal() {
+    let bar = terminal_progress(0);
+    if bar.is_hidden() {
         return plan_or_input_error(s, options, path);
     }
-    let latest: Arc<Mutex<Option<plan::Progress>>> = Arc::new(Mutex::new(None));
-    let done = Arc::new(AtomicBool::new(false));
-    let spinner = {
-        let (latest, done) = (latest.clone(), done.clone());
-        std::thread::spawn(move || {
-            let started = std::time::Instant::now();
-            let frames = ['|', '/', '-', '\\'];
-            let mut drawn = false;
-            let mut tick = 0usize;
-            while !done.load(Ordering::Relaxed) {
-                std::thread::sleep(std::time::Duration::from_millis(100));
-                if started.elapsed().as_secs_f64() < 1.0 {
-                    continue;
-                }
-                // A poisoned lock only means the planner panicked; show nothing more then.
-                let Ok(p) = latest.lock().map(|p| *p) else {
-                    break;
-                };
-                let what = match p {
-                    Some(p) => match p.best {
-                        Some(j) => format!(
-                            "{}: best J {j:.3}, {} iterations",
-                            p.engine.as_str(),
-                            p.iterations
-                        ),
-                        None => p.engine.as_str().to_owned(),
-                    },
-                    None => "preparing".to_owned(),
-                };
-                eprint!(
-                    "\r\x1b[2K{} planning ({what}) {:.1} s",
-                    frames[tick % frames.len()],
-                    started.elapsed().as_secs_f64()
-                );
-                drawn = true;
-                tick += 1;
-            }
-            if drawn {
-                eprint!("\r\x1b[2K");
-            }
-        })
-    };
+    bar.set_message("planning (preparing)");
     let result = plan::plan_with_progress(s, options, &mut |p| {
-        if let Ok(mut slot) = latest.lock() {
-            *slot = Some(*p);
-        }
+        let what = match p.best {
+            Some(j) => format!(
+                "{}: best J {j:.3}, {} iterations",
+                p.engine.as_str(),
+                p.iterations
+            ),
+            None => p.engine.as_str().to_owned(),
+        };
+        bar.set_message(format!("planning ({what})"));
     });
-    done.store(true, Ordering::Relaxed);
-    // The spinner thread only prints; if it panicked there is nothing to recover.
-    let _ = spinner.join();
+    bar.finish_and_clear();
     input_or_plan_error(result, path)
 }
 
@@ -1036,6 +1051,26 @@ fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {
             "--home {s}: expected LAT,LON,ALT with a valid latitude and longitude"
         ))
         .into()),
+    }
+}
+
+/// `bridge --qgc DIR`: rewrites the directory from each new picture of the bridge that holds
+/// other uploaded missions (a few small files, written on the runtime: the bridge's event loop
+/// runs on another worker). A failed write is reported and the bridge flies on.
+async fn write_bridge_plans(
+    mut out: qgc::QgcDir,
+    mut view: tokio::sync::watch::Receiver<mavfleet::bridge::core::FleetView>,
+) {
+    while view.changed().await.is_ok() {
+        let picture = view.borrow_and_update().clone();
+        match out.update(&picture) {
+            Ok(Some(n)) => println!(
+                "qgc: {n} plans and fleet.json written to {}",
+                out.dir().display()
+            ),
+            Ok(None) => {}
+            Err(e) => eprintln!("qgc: {e}"),
+        }
     }
 }
 

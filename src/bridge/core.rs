@@ -35,7 +35,9 @@ use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLA
 use crate::scenario::{Waypoint, Zone};
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
-pub use view::{FleetView, TargetState, TargetView, VehicleView, ZoneView};
+pub use view::{
+    FleetView, TargetState, TargetView, UploadedItem, UploadedView, VehicleView, ZoneView,
+};
 
 /// Work the core asks its runner to do away from the event loop.
 #[derive(Debug)]

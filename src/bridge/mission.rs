@@ -139,6 +139,51 @@ pub fn build(
     }
 }
 
+/// What an item of a [`BuiltMission`] is for (`bridge --qgc` writes it into each waypoint).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ItemRole {
+    /// ArduPilot's seq 0, which the autopilot overwrites with home.
+    Home,
+    Takeoff,
+    /// DO_CHANGE_SPEED to the planned speed.
+    Speed,
+    /// NAV_DELAY before the path.
+    StartDelay,
+    /// A corner of the path around the zones (or of the way home).
+    Corner,
+    /// The waypoint of target `index` (the bridge's target list).
+    Target(usize),
+    /// NAV_LOITER_TIME at the target before it.
+    Wait,
+    /// RTL, land or loiter at the end.
+    Finish,
+}
+
+impl BuiltMission {
+    /// Each item's role, in item order.
+    pub fn roles(&self) -> Vec<ItemRole> {
+        self.items
+            .iter()
+            .map(|it| {
+                if it.seq < self.first_seq {
+                    return ItemRole::Home;
+                }
+                if let Some(&(t, _)) = self.target_seqs.iter().find(|(_, s)| *s == it.seq) {
+                    return ItemRole::Target(t);
+                }
+                match it.command {
+                    CMD_NAV_TAKEOFF => ItemRole::Takeoff,
+                    CMD_DO_CHANGE_SPEED => ItemRole::Speed,
+                    CMD_NAV_DELAY => ItemRole::StartDelay,
+                    CMD_NAV_WAYPOINT => ItemRole::Corner,
+                    CMD_NAV_LOITER_TIME => ItemRole::Wait,
+                    _ => ItemRole::Finish,
+                }
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -189,6 +234,12 @@ mod tests {
         );
         assert_eq!(m.target_seqs, vec![(3, 3), (0, 4)]);
         assert_eq!(m.first_seq, 1);
+        use ItemRole::*;
+        assert_eq!(
+            m.roles(),
+            vec![Home, Takeoff, Corner, Target(3), Target(0), Corner, Finish],
+            "the way home's corner is a corner too"
+        );
         assert!(m
             .items
             .iter()

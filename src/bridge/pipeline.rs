@@ -151,6 +151,8 @@ pub struct Pipeline {
     status: Option<String>,
     out: VecDeque<Msg>,
     events: VecDeque<PipelineEvent>,
+    /// The current run's mission was accepted (and read back, when the vehicle can).
+    uploaded: bool,
 }
 
 impl Pipeline {
@@ -167,6 +169,7 @@ impl Pipeline {
             status: None,
             out: VecDeque::new(),
             events: VecDeque::new(),
+            uploaded: false,
         }
     }
 
@@ -174,6 +177,7 @@ impl Pipeline {
     /// then start it.
     pub fn run(&mut self, run: MissionRun, now: Instant) {
         self.run = Some(run);
+        self.uploaded = false;
         self.attempts = 0;
         self.begin(Pending::Upload(MissionKind::Mission), now);
         self.flush(now);
@@ -208,6 +212,12 @@ impl Pipeline {
     /// Working towards a flying mission (or flying it): not idle, failed or holding.
     pub fn is_active(&self) -> bool {
         !matches!(self.step, Step::Idle | Step::Failed | Step::Holding)
+    }
+
+    /// Whether the vehicle holds the current run's mission: accepted, and read back equal
+    /// when it can be read.
+    pub fn mission_uploaded(&self) -> bool {
+        self.uploaded
     }
 
     /// The mission this pipeline runs, if any.
@@ -436,6 +446,7 @@ impl Pipeline {
             }
         }
         self.attempts = 0;
+        self.uploaded |= kind == MissionKind::Mission;
         self.events.push_back(PipelineEvent::UploadDone {
             kind,
             latency: now - started,

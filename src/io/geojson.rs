@@ -11,34 +11,20 @@
 //! geometry; each Polygon, and each polygon of a MultiPolygon, is one zone (its `id` or `name`
 //! property names it). Holes and any other geometry type are errors naming them.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::Vector3;
 use serde_json::{json, Map, Value};
 
-use super::json_walk::{Node, WalkError};
+use super::json_walk::{invalid, parse_value, read_text, JsonFileError, Node, WalkError};
 use crate::geodesy::LocalFrame;
 use crate::geometry::{Point, Polygon};
 use crate::plan::Plan;
 use crate::scenario::Scenario;
 
-/// A GeoJSON file that cannot be used (exit code 2).
-#[derive(Debug, thiserror::Error)]
-pub enum GeojsonError {
-    #[error("{path}: cannot read: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}: not a JSON document: {message}")]
-    Syntax { path: PathBuf, message: String },
-    #[error("{path}: {entry}: {reason}")]
-    Invalid {
-        path: PathBuf,
-        entry: String,
-        reason: String,
-    },
-}
+/// A GeoJSON file that cannot be used (exit code 2): unreadable, not JSON, or an entry that is
+/// wrong (the shape every JSON format mavfleet reads shares).
+pub type GeojsonError = JsonFileError;
 
 /// A zone read from GeoJSON: its name (if the feature has one) and `[lon, lat]` vertices.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,37 +38,17 @@ pub struct GeoZone {
 
 /// Reads the polygons of a GeoJSON file as zones.
 pub fn read_zones(path: &Path) -> Result<Vec<GeoZone>, GeojsonError> {
-    let text = std::fs::read_to_string(path).map_err(|source| GeojsonError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
-    parse_zones(&text, path)
+    parse_zones(&read_text(path)?, path)
 }
 
 /// Parses GeoJSON text into zones; `path` names the file in errors.
 pub fn parse_zones(text: &str, path: &Path) -> Result<Vec<GeoZone>, GeojsonError> {
-    let value: Value = serde_json::from_str(text).map_err(|e| GeojsonError::Syntax {
-        path: path.to_owned(),
-        message: e.to_string(),
-    })?;
+    let value = parse_value(text, path)?;
     let mut out = Vec::new();
-    object(&Node::root(&value, ""), None, &mut out).map_err(|(entry, reason)| {
-        GeojsonError::Invalid {
-            path: path.to_owned(),
-            entry: if entry.is_empty() {
-                "the document".into()
-            } else {
-                entry
-            },
-            reason,
-        }
-    })?;
+    object(&Node::root(&value, ""), None, &mut out).map_err(|e| invalid(path, e))?;
     if out.is_empty() {
-        return Err(GeojsonError::Invalid {
-            path: path.to_owned(),
-            entry: "the document".into(),
-            reason: "no Polygon or MultiPolygon in it".into(),
-        });
+        let reason = "no Polygon or MultiPolygon in it".to_owned();
+        return Err(invalid(path, (String::new(), reason)));
     }
     Ok(out)
 }

@@ -2,10 +2,60 @@
 //! error names the entry it is about (`mission.items[3].params[4]`) and why. Those formats carry
 //! many fields we do not use, so they are walked as `serde_json::Value`s rather than derived.
 
+use std::path::{Path, PathBuf};
+
 use serde_json::Value;
 
 /// An entry and the reason it cannot be used.
 pub(crate) type WalkError = (String, String);
+
+/// A JSON file that cannot be used (exit code 2): GeoJSON and QGroundControl plans fail to
+/// read in the same three ways, so their errors share this shape.
+#[derive(Debug, thiserror::Error)]
+pub enum JsonFileError {
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a JSON document: {message}")]
+    Syntax { path: PathBuf, message: String },
+    #[error("{path}: {entry}: {reason}")]
+    Invalid {
+        path: PathBuf,
+        entry: String,
+        reason: String,
+    },
+}
+
+/// The text of a JSON file.
+pub(crate) fn read_text(path: &Path) -> Result<String, JsonFileError> {
+    std::fs::read_to_string(path).map_err(|source| JsonFileError::Read {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// JSON text as a value; `path` names the file in errors.
+pub(crate) fn parse_value(text: &str, path: &Path) -> Result<Value, JsonFileError> {
+    serde_json::from_str(text).map_err(|e| JsonFileError::Syntax {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+/// A walk's failure as the file's error (an empty entry is the whole document).
+pub(crate) fn invalid(path: &Path, (entry, reason): WalkError) -> JsonFileError {
+    JsonFileError::Invalid {
+        path: path.to_owned(),
+        entry: if entry.is_empty() {
+            "the document".into()
+        } else {
+            entry
+        },
+        reason,
+    }
+}
 
 /// An owned path for the children of a value.
 #[derive(Debug, Clone)]

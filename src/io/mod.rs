@@ -15,3 +15,5 @@ pub mod scenario_file;
 pub mod svg;
 pub mod tlog;
 pub mod tsplib;
+
+pub use json_walk::JsonFileError;

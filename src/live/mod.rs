@@ -58,20 +58,10 @@ impl EventSink {
     }
 }
 
-fn empty_view() -> FleetView {
-    FleetView {
-        t: 0.0,
-        phase: "waiting",
-        vehicles: Vec::new(),
-        targets: Vec::new(),
-        zones: Vec::new(),
-    }
-}
-
 impl Live {
     /// A feed and the sender the bridge publishes its picture on (`bridge::run::Taps::view`).
     pub fn new() -> (Self, watch::Sender<FleetView>) {
-        let (tx, view) = watch::channel(empty_view());
+        let (tx, view) = watch::channel(FleetView::waiting());
         let (events, _) = broadcast::channel(EVENT_BUFFER);
         let live = Self {
             view,

@@ -621,3 +621,38 @@ fn every_method_plans_and_reports_its_engine() {
         }
     }
 }
+
+/// Progress goes to a terminal's stderr only (issue 13): through a pseudo-terminal (`script`
+/// from util-linux, in every Debian) `plan` draws its spinner; with stderr piped, as in scripts,
+/// nothing of it appears, and the JSON output is the plan alone.
+#[test]
+fn plan_shows_progress_on_a_terminal_and_none_when_piped() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("plan.json");
+    let piped = mavfleet(&[
+        "plan",
+        &config("paper_6x12.toml"),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&piped.stderr);
+    assert!(piped.status.success(), "{err}");
+    assert!(!err.contains("planning") && !err.contains('\r'), "{err}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(doc["vehicles"].is_array());
+
+    let cmd = format!(
+        "{} plan {}",
+        env!("CARGO_BIN_EXE_mavfleet"),
+        config("paper_6x12.toml")
+    );
+    let tty = Command::new("script")
+        .args(["-qec", &cmd, "/dev/null"])
+        .env("TERM", "xterm")
+        .output()
+        .expect("script (util-linux) runs the command on a pseudo-terminal");
+    let shown = String::from_utf8_lossy(&tty.stdout);
+    assert!(tty.status.success(), "{shown}");
+    assert!(shown.contains("planning ("), "a spinner on the terminal: {shown:?}");
+}

@@ -6,6 +6,7 @@ mod bridge_support;
 mod cli;
 mod configs;
 mod detail;
+mod edges;
 mod exhaustive;
 mod flavours;
 mod formats;

@@ -1,13 +1,17 @@
 //! A read-only picture of the bridge for people and scripts (the live map, `/api/state`):
 //! every vehicle with its position, heading, path and progress, every target with its state,
 //! the zones, in geodetic degrees. Plain data, taken at any moment without disturbing the core.
+//! Each vehicle's mission as its autopilot accepted it, with the role of every item, is in it
+//! too, for `bridge --qgc` (which writes it once `settled` says no upload is under way).
 
 use nalgebra::Vector3;
 
 use super::{Bridge, Phase};
+use crate::bridge::mission::ItemRole;
 use crate::fleet::Coordinates;
 use crate::geodesy::{e7_to_deg, LatLonAlt};
 use crate::geometry::Point;
+use crate::mavlink::items::MissionItem;
 use crate::mavlink::readback::has_position;
 use crate::mavlink::MissionKind;
 
@@ -22,6 +26,27 @@ pub struct FleetView {
     pub targets: Vec<TargetView>,
     /// Zone outlines, (lat, lon) degrees.
     pub zones: Vec<ZoneView>,
+    /// The operating area the plans keep to (the operators' inclusion fence, else the
+    /// configured one), (lat, lon) degrees.
+    pub area: Option<Vec<(f64, f64)>>,
+    /// No plan is being solved and no live vehicle is uploading a mission: every `uploaded`
+    /// mission belongs to the latest plan.
+    pub settled: bool,
+}
+
+impl FleetView {
+    /// The picture before the bridge has taken a step.
+    pub fn waiting() -> Self {
+        Self {
+            t: 0.0,
+            phase: "waiting",
+            vehicles: Vec::new(),
+            targets: Vec::new(),
+            zones: Vec::new(),
+            area: None,
+            settled: false,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +68,28 @@ pub struct VehicleView {
     pub assigned: Vec<String>,
     /// Flying its current mission (started and not lost).
     pub flying: bool,
+    /// Its current mission once the vehicle has accepted it (and it read back, when it can).
+    pub uploaded: Option<UploadedView>,
+}
+
+/// A mission as uploaded, for writing it out (QGroundControl plans).
+#[derive(Debug, Clone, PartialEq)]
+pub struct UploadedView {
+    /// Where it was first planned (lat, lon degrees; the frame origin's altitude, metres).
+    pub home: (f64, f64, f64),
+    pub fixed_wing: bool,
+    /// The speed its plans assume, m/s.
+    pub speed_m_s: f64,
+    /// Every item (ArduPilot's home slot included, as `ItemRole::Home`) with its role.
+    pub items: Vec<UploadedItem>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct UploadedItem {
+    pub item: MissionItem,
+    pub role: ItemRole,
+    /// For `ItemRole::Target`: the target's id and type.
+    pub target: Option<(String, Option<String>)>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -120,7 +167,54 @@ impl Bridge {
             vehicles,
             targets,
             zones,
+            area: self
+                .area
+                .as_ref()
+                .or(self.doc.area.as_ref())
+                .map(|a| a.vertices().iter().map(|&p| self.geodetic(p)).collect()),
+            settled: self.planning.is_none()
+                && self.replan_due.is_none()
+                && (0..self.vehicles.len()).all(|i| {
+                    let p = &self.vehicles[i].pipeline;
+                    !(self.alive(i) && p.is_active() && !p.mission_uploaded())
+                }),
         }
+    }
+
+    /// Vehicle `i`'s mission with its roles, once accepted.
+    fn uploaded_view(&self, i: usize) -> Option<UploadedView> {
+        let v = &self.vehicles[i];
+        let (m, frame) = (v.mission.as_ref()?, self.frame.as_ref()?);
+        if !v.pipeline.mission_uploaded() {
+            return None;
+        }
+        let home = frame.to_geodetic(Vector3::new(
+            v.home.map_or(0.0, |h| h.x),
+            v.home.map_or(0.0, |h| h.y),
+            0.0,
+        ));
+        let items = m
+            .items
+            .iter()
+            .zip(m.roles())
+            .map(|(it, role)| UploadedItem {
+                item: *it,
+                role,
+                target: match role {
+                    ItemRole::Target(t) => self
+                        .targets
+                        .get(t)
+                        .map(|t| (t.waypoint.id.clone(), t.waypoint.kind.clone())),
+                    _ => None,
+                },
+            })
+            .collect();
+        Some(UploadedView {
+            home: (home.lat_deg, home.lon_deg, frame.origin().alt_m),
+            fixed_wing: v.spec.dynamics.min_turn_radius.is_some(),
+            speed_m_s: v.spec.speed,
+            items,
+        })
     }
 
     fn vehicle_view(&self, i: usize) -> VehicleView {
@@ -158,6 +252,7 @@ impl Bridge {
                 .map(|&t| self.targets[t].waypoint.id.clone())
                 .collect(),
             flying: v.pipeline.is_flying() && self.alive(i),
+            uploaded: self.uploaded_view(i),
         }
     }
 

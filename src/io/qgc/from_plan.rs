@@ -8,7 +8,6 @@ use crate::bridge::mission::{self, MissionSpec};
 use crate::fleet::OnFinish;
 use crate::geodesy::LocalFrame;
 use crate::geometry::{Point, Polygon};
-use crate::mavlink::items::CMD_NAV_WAYPOINT;
 use crate::plan::{self, Plan};
 use crate::scenario::Scenario;
 
@@ -74,15 +73,15 @@ pub fn plan_exports(
             let items = built
                 .items
                 .iter()
-                .map(|it| {
-                    let target = built.target_seqs.iter().find(|(_, seq)| *seq == it.seq);
-                    let role = match target {
-                        Some(&(w, _)) => ItemRole::Target {
+                .zip(built.roles())
+                .map(|(it, role)| {
+                    let role = match role {
+                        mission::ItemRole::Target(w) => ItemRole::Target {
                             id: s.waypoints[w].id.clone(),
                             kind: s.waypoints[w].kind.clone(),
                         },
-                        None if it.command == CMD_NAV_WAYPOINT => ItemRole::Corner,
-                        None => ItemRole::Other,
+                        mission::ItemRole::Corner => ItemRole::Corner,
+                        _ => ItemRole::Other,
                     };
                     (*it, role)
                 })

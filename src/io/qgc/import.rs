@@ -3,10 +3,8 @@
 
 use std::path::Path;
 
-use serde_json::Value;
-
 use super::{FenceShape, PlanTarget, QgcError, QgcPlan, MARK_KEY};
-use crate::io::json_walk::{lat_lon, Node, WalkError};
+use crate::io::json_walk::{invalid, lat_lon, parse_value, read_text, Node, WalkError};
 use crate::mavlink::items::{
     CMD_DO_CHANGE_SPEED, CMD_NAV_DELAY, CMD_NAV_LAND, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM,
     CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,
@@ -25,28 +23,13 @@ const FENCE_CIRCLE_VERSION: i64 = 1;
 
 /// Reads and checks a plan file.
 pub fn read(path: &Path) -> Result<QgcPlan, QgcError> {
-    let text = std::fs::read_to_string(path).map_err(|source| QgcError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
-    parse(&text, path)
+    parse(&read_text(path)?, path)
 }
 
 /// Parses plan text; `path` names the file in errors.
 pub fn parse(text: &str, path: &Path) -> Result<QgcPlan, QgcError> {
-    let value: Value = serde_json::from_str(text).map_err(|e| QgcError::Syntax {
-        path: path.to_owned(),
-        message: e.to_string(),
-    })?;
-    plan(&Node::root(&value, "")).map_err(|(entry, reason)| QgcError::Invalid {
-        path: path.to_owned(),
-        entry: if entry.is_empty() {
-            "the document".into()
-        } else {
-            entry
-        },
-        reason,
-    })
+    let value = parse_value(text, path)?;
+    plan(&Node::root(&value, "")).map_err(|e| invalid(path, e).into())
 }
 
 fn plan(root: &Node<'_>) -> Result<QgcPlan, WalkError> {

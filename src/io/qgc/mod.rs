@@ -15,15 +15,21 @@
 //! home slot: QGC keeps home in `plannedHomePosition`), each waypoint marked with a `mavfleet`
 //! key saying whether it is a target (with its id and type) or a corner of the path around the
 //! zones, so that reading the file back gives the same targets; QGC ignores the key on load and
-//! drops it when it saves, after which every waypoint reads back as a target.
+//! drops it when it saves, after which every waypoint reads back as a target. `plan --qgc`
+//! writes the missions a plan would give (`from_plan`); `bridge --qgc` the missions the
+//! vehicles accepted, from the bridge's picture (`from_bridge`).
 
 mod export;
+mod from_bridge;
 mod from_plan;
 mod import;
 
 use std::path::PathBuf;
 
+use super::json_walk::JsonFileError;
+
 pub use export::{fleet_json, vehicle_plan, FleetEntry, ItemRole, VehicleExport};
+pub use from_bridge::{bridge_exports, estimated_finish, QgcDir};
 pub use from_plan::{plan_exports, ExportSettings};
 pub use import::{parse, read};
 
@@ -76,21 +82,16 @@ impl FenceShape {
     }
 }
 
-/// A plan file that cannot be used (exit code 2), or one that cannot be written.
+/// A plan file that cannot be used (exit code 2: unreadable, not JSON, or an entry that is
+/// wrong, as every JSON format mavfleet reads), or one that cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum QgcError {
-    #[error("{path}: cannot read: {source}")]
-    Read {
+    #[error(transparent)]
+    File(#[from] JsonFileError),
+    #[error("{path}: cannot write: {source}")]
+    Write {
         path: PathBuf,
         source: std::io::Error,
-    },
-    #[error("{path}: not a JSON document: {message}")]
-    Syntax { path: PathBuf, message: String },
-    #[error("{path}: {entry}: {reason}")]
-    Invalid {
-        path: PathBuf,
-        entry: String,
-        reason: String,
     },
 }
 
