@@ -109,7 +109,7 @@ fn last_assignment(events: &Path) -> Vec<(String, Vec<String>)> {
         .lines()
         .map(|l| serde_json::from_str::<Value>(l).unwrap())
         .filter(|e| e["event"] == "plan")
-        .last()
+        .next_back()
         .expect("a plan event");
     plan["assignments"]
         .as_array()
