@@ -712,7 +712,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if bridge {
                 let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
                 section("bridge", &|| {
-                    let table = rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }));
+                    let table =
+                        rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }));
                     format!("\n{table}")
                 });
             }

@@ -654,5 +654,8 @@ fn plan_shows_progress_on_a_terminal_and_none_when_piped() {
         .expect("script (util-linux) runs the command on a pseudo-terminal");
     let shown = String::from_utf8_lossy(&tty.stdout);
     assert!(tty.status.success(), "{shown}");
-    assert!(shown.contains("planning ("), "a spinner on the terminal: {shown:?}");
+    assert!(
+        shown.contains("planning ("),
+        "a spinner on the terminal: {shown:?}"
+    );
 }
