@@ -108,8 +108,7 @@ fn last_assignment(events: &Path) -> Vec<(String, Vec<String>)> {
     let plan: Value = text
         .lines()
         .map(|l| serde_json::from_str::<Value>(l).unwrap())
-        .filter(|e| e["event"] == "plan")
-        .next_back()
+        .rfind(|e| e["event"] == "plan")
         .expect("a plan event");
     plan["assignments"]
         .as_array()
