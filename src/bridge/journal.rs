@@ -263,7 +263,7 @@ pub trait JournalSink {
     fn append(&mut self, records: &[JournalRecord]) -> Result<(), Self::Error>;
 }
 
-/// A sink that keeps the records in memory (tests, and runs without `[bridge] state`' file).
+/// A sink that keeps the records in memory (tests; also the type of a run without a journal).
 #[derive(Debug, Default)]
 pub struct MemoryJournal {
     pub records: Vec<JournalRecord>,
