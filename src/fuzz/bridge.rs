@@ -109,10 +109,10 @@ impl BridgeEpisode {
     pub fn new(rng: &mut ChaCha8Rng) -> Self {
         let text = fleet_text(rng.gen_bool(0.5));
         let now = Instant::now();
+        let path = Path::new("fuzz-fleet.toml");
         // Cannot fail: `fleet_text` writes a fixed, valid fleet (the bridge tests parse the same
         // form), so parsing and validating it are not under fuzzing here.
-        let doc =
-            parse_document(&text, Path::new("fuzz-fleet.toml")).expect("the fuzz fleet parses");
+        let doc = parse_document(&text, path).expect("the fuzz fleet parses");
         // Cannot fail: the same fixed fleet has a [bridge] table and system ids.
         let config = FleetConfig::new(doc).expect("the fuzz fleet is a fleet");
         let bridge = Bridge::new(config, now);

@@ -88,6 +88,8 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
             // The edges: the binary, file formats, transports, the live map's HTTP server and
             // the simulator's socket runner.
             let allowed = f == "main.rs"
+                || f == "cli_bench.rs"
+                || f == "cli_bridge.rs"
                 || f.starts_with("io/")
                 || f.starts_with("link/")
                 || f.starts_with("live/")

@@ -1,4 +1,5 @@
 //! Fleet files: the `[bridge]` table, links and signing, placement in the local frame.
+#![cfg(test)]
 
 use super::*;
 use crate::fleet::OnFinish;

@@ -1,5 +1,6 @@
 //! Each behaviour of the real ArduCopter and PX4 that the research notes (9.1, 9.2) record,
 //! reproduced by the model: a ground station's view, with explicit instants.
+#![cfg(test)]
 
 use super::tests::{command, exchange, fly, mission, GCS, HOME};
 use super::*;

@@ -1,6 +1,7 @@
 //! Operators' uploads to the bridge, driven with explicit instants: who may change the plan,
 //! how a refusal is answered (the precise MAV_MISSION_RESULT, nothing changed), and what an
 //! accepted fence or target list does.
+#![cfg(test)]
 
 use super::*;
 use crate::geodesy::deg_to_e7;

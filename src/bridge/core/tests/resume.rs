@@ -2,6 +2,7 @@
 //! nothing, its queued frames and plans are lost, only the records it queued survive), the
 //! simulated vehicles fly on, and a new bridge is built from the journal with `Bridge::resume`.
 //! The truth comes from the vehicles' own positions: how often each target was flown over.
+#![cfg(test)]
 
 use super::*;
 use crate::bridge::journal::{replay, JournalRecord};

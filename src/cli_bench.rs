@@ -1,0 +1,302 @@
+//! `mavfleet bench --soak`, `--fuzz` and `--scale`: the benchmark commands of the binary
+//! (the scale cases run in child processes of this same binary, `bench --case`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+use mavfleet::io::scenario_file;
+use mavfleet::plan::{CostMethod, PlanOptions};
+
+use crate::{plan_or_input_error, InputError, DEMO_SCENARIO};
+
+/// `mavfleet bench --soak MINUTES`: the journalled bridge under chaos; the journal lives in a
+/// temporary directory. Exit 1 when a target was lost or flown twice.
+pub(crate) fn soak_bench(minutes: f64) -> anyhow::Result<()> {
+    if !(minutes.is_finite() && minutes > 0.0) {
+        return Err(InputError(format!(
+            "--soak {minutes}: must be a positive number of minutes"
+        ))
+        .into());
+    }
+    let dir = std::env::temp_dir().join(format!("mavfleet-soak-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let options = mavfleet::bench_soak::SoakOptions {
+        minutes,
+        vehicles: 50,
+        loss: 0.1,
+        speedup: 10.0,
+        operator_every_s: 5.0,
+        silence_every_s: 4.0,
+        seed: 1,
+        dir: dir.clone(),
+    };
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let report = rt.block_on(mavfleet::bench_soak::run(&options))?;
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    print!(
+        "{}",
+        mavfleet::bench_soak::render(&options, &report, &format!("{cpu}, {cores} cores"))
+    );
+    // The journal stays for inspection with the sqlite3 CLI.
+    println!(
+        "
+journal: {}",
+        dir.join("soak-state.db").display()
+    );
+    if report.lost.is_empty() && report.twice.is_empty() {
+        Ok(())
+    } else {
+        anyhow::bail!("the soak lost or re-flew targets")
+    }
+}
+
+/// `mavfleet bench --fuzz`: every target in turn, with the peak resident memory (VmHWM)
+/// before and after it; exit 1 when anything panicked or broke an invariant.
+pub(crate) fn fuzz_bench(inputs: u64, seed: u64) -> anyhow::Result<()> {
+    use mavfleet::fuzz;
+    println!("fuzzing, {inputs} inputs per target, seed {seed}");
+    println!("| target | inputs | episodes | panics | violations | distinct outcomes | peak memory before → after | time |");
+    println!("|---|---|---|---|---|---|---|---|");
+    // Panics are caught and counted per input; the default hook would print each one.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let mut failures = Vec::new();
+    for target in fuzz::Target::ALL {
+        let before = peak_memory_kib();
+        let r = fuzz::run(target, inputs, seed);
+        let after = peak_memory_kib();
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} → {} | {:.1} s |",
+            target.name(),
+            r.inputs,
+            r.episodes,
+            r.panics,
+            r.violations,
+            r.outcomes.len(),
+            mib(before),
+            mib(after),
+            r.elapsed.as_secs_f64()
+        );
+        failures.extend(r.failures.iter().map(|f| (target, f.clone())));
+    }
+    std::panic::set_hook(hook);
+    for (target, f) in &failures {
+        println!(
+            "{}: episode seed {} input {}: {}",
+            target.name(),
+            f.episode_seed,
+            f.input,
+            f.what
+        );
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        anyhow::bail!("{} fuzz failures", failures.len())
+    }
+}
+
+fn peak_memory_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn mib(kib: Option<u64>) -> String {
+    kib.map_or("?".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
+}
+
+/// `mavfleet bench --scale`: the cases run in child processes, OR-Tools in its peer script.
+pub(crate) fn bench_scale(
+    quick: bool,
+    data: &Path,
+    seconds: &[f64],
+    only: &[String],
+) -> anyhow::Result<()> {
+    use mavfleet::bench_scale::{Setup, MTSP_INSTANCES};
+    use mavfleet::io::tsplib;
+    if seconds.is_empty() || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(InputError("--seconds: give positive numbers, e.g. 1,10".into()).into());
+    }
+    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let mut instances = Vec::new();
+    for name in MTSP_INSTANCES {
+        match tsplib::load(&data.join("mtsp/tsplib").join(format!("{name}.tsp"))) {
+            Ok(t) => instances.push(t),
+            Err(e) => println!("skipping {name}: {e}"),
+        }
+    }
+    let best_known = tsplib::load_best_known(&data.join("mtsp/mtsplib_minmax_summary.csv"))
+        .unwrap_or_else(|e| {
+            println!("no best-known values: {e}");
+            Vec::new()
+        });
+    let exe = std::env::current_exe().context("locating the mavfleet binary")?;
+    let mut runner = ProcessRunner {
+        exe,
+        data: data.to_owned(),
+        python: PathBuf::from(".venv/bin/python"),
+        script: PathBuf::from("scripts/ortools_peer.py"),
+    };
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines().find_map(|l| {
+                l.strip_prefix("model name")
+                    .map(|m| m.trim_start_matches([' ', '\t', ':']).to_owned())
+            })
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    println!(
+        "machine: {cpu}, {} cores; release build: {}",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        !cfg!(debug_assertions)
+    );
+    let setup = Setup {
+        paper: &paper,
+        instances: &instances,
+        best_known: &best_known,
+        seconds,
+        random_seeds: &[1],
+        only,
+    };
+    print!("{}", mavfleet::bench_scale::run(&setup, &mut runner, quick));
+    Ok(())
+}
+
+/// Starts `mavfleet bench-case` children and the OR-Tools peer.
+struct ProcessRunner {
+    exe: PathBuf,
+    data: PathBuf,
+    python: PathBuf,
+    script: PathBuf,
+}
+
+impl mavfleet::bench_scale::Runner for ProcessRunner {
+    fn mavfleet(
+        &mut self,
+        case: &mavfleet::bench_scale::Case,
+        seconds: f64,
+    ) -> Result<mavfleet::bench_scale::MavfleetRun, String> {
+        let out = std::process::Command::new(&self.exe)
+            .arg("bench-case")
+            .args(["--case", &case.to_arg(), "--seconds", &seconds.to_string()])
+            .arg("--data")
+            .arg(&self.data)
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", self.exe.display()))?;
+        if !out.status.success() {
+            return Err(String::from_utf8_lossy(&out.stderr).trim().to_owned());
+        }
+        mavfleet::io::peer::parse_run(&String::from_utf8_lossy(&out.stdout))
+    }
+
+    fn ortools(
+        &mut self,
+        problem: &mavfleet::bench_scale::PeerProblem,
+    ) -> Result<mavfleet::bench_scale::PeerRun, String> {
+        use std::io::Write;
+        if !self.python.exists() {
+            return Err("no .venv: run scripts/setup.sh".into());
+        }
+        let mut child = std::process::Command::new(&self.python)
+            .arg(&self.script)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("cannot run {}: {e}", self.script.display()))?;
+        let input = mavfleet::io::peer::problem_json(problem);
+        if let Some(mut stdin) = child.stdin.take() {
+            stdin
+                .write_all(input.as_bytes())
+                .map_err(|e| format!("writing to the peer: {e}"))?;
+        }
+        let out = child
+            .wait_with_output()
+            .map_err(|e| format!("waiting for the peer: {e}"))?;
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            let last = err.lines().last().unwrap_or("failed").to_owned();
+            return Err(if last.contains("No module named 'ortools'") {
+                "ortools is not installed in .venv: run scripts/setup.sh".into()
+            } else {
+                last
+            });
+        }
+        mavfleet::io::peer::parse_peer_answer(&String::from_utf8_lossy(&out.stdout))
+    }
+}
+
+/// One scale case, planned in this process; prints the result as one JSON line.
+pub(crate) fn bench_case(
+    case: &str,
+    seconds: f64,
+    data: &Path,
+    default_settings: bool,
+    iterations: Option<u64>,
+    seed: u64,
+) -> anyhow::Result<()> {
+    use mavfleet::bench_scale::{self, Case};
+    let case = Case::parse(case).ok_or_else(|| InputError(format!("--case {case}: unknown")))?;
+    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let tsp = match &case {
+        Case::Mtsp { instance, .. } => Some(
+            mavfleet::io::tsplib::load(&data.join("mtsp/tsplib").join(format!("{instance}.tsp")))
+                .map_err(|e| InputError(e.to_string()))?,
+        ),
+        _ => None,
+    };
+    let mut s = bench_scale::scenario(&case, &paper, tsp.as_ref(), seconds).map_err(InputError)?;
+    if default_settings {
+        let defaults = mavfleet::bench::open_config(s.planner.alpha);
+        s.planner.time_limit_s = defaults.time_limit_s;
+        s.planner.search = defaults.search;
+    }
+    if iterations.is_some() {
+        s.planner.search.iterations = iterations;
+    }
+    s.planner.seed = seed;
+    let options = PlanOptions {
+        method: s.planner.method,
+        costs: CostMethod::Dp,
+    };
+    let mut p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+    if case == Case::Paper {
+        let mut totals = vec![p.stats.total_ms];
+        for _ in 1..bench_scale::PAPER_RUNS {
+            p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
+            totals.push(p.stats.total_ms);
+        }
+        totals.sort_by(f64::total_cmp);
+        p.stats.total_ms = totals[totals.len() / 2];
+    }
+    let peak_kb = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|t| mavfleet::io::peer::peak_kb(&t))
+        .unwrap_or(0);
+    let run = bench_scale::MavfleetRun {
+        routes: p.vehicles.iter().map(|v| v.waypoints.clone()).collect(),
+        objective: p.objective,
+        engine: p.method.as_str().to_owned(),
+        status: p.status.as_str().to_owned(),
+        iterations: p.stats.search.as_ref().map(|x| x.iterations),
+        lower_bound: p.stats.lower_bound,
+        total_ms: p.stats.total_ms,
+        peak_kb,
+    };
+    println!("{}", mavfleet::io::peer::run_json(&run));
+    Ok(())
+}
