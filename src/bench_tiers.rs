@@ -23,8 +23,9 @@ struct Case {
     waypoints: usize,
     zones: usize,
     method: Method,
-    /// Time limit of the plan the change interrupts.
-    initial_limit_s: f64,
+    /// Search iterations of the plan the change interrupts (a count, not a time limit, so the
+    /// routes being flown are the same on a loaded machine).
+    initial_iterations: u64,
 }
 
 const CASES: [Case; 2] = [
@@ -34,7 +35,7 @@ const CASES: [Case; 2] = [
         waypoints: 12,
         zones: 3,
         method: Method::Auto,
-        initial_limit_s: 10.0,
+        initial_iterations: 3000,
     },
     Case {
         name: "20x60",
@@ -42,7 +43,7 @@ const CASES: [Case; 2] = [
         waypoints: 60,
         zones: 6,
         method: Method::Lns,
-        initial_limit_s: 5.0,
+        initial_iterations: 3000,
     },
 ];
 
@@ -68,6 +69,8 @@ struct Sample {
     policy: &'static str,
     chosen: Option<Tier>,
     ms: f64,
+    /// The parts of `ms`: the geometry, the tiers, the plan of the chosen routes.
+    parts: [f64; 3],
     objective: f64,
     touched: usize,
 }
@@ -95,7 +98,9 @@ pub fn run(seeds: usize) -> String {
 fn changes(case: &Case, seed: u64) -> Result<Vec<Changed>, plan::PlanError> {
     let mut planner = open_config(0.1);
     planner.method = case.method;
-    planner.time_limit_s = case.initial_limit_s;
+    planner.time_limit_s = 120.0;
+    planner.search.iterations = Some(case.initial_iterations);
+    planner.search.stall_iterations = None;
     planner.seed = seed;
     let shape = RandomShape {
         vehicles: case.vehicles,
@@ -104,13 +109,15 @@ fn changes(case: &Case, seed: u64) -> Result<Vec<Changed>, plan::PlanError> {
         types: 0,
         size: 1000.0,
     };
-    let s = random_scenario(seed, shape, planner);
+    let mut s = random_scenario(seed, shape, planner);
     let options = options(case);
     let flown: Vec<Vec<usize>> = plan::plan(&s, &options)?
         .vehicles
         .into_iter()
         .map(|v| v.waypoints)
         .collect();
+    // The replans search by time, as the bridge's do.
+    s.planner.search = open_config(0.1).search;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7165);
     let obstacles = plan::obstacles(&s);
     let mut target = s.clone();
@@ -190,13 +197,25 @@ fn replans(case: &Case, c: &Changed, notes: &mut Vec<String>) -> Vec<Sample> {
             };
             let started = Instant::now();
             let s = &c.scenario;
+            let mut marks = [started; 3];
             let result = plan::geometry(s).and_then(|g| {
+                marks[0] = Instant::now();
                 let r = replan::replan(s, &g, &c.current, &c.change, &config, &options)?;
-                plan::from_routes_in(s, &g, &r.routes).map(|p| (r, p))
+                marks[1] = Instant::now();
+                let p = plan::from_routes_in(s, &g, &r.routes)?;
+                marks[2] = Instant::now();
+                Ok((r, p))
             });
             let ms = started.elapsed().as_secs_f64() * 1e3;
+            let since = |a: Instant, b: Instant| b.saturating_duration_since(a).as_secs_f64() * 1e3;
+            let parts = [
+                since(started, marks[0]),
+                since(marks[0], marks[1]),
+                since(marks[1], marks[2]),
+            ];
             match result {
                 Ok((r, p)) => Some(Sample {
+                    parts,
                     case: case.name,
                     change: c.name,
                     policy: policy_name,
@@ -223,9 +242,9 @@ fn report(samples: &[Sample], notes: &[String], seeds: usize) -> String {
     );
     let _ = writeln!(
         out,
-        "| fleet | change | tier | latency ms, median (max) | J / J(full), mean (worst) | vehicles re-uploaded, mean | auto chose |"
+        "| fleet | change | tier | latency ms, median (max) | geometry + tiers + plan of routes ms, median | J / J(full), mean (worst) | vehicles re-uploaded, mean | auto chose |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
     let mut keys: Vec<(&str, &str)> = samples.iter().map(|s| (s.case, s.change)).collect();
     keys.dedup();
     for (case, change) in keys {
@@ -239,6 +258,11 @@ fn report(samples: &[Sample], notes: &[String], seeds: usize) -> String {
             }
             let mut ms: Vec<f64> = mine.iter().map(|s| s.ms).collect();
             ms.sort_by(f64::total_cmp);
+            let part = |i: usize| {
+                let mut p: Vec<f64> = mine.iter().map(|s| s.parts[i]).collect();
+                p.sort_by(f64::total_cmp);
+                p[p.len() / 2]
+            };
             // J of full re-allocation of the same change, seed by seed (samples are in order).
             let full: Vec<f64> = samples
                 .iter()
@@ -260,9 +284,12 @@ fn report(samples: &[Sample], notes: &[String], seeds: usize) -> String {
                 .collect();
             let _ = writeln!(
                 out,
-                "| {case} | {change} | {policy} | {:.1} ({:.1}) | {mean:.3} ({worst:.3}) | {touched:.1} | {} |",
+                "| {case} | {change} | {policy} | {:.1} ({:.1}) | {:.1} + {:.1} + {:.1} | {mean:.3} ({worst:.3}) | {touched:.1} | {} |",
                 ms[ms.len() / 2],
                 ms[ms.len() - 1],
+                part(0),
+                part(1),
+                part(2),
                 chose.join(",")
             );
         }

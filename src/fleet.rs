@@ -267,7 +267,7 @@ pub struct BridgeSettings {
     pub tlog: Option<std::path::PathBuf>,
     /// How replans are made: tier policy (`replan`, default auto), latency budget
     /// (`replan_budget_s`, 1 s), least gain of an upgrade (`replan_min_gain`, 1%), sub-team
-    /// size (`replan_subteam`, 3).
+    /// size (`replan_subteam`, 3) and share of the budget (`replan_subteam_share`, 0.05).
     pub replan: crate::plan::replan::ReplanConfig,
     /// The journal (`[bridge] state`, an SQLite file resolved against the fleet file's
     /// directory) every decision is committed to before it is acted on, and `--resume` reads;

@@ -186,6 +186,9 @@ enum Command {
         /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
         #[arg(long)]
         bridge: bool,
+        /// Instead: only the replanning tiers table of `--bridge` (pure planning, no sockets).
+        #[arg(long, conflicts_with_all = ["bridge", "scale"])]
+        tiers: bool,
         /// Instead: planning at scale against OR-Tools and the mTSPLib best-known values.
         #[arg(long)]
         scale: bool,
@@ -205,7 +208,7 @@ enum Command {
         only: Vec<String>,
         /// Instead, fuzz every input-facing part (decoder, protocol engines, config parser,
         /// bridge core) and print inputs, panics, outcomes, peak memory and time per target.
-        #[arg(long, conflicts_with_all = ["quick", "bridge", "scale"])]
+        #[arg(long, conflicts_with_all = ["quick", "bridge", "scale", "tiers"])]
         fuzz: bool,
         /// Inputs per fuzz target.
         #[arg(long, requires = "fuzz", default_value_t = 1_000_000)]
@@ -215,7 +218,7 @@ enum Command {
         seed: u64,
         /// Instead: the bridge's soak for this many minutes (50 simulated vehicles, 10% loss,
         /// silences, operator fences and targets, one kill and resume from the journal).
-        #[arg(long, value_name = "MINUTES", conflicts_with_all = ["quick", "bridge", "scale", "fuzz"])]
+        #[arg(long, value_name = "MINUTES", conflicts_with_all = ["quick", "bridge", "scale", "tiers", "fuzz"])]
         soak: Option<f64>,
     },
     /// One case of `bench --scale` in its own process (so its peak memory is its own).
@@ -712,6 +715,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             soak: Some(minutes),
             ..
         } => soak_bench(minutes),
+        Command::Bench {
+            quick, tiers: true, ..
+        } => {
+            print!("{}", mavfleet::bench_tiers::run(if quick { 1 } else { 3 }));
+            Ok(())
+        }
         Command::Bench {
             quick,
             scale: true,

@@ -11,6 +11,6 @@ mod point;
 mod polygon;
 
 pub use obstacles::{AreaClass, ObstacleSet, PointClass};
-pub use paths::{PathTable, ShortestPath};
+pub use paths::{leg_lengths, PathTable, ShortestPath};
 pub use point::{orient, Orientation, Point};
 pub use polygon::{Location, Polygon, PolygonError};

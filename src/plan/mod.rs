@@ -412,8 +412,13 @@ pub fn shortest_path(scenario: &Scenario, a: Point, b: Point) -> Option<Vec<Poin
 
 /// The obstacle set a scenario's paths avoid (its zones inflated by the margin).
 pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
+    obstacles_of(scenario, &scenario.zones)
+}
+
+/// The obstacle set of `zones` with the scenario's margin, arc step and operating area.
+pub fn obstacles_of(scenario: &Scenario, zones: &[crate::scenario::Zone]) -> ObstacleSet {
     ObstacleSet::new(
-        scenario.zones.iter().map(|z| z.polygon.clone()).collect(),
+        zones.iter().map(|z| z.polygon.clone()).collect(),
         scenario.planner.margin,
         scenario.planner.arc_step_deg.to_radians(),
     )

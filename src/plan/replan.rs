@@ -20,10 +20,8 @@ use std::time::Instant;
 
 use super::lns::{RouteScore, RouteTable};
 use super::{timing, Geometry, PlanError, PlanOptions};
+use crate::geometry::leg_lengths;
 use crate::scenario::{Method, Scenario, TimingFirst, Zone};
-
-/// Share of `budget_s` the sub-team tier may use (and the least any tier that must run gets).
-const SUBTEAM_SHARE: f64 = 0.1;
 
 /// One of the method's replanning levels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -53,7 +51,7 @@ pub enum TierPolicy {
 }
 
 /// How replans are made (`[bridge] replan`, `replan_budget_s`, `replan_min_gain`,
-/// `replan_subteam`).
+/// `replan_subteam`, `replan_subteam_share`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReplanConfig {
     pub policy: TierPolicy,
@@ -64,6 +62,10 @@ pub struct ReplanConfig {
     /// Cheapest hosts per open waypoint (and vehicles finishing last beside a newcomer) that
     /// form a sub-team. Default 3.
     pub subteam_size: usize,
+    /// Share of `budget_s` the sub-team tier may use, and the least a tier that must run to
+    /// place every waypoint gets. Default 0.05 (50 ms of the default budget: the sub-team is
+    /// the quick upgrade, and at 20 vehicles x 60 targets its search has converged by then).
+    pub subteam_share: f64,
 }
 
 impl Default for ReplanConfig {
@@ -73,6 +75,7 @@ impl Default for ReplanConfig {
             budget_s: 1.0,
             min_gain: 0.01,
             subteam_size: 3,
+            subteam_share: 0.05,
         }
     }
 }
@@ -143,15 +146,16 @@ pub fn replan(
         if best.is_some() && (config.policy != TierPolicy::Auto || now >= deadline) {
             break;
         }
-        // A tier that must run to place every waypoint gets at least a tenth of the budget;
-        // the sub-team, meant as the quick upgrade, at most a tenth.
+        // A tier that must run to place every waypoint gets at least the sub-team's share of
+        // the budget; the sub-team, meant as the quick upgrade, at most that share.
+        let share = config.budget_s * config.subteam_share;
         let mut left = deadline
             .saturating_duration_since(now)
             .as_secs_f64()
-            .max(config.budget_s * SUBTEAM_SHARE)
+            .max(share)
             .max(1e-3);
         if tier == Tier::SubTeam {
-            left = left.min(config.budget_s * SUBTEAM_SHARE);
+            left = left.min(share);
         }
         let input = TierInput {
             scenario,
@@ -333,29 +337,41 @@ pub fn influenced(
 }
 
 /// Vehicles whose current route costs differently with the previous zones than with the new
-/// ones (all routed vehicles when the previous zones cannot be evaluated).
+/// ones (the method's cost estimates with and without the change). Only the routes' own legs
+/// are measured under the previous zones, on one graph of their corners: the full tables of
+/// the previous problem would cost as much as the new problem's geometry again.
 fn rerouted(
     scenario: &Scenario,
     table: &RouteTable,
     current: &[Vec<usize>],
     previous: &[Zone],
 ) -> Vec<usize> {
-    let routed = |v: &usize| !current[*v].is_empty();
-    let mut old = scenario.clone();
-    old.zones = previous.to_vec();
-    let Ok(old_times) = super::cost_tables(&old) else {
-        return (0..current.len()).filter(routed).collect();
-    };
-    let rows = timing::rows(&old).unwrap_or_default();
-    let old_table = RouteTable::new(&old_times, &rows, &old.planner);
-    (0..current.len())
-        .filter(routed)
-        .filter(|&v| {
-            let (a, b) = (
-                table.travel(v, &current[v]),
-                old_table.travel(v, &current[v]),
-            );
-            !(a - b).abs().le(&(1e-9 * a.abs().max(b.abs()).max(1.0)))
+    let routed: Vec<usize> = (0..current.len())
+        .filter(|&v| !current[v].is_empty() && v < scenario.vehicles.len())
+        .collect();
+    let mut legs = Vec::new();
+    let mut ends = Vec::with_capacity(routed.len());
+    for &v in &routed {
+        let start = scenario.vehicles[v].start;
+        let mut points = vec![start];
+        points.extend(current[v].iter().map(|&w| scenario.waypoints[w].pos));
+        if scenario.planner.return_to_start {
+            points.push(start);
+        }
+        legs.extend(points.windows(2).map(|p| (p[0], p[1])));
+        ends.push(legs.len());
+    }
+    let old = leg_lengths(&super::obstacles_of(scenario, previous), &legs);
+    let mut from = 0;
+    routed
+        .into_iter()
+        .zip(ends)
+        .filter_map(|(v, end)| {
+            let before: f64 = old[from..end].iter().sum::<f64>() / scenario.vehicles[v].speed;
+            from = end;
+            let now = table.travel(v, &current[v]);
+            let same = (now - before).abs() <= 1e-9 * now.abs().max(before.abs()).max(1.0);
+            (!same).then_some(v)
         })
         .collect()
 }

@@ -62,6 +62,7 @@ pub(super) struct BridgeDoc {
     replan_budget_s: Option<f64>,
     replan_min_gain: Option<f64>,
     replan_subteam: Option<i64>,
+    replan_subteam_share: Option<f64>,
 }
 
 /// The `[bridge] links` entries with their signing: a table's `signing`/`signing_key_file`,
@@ -221,7 +222,8 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
 /// Reads a positive bounded number of `[bridge]` with its default (`bridge_settings`).
 type PositiveCheck<'a> = dyn Fn(&str, Option<f64>, f64) -> Result<f64, ScenarioError> + 'a;
 
-/// `[bridge] replan`, `replan_budget_s`, `replan_min_gain`, `replan_subteam`.
+/// `[bridge] replan`, `replan_budget_s`, `replan_min_gain`, `replan_subteam`,
+/// `replan_subteam_share`.
 fn replan_config(
     b: &BridgeDoc,
     invalid: &dyn Fn(&str, String) -> ScenarioError,
@@ -258,10 +260,20 @@ fn replan_config(
             ))
         }
     };
+    let subteam_share = match b.replan_subteam_share.unwrap_or(defaults.subteam_share) {
+        f if f > 0.0 && f <= 1.0 => f,
+        f => {
+            return Err(invalid(
+                "replan_subteam_share",
+                format!("must be a fraction in (0, 1], got {f}"),
+            ))
+        }
+    };
     Ok(ReplanConfig {
         policy,
         budget_s: positive("replan_budget_s", b.replan_budget_s, defaults.budget_s)?,
         min_gain,
         subteam_size,
+        subteam_share,
     })
 }

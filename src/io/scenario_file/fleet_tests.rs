@@ -168,21 +168,37 @@ fn replan_tiers_are_read_with_documented_defaults_and_bad_values_named() {
     let r = with("").unwrap().bridge.unwrap().replan;
     assert_eq!(r, ReplanConfig::default());
     assert_eq!(
-        (r.policy, r.budget_s, r.min_gain, r.subteam_size),
-        (TierPolicy::Auto, 1.0, 0.01, 3)
+        (
+            r.policy,
+            r.budget_s,
+            r.min_gain,
+            r.subteam_size,
+            r.subteam_share
+        ),
+        (TierPolicy::Auto, 1.0, 0.01, 3, 0.05)
     );
-    let r = with("replan = \"subteam\"\nreplan_budget_s = 0.2\nreplan_min_gain = 0.05")
+    let r = with(
+        "replan = \"subteam\"\nreplan_budget_s = 0.2\nreplan_min_gain = 0.05\nreplan_subteam_share = 0.5",
+    )
         .unwrap()
         .bridge
         .unwrap()
         .replan;
     assert_eq!(r.policy, TierPolicy::Only(Tier::SubTeam));
-    assert_eq!((r.budget_s, r.min_gain), (0.2, 0.05));
+    assert_eq!((r.budget_s, r.min_gain, r.subteam_share), (0.2, 0.05, 0.5));
     for (bad, key) in [
         ("replan = \"fast\"", "[bridge] replan"),
         ("replan_budget_s = 0.0", "[bridge] replan_budget_s"),
         ("replan_min_gain = 1.5", "[bridge] replan_min_gain"),
         ("replan_subteam = 0", "[bridge] replan_subteam"),
+        (
+            "replan_subteam_share = 0.0",
+            "[bridge] replan_subteam_share",
+        ),
+        (
+            "replan_subteam_share = 2.0",
+            "[bridge] replan_subteam_share",
+        ),
     ] {
         let err = with(bad).unwrap_err().to_string();
         assert!(
