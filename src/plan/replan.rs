@@ -607,6 +607,15 @@ mod tests {
         )
         .unwrap();
         assert!(r.touched.is_empty(), "{r:?}");
+        // A zone removed influences the vehicle it made detour, too.
+        let removed = Change {
+            previous_zones: Some(s.zones.clone()),
+            joined: Vec::new(),
+        };
+        s.zones.clear();
+        let times = crate::plan::cost_tables(&s).unwrap();
+        let table = RouteTable::new(&times, &rows, &s.planner);
+        assert_eq!(influenced(&s, &table, &current, &removed, 3), vec![0]);
     }
 
     #[test]
