@@ -2,9 +2,12 @@
 //! target, a vehicle lost, a zone across a route) replanned from the routes being flown by
 //! each tier policy, timed from the request to the plan of the chosen routes, and judged by J
 //! against full re-allocation of the same change. Pure planning, no sockets; allocation only
-//! (trajectories off), as the numbers are about the tiers.
+//! (trajectories off), as the numbers are about the tiers. As in the bridge, the vehicles have
+//! moved since the interrupted plan and the replan reuses that plan's geometry where the zones
+//! are the same.
 
 use std::fmt::Write;
+use std::rc::Rc;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
@@ -13,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::bench::{open_config, random_scenario, RandomShape};
 use crate::geometry::{Point, PointClass, Polygon};
 use crate::plan::replan::{self, Change, ReplanConfig, Tier, TierPolicy};
-use crate::plan::{self, CostMethod, PlanOptions};
+use crate::plan::{self, CostMethod, GeometryCache, PlanOptions};
 use crate::scenario::{Method, Scenario, Waypoint, Zone};
 
 /// One fleet shape of the benchmark.
@@ -60,6 +63,8 @@ struct Changed {
     scenario: Scenario,
     current: Vec<Vec<usize>>,
     change: Change,
+    /// The interrupted plan's geometry, which the replan reuses as the bridge does.
+    cache: Rc<GeometryCache>,
 }
 
 /// One replan measured.
@@ -109,14 +114,17 @@ fn changes(case: &Case, seed: u64) -> Result<Vec<Changed>, plan::PlanError> {
         types: 0,
         size: 1000.0,
     };
-    let mut s = random_scenario(seed, shape, planner);
+    let initial = random_scenario(seed, shape, planner);
     let options = options(case);
-    let flown: Vec<Vec<usize>> = plan::plan(&s, &options)?
+    let geometry = plan::geometry(&initial)?;
+    let flown: Vec<Vec<usize>> = plan::plan_in(&initial, &geometry, &options, Instant::now())?
         .vehicles
         .into_iter()
         .map(|v| v.waypoints)
         .collect();
-    // The replans search by time, as the bridge's do.
+    let cache = Rc::new(geometry.into_cache());
+    // The replans search by time, as the bridge's do, from where the vehicles are now.
+    let mut s = moved(&initial, &flown);
     s.planner.search = open_config(0.1).search;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7165);
     let obstacles = plan::obstacles(&s);
@@ -140,12 +148,14 @@ fn changes(case: &Case, seed: u64) -> Result<Vec<Changed>, plan::PlanError> {
             scenario: target,
             current: flown.clone(),
             change: Change::default(),
+            cache: cache.clone(),
         },
         Changed {
             name: "vehicle lost",
             scenario: lost,
             current: flown[1..].to_vec(),
             change: Change::default(),
+            cache: cache.clone(),
         },
     ];
     if let Some(fenced) = zone_across_a_route(&s, &flown) {
@@ -157,9 +167,28 @@ fn changes(case: &Case, seed: u64) -> Result<Vec<Changed>, plan::PlanError> {
                 previous_zones: Some(s.zones.clone()),
                 joined: Vec::new(),
             },
+            cache,
         });
     }
     Ok(out)
+}
+
+/// The scenario with every vehicle that has a route moved 10 m towards its first waypoint (the
+/// replan starts from where the vehicles are, so their paths must be searched again).
+fn moved(s: &Scenario, flown: &[Vec<usize>]) -> Scenario {
+    let obstacles = plan::obstacles(s);
+    let mut out = s.clone();
+    for (v, route) in out.vehicles.iter_mut().zip(flown) {
+        if let Some(&w) = route.first() {
+            let target = s.waypoints[w].pos;
+            let d = v.start.dist(target);
+            let next = v.start.lerp(target, 10.0 / d.max(10.0));
+            if obstacles.classify(next) == PointClass::Free {
+                v.start = next;
+            }
+        }
+    }
+    out
 }
 
 fn options(case: &Case) -> PlanOptions {
@@ -198,7 +227,7 @@ fn replans(case: &Case, c: &Changed, notes: &mut Vec<String>) -> Vec<Sample> {
             let started = Instant::now();
             let s = &c.scenario;
             let mut marks = [started; 3];
-            let result = plan::geometry(s).and_then(|g| {
+            let result = plan::geometry_reusing(s, Some(&c.cache)).and_then(|g| {
                 marks[0] = Instant::now();
                 let r = replan::replan(s, &g, &c.current, &c.change, &config, &options)?;
                 marks[1] = Instant::now();
@@ -242,11 +271,15 @@ fn report(samples: &[Sample], notes: &[String], seeds: usize) -> String {
     );
     let _ = writeln!(
         out,
-        "| fleet | change | tier | latency ms, median (max) | geometry + tiers + plan of routes ms, median | J / J(full), mean (worst) | vehicles re-uploaded, mean | auto chose |"
+        "| fleet | change | tier | latency ms, median (max) | geometry + tiers + plan of routes ms, median | J / J(full), mean (worst) | vehicles re-uploaded, mean | tier chosen |"
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
-    let mut keys: Vec<(&str, &str)> = samples.iter().map(|s| (s.case, s.change)).collect();
-    keys.dedup();
+    let mut keys: Vec<(&str, &str)> = Vec::new();
+    for s in samples {
+        if !keys.contains(&(s.case, s.change)) {
+            keys.push((s.case, s.change));
+        }
+    }
     for (case, change) in keys {
         for (policy, _) in POLICIES {
             let mine: Vec<&Sample> = samples
@@ -277,9 +310,9 @@ fn report(samples: &[Sample], notes: &[String], seeds: usize) -> String {
             let mean = ratios.iter().sum::<f64>() / ratios.len().max(1) as f64;
             let worst = ratios.iter().copied().fold(f64::NAN, f64::max);
             let touched = mine.iter().map(|s| s.touched).sum::<usize>() as f64 / mine.len() as f64;
+            // A named tier falls through to a larger one when it cannot place every target.
             let chose: Vec<&str> = mine
                 .iter()
-                .filter(|_| policy == "auto")
                 .filter_map(|s| s.chosen.map(Tier::as_str))
                 .collect();
             let _ = writeln!(

@@ -18,7 +18,7 @@ use super::polygon::{Location, Polygon};
 
 /// Polygons whose union's interior is forbidden, each tagged with the zone it came from, and
 /// the operating area everything must stay inside.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ObstacleSet {
     /// The zones as given (used to tell "inside a zone" from "inside its clearance margin").
     zones: Vec<Polygon>,

@@ -24,6 +24,9 @@ pub struct PathTable {
     dist: Vec<f64>,
     /// pred[i * nodes + v]: predecessor of node v on the shortest path tree rooted at key i.
     pred: Vec<u32>,
+    /// weight[i * nodes + j]: the visibility graph (kept so a later table over the same
+    /// obstacles can reuse it: [`PathTable::build_reusing`]).
+    weight: Vec<f64>,
 }
 
 const NO_PRED: u32 = u32::MAX;
@@ -35,28 +38,139 @@ impl PathTable {
     pub fn build(obstacles: &ObstacleSet, keys: &[Point]) -> Self {
         let mut nodes = keys.to_vec();
         nodes.extend(obstacles.graph_vertices());
+        let weight = visibility(obstacles, &nodes, &|_, _| None);
+        let sources: Vec<usize> = (0..keys.len()).collect();
+        let trees = shortest_trees(&weight, nodes.len(), &sources);
+        Self::assemble(
+            keys.len(),
+            nodes,
+            weight,
+            trees.into_iter().map(Some).collect(),
+        )
+    }
+
+    /// [`PathTable::build`] for new key points over the same obstacles as `previous` (a
+    /// replan: the vehicles moved, some waypoints came or went), reusing what `previous`
+    /// already knows: the visibility between points both tables hold, and the shortest-path
+    /// tree of every key both hold. Only the new keys' rows and trees are computed, so the
+    /// cost grows with what changed. A tree is reused only when it bends at corners and kept
+    /// keys alone; a shortest path never needs a key point to bend at (it bends at obstacle
+    /// corners), so the lengths are those `build` would find. Falls back to `build` when the
+    /// obstacles' corners differ.
+    pub fn build_reusing(obstacles: &ObstacleSet, keys: &[Point], previous: &PathTable) -> Self {
+        let corners = obstacles.graph_vertices();
+        if previous.nodes[previous.keys..] != corners[..] {
+            return Self::build(obstacles, keys);
+        }
+        let (k, pk, pn) = (keys.len(), previous.keys, previous.nodes.len());
+        let mut nodes = keys.to_vec();
+        nodes.extend(corners);
         let n = nodes.len();
-        let weight = visibility(obstacles, &nodes);
-        let k = keys.len();
-        let trees: Vec<(Vec<f64>, Vec<u32>)> = if n >= PARALLEL_NODES {
-            (0..k)
-                .into_par_iter()
-                .map(|src| dense_dijkstra(&weight, n, src))
-                .collect()
-        } else {
-            (0..k).map(|src| dense_dijkstra(&weight, n, src)).collect()
+        let mut earlier: std::collections::HashMap<(u64, u64), usize> = Default::default();
+        for (i, p) in previous.nodes[..pk].iter().enumerate() {
+            earlier.entry((p.x.to_bits(), p.y.to_bits())).or_insert(i);
+        }
+        // The previous index of each node, and the new index of each previous node.
+        let old: Vec<Option<usize>> = (0..n)
+            .map(|i| match i.checked_sub(k) {
+                Some(c) => Some(pk + c),
+                None => earlier
+                    .get(&(nodes[i].x.to_bits(), nodes[i].y.to_bits()))
+                    .copied(),
+            })
+            .collect();
+        let mut new_of = vec![None; pn];
+        for (i, o) in old.iter().enumerate() {
+            if let Some(o) = *o {
+                new_of[o].get_or_insert(i);
+            }
+        }
+        let weight = visibility(obstacles, &nodes, &|i, j| {
+            Some(previous.weight[old[i]? * pn + old[j]?])
+        });
+        // A kept key's tree, in the new indices, unless it passes a node that is gone.
+        let kept_tree = |src: usize| -> Option<Vec<u32>> {
+            let o = old[src]?;
+            let mut tree = vec![NO_PRED; n];
+            for (v, t) in tree.iter_mut().enumerate() {
+                let Some(ov) = old[v] else { continue };
+                match previous.pred[o * pn + ov] {
+                    NO_PRED => {}
+                    p => *t = new_of[p as usize]? as u32,
+                }
+            }
+            Some(tree)
         };
+        let kept: Vec<Option<Vec<u32>>> = (0..k).map(kept_tree).collect();
+        let fresh: Vec<usize> = (0..k).filter(|&s| kept[s].is_none()).collect();
+        let mut trees: Vec<Option<(Vec<f64>, Vec<u32>)>> = vec![None; k];
+        for (src, tree) in fresh.iter().zip(shortest_trees(&weight, n, &fresh)) {
+            trees[*src] = Some(tree);
+        }
+        for (src, tree) in kept.into_iter().enumerate() {
+            let (Some(pred), Some(o)) = (tree, old[src]) else {
+                continue;
+            };
+            let mut d = vec![f64::INFINITY; n];
+            for v in 0..k {
+                d[v] = match old[v] {
+                    Some(ov) if ov < pk => previous.dist[o * pk + ov],
+                    // A new key: the length from its own (fresh) tree, the graph being undirected.
+                    _ => trees[v].as_ref().map_or(f64::INFINITY, |(dv, _)| dv[src]),
+                };
+            }
+            trees[src] = Some((d, pred));
+        }
+        let mut table = Self::assemble(k, nodes, weight, trees);
+        table.link_new_keys(&fresh);
+        table
+    }
+
+    /// Gives every reused tree its predecessor of each new key (`fresh`), read off the new
+    /// key's own tree: the node after it on its path to the tree's root.
+    fn link_new_keys(&mut self, fresh: &[usize]) {
+        let n = self.nodes.len();
+        for src in 0..self.keys {
+            if fresh.contains(&src) {
+                continue;
+            }
+            for &v in fresh {
+                if !self.length(src, v).is_finite() {
+                    continue;
+                }
+                let tree = &self.pred[v * n..(v + 1) * n];
+                let mut x = src;
+                while tree[x] != v as u32 && tree[x] != NO_PRED {
+                    x = tree[x] as usize;
+                }
+                if tree[x] == v as u32 {
+                    self.pred[src * n + v] = x as u32;
+                }
+            }
+        }
+    }
+
+    fn assemble(
+        k: usize,
+        nodes: Vec<Point>,
+        weight: Vec<f64>,
+        trees: Vec<Option<(Vec<f64>, Vec<u32>)>>,
+    ) -> Self {
+        let n = nodes.len();
         let mut dist = vec![f64::INFINITY; k * k];
         let mut pred = vec![NO_PRED; k * n];
-        for (src, (d, p)) in trees.into_iter().enumerate() {
-            dist[src * k..(src + 1) * k].copy_from_slice(&d[..k]);
-            pred[src * n..(src + 1) * n].copy_from_slice(&p);
+        for (src, tree) in trees.into_iter().enumerate() {
+            if let Some((d, p)) = tree {
+                dist[src * k..(src + 1) * k].copy_from_slice(&d[..k]);
+                pred[src * n..(src + 1) * n].copy_from_slice(&p);
+            }
         }
         Self {
             keys: k,
             nodes,
             dist,
             pred,
+            weight,
         }
     }
 
@@ -101,13 +215,22 @@ impl PathTable {
 const PARALLEL_NODES: usize = 64;
 
 /// The dense weight matrix of the visibility graph over `nodes`: the length of i-j when the
-/// segment is free, infinity otherwise, 0 on the diagonal.
-fn visibility(obstacles: &ObstacleSet, nodes: &[Point]) -> Vec<f64> {
+/// segment is free, infinity otherwise, 0 on the diagonal; `known(i, j)` gives a weight
+/// already known (a previous graph's), which is then not tested again.
+fn visibility(
+    obstacles: &ObstacleSet,
+    nodes: &[Point],
+    known: &(dyn Fn(usize, usize) -> Option<f64> + Sync),
+) -> Vec<f64> {
     let n = nodes.len();
     let row = |i: usize| -> Vec<(usize, f64)> {
         (i + 1..n)
-            .filter(|&j| obstacles.segment_is_free(nodes[i], nodes[j]))
-            .map(|j| (j, nodes[i].dist(nodes[j])))
+            .filter_map(|j| match known(i, j) {
+                Some(w) => w.is_finite().then_some((j, w)),
+                None => obstacles
+                    .segment_is_free(nodes[i], nodes[j])
+                    .then(|| (j, nodes[i].dist(nodes[j]))),
+            })
             .collect()
     };
     let rows: Vec<Vec<(usize, f64)>> = if n >= PARALLEL_NODES {
@@ -126,6 +249,21 @@ fn visibility(obstacles: &ObstacleSet, nodes: &[Point]) -> Vec<f64> {
     weight
 }
 
+/// Dijkstra from each of `sources` (in parallel on large graphs), in the order given.
+fn shortest_trees(weight: &[f64], n: usize, sources: &[usize]) -> Vec<(Vec<f64>, Vec<u32>)> {
+    if n >= PARALLEL_NODES {
+        sources
+            .par_iter()
+            .map(|&src| dense_dijkstra(weight, n, src))
+            .collect()
+    } else {
+        sources
+            .iter()
+            .map(|&src| dense_dijkstra(weight, n, src))
+            .collect()
+    }
+}
+
 /// Shortest-path lengths between given pairs of points around `obstacles`, on one visibility
 /// graph of the obstacle corners shared by every pair: cheaper than a [`PathTable`] over every
 /// key when only a few legs are wanted (a route's legs under other zones). Infinite when a
@@ -133,7 +271,7 @@ fn visibility(obstacles: &ObstacleSet, nodes: &[Point]) -> Vec<f64> {
 pub fn leg_lengths(obstacles: &ObstacleSet, legs: &[(Point, Point)]) -> Vec<f64> {
     let corners = obstacles.graph_vertices();
     let c = corners.len();
-    let base = visibility(obstacles, &corners);
+    let base = visibility(obstacles, &corners, &|_, _| None);
     let leg = |&(a, b): &(Point, Point)| -> f64 {
         if obstacles.segment_is_free(a, b) {
             return a.dist(b);
@@ -218,14 +356,7 @@ mod tests {
 
     #[test]
     fn leg_lengths_agree_with_the_full_table() {
-        let obstacles = ObstacleSet::new(
-            vec![
-                Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap(),
-                Polygon::rect(4.0, -1.0, 5.0, 3.0).unwrap(),
-            ],
-            0.2,
-            0.3,
-        );
+        let obstacles = two_zones();
         let keys = [
             Point::new(-1.0, 1.0),
             Point::new(3.0, 1.0),
@@ -244,6 +375,65 @@ mod tests {
         }
         // Around both zones, not through them: longer than the straight line.
         assert!(lengths[2] > keys[0].dist(keys[2]) + 0.1);
+    }
+
+    fn two_zones() -> ObstacleSet {
+        ObstacleSet::new(
+            vec![
+                Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap(),
+                Polygon::rect(4.0, -1.0, 5.0, 3.0).unwrap(),
+            ],
+            0.2,
+            0.3,
+        )
+    }
+
+    /// Every length and every path of `table` as `build` over the same keys has them.
+    fn assert_same_as_built(obstacles: &ObstacleSet, keys: &[Point], table: &PathTable) {
+        let built = PathTable::build(obstacles, keys);
+        for i in 0..keys.len() {
+            for j in 0..keys.len() {
+                let (a, b) = (table.length(i, j), built.length(i, j));
+                assert!((a - b).abs() < 1e-9, "{i}->{j}: {a} vs {b}");
+                let path = table
+                    .path(i, j)
+                    .unwrap_or_else(|| panic!("{i}->{j}: no path"));
+                assert_eq!(
+                    (path.points[0], *path.points.last().unwrap()),
+                    (keys[i], keys[j])
+                );
+                let polyline: f64 = path.points.windows(2).map(|w| w[0].dist(w[1])).sum();
+                assert!(
+                    (polyline - a).abs() < 1e-9,
+                    "{i}->{j}: polyline {polyline} vs {a}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_table_built_from_a_previous_one_is_the_table_built_afresh() {
+        let obstacles = two_zones();
+        let (a, b, c, d) = (
+            Point::new(-1.0, 1.0),
+            Point::new(3.0, 1.0),
+            Point::new(6.0, 1.0),
+            Point::new(1.0, 5.0),
+        );
+        let previous = PathTable::build(&obstacles, &[a, b, c, d]);
+        // Keys reordered, one gone, two new (a vehicle that moved, a new waypoint).
+        let keys = [Point::new(-1.5, 0.5), d, b, Point::new(7.0, -2.0), a];
+        let table = PathTable::build_reusing(&obstacles, &keys, &previous);
+        assert_same_as_built(&obstacles, &keys, &table);
+        // Reused, not rebuilt: the kept pair's length is the previous table's, bit for bit.
+        assert_eq!(
+            table.length(1, 4).to_bits(),
+            previous.length(3, 0).to_bits()
+        );
+        // Other obstacles: built afresh, still right.
+        let other = ObstacleSet::new(vec![Polygon::rect(0.0, 0.0, 2.5, 2.5).unwrap()], 0.2, 0.3);
+        let table = PathTable::build_reusing(&other, &keys, &previous);
+        assert_same_as_built(&other, &keys, &table);
     }
 
     #[test]

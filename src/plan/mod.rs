@@ -229,17 +229,22 @@ pub struct Times<'a> {
 }
 
 impl<'a> Times<'a> {
-    /// Keys are vehicle starts (0..N_V) then waypoints.
-    fn new(scenario: &'a Scenario, obstacles: &ObstacleSet) -> Self {
+    /// Keys are vehicle starts (0..N_V) then waypoints; `previous`, a table over the same
+    /// obstacles, is reused where the keys are the same.
+    fn new(scenario: &'a Scenario, obstacles: &ObstacleSet, previous: Option<&PathTable>) -> Self {
         let keys: Vec<Point> = scenario
             .vehicles
             .iter()
             .map(|v| v.start)
             .chain(scenario.waypoints.iter().map(|w| w.pos))
             .collect();
+        let table = match previous {
+            Some(p) => PathTable::build_reusing(obstacles, &keys, p),
+            None => PathTable::build(obstacles, &keys),
+        };
         Self {
             scenario,
-            table: PathTable::build(obstacles, &keys),
+            table,
             return_to_start: scenario.planner.return_to_start,
         }
     }
@@ -493,9 +498,37 @@ pub struct Geometry<'a> {
 }
 
 pub fn geometry(scenario: &Scenario) -> Result<Geometry<'_>, PlanError> {
+    geometry_reusing(scenario, None)
+}
+
+/// What a later plan may reuse of a geometry: its obstacles and shortest-path table, owned
+/// (a replan keeps the last plan's; [`geometry_reusing`]).
+#[derive(Debug, Clone)]
+pub struct GeometryCache {
+    obstacles: ObstacleSet,
+    table: PathTable,
+}
+
+impl Geometry<'_> {
+    pub fn into_cache(self) -> GeometryCache {
+        GeometryCache {
+            obstacles: self.obstacles,
+            table: self.times.table,
+        }
+    }
+}
+
+/// [`geometry`], reusing `cache` when it was built over the same obstacles: the paths between
+/// the points both problems hold are not searched again (a replan where the vehicles moved and
+/// a few targets came or went costs what changed, not the whole table).
+pub fn geometry_reusing<'a>(
+    scenario: &'a Scenario,
+    cache: Option<&GeometryCache>,
+) -> Result<Geometry<'a>, PlanError> {
     let obstacles = obstacles(scenario);
     check_positions(scenario, &obstacles)?;
-    let times = Times::new(scenario, &obstacles);
+    let previous = cache.filter(|c| c.obstacles == obstacles).map(|c| &c.table);
+    let times = Times::new(scenario, &obstacles, previous);
     Ok(Geometry { obstacles, times })
 }
 
@@ -504,6 +537,26 @@ pub fn geometry(scenario: &Scenario) -> Result<Geometry<'_>, PlanError> {
 /// deconfliction and loop A.
 pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanError> {
     plan_with_progress(scenario, options, &mut |_| {})
+}
+
+/// [`plan`] on geometry already built for `scenario` (by [`geometry`] or
+/// [`geometry_reusing`]); `started` is when the plan was asked for (its time limit counts
+/// from then).
+pub fn plan_in(
+    scenario: &Scenario,
+    geometry: &Geometry,
+    options: &PlanOptions,
+    started: Instant,
+) -> Result<Plan, PlanError> {
+    let limit = scenario.planner.time_limit_s;
+    run_in(
+        scenario,
+        geometry,
+        started,
+        Request::Engine(options),
+        limit,
+        &mut |_| {},
+    )
 }
 
 /// Share of `time_limit_s` the engines may use when the detailed stage follows (it gets the

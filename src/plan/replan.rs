@@ -4,7 +4,9 @@
 //!   regret order at the cheapest place of a capable vehicle's route; nothing else moves (with
 //!   every_vehicle_used an empty vehicle may first take one waypoint). No MILP.
 //! - *sub-team re-allocation*: only the vehicles the change influences re-plan, among
-//!   themselves, the others keep their routes: for open waypoints the `subteam_size` cheapest
+//!   themselves (never worse than local repair: when the engine's answer within its share of
+//!   the budget is, local repair's routes stand), the others keep their routes: for open
+//!   waypoints the `subteam_size` cheapest
 //!   hosts of each; for a zone change the vehicles whose route costs differ with and without it
 //!   (the method's cost estimates with and without the obstacle); for vehicles new to the team,
 //!   they and the `subteam_size` vehicles that finish last.
@@ -423,6 +425,15 @@ fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
             .iter()
             .map(|&w| waypoints[w])
             .collect();
+    }
+    // Within its share of the budget the sub-team's engine may stop at an incumbent worse
+    // than simply inserting the open waypoints: the sub-team is never worse than local repair.
+    let (local, unplaced) = input.table.insert_open(current.to_vec());
+    if unplaced.is_empty() {
+        let (mine, repair) = (input.table.score(&routes), input.table.score(&local));
+        if !mine.complete || repair.objective < mine.objective {
+            return Ok(local);
+        }
     }
     Ok(routes)
 }

@@ -6,6 +6,7 @@
 //! the whole seconds an autopilot stores), and the uploads begin. A newer job supersedes an
 //! older one still being solved: the older result is discarded when it arrives.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -20,7 +21,7 @@ use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, PointClass, Polygon};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
 use crate::plan::replan::{self, Change, ReplanConfig, Replanned, Tier};
-use crate::plan::{self, timing, Column, CostMethod, Plan, PlanOptions};
+use crate::plan::{self, timing, Column, CostMethod, GeometryCache, Plan, PlanOptions};
 use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
 
 /// A plan's problem: the scenario and which fleet vehicle and target each entry is.
@@ -51,6 +52,8 @@ struct ReplanRequest {
     current: Vec<Vec<usize>>,
     change: Change,
     config: ReplanConfig,
+    /// The last plan's geometry, reused where its zones and points are the same.
+    geometry: Option<Arc<GeometryCache>>,
 }
 
 /// A solved job, to be fed back with `Bridge::on_plan_result`.
@@ -59,6 +62,8 @@ pub struct PlanOutcome {
     id: u64,
     problem: Problem,
     result: Result<Solved, plan::PlanError>,
+    /// The geometry the plan was made on, for the next replan to reuse.
+    geometry: Option<Arc<GeometryCache>>,
 }
 
 /// A plan and, for a replan, how its tiers chose it.
@@ -73,27 +78,43 @@ impl PlanJob {
         self.id
     }
 
+    /// The job carries the last plan's geometry to reuse.
+    #[cfg(test)]
+    pub fn reuses_geometry(&self) -> bool {
+        self.replan.as_ref().is_some_and(|r| r.geometry.is_some())
+    }
+
     pub fn solve(self) -> PlanOutcome {
         let options = PlanOptions {
             method: self.problem.scenario.planner.method,
             costs: CostMethod::Dp,
         };
         let s = &self.problem.scenario;
-        let result = match &self.replan {
-            None => plan::plan(s, &options).map(|plan| Solved { plan, replan: None }),
-            Some(r) => plan::geometry(s).and_then(|g| {
-                let chosen = replan::replan(s, &g, &r.current, &r.change, &r.config, &options)?;
-                let plan = plan::from_routes_in(s, &g, &chosen.routes)?;
-                Ok(Solved {
-                    plan,
-                    replan: Some(chosen),
-                })
-            }),
+        let started = Instant::now();
+        let cache = self.replan.as_ref().and_then(|r| r.geometry.as_deref());
+        let (result, geometry) = match plan::geometry_reusing(s, cache) {
+            Err(e) => (Err(e), None),
+            Ok(g) => {
+                let result = match &self.replan {
+                    None => plan::plan_in(s, &g, &options, started)
+                        .map(|plan| Solved { plan, replan: None }),
+                    Some(r) => replan::replan(s, &g, &r.current, &r.change, &r.config, &options)
+                        .and_then(|chosen| {
+                            let plan = plan::from_routes_in(s, &g, &chosen.routes)?;
+                            Ok(Solved {
+                                plan,
+                                replan: Some(chosen),
+                            })
+                        }),
+                };
+                (result, Some(Arc::new(g.into_cache())))
+            }
         };
         PlanOutcome {
             id: self.id,
             problem: self.problem,
             result,
+            geometry,
         }
     }
 }
@@ -104,6 +125,7 @@ impl PlanJob {
 pub(super) struct AppliedPlan {
     vehicles: Vec<usize>,
     zones: Vec<Zone>,
+    geometry: Option<Arc<GeometryCache>>,
 }
 
 /// The job being solved: its id, why, and when it was asked for.
@@ -201,6 +223,7 @@ impl Bridge {
             current,
             change,
             config: self.settings.replan,
+            geometry: last.geometry.clone(),
         }
     }
 
@@ -232,6 +255,7 @@ impl Bridge {
         self.last_plan = Some(AppliedPlan {
             vehicles: problem.vehicles.clone(),
             zones: problem.scenario.zones.clone(),
+            geometry: outcome.geometry.clone(),
         });
         self.emit(
             now,

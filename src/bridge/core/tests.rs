@@ -52,6 +52,8 @@ struct Harness {
     /// How long a plan takes to solve (harness time): results come back that much later.
     compute: Duration,
     solving: Vec<(Instant, super::PlanOutcome)>,
+    /// Plan jobs asked for, and how many of them reuse the last plan's geometry.
+    jobs: (usize, usize),
     /// What the bridge sent to systems that are not simulated vehicles (operators).
     others: Vec<(u8, Msg)>,
     /// Every record the bridge queued, in order (a journal that never loses a commit).
@@ -120,6 +122,7 @@ impl Harness {
             closest: Vec::new(),
             compute: Duration::ZERO,
             solving: Vec::new(),
+            jobs: (0, 0),
             others: Vec::new(),
             journal: Vec::new(),
             down: false,
@@ -225,6 +228,8 @@ impl Harness {
             return;
         }
         while let Some(super::Action::Plan(job)) = self.bridge.poll_action() {
+            self.jobs.0 += 1;
+            self.jobs.1 += usize::from(job.reuses_geometry());
             let outcome = job.solve();
             self.solving.push((self.now + self.compute, outcome));
         }

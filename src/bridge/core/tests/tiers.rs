@@ -76,6 +76,8 @@ fn a_new_target_by_local_repair_goes_to_one_vehicle_and_no_other_is_re_uploaded(
     );
     assert_eq!(uploads_since(&h, mark, "mission"), vec![host.clone()]);
     assert_all_visited_once(&h, None);
+    // Every job after the start-up plan reused the last plan's geometry.
+    assert!(h.jobs.0 >= 2 && h.jobs.1 == h.jobs.0 - 1, "{:?}", h.jobs);
 }
 
 #[test]
