@@ -168,6 +168,29 @@ impl ObstacleSet {
         self
     }
 
+    /// Where `self` differs from `previous`: the bounding boxes (min, max corners) of the
+    /// pieces only one of them has. A segment whose box is apart from all of them is free in
+    /// one set exactly when it is free in the other. `None` when the margin, the arc step or
+    /// the operating area differ (everything may have changed).
+    pub fn changed_boxes(&self, previous: &ObstacleSet) -> Option<Vec<(Point, Point)>> {
+        if self.margin != previous.margin
+            || self.max_arc_step != previous.max_arc_step
+            || self.area != previous.area
+        {
+            return None;
+        }
+        let only_in = |a: &ObstacleSet, b: &ObstacleSet| -> Vec<(Point, Point)> {
+            a.pieces
+                .iter()
+                .filter(|(p, _)| !b.pieces.iter().any(|(q, _)| q == p))
+                .map(|(p, _)| p.bbox())
+                .collect()
+        };
+        let mut boxes = only_in(self, previous);
+        boxes.extend(only_in(previous, self));
+        Some(boxes)
+    }
+
     pub fn zones(&self) -> &[Polygon] {
         &self.zones
     }

@@ -49,35 +49,41 @@ impl PathTable {
         )
     }
 
-    /// [`PathTable::build`] for new key points over the same obstacles as `previous` (a
-    /// replan: the vehicles moved, some waypoints came or went), reusing what `previous`
-    /// already knows: the visibility between points both tables hold, and the shortest-path
-    /// tree of every key both hold. Only the new keys' rows and trees are computed, so the
-    /// cost grows with what changed. A tree is reused only when it bends at corners and kept
-    /// keys alone; a shortest path never needs a key point to bend at (it bends at obstacle
-    /// corners), so the lengths are those `build` would find. Falls back to `build` when the
-    /// obstacles' corners differ.
-    pub fn build_reusing(obstacles: &ObstacleSet, keys: &[Point], previous: &PathTable) -> Self {
-        let corners = obstacles.graph_vertices();
-        if previous.nodes[previous.keys..] != corners[..] {
+    /// [`PathTable::build`] for new key points (a replan: the vehicles moved, some waypoints
+    /// came or went, zones may have changed), reusing what `previous`, built over
+    /// `previous_obstacles`, already knows, so the cost grows with what changed:
+    /// - the visibility between two points both tables hold, unless the segment's box meets
+    ///   a piece only one of the obstacle sets has ([`ObstacleSet::changed_boxes`]);
+    /// - with the same obstacles, the shortest-path tree of every key both hold, when it bends
+    ///   at corners and kept keys alone: a shortest path never needs a key point to bend at
+    ///   (it bends at obstacle corners), so the lengths are those `build` would find. With
+    ///   other obstacles every tree is searched again (on the reused graph).
+    ///
+    /// Falls back to `build` when the margin, arc step or operating area differ.
+    pub fn build_reusing(
+        obstacles: &ObstacleSet,
+        keys: &[Point],
+        previous: &PathTable,
+        previous_obstacles: &ObstacleSet,
+    ) -> Self {
+        let Some(changed) = obstacles.changed_boxes(previous_obstacles) else {
             return Self::build(obstacles, keys);
-        }
+        };
+        let same_obstacles = changed.is_empty();
         let (k, pk, pn) = (keys.len(), previous.keys, previous.nodes.len());
         let mut nodes = keys.to_vec();
-        nodes.extend(corners);
+        nodes.extend(obstacles.graph_vertices());
         let n = nodes.len();
+        let bits = |p: &Point| (p.x.to_bits(), p.y.to_bits());
         let mut earlier: std::collections::HashMap<(u64, u64), usize> = Default::default();
-        for (i, p) in previous.nodes[..pk].iter().enumerate() {
-            earlier.entry((p.x.to_bits(), p.y.to_bits())).or_insert(i);
+        for (i, p) in previous.nodes.iter().enumerate() {
+            earlier.entry(bits(p)).or_insert(i);
         }
-        // The previous index of each node, and the new index of each previous node.
-        let old: Vec<Option<usize>> = (0..n)
-            .map(|i| match i.checked_sub(k) {
-                Some(c) => Some(pk + c),
-                None => earlier
-                    .get(&(nodes[i].x.to_bits(), nodes[i].y.to_bits()))
-                    .copied(),
-            })
+        // The previous index of each node (keys and corners alike: all are points of one
+        // graph), and the new index of each previous node.
+        let old: Vec<Option<usize>> = nodes
+            .iter()
+            .map(|p| earlier.get(&bits(p)).copied())
             .collect();
         let mut new_of = vec![None; pn];
         for (i, o) in old.iter().enumerate() {
@@ -85,12 +91,22 @@ impl PathTable {
                 new_of[o].get_or_insert(i);
             }
         }
+        let apart = |a: Point, b: Point| {
+            let (lo, hi) = (
+                Point::new(a.x.min(b.x), a.y.min(b.y)),
+                Point::new(a.x.max(b.x), a.y.max(b.y)),
+            );
+            changed
+                .iter()
+                .all(|(min, max)| hi.x < min.x || lo.x > max.x || hi.y < min.y || lo.y > max.y)
+        };
         let weight = visibility(obstacles, &nodes, &|i, j| {
-            Some(previous.weight[old[i]? * pn + old[j]?])
+            let w = previous.weight[old[i]? * pn + old[j]?];
+            apart(nodes[i], nodes[j]).then_some(w)
         });
         // A kept key's tree, in the new indices, unless it passes a node that is gone.
         let kept_tree = |src: usize| -> Option<Vec<u32>> {
-            let o = old[src]?;
+            let o = old[src].filter(|&o| same_obstacles && o < pk)?;
             let mut tree = vec![NO_PRED; n];
             for (v, t) in tree.iter_mut().enumerate() {
                 let Some(ov) = old[v] else { continue };
@@ -423,17 +439,39 @@ mod tests {
         let previous = PathTable::build(&obstacles, &[a, b, c, d]);
         // Keys reordered, one gone, two new (a vehicle that moved, a new waypoint).
         let keys = [Point::new(-1.5, 0.5), d, b, Point::new(7.0, -2.0), a];
-        let table = PathTable::build_reusing(&obstacles, &keys, &previous);
+        let table = PathTable::build_reusing(&obstacles, &keys, &previous, &obstacles);
         assert_same_as_built(&obstacles, &keys, &table);
         // Reused, not rebuilt: the kept pair's length is the previous table's, bit for bit.
         assert_eq!(
             table.length(1, 4).to_bits(),
             previous.length(3, 0).to_bits()
         );
-        // Other obstacles: built afresh, still right.
-        let other = ObstacleSet::new(vec![Polygon::rect(0.0, 0.0, 2.5, 2.5).unwrap()], 0.2, 0.3);
-        let table = PathTable::build_reusing(&other, &keys, &previous);
-        assert_same_as_built(&other, &keys, &table);
+        // A zone added across a kept leg, one removed, one grown, another margin: the
+        // visibility is reused apart from the changed pieces, the trees searched again.
+        let first = Polygon::rect(0.0, 0.0, 2.0, 2.0).unwrap();
+        let second = Polygon::rect(4.0, -1.0, 5.0, 3.0).unwrap();
+        let across = Polygon::rect(0.5, 4.5, 1.5, 5.5).unwrap();
+        for zones in [
+            vec![
+                first.clone(),
+                second.clone(),
+                Polygon::rect(2.5, 3.0, 3.5, 4.5).unwrap(),
+            ],
+            vec![first.clone(), second.clone(), across],
+            vec![second.clone()],
+            vec![Polygon::rect(0.0, 0.0, 2.5, 2.5).unwrap(), second.clone()],
+        ] {
+            for margin in [0.2, 0.3] {
+                let other = ObstacleSet::new(zones.clone(), margin, 0.3);
+                let keys: Vec<Point> = keys
+                    .iter()
+                    .copied()
+                    .filter(|&p| other.classify(p) == crate::geometry::PointClass::Free)
+                    .collect();
+                let table = PathTable::build_reusing(&other, &keys, &previous, &obstacles);
+                assert_same_as_built(&other, &keys, &table);
+            }
+        }
     }
 
     #[test]

@@ -12,6 +12,13 @@ use super::Times;
 /// `mavfleet bench --scale` (peak resident memory over columns, ARCHITECTURE.md).
 pub const BYTES_PER_COLUMN: f64 = 1000.0;
 
+/// Columns the exact engine enumerates and solves to optimality per second of time limit,
+/// roughly (release build, this project's 2-core Xeon: 6,141 columns of a 3-vehicle sub-team
+/// took 23 to 79 ms, 12,285 did not finish in 50 ms). A replan's sub-team uses the exact
+/// engine only for as many columns as its share of the budget allows; beyond, the search,
+/// which keeps its time limit.
+pub const EXACT_COLUMNS_PER_S: f64 = 1e5;
+
 /// The estimate for one scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColumnEstimate {

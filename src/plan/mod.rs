@@ -229,9 +229,13 @@ pub struct Times<'a> {
 }
 
 impl<'a> Times<'a> {
-    /// Keys are vehicle starts (0..N_V) then waypoints; `previous`, a table over the same
-    /// obstacles, is reused where the keys are the same.
-    fn new(scenario: &'a Scenario, obstacles: &ObstacleSet, previous: Option<&PathTable>) -> Self {
+    /// Keys are vehicle starts (0..N_V) then waypoints; `previous` (a table and the obstacles
+    /// it was built over) is reused where the keys and the obstacles are the same.
+    fn new(
+        scenario: &'a Scenario,
+        obstacles: &ObstacleSet,
+        previous: Option<(&PathTable, &ObstacleSet)>,
+    ) -> Self {
         let keys: Vec<Point> = scenario
             .vehicles
             .iter()
@@ -239,7 +243,7 @@ impl<'a> Times<'a> {
             .chain(scenario.waypoints.iter().map(|w| w.pos))
             .collect();
         let table = match previous {
-            Some(p) => PathTable::build_reusing(obstacles, &keys, p),
+            Some((table, was)) => PathTable::build_reusing(obstacles, &keys, table, was),
             None => PathTable::build(obstacles, &keys),
         };
         Self {
@@ -518,16 +522,17 @@ impl Geometry<'_> {
     }
 }
 
-/// [`geometry`], reusing `cache` when it was built over the same obstacles: the paths between
-/// the points both problems hold are not searched again (a replan where the vehicles moved and
-/// a few targets came or went costs what changed, not the whole table).
+/// [`geometry`], reusing `cache` (`PathTable::build_reusing`): the visibility between points
+/// both problems hold, away from any zone that changed, and with the same zones the paths
+/// between them, are not searched again (a replan where the vehicles moved, a few targets
+/// came or went or a zone changed costs what changed, not the whole table).
 pub fn geometry_reusing<'a>(
     scenario: &'a Scenario,
     cache: Option<&GeometryCache>,
 ) -> Result<Geometry<'a>, PlanError> {
     let obstacles = obstacles(scenario);
     check_positions(scenario, &obstacles)?;
-    let previous = cache.filter(|c| c.obstacles == obstacles).map(|c| &c.table);
+    let previous = cache.map(|c| (&c.table, &c.obstacles));
     let times = Times::new(scenario, &obstacles, previous);
     Ok(Geometry { obstacles, times })
 }

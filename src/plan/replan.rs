@@ -397,6 +397,12 @@ fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
     waypoints.extend(team.iter().flat_map(|&v| current[v].iter().copied()));
     waypoints.sort_unstable();
     let mut sub = allocation_only(s, input.time_limit_s);
+    // Enumerating and solving columns is not interrupted by the time limit: only as many as
+    // the sub-team's share of the budget allows go to the exact engine.
+    sub.planner.max_columns = sub
+        .planner
+        .max_columns
+        .min((input.time_limit_s * super::estimate::EXACT_COLUMNS_PER_S) as usize);
     sub.vehicles = team.iter().map(|&v| s.vehicles[v].clone()).collect();
     sub.waypoints = waypoints.iter().map(|&w| s.waypoints[w].clone()).collect();
     let ids: Vec<&str> = sub.waypoints.iter().map(|w| w.id.as_str()).collect();
