@@ -1,12 +1,15 @@
 //! Simulated vehicles that speak real MAVLink: a sans-IO vehicle model (`vehicle`) whose
-//! autopilot behaviour comes from a flavour table (`flavour`: generic, ArduCopter, PX4), and the
+//! autopilot behaviour comes from a flavour table (`flavour`: generic, ArduCopter, PX4) with
+//! ArduCopter's GCS failsafe (`failsafe`, off unless configured), and the
 //! UDP runner (`run`) that puts it on a socket with seeded message loss and a silence switch.
 //! Many run in one process for tests and the demo; `mavfleet sim` runs them standalone.
 
+pub mod failsafe;
 pub mod flavour;
 pub mod run;
 pub mod vehicle;
 
+pub use failsafe::{GcsFailsafe, GcsFailsafeAction};
 pub use flavour::Flavour;
 pub use run::{spawn_udp, SimControl, SimLink, SimSnapshot};
 pub use vehicle::{SimConfig, SimVehicle};

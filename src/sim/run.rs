@@ -57,7 +57,6 @@ pub async fn spawn_udp(
     let mut decoder = Decoder::new();
     let mut seq: u8 = 0;
     let mut buf = vec![0u8; 2048];
-    let mut flown = Flown::default();
     loop {
         let deadline = tokio::time::Instant::from_std(vehicle.poll_timeout());
         tokio::select! {
@@ -102,9 +101,8 @@ pub async fn spawn_udp(
                 Err(e) => return Err(e),
             }
         }
-        flown.update(&vehicle);
         if let Ok(mut s) = state.lock() {
-            *s = Some(SimSnapshot::of(&vehicle, &flown));
+            *s = Some(SimSnapshot::of(&vehicle));
         }
     }
 }
@@ -122,33 +120,14 @@ pub struct SimSnapshot {
     /// The speed it flies now (its own cruise speed until a DO_CHANGE_SPEED), m/s.
     pub cruise_m_s: f64,
     /// Each item it reached as (command, degE7 latitude, longitude), in the order reached,
-    /// taken from the mission it flew then: the vehicle's own record of what it flew, whatever
-    /// missions it was given since. (A finishing LOITER_UNLIM sits on the last target: count
+    /// as it flew the item (`SimVehicle::flown`): the vehicle's own record of what it flew,
+    /// whatever missions it was given since. (A finishing LOITER_UNLIM sits on the last target: count
     /// NAV_WAYPOINTs to count targets.)
     pub flown: Vec<(u16, i32, i32)>,
 }
 
-/// The positions of the items a vehicle reached, kept as it reaches them.
-#[derive(Debug, Default)]
-struct Flown {
-    seen: usize,
-    points: Vec<(u16, i32, i32)>,
-}
-
-impl Flown {
-    fn update(&mut self, v: &SimVehicle) {
-        let reached = v.reached();
-        for &seq in &reached[self.seen.min(reached.len())..] {
-            if let Some(it) = v.mission().get(usize::from(seq)) {
-                self.points.push((it.command, it.x, it.y));
-            }
-        }
-        self.seen = reached.len();
-    }
-}
-
 impl SimSnapshot {
-    fn of(v: &SimVehicle, flown: &Flown) -> Self {
+    fn of(v: &SimVehicle) -> Self {
         let p = v.position_enu();
         Self {
             mission: v.mission().to_vec(),
@@ -158,7 +137,7 @@ impl SimSnapshot {
             mode: v.mode(),
             position_enu: [p.x, p.y, p.z],
             cruise_m_s: v.cruise_m_s(),
-            flown: flown.points.clone(),
+            flown: v.flown().to_vec(),
         }
     }
 }

@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 
+use super::failsafe::GcsFailsafe;
 use super::flavour::{self, Flavour, Mode};
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
 use crate::mavlink::dialect::{self, MavCmd, MavResult, MavSeverity};
@@ -45,6 +46,9 @@ pub struct SimConfig {
     pub arm_after: Option<Duration>,
     /// Distance at which a waypoint counts as reached, m.
     pub acceptance_radius_m: f64,
+    /// ArduCopter's GCS failsafe (FS_GCS_ENABLE, FS_GCS_TIMEOUT, SYSID_MYGCS); off by default,
+    /// as on ArduCopter since 4.0, whatever the flavour.
+    pub gcs_failsafe: GcsFailsafe,
 }
 
 impl SimConfig {
@@ -62,6 +66,7 @@ impl SimConfig {
             position_after: Duration::from_secs(30),
             arm_after: None,
             acceptance_radius_m: 1.0,
+            gcs_failsafe: GcsFailsafe::default(),
         }
     }
 
@@ -80,9 +85,14 @@ impl SimConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Activity {
     Idle,
-    /// Flying the mission item at `seq`; `hold_until` is the simulated time a wait ends.
+    /// Flying the mission item at `seq`, `item` as it was stored when the vehicle began it: a
+    /// mission replaced meanwhile changes the next items, not this one (ArduPilot keeps its
+    /// active command in memory: "replacing the current active command will have no effect
+    /// until the command is restarted", `AP_Mission::replace_cmd`); `hold_until` is the
+    /// simulated time a wait ends.
     Mission {
         seq: u16,
+        item: MissionItem,
         hold_until: Option<f64>,
     },
     ClimbTo(f64),
@@ -127,6 +137,13 @@ pub struct SimVehicle {
     status_id: u16,
     /// Mission seqs reached, in order (for tests and logs).
     reached: Vec<u16>,
+    /// Each item reached, as flown (command, latitude, longitude in degE7), in order: the
+    /// vehicle's own record, whatever missions it was given since.
+    flown: Vec<(u16, i32, i32)>,
+    /// When a HEARTBEAT of SYSID_MYGCS was last heard (`None`: never).
+    gcs_seen: Option<Instant>,
+    /// The GCS failsafe has triggered and not cleared.
+    in_gcs_failsafe: bool,
 }
 
 /// Real-time period of HEARTBEAT and MISSION_CURRENT (and PX4's repeated reached item).
@@ -182,6 +199,9 @@ impl SimVehicle {
             queue: VecDeque::new(),
             status_id: 0,
             reached: Vec::new(),
+            flown: Vec::new(),
+            gcs_seen: None,
+            in_gcs_failsafe: false,
             cfg,
         }
     }
@@ -212,6 +232,16 @@ impl SimVehicle {
     /// Mission seqs reached so far, in order.
     pub fn reached(&self) -> &[u16] {
         &self.reached
+    }
+
+    /// Every item reached so far as flown: (command, degE7 latitude, longitude), in order.
+    pub fn flown(&self) -> &[(u16, i32, i32)] {
+        &self.flown
+    }
+
+    /// The GCS failsafe has triggered and not cleared yet.
+    pub fn in_gcs_failsafe(&self) -> bool {
+        self.in_gcs_failsafe
     }
 
     pub fn mission(&self) -> &[MissionItem] {
@@ -255,6 +285,9 @@ impl SimVehicle {
         if let Some(s) = self.server.poll_timeout() {
             t = t.min(s);
         }
+        if let Some(at) = self.gcs_failsafe_due() {
+            t = t.min(at);
+        }
         t
     }
 
@@ -284,6 +317,9 @@ impl SimVehicle {
     #[allow(deprecated)]
     pub fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
         self.update(now);
+        if matches!(msg, Msg::HEARTBEAT(_)) && from.system == self.cfg.gcs_failsafe.gcs_system {
+            self.gcs_heard(now);
+        }
         self.server.handle_message(from, msg, now);
         self.after_server(now);
         match msg {
@@ -299,6 +335,7 @@ impl SimVehicle {
 
     pub fn handle_timeout(&mut self, now: Instant) {
         self.update(now);
+        self.check_gcs_failsafe(now);
         self.server.handle_timeout(now);
         self.after_server(now);
         if now >= self.next_heartbeat {
@@ -359,10 +396,7 @@ impl SimVehicle {
             .report_current(Some((MissionKind::Mission, self.current_seq)));
         self.mission_valid = self.check_px4_mission();
         if self.mode == Mode::Mission && self.activity != Activity::Idle {
-            self.activity = Activity::Mission {
-                seq: 0,
-                hold_until: None,
-            };
+            self.fly_item(0);
         }
     }
 
@@ -483,8 +517,11 @@ fn real(sim: Duration, speedup: f64) -> Duration {
 }
 
 mod commands;
+mod failsafe;
 mod flight;
 
+#[cfg(test)]
+mod failsafe_tests;
 #[cfg(test)]
 mod flavour_tests;
 #[cfg(test)]

@@ -211,10 +211,7 @@ impl SimVehicle {
                 .report_current(Some((MissionKind::Mission, seq)));
         }
         if self.mode == Mode::Mission && usize::from(seq) < self.mission().len() {
-            self.activity = Activity::Mission {
-                seq,
-                hold_until: None,
-            };
+            self.fly_item(seq);
         }
         self.queue.push_back(self.mission_current());
     }

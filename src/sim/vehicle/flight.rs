@@ -49,7 +49,11 @@ impl SimVehicle {
                     self.armed = false;
                 }
             }
-            Activity::Mission { seq, hold_until } => self.step_mission(seq, hold_until, dt, now),
+            Activity::Mission {
+                seq,
+                item,
+                hold_until,
+            } => self.step_mission(seq, item, hold_until, dt, now),
         }
         self.auto_disarm();
     }
@@ -74,9 +78,22 @@ impl SimVehicle {
         }
     }
 
+    /// Begins flying item `seq` of the stored mission (idle when there is none).
+    pub(super) fn fly_item(&mut self, seq: u16) {
+        self.activity = match self.mission().get(usize::from(seq)) {
+            Some(&item) => Activity::Mission {
+                seq,
+                item,
+                hold_until: None,
+            },
+            None => Activity::Idle,
+        };
+    }
+
     pub(super) fn step_mission(
         &mut self,
         seq: u16,
+        item: MissionItem,
         hold_until: Option<f64>,
         dt: f64,
         now: Instant,
@@ -85,10 +102,6 @@ impl SimVehicle {
             self.activity = Activity::Idle;
             return;
         }
-        let Some(item) = self.mission().get(usize::from(seq)).copied() else {
-            self.activity = Activity::Idle;
-            return;
-        };
         let target = self.item_position(&item);
         let done = match item.command {
             items::CMD_NAV_TAKEOFF => {
@@ -103,6 +116,7 @@ impl SimVehicle {
                         let until = self.sim_time + f64::from(item.param1.max(0.0));
                         self.activity = Activity::Mission {
                             seq,
+                            item,
                             hold_until: Some(until),
                         };
                         false
@@ -111,20 +125,20 @@ impl SimVehicle {
                 }
             }
             items::CMD_NAV_RETURN_TO_LAUNCH => {
-                self.mark_reached(seq, now);
+                self.mark_reached(seq, &item, now);
                 self.mode = Mode::Rtl;
                 self.activity = Activity::ReturnHome;
                 return;
             }
             items::CMD_NAV_LAND => {
-                self.mark_reached(seq, now);
+                self.mark_reached(seq, &item, now);
                 self.mode = Mode::Land;
                 self.activity = Activity::Landing;
                 return;
             }
             items::CMD_NAV_LOITER_UNLIM => {
                 if self.fly_towards(target, dt) {
-                    self.mark_reached(seq, now);
+                    self.mark_reached(seq, &item, now);
                     self.mode = Mode::Hold;
                     self.activity = Activity::Idle;
                 }
@@ -138,7 +152,7 @@ impl SimVehicle {
             _ => true,
         };
         if done {
-            self.mark_reached(seq, now);
+            self.mark_reached(seq, &item, now);
             let next = seq + 1;
             if usize::from(next) < self.mission().len() {
                 self.set_current(next);
@@ -152,8 +166,9 @@ impl SimVehicle {
         }
     }
 
-    pub(super) fn mark_reached(&mut self, seq: u16, now: Instant) {
+    pub(super) fn mark_reached(&mut self, seq: u16, item: &MissionItem, now: Instant) {
         self.reached.push(seq);
+        self.flown.push((item.command, item.x, item.y));
         self.queue.push_back(Msg::MISSION_ITEM_REACHED(
             dialect::MISSION_ITEM_REACHED_DATA { seq },
         ));
