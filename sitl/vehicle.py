@@ -11,6 +11,7 @@ mission item or a command) sets the cruise speed from its param2 (m/s, when > 0)
     python3 sitl/vehicle.py --system-id N --connect udpout:127.0.0.1:14550 [--home LAT,LON,ALT]
         [--speed M_S] [--speedup X] [--loss FRACTION] [--seed S] [--count K]
         [--ardupilot | --px4] [--arm-after S] [--position-after S] [--signing-key FILE]
+        [--fs-gcs-timeout S [--fs-gcs-action rtl|land] [--sysid-mygcs N]]
 
 --signing-key FILE signs every frame with pymavlink's own MAVLink 2 signing and accepts only
 validly signed frames (the key file as the bridge reads it: 64 hex digits, base64 of 32 bytes,
@@ -38,6 +39,18 @@ simulated seconds since boot, message rates real time):
   with `current` on the mission index, fences as GLOBAL_INT; MISSION_START(param1) starts at
   param1, also in flight; DO_SET_MISSION_CURRENT unsupported (MISSION_SET_CURRENT works); cruise
   5 m/s by default; the last MISSION_ITEM_REACHED repeated every second until a new mission.
+
+--fs-gcs-timeout S enables ArduCopter's GCS failsafe (ArduCopter events.cpp, as `mavfleet sim`
+does; off by default, FS_GCS_ENABLE = 0 as on ArduCopter since 4.0): only HEARTBEATs from system
+--sysid-mygcs (SYSID_MYGCS, default 255) count; nothing happens before that system was heard once;
+after S seconds (FS_GCS_TIMEOUT, 2 to 120; real time, like the message rates) without one it
+triggers once: disarmed it only says "GCS Failsafe", armed on the ground it disarms ("GCS Failsafe
+- Disarming"), flying it takes --fs-gcs-action (rtl, the default, or land) whatever it was doing;
+heard again it says "GCS Failsafe Cleared" and stays in that mode.
+
+A mission replaced while the vehicle flies it changes the items after the one being flown, not
+that one (ArduPilot keeps its active command in memory, `AP_Mission::replace_cmd`; the generic
+vehicle does the same); PX4 restarts at the new mission's first item.
 
 pymavlink's common dialect predates some MAVLink 2 extension fields our Rust dialect has
 (MISSION_COUNT/ACK opaque_id, MISSION_CURRENT ids); receivers zero-fill missing extensions, so
@@ -84,7 +97,7 @@ def enu_to_latlon(home, e, n):
 
 
 class Vehicle:
-    def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour):
+    def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour, failsafe=None):
         self.sysid = sysid
         self.conn = mavutil.mavlink_connection(connect, source_system=sysid, source_component=1)
         self.home = home
@@ -103,10 +116,15 @@ class Vehicle:
         self.rx = None  # upload in progress: dict(src, type, count, items, deadline, retries)
         self.last_done = None
         self.current = 0
-        self.activity = None  # ("mission", seq, hold_until) | ("climb", z) | ("rtl",) | ("land",)
+        # ("mission", seq, hold_until, item) | ("climb", z) | ("rtl",) | ("land",); a mission
+        # activity keeps the item as it was stored when begun.
+        self.activity = None
         self.pos_period = 0.2 if flavour.streams_position else None
         self.next_hb = self.next_pos = self.next_cur = self.boot
         self.statustext_id = 0
+        self.failsafe = failsafe  # None, or dict(timeout=S, action="rtl"|"land", gcs=SYSID_MYGCS)
+        self.gcs_seen = None  # monotonic time of SYSID_MYGCS's last HEARTBEAT
+        self.in_failsafe = False
 
     # --- sending with loss -------------------------------------------------------------
     def send(self, msg):
@@ -142,6 +160,8 @@ class Vehicle:
             return
         t = msg.get_type()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if t == "HEARTBEAT" and self.failsafe and src[0] == self.failsafe["gcs"]:
+            self.gcs_heard()
         tgt = getattr(msg, "target_system", None)
         if tgt is not None and tgt not in (0, self.sysid):
             return
@@ -281,17 +301,47 @@ class Vehicle:
         self.current = seq
         self.send_current()
 
+    def fly_item(self, seq):
+        """Begins flying item seq of the stored mission, as it is stored now."""
+        items = self.mission()
+        self.activity = ("mission", seq, None, items[seq]) if seq < len(items) else None
+
     def fly_mission(self, seq):
         self.current = seq
-        self.activity = ("mission", seq, None)
+        self.fly_item(seq)
         self.send_current()
 
     def set_current(self, seq):
         """The generic rule: the index moves to seq, and in AUTO the vehicle flies there."""
         self.current = seq
         if self.mode == AUTO and seq < len(self.mission()):
-            self.activity = ("mission", seq, None)
+            self.fly_item(seq)
         self.send_current()
+
+    # --- the GCS failsafe (ArduCopter events.cpp) ----------------------------------------
+    def gcs_heard(self):
+        self.gcs_seen = time.monotonic()
+        if self.in_failsafe:
+            self.in_failsafe = False
+            self.status(m.MAV_SEVERITY_WARNING, "GCS Failsafe Cleared")
+
+    def check_failsafe(self, now):
+        fs = self.failsafe
+        if not fs or self.gcs_seen is None or self.in_failsafe or now - self.gcs_seen <= fs["timeout"]:
+            return
+        self.in_failsafe = True
+        if not self.armed:
+            self.status(m.MAV_SEVERITY_WARNING, "GCS Failsafe")
+        elif self.pos[2] < 0.5:
+            self.status(m.MAV_SEVERITY_WARNING, "GCS Failsafe - Disarming")
+            self.stop_flight()
+            self.disarm()
+        else:
+            self.status(m.MAV_SEVERITY_WARNING, "GCS Failsafe")
+            if fs["action"] == "land":
+                self.go(LAND, ("land",))
+            else:
+                self.go(RTL, ("rtl",))
 
     # --- flight ------------------------------------------------------------------------
     def fly(self, target, dt):
@@ -326,7 +376,7 @@ class Vehicle:
                 self.pos[2] = 0.0
                 self.activity, self.armed = None, False
         elif a[0] == "mission":
-            self.step_mission(a[1], a[2], dt)
+            self.step_mission(a[1], a[2], a[3], dt)
 
     def end_mission(self, seq, completed, mode=None, activity=None):
         if mode is not None:
@@ -334,12 +384,11 @@ class Vehicle:
         self.activity = activity
         self.flavour.mission_stopped(self, seq, completed)
 
-    def step_mission(self, seq, hold, dt):
+    def step_mission(self, seq, hold, it, dt):
         items = self.mission()
-        if not self.armed or seq >= len(items):
-            self.end_mission(seq, completed=seq >= len(items))
+        if not self.armed:
+            self.end_mission(seq, completed=False)
             return
-        it = items[seq]
         c = it.command
         if c == m.MAV_CMD_NAV_TAKEOFF:
             done = self.fly((self.pos[0], self.pos[1], it.z), dt)
@@ -350,7 +399,7 @@ class Vehicle:
             if not arrived:
                 done = False
             elif hold is None:
-                self.activity = ("mission", seq, self.sim_t + max(0.0, it.param1))
+                self.activity = ("mission", seq, self.sim_t + max(0.0, it.param1), it)
                 done = False
             else:
                 done = self.sim_t >= hold
@@ -376,7 +425,7 @@ class Vehicle:
             self.current = seq + 1
             self.send_current()
             if seq + 1 < len(items):
-                self.activity = ("mission", seq + 1, None)
+                self.fly_item(seq + 1)
             else:
                 self.end_mission(seq, completed=True)
 
@@ -407,6 +456,7 @@ class Vehicle:
             self.sim_t += dt
             self.step(dt)
         self.flavour.tick(self, now)
+        self.check_failsafe(now)
         if self.rx and now >= self.rx["deadline"]:
             if self.rx["retries"] >= 5:
                 rx, self.rx = self.rx, None
@@ -484,6 +534,12 @@ def main():
                     help="sign every frame and accept only signed ones (pymavlink's signing)")
     ap.add_argument("--position-after", type=seconds, default=None,
                     help="px4: simulated seconds after boot before any GLOBAL_POSITION_INT (default 30)")
+    ap.add_argument("--fs-gcs-timeout", type=float, default=None, metavar="S",
+                    help="enable ArduCopter's GCS failsafe after S seconds without SYSID_MYGCS (FS_GCS_TIMEOUT, 2-120)")
+    ap.add_argument("--fs-gcs-action", choices=("rtl", "land"), default="rtl",
+                    help="what the failsafe does in flight (FS_GCS_ENABLE 1 or 5; default rtl)")
+    ap.add_argument("--sysid-mygcs", type=int, default=255,
+                    help="the system whose HEARTBEATs count for the GCS failsafe (SYSID_MYGCS, default 255)")
     a = ap.parse_args()
     if not a.connect.startswith("udpout:"):
         ap.error("--connect must be udpout:HOST:PORT")
@@ -502,8 +558,15 @@ def main():
     ids = a.system_id if len(a.system_id) > 1 else list(range(a.system_id[0], a.system_id[0] + a.count))
     if any(not 1 <= i <= 254 for i in ids):
         ap.error("system ids must be 1..254")
+    failsafe = None
+    if a.fs_gcs_timeout is not None:
+        if not 2.0 <= a.fs_gcs_timeout <= 120.0:
+            ap.error("--fs-gcs-timeout must be within ArduCopter's FS_GCS_TIMEOUT range, 2 to 120 s")
+        if not 1 <= a.sysid_mygcs <= 255:
+            ap.error("--sysid-mygcs must be 1..255")
+        failsafe = dict(timeout=a.fs_gcs_timeout, action=a.fs_gcs_action, gcs=a.sysid_mygcs)
     vehicles = [Vehicle(i, a.connect, home, a.speed, a.speedup, a.loss, a.seed,
-                        FLAVOURS[name](a.arm_after, a.position_after)) for i in ids]
+                        FLAVOURS[name](a.arm_after, a.position_after), failsafe) for i in ids]
     if a.signing_key is not None:
         for v in vehicles:
             # No allow_unsigned_callback: pymavlink then rejects every unsigned frame.

@@ -15,6 +15,7 @@ use mavfleet::scenario::Scenario;
 
 mod cli_bench;
 mod cli_bridge;
+mod cli_sim;
 use cli_bench::{bench_case, bench_scale, fuzz_bench, soak_bench};
 use cli_bridge::{open_state, start_live, start_tlog, write_bridge_plans, write_qgc_dir};
 
@@ -135,49 +136,7 @@ enum Command {
         qgc: Option<PathBuf>,
     },
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
-    Sim {
-        /// System id of a vehicle (repeat for several).
-        #[arg(long = "system-id", required = true, value_parser = clap::value_parser!(u8).range(1..=254))]
-        system_id: Vec<u8>,
-        /// Start this many vehicles with ids counting up from the first --system-id.
-        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
-        count: u8,
-        /// Where to send: udpout:HOST:PORT (the ground station's udpin port).
-        #[arg(long)]
-        connect: String,
-        /// Home position LAT,LON,ALT (degrees, degrees, metres).
-        #[arg(long, default_value = "-35.3632,149.1652,584.0")]
-        home: String,
-        /// The autopilot's own cruise speed, m/s, until a DO_CHANGE_SPEED (default 10; 5 with
-        /// --px4, PX4's MPC_XY_CRUISE).
-        #[arg(long)]
-        speed: Option<f64>,
-        /// Simulated seconds per real second.
-        #[arg(long, default_value_t = 1.0)]
-        speedup: f64,
-        /// Fraction of messages dropped in each direction.
-        #[arg(long, default_value_t = 0.0)]
-        loss: f64,
-        /// Seed of the loss pattern.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Behave like ArduCopter SITL as observed on the wire (see README).
-        #[arg(long, conflicts_with = "px4")]
-        ardupilot: bool,
-        /// Behave like PX4 SITL as observed on the wire (see README).
-        #[arg(long)]
-        px4: bool,
-        /// Refuse arming until this many simulated seconds after boot (default: ArduPilot 4.8,
-        /// PX4 the position delay + 2).
-        #[arg(long)]
-        arm_after: Option<f64>,
-        /// PX4: send no position until this many simulated seconds after boot (default 30).
-        #[arg(long, requires = "px4")]
-        position_after: Option<f64>,
-        /// Record every frame in and out of the vehicles as a .tlog.
-        #[arg(long, value_name = "FILE.tlog")]
-        tlog: Option<PathBuf>,
-    },
+    Sim(cli_sim::SimArgs),
     /// Run the planner benchmarks and print their tables.
     Bench {
         /// Fewer repetitions and smaller instances.
@@ -583,125 +542,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("stopped: {} targets visited", summary.visited.len());
             Ok(())
         }
-        Command::Sim {
-            system_id,
-            count,
-            connect,
-            home,
-            speed,
-            speedup,
-            loss,
-            seed,
-            ardupilot,
-            px4,
-            arm_after,
-            position_after,
-            tlog,
-        } => {
-            let remote = match mavfleet::link::LinkAddress::parse(&connect)
-                .map_err(|e| InputError(e.to_string()))?
-            {
-                mavfleet::link::LinkAddress::UdpOut(a) => {
-                    use std::net::ToSocketAddrs;
-                    (a.host.as_str(), a.port)
-                        .to_socket_addrs()
-                        .ok()
-                        .and_then(|mut i| i.next())
-                        .ok_or_else(|| {
-                            InputError(format!("--connect {connect}: cannot resolve {a}"))
-                        })?
-                }
-                _ => {
-                    return Err(InputError(format!(
-                        "--connect {connect}: the simulator sends with udpout:HOST:PORT"
-                    ))
-                    .into())
-                }
-            };
-            let home = parse_home(&home)?;
-            let positive = |x: f64| x.is_finite() && x > 0.0;
-            if !speed.is_none_or(positive) || !positive(speedup) {
-                return Err(
-                    InputError("--speed and --speedup must be positive numbers".into()).into(),
-                );
-            }
-            let seconds = |flag: &str, x: Option<f64>| match x {
-                Some(s) if !(s.is_finite() && s >= 0.0) => Err(InputError(format!(
-                    "{flag} {s}: must be a number of seconds >= 0"
-                ))),
-                _ => Ok(x.map(std::time::Duration::from_secs_f64)),
-            };
-            let arm_after = seconds("--arm-after", arm_after)?;
-            let position_after = seconds("--position-after", position_after)?;
-            let flavour = match (ardupilot, px4) {
-                (true, _) => mavfleet::sim::Flavour::ArduPilot,
-                (_, true) => mavfleet::sim::Flavour::Px4,
-                _ => mavfleet::sim::Flavour::Generic,
-            };
-            if !(0.0..1.0).contains(&loss) {
-                return Err(InputError(format!("--loss {loss}: must be in [0, 1)")).into());
-            }
-            let ids: Vec<u8> = if system_id.len() > 1 {
-                system_id
-            } else {
-                let first = system_id[0];
-                (0..count)
-                    .map(|k| first.checked_add(k).filter(|id| *id <= 254))
-                    .collect::<Option<Vec<u8>>>()
-                    .ok_or_else(|| {
-                        InputError(format!("--system-id {first} --count {count} runs past 254"))
-                    })?
-            };
-            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-            let remote = {
-                let _inside = rt.enter();
-                match start_tlog(tlog.as_deref())? {
-                    // The vehicles talk through a relay that copies every datagram to the log.
-                    Some(tap) => rt
-                        .block_on(mavfleet::link::relay::udp_relay(remote, tap))
-                        .context("starting the tlog relay")?,
-                    None => remote,
-                }
-            };
-            rt.block_on(async move {
-                let (stop, stop_rx) = tokio::sync::watch::channel(false);
-                let mut tasks = Vec::new();
-                for id in &ids {
-                    let mut cfg = mavfleet::sim::SimConfig::new(*id, home);
-                    cfg.speed_m_s = speed;
-                    cfg.speedup = speedup;
-                    cfg.flavour = flavour;
-                    cfg.arm_after = arm_after;
-                    if let Some(p) = position_after {
-                        cfg.position_after = p;
-                    }
-                    let link = mavfleet::sim::SimLink {
-                        connect: remote,
-                        loss,
-                        seed,
-                    };
-                    let state = std::sync::Arc::new(std::sync::Mutex::new(None));
-                    let control = std::sync::Arc::new(mavfleet::sim::SimControl::default());
-                    let id = *id;
-                    let rx = stop_rx.clone();
-                    tasks.push(tokio::spawn(async move {
-                        // One vehicle's failure is reported and does not stop the others.
-                        if let Err(e) =
-                            mavfleet::sim::spawn_udp(cfg, link, control, state, rx).await
-                        {
-                            eprintln!("vehicle {id}: {e}");
-                        }
-                    }));
-                }
-                println!("simulating vehicles {ids:?}, sending to {remote}; Ctrl-C stops");
-                let _ = tokio::signal::ctrl_c().await;
-                let _ = stop.send(true);
-                for t in tasks {
-                    let _ = t.await;
-                }
-            });
-            Ok(())
-        }
+        Command::Sim(args) => cli_sim::run_sim(args),
         Command::Bench {
             fuzz: true,
             inputs,
@@ -841,7 +682,7 @@ fn input_or_plan_error(
     })
 }
 
-fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {
+pub(crate) fn parse_home(s: &str) -> anyhow::Result<mavfleet::geodesy::LatLonAlt> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())

@@ -8,6 +8,7 @@ mod configs;
 mod detail;
 mod edges;
 mod exhaustive;
+mod failsafe;
 mod flavours;
 mod formats;
 mod fuzz;

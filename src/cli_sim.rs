@@ -1,0 +1,210 @@
+//! `mavfleet sim`: simulated vehicles on their own UDP sockets until Ctrl-C (the binary's edge
+//! of `mavfleet::sim`).
+
+use anyhow::Context;
+
+use mavfleet::sim::{Flavour, GcsFailsafe, GcsFailsafeAction};
+
+use crate::cli_bridge::start_tlog;
+use crate::{parse_home, InputError};
+
+#[derive(clap::Args)]
+pub(crate) struct SimArgs {
+    /// System id of a vehicle (repeat for several).
+    #[arg(long = "system-id", required = true, value_parser = clap::value_parser!(u8).range(1..=254))]
+    system_id: Vec<u8>,
+    /// Start this many vehicles with ids counting up from the first --system-id.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    count: u8,
+    /// Where to send: udpout:HOST:PORT (the ground station's udpin port).
+    #[arg(long)]
+    connect: String,
+    /// Home position LAT,LON,ALT (degrees, degrees, metres).
+    #[arg(long, default_value = "-35.3632,149.1652,584.0")]
+    home: String,
+    /// The autopilot's own cruise speed, m/s, until a DO_CHANGE_SPEED (default 10; 5 with
+    /// --px4, PX4's MPC_XY_CRUISE).
+    #[arg(long)]
+    speed: Option<f64>,
+    /// Simulated seconds per real second.
+    #[arg(long, default_value_t = 1.0)]
+    speedup: f64,
+    /// Fraction of messages dropped in each direction.
+    #[arg(long, default_value_t = 0.0)]
+    loss: f64,
+    /// Seed of the loss pattern.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Behave like ArduCopter SITL as observed on the wire (see README).
+    #[arg(long, conflicts_with = "px4")]
+    ardupilot: bool,
+    /// Behave like PX4 SITL as observed on the wire (see README).
+    #[arg(long)]
+    px4: bool,
+    /// Refuse arming until this many simulated seconds after boot (default: ArduPilot 4.8,
+    /// PX4 the position delay + 2).
+    #[arg(long)]
+    arm_after: Option<f64>,
+    /// PX4: send no position until this many simulated seconds after boot (default 30).
+    #[arg(long, requires = "px4")]
+    position_after: Option<f64>,
+    /// Enable ArduCopter's GCS failsafe: after this many seconds (real time; FS_GCS_TIMEOUT,
+    /// 2 to 120) without a HEARTBEAT from --sysid-mygcs, take --fs-gcs-action. Off by default,
+    /// as FS_GCS_ENABLE = 0 on ArduCopter.
+    #[arg(long, value_name = "S")]
+    fs_gcs_timeout: Option<f64>,
+    /// What the GCS failsafe does in flight (FS_GCS_ENABLE 1 = rtl, 5 = land).
+    #[arg(long, value_enum, default_value_t = FsAction::Rtl, requires = "fs_gcs_timeout")]
+    fs_gcs_action: FsAction,
+    /// The only system whose HEARTBEATs keep the GCS failsafe quiet (SYSID_MYGCS; the bridge
+    /// sends as its `[bridge] system_id`, 245 by default).
+    #[arg(long, default_value_t = mavfleet::sim::failsafe::SYSID_MYGCS_DEFAULT, requires = "fs_gcs_timeout")]
+    sysid_mygcs: u8,
+    /// Record every frame in and out of the vehicles as a .tlog.
+    #[arg(long, value_name = "FILE.tlog")]
+    tlog: Option<std::path::PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FsAction {
+    Rtl,
+    Land,
+}
+
+/// The settings every simulated vehicle of the command shares.
+struct Common {
+    flavour: Flavour,
+    speed: Option<f64>,
+    speedup: f64,
+    arm_after: Option<std::time::Duration>,
+    position_after: Option<std::time::Duration>,
+    gcs_failsafe: GcsFailsafe,
+}
+
+/// Checks the arguments that clap cannot (numbers, the failsafe's range, the ids).
+fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    if !a.speed.is_none_or(positive) || !positive(a.speedup) {
+        return Err(InputError("--speed and --speedup must be positive numbers".into()).into());
+    }
+    let seconds = |flag: &str, x: Option<f64>| match x {
+        Some(s) if !(s.is_finite() && s >= 0.0) => Err(InputError(format!(
+            "{flag} {s}: must be a number of seconds >= 0"
+        ))),
+        _ => Ok(x.map(std::time::Duration::from_secs_f64)),
+    };
+    if !(0.0..1.0).contains(&a.loss) {
+        return Err(InputError(format!("--loss {}: must be in [0, 1)", a.loss)).into());
+    }
+    let gcs_failsafe = match a.fs_gcs_timeout {
+        None => GcsFailsafe::default(),
+        Some(t) => {
+            let action = match a.fs_gcs_action {
+                FsAction::Rtl => GcsFailsafeAction::Rtl,
+                FsAction::Land => GcsFailsafeAction::Land,
+            };
+            GcsFailsafe::enabled(action, t, a.sysid_mygcs)
+                .map_err(|e| InputError(format!("--fs-gcs-timeout: {e}")))?
+        }
+    };
+    let common = Common {
+        flavour: match (a.ardupilot, a.px4) {
+            (true, _) => Flavour::ArduPilot,
+            (_, true) => Flavour::Px4,
+            _ => Flavour::Generic,
+        },
+        speed: a.speed,
+        speedup: a.speedup,
+        arm_after: seconds("--arm-after", a.arm_after)?,
+        position_after: seconds("--position-after", a.position_after)?,
+        gcs_failsafe,
+    };
+    let ids: Vec<u8> = if a.system_id.len() > 1 {
+        a.system_id.clone()
+    } else {
+        let first = a.system_id[0];
+        (0..a.count)
+            .map(|k| first.checked_add(k).filter(|id| *id <= 254))
+            .collect::<Option<Vec<u8>>>()
+            .ok_or_else(|| {
+                InputError(format!(
+                    "--system-id {first} --count {} runs past 254",
+                    a.count
+                ))
+            })?
+    };
+    Ok((common, ids))
+}
+
+/// Where the vehicles send: the resolved udpout address.
+fn remote(connect: &str) -> anyhow::Result<std::net::SocketAddr> {
+    match mavfleet::link::LinkAddress::parse(connect).map_err(|e| InputError(e.to_string()))? {
+        mavfleet::link::LinkAddress::UdpOut(a) => {
+            use std::net::ToSocketAddrs;
+            Ok((a.host.as_str(), a.port)
+                .to_socket_addrs()
+                .ok()
+                .and_then(|mut i| i.next())
+                .ok_or_else(|| InputError(format!("--connect {connect}: cannot resolve {a}")))?)
+        }
+        _ => Err(InputError(format!(
+            "--connect {connect}: the simulator sends with udpout:HOST:PORT"
+        ))
+        .into()),
+    }
+}
+
+pub(crate) fn run_sim(a: SimArgs) -> anyhow::Result<()> {
+    let remote = remote(&a.connect)?;
+    let home = parse_home(&a.home)?;
+    let (common, ids) = checked(&a)?;
+    let (loss, seed) = (a.loss, a.seed);
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let remote = {
+        let _inside = rt.enter();
+        match start_tlog(a.tlog.as_deref())? {
+            // The vehicles talk through a relay that copies every datagram to the log.
+            Some(tap) => rt
+                .block_on(mavfleet::link::relay::udp_relay(remote, tap))
+                .context("starting the tlog relay")?,
+            None => remote,
+        }
+    };
+    rt.block_on(async move {
+        let (stop, stop_rx) = tokio::sync::watch::channel(false);
+        let mut tasks = Vec::new();
+        for id in &ids {
+            let mut cfg = mavfleet::sim::SimConfig::new(*id, home);
+            cfg.speed_m_s = common.speed;
+            cfg.speedup = common.speedup;
+            cfg.flavour = common.flavour;
+            cfg.arm_after = common.arm_after;
+            cfg.gcs_failsafe = common.gcs_failsafe;
+            if let Some(p) = common.position_after {
+                cfg.position_after = p;
+            }
+            let link = mavfleet::sim::SimLink {
+                connect: remote,
+                loss,
+                seed,
+            };
+            let state = std::sync::Arc::new(std::sync::Mutex::new(None));
+            let control = std::sync::Arc::new(mavfleet::sim::SimControl::default());
+            let id = *id;
+            let rx = stop_rx.clone();
+            tasks.push(tokio::spawn(async move {
+                // One vehicle's failure is reported and does not stop the others.
+                if let Err(e) = mavfleet::sim::spawn_udp(cfg, link, control, state, rx).await {
+                    eprintln!("vehicle {id}: {e}");
+                }
+            }));
+        }
+        println!("simulating vehicles {ids:?}, sending to {remote}; Ctrl-C stops");
+        let _ = tokio::signal::ctrl_c().await;
+        let _ = stop.send(true);
+        for t in tasks {
+            let _ = t.await;
+        }
+    });
+    Ok(())
+}
