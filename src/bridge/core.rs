@@ -10,8 +10,10 @@
 //! alone. `planning` turns the live fleet into a planning problem (solved off the loop) and the
 //! plan into missions; `operator` takes fences and targets uploaded by a ground station.
 
+mod credit;
 mod operator;
 mod planning;
+mod progress;
 mod resume;
 #[cfg(test)]
 mod tests;
@@ -73,9 +75,18 @@ struct VehicleState {
     /// Where it was when first planned (its home), local frame.
     home: Option<Point>,
     stream: Option<CommandCall>,
+    /// The newest mission built for it (being uploaded, or accepted), numbered `mission_no`.
     mission: Option<BuiltMission>,
-    /// Target indices of its current mission, in order.
+    mission_no: u64,
+    /// Target indices of its newest mission, in order.
     assigned: Vec<usize>,
+    /// The mission it holds (its last accepted upload) and what its reports credit.
+    progress: progress::Progress,
+    /// Its latest HEARTBEAT's mode is the one that flies the stored mission.
+    in_mission_mode: Option<bool>,
+    /// Left its mission or came back: waiting until then for the MISSION_CURRENT that says what
+    /// it passed, before the replan of that trigger.
+    awaiting: Option<(Trigger, Instant)>,
     pipeline: Pipeline,
     /// The last STATUSTEXT logged (a repeat of it is not logged again).
     logged_status: Option<String>,
@@ -106,7 +117,11 @@ impl VehicleState {
             home: None,
             stream: None,
             mission: None,
+            mission_no: 0,
             assigned: Vec::new(),
+            progress: progress::Progress::default(),
+            in_mission_mode: None,
+            awaiting: None,
             pipeline: Pipeline::new(pipeline, Endpoint::new(system, COMP_AUTOPILOT)),
             logged_status: None,
             status_chunks: None,
@@ -393,6 +408,7 @@ impl Bridge {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
             t.extend(v.pipeline.poll_timeout());
             t.extend(v.recovery.as_ref().and_then(|r| r.poll_timeout()));
+            t.extend(v.awaiting.as_ref().map(|(_, at)| *at));
         }
         t.into_iter().min()
     }
@@ -432,9 +448,8 @@ impl Bridge {
     }
 
     /// What a fleet vehicle's own reports change: heartbeat state, position, its reasons, and
-    /// progress through the mission it was started on.
+    /// progress through the mission it holds (`credit`).
     fn on_vehicle_message(&mut self, i: usize, msg: &Msg, now: Instant) {
-        let flying = self.vehicles[i].pipeline.is_flying();
         match msg {
             // Other components of the vehicle (cameras, gimbals) say AUTOPILOT_INVALID.
             Msg::HEARTBEAT(h) if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID => {
@@ -442,6 +457,7 @@ impl Bridge {
                 v.family = Family::from_heartbeat(h.autopilot);
                 v.pipeline
                     .on_armed(autopilot::heartbeat_armed(h.base_mode), now);
+                self.on_progress_message(i, msg, now);
             }
             Msg::GLOBAL_POSITION_INT(p) if p.lat != 0 || p.lon != 0 => {
                 // Zero lat/lon means "no GPS yet" on ArduPilot: ignored.
@@ -456,27 +472,10 @@ impl Bridge {
                 v.velocity = Point::new(f64::from(p.vy) / 100.0, f64::from(p.vx) / 100.0);
             }
             Msg::STATUSTEXT(t) => self.on_status_text(i, t, now),
-            // Only for the mission we started: reports about an older mission's items must not
-            // mark the new mission's targets.
-            Msg::MISSION_ITEM_REACHED(r) if flying => self.on_reached(i, r.seq, now),
-            // MISSION_CURRENT (1 Hz) backs up a lost MISSION_ITEM_REACHED: every target item
-            // before the current one has been passed.
-            Msg::MISSION_CURRENT(c)
-                if flying
-                    && self.vehicles[i]
-                        .mission
-                        .as_ref()
-                        .is_some_and(|m| usize::from(c.total) == m.items.len()) =>
-            {
-                let passed: Vec<u16> = self.vehicles[i]
-                    .mission
-                    .iter()
-                    .flat_map(|m| m.target_seqs.iter().map(|&(_, s)| s))
-                    .filter(|&s| s < c.seq)
-                    .collect();
-                for s in passed {
-                    self.on_reached(i, s, now);
-                }
+            // Credited to the mission the report is about (`progress`). MISSION_CURRENT (1 Hz)
+            // backs up a lost MISSION_ITEM_REACHED: every target item before it was passed.
+            Msg::MISSION_ITEM_REACHED(_) | Msg::MISSION_CURRENT(_) => {
+                self.on_progress_message(i, msg, now)
             }
             _ => {}
         }
@@ -576,6 +575,7 @@ impl Bridge {
             self.after_pipeline(i, now);
             self.recovery_timeout(i, now);
         }
+        self.awaiting_timeouts(now);
         self.maybe_end_resume(now);
         if let Phase::WaitingForFleet { until } = self.phase {
             if now >= until {
@@ -610,12 +610,15 @@ impl Bridge {
         while let Some(m) = v.stream.as_mut().and_then(|c| c.poll_transmit()) {
             self.out.push_back((system, m));
         }
-        while let Some(m) = v.pipeline.poll_transmit() {
+        while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
+            self.on_sent(i, &m);
             self.out.push_back((system, m));
         }
         while let Some(ev) = self.vehicles[i].pipeline.poll_event() {
+            self.on_pipeline_progress(i, &ev);
             let vehicle = self.vehicles[i].id.clone();
             let kind = match ev {
+                PipelineEvent::Accepted { .. } | PipelineEvent::Pointed { .. } => continue,
                 PipelineEvent::UploadStarted { kind, items } => EventKind::UploadStarted {
                     vehicle,
                     kind: kind.as_str(),
@@ -680,6 +683,7 @@ impl Bridge {
         }
         // Holding commands go out at once.
         while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
+            self.on_sent(i, &m);
             self.out.push_back((system, m));
         }
     }
@@ -712,50 +716,13 @@ impl Bridge {
         match ev {
             FleetEvent::Discovered { system, .. } => self.on_discovered(system, msg, now),
             FleetEvent::Lost { system } => {
-                let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
-                    return;
-                };
-                self.vehicles[i].pipeline.stop();
-                let unvisited: Vec<String> = self.vehicles[i]
-                    .assigned
-                    .iter()
-                    .filter(|&&t| self.targets[t].visited.is_none())
-                    .map(|&t| self.targets[t].waypoint.id.clone())
-                    .collect();
-                let vehicle = self.vehicles[i].id.clone();
-                let v = vehicle.clone();
-                self.record(JournalRecord::VehicleLost { vehicle: v });
-                self.emit(
-                    now,
-                    EventKind::VehicleLost {
-                        vehicle: vehicle.clone(),
-                        unvisited,
-                    },
-                );
-                if self.replanning_pays() {
-                    self.replan_due = Some((Trigger::VehicleLost(vehicle), now));
+                if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
+                    self.on_lost(i, now);
                 }
             }
             FleetEvent::Returned { system } => {
-                let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
-                    return;
-                };
-                // Re-admitted at the next replan; at once when some open target has no live
-                // vehicle (e.g. every vehicle seemed lost at the same time). A vehicle that was
-                // given up joins afresh (`check_join`).
-                let v = &mut self.vehicles[i];
-                v.given_up = false;
-                let vehicle = v.id.clone();
-                let v = vehicle.clone();
-                self.record(JournalRecord::VehicleReturned { vehicle: v });
-                self.emit(
-                    now,
-                    EventKind::VehicleReturned {
-                        vehicle: vehicle.clone(),
-                    },
-                );
-                if self.replanning_pays() && self.replan_due.is_none() && self.orphaned() {
-                    self.replan_due = Some((Trigger::VehicleReturned(vehicle), now));
+                if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
+                    self.on_returned(i, now);
                 }
             }
         }
@@ -823,48 +790,6 @@ impl Bridge {
             return;
         }
         self.replan_due = Some((Trigger::VehicleJoined(v.id.clone()), now));
-    }
-
-    /// True when an unvisited target is assigned to no live vehicle other than the returned ones
-    /// (a vehicle that returns keeps nothing: its old assignment may have been handed on).
-    fn orphaned(&self) -> bool {
-        (0..self.targets.len())
-            .filter(|&t| self.targets[t].visited.is_none())
-            .any(|t| {
-                !(0..self.vehicles.len()).any(|i| {
-                    let v = &self.vehicles[i];
-                    self.alive(i)
-                        && !v.given_up
-                        && v.assigned.contains(&t)
-                        && v.pipeline.is_active()
-                })
-            })
-    }
-
-    fn on_reached(&mut self, i: usize, seq: u16, now: Instant) {
-        let Some(m) = &self.vehicles[i].mission else {
-            return;
-        };
-        let Some(&(t, _)) = m.target_seqs.iter().find(|(_, s)| *s == seq) else {
-            return;
-        };
-        if self.targets[t].visited.is_some() {
-            return;
-        }
-        let vehicle = self.vehicles[i].id.clone();
-        let at = (now - self.started).as_secs_f64();
-        self.targets[t].visited = Some((vehicle.clone(), at));
-        let target = self.targets[t].waypoint.id.clone();
-        self.record(JournalRecord::TargetReached {
-            target: target.clone(),
-            vehicle: vehicle.clone(),
-            at_s: at,
-        });
-        self.emit(now, EventKind::TargetReached { vehicle, target });
-        if self.targets.iter().all(|t| t.visited.is_some()) && self.phase != Phase::Done {
-            self.phase = Phase::Done;
-            self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
-        }
     }
 }
 

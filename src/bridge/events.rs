@@ -2,7 +2,8 @@
 
 pub use crate::plan::replan::Tier;
 /// Why the bridge planned. Written `startup`, `vehicle_lost:<id>`, `vehicle_returned:<id>`,
-/// `vehicle_joined:<id>`, `gave_up:<id>`, `fence_received`, `targets_received`.
+/// `vehicle_joined:<id>`, `gave_up:<id>`, `left_mission:<id>`, `stale_mission:<id>`,
+/// `fence_received`, `targets_received`, `resumed`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Trigger {
     Startup,
@@ -14,6 +15,11 @@ pub enum Trigger {
     VehicleJoined(String),
     /// A vehicle refused its mission or its start too often.
     GaveUp(String),
+    /// A vehicle stopped flying its mission (a failsafe, a pilot) with targets left on it.
+    LeftMission(String),
+    /// A vehicle's mission still holds a target that was reached meanwhile (by another
+    /// vehicle, or by itself under the mission it held before).
+    StaleMission(String),
     FenceReceived,
     TargetsReceived,
     /// A bridge resumed from its journal plans the work no vehicle is flying any more.
@@ -28,6 +34,8 @@ impl std::fmt::Display for Trigger {
             Trigger::VehicleReturned(v) => write!(f, "vehicle_returned:{v}"),
             Trigger::VehicleJoined(v) => write!(f, "vehicle_joined:{v}"),
             Trigger::GaveUp(v) => write!(f, "gave_up:{v}"),
+            Trigger::LeftMission(v) => write!(f, "left_mission:{v}"),
+            Trigger::StaleMission(v) => write!(f, "stale_mission:{v}"),
             Trigger::FenceReceived => write!(f, "fence_received"),
             Trigger::TargetsReceived => write!(f, "targets_received"),
             Trigger::Resumed => write!(f, "resumed"),
@@ -113,6 +121,12 @@ pub enum EventKind {
     },
     VehicleReturned {
         vehicle: String,
+    },
+    /// A flying vehicle's HEARTBEAT says it left its mission's mode (a failsafe's RTL, a pilot)
+    /// while targets of it are not known to be visited.
+    VehicleLeftMission {
+        vehicle: String,
+        unvisited: Vec<String>,
     },
     /// A replan applied: its tier, the time from trigger to missions built, J of the routes
     /// being flown (on the new problem, open targets unserved; `None` without a previous
@@ -247,6 +261,7 @@ impl EventKind {
             EventKind::TargetReached { .. } => "target_reached",
             EventKind::VehicleLost { .. } => "vehicle_lost",
             EventKind::VehicleReturned { .. } => "vehicle_returned",
+            EventKind::VehicleLeftMission { .. } => "vehicle_left_mission",
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",
             EventKind::Resuming { .. } => "resuming",

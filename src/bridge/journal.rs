@@ -147,6 +147,16 @@ pub struct RecoveredVehicle {
     /// The latest mission was started.
     pub started: bool,
     pub lost: bool,
+    /// The last mission it was known to hold (its last `UploadDone`): the latest one, or an
+    /// older one when the bridge stopped before the latest was accepted.
+    pub held: Option<HeldRecord>,
+}
+
+/// A mission a vehicle accepted, and whether it was started on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldRecord {
+    pub plan: PlanRecord,
+    pub started: bool,
 }
 
 /// The state a journal describes: what a resumed bridge starts from.
@@ -205,6 +215,7 @@ pub fn replay(records: &[JournalRecord]) -> Recovered {
                         uploaded: false,
                         started: false,
                         lost: false,
+                        held: None,
                     });
                 }
                 if let Some(v) = r.vehicle(&p.vehicle) {
@@ -216,11 +227,18 @@ pub fn replay(records: &[JournalRecord]) -> Recovered {
             JournalRecord::UploadDone { vehicle } => {
                 if let Some(v) = r.vehicle(vehicle) {
                     v.uploaded = true;
+                    v.held = v.plan.clone().map(|plan| HeldRecord {
+                        plan,
+                        started: false,
+                    });
                 }
             }
             JournalRecord::MissionStarted { vehicle } => {
                 if let Some(v) = r.vehicle(vehicle) {
                     v.started = true;
+                    if let Some(h) = v.held.as_mut().filter(|h| Some(&h.plan) == v.plan.as_ref()) {
+                        h.started = true;
+                    }
                 }
             }
             JournalRecord::TargetReached {
@@ -319,6 +337,8 @@ mod tests {
         let v = &r.vehicles[0];
         assert!(v.uploaded && !v.started);
         assert_eq!(v.plan.as_ref().unwrap().target_seqs.len(), 1);
+        let held = v.held.as_ref().unwrap();
+        assert_eq!((held.plan.target_seqs.len(), held.started), (1, false));
         assert_eq!(r.visited, vec![("t1".into(), "uav1".into(), 4.0)]);
         assert!(r.unfinished(&["t1".into(), "t2".into()]));
         assert!(!r.unfinished(&["t1".into()]));
@@ -341,6 +361,29 @@ mod tests {
         ]);
         assert_eq!(r.visited, vec![("t1".into(), "uav1".into(), 3.0)]);
         assert!(r.vehicles[0].lost);
+    }
+
+    #[test]
+    fn the_held_mission_is_the_last_one_accepted_with_its_start() {
+        let done = || JournalRecord::UploadDone {
+            vehicle: "uav1".into(),
+        };
+        let started = || JournalRecord::MissionStarted {
+            vehicle: "uav1".into(),
+        };
+        // t1, t2 accepted and started; then t2 alone planned, its upload never finished.
+        let r = replay(&[
+            plan("uav1", &["t1", "t2"]),
+            done(),
+            started(),
+            plan("uav1", &["t2"]),
+        ]);
+        let v = &r.vehicles[0];
+        assert!(!v.uploaded && !v.started);
+        let held = v.held.as_ref().unwrap();
+        assert!(held.started);
+        assert_eq!(held.plan.target_seqs.len(), 2, "the older mission");
+        assert_ne!(v.plan.as_ref(), Some(&held.plan));
     }
 
     #[test]

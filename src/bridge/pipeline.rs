@@ -45,6 +45,16 @@ pub enum PipelineEvent {
         kind: MissionKind,
         items: usize,
     },
+    /// The vehicle acknowledged the whole upload (its final MISSION_ACK): from now on it holds
+    /// the new plan, before the read-back.
+    Accepted {
+        kind: MissionKind,
+    },
+    /// The flying vehicle was pointed at the new mission's first item (DO_SET_MISSION_CURRENT
+    /// accepted, before the MISSION_START that follows).
+    Pointed {
+        first_seq: u16,
+    },
     /// Accepted; `verified` when the plan read back holds what was uploaded.
     UploadDone {
         kind: MissionKind,
@@ -366,6 +376,7 @@ impl Pipeline {
                     // An accepted upload is not proof of what was stored (ArduPilot's mission
                     // uploads are not atomic): read it back.
                     Ok(_) => {
+                        self.events.push_back(PipelineEvent::Accepted { kind });
                         let engine =
                             Download::new(self.cfg.me, self.target, kind, self.cfg.retry, now);
                         self.step = Step::Verify {
@@ -499,9 +510,12 @@ impl Pipeline {
                     self.events
                         .push_back(PipelineEvent::MissionStarted { first_seq });
                 }
-                StartStage::Mode | StartStage::SetCurrent => {
+                StartStage::SetCurrent => {
+                    let first_seq = self.run.as_ref().map_or(0, |r| r.first_seq);
+                    self.events.push_back(PipelineEvent::Pointed { first_seq });
                     self.begin(Pending::Command(index + 1), now)
                 }
+                StartStage::Mode => self.begin(Pending::Command(index + 1), now),
             }
             return;
         };

@@ -74,6 +74,9 @@ pub fn to_json_line(e: &Event) -> String {
             json!({"vehicle": vehicle, "unvisited": unvisited})
         }
         EventKind::VehicleReturned { vehicle } => json!({"vehicle": vehicle}),
+        EventKind::VehicleLeftMission { vehicle, unvisited } => {
+            json!({"vehicle": vehicle, "unvisited": unvisited})
+        }
         EventKind::Replan {
             trigger,
             tier,
@@ -249,6 +252,9 @@ pub fn summary_line(e: &Event) -> String {
             format!("{vehicle}; unvisited: {}", unvisited.join(","))
         }
         EventKind::VehicleReturned { vehicle } => vehicle.clone(),
+        EventKind::VehicleLeftMission { vehicle, unvisited } => {
+            format!("{vehicle}; unvisited: {}", unvisited.join(","))
+        }
         EventKind::Replan {
             trigger,
             tier,

@@ -18,6 +18,14 @@
 //!   notes 4 and 9.2.
 //! - PX4 accepts MISSION_START(param1 = first item) on the ground and in flight, answers
 //!   DO_SET_MISSION_CURRENT with UNSUPPORTED (v1.15), and has no home slot: research notes 9.2.
+//! - A mission uploaded over the one being flown: ArduPilot truncates its stored mission to the
+//!   new count at MISSION_COUNT and writes each item in place as it arrives
+//!   (`MissionItemProtocol_Waypoints::truncate`, `replace_item`), while the active command,
+//!   kept in memory, is finished first ("replacing the current active command will have no
+//!   effect until the command is restarted", `AP_Mission::replace_cmd`); PX4 receives it into
+//!   its inactive storage and switches at the final ACK (`MavlinkMissionManager`,
+//!   `_transfer_dataman_id`: "use inactive storage for transmission"), then flies it from its
+//!   current item, 0 unless flagged.
 
 use super::dialect::{MavAutopilot, MavCmd, MavModeFlag};
 
@@ -97,6 +105,16 @@ impl Hold {
     }
 }
 
+/// How a vehicle takes a mission uploaded over the one it flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Replacement {
+    /// Items are written into the stored mission as they arrive; the item being flown is
+    /// finished as it was, then the next one is read from storage (ArduPilot).
+    InPlace,
+    /// The old mission stays until the final ACK, then the new one is flown from item 0 (PX4).
+    AtFinalAck,
+}
+
 /// DO_SET_MODE's param1: the mode is a custom (autopilot-specific) one.
 const CUSTOM_MODE_ENABLED: f32 = 1.0;
 
@@ -138,6 +156,27 @@ impl Family {
     /// Seq 0 of a mission is the autopilot's home, not a mission item.
     pub fn home_slot(self) -> bool {
         self == Family::ArduPilot
+    }
+
+    /// How a mission uploaded in flight replaces the old one. The generic family is read as
+    /// ArduPilot: the safer assumption about an autopilot nobody described (and what our
+    /// generic simulators do with the item being flown).
+    pub fn replacement(self) -> Replacement {
+        match self {
+            Family::ArduPilot | Family::Generic => Replacement::InPlace,
+            Family::Px4 => Replacement::AtFinalAck,
+        }
+    }
+
+    /// Whether a HEARTBEAT's custom_mode is the mode that flies the stored mission (ArduCopter
+    /// AUTO; PX4 AUTO/MISSION).
+    pub fn flies_mission(self, custom_mode: u32) -> bool {
+        match self {
+            Family::ArduPilot | Family::Generic => custom_mode == ardupilot_mode::AUTO,
+            Family::Px4 => {
+                px4_mode::split(custom_mode) == (px4_mode::MAIN_AUTO, px4_mode::SUB_MISSION)
+            }
+        }
     }
 
     /// The commands that start a freshly uploaded mission at `first_seq`, for a vehicle on the
@@ -289,5 +328,9 @@ mod tests {
             Family::from_heartbeat(MavAutopilot::MAV_AUTOPILOT_PX4),
             Family::Px4
         );
+        let mission = px4_mode::custom_mode(px4_mode::MAIN_AUTO, px4_mode::SUB_MISSION);
+        assert!(Family::Px4.flies_mission(mission) && !Family::Px4.flies_mission(m));
+        assert!(Family::ArduPilot.flies_mission(ardupilot_mode::AUTO));
+        assert!(!Family::Generic.flies_mission(ardupilot_mode::RTL));
     }
 }

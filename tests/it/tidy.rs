@@ -90,6 +90,7 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
             let allowed = f == "main.rs"
                 || f == "cli_bench.rs"
                 || f == "cli_bridge.rs"
+                || f == "cli_sim.rs"
                 || f.starts_with("io/")
                 || f.starts_with("link/")
                 || f.starts_with("live/")

@@ -292,11 +292,13 @@ impl Bridge {
         (0..n)
             .map(|k| {
                 let i = problem.vehicles[k];
-                // A vehicle lost meanwhile had its pipeline stopped: it starts again.
+                // A vehicle lost meanwhile had its pipeline stopped: it starts again; one whose
+                // mission holds a target reached meanwhile is re-uploaded without it.
                 !r.touched.contains(&k)
                     && last.vehicles.contains(&i)
                     && self.vehicles[i].mission.is_some()
                     && self.vehicles[i].pipeline.is_active()
+                    && !self.mission_stale(i)
             })
             .collect()
     }
@@ -506,6 +508,7 @@ impl Bridge {
                 start: self.settings.start && (v.airborne || !v.assigned.is_empty()),
             };
             v.mission = Some(built);
+            v.mission_no += 1;
             v.pipeline.run(run, now);
             self.after_pipeline(i, now);
             self.journal_plan(i);

@@ -14,6 +14,7 @@
 
 use std::time::{Duration, Instant};
 
+use super::progress::Held;
 use super::{Bridge, Phase, Target, VehicleState};
 use crate::bridge::events::{EventKind, Trigger};
 use crate::bridge::journal::{JournalRecord, PlanRecord, Recovered};
@@ -41,12 +42,32 @@ pub enum ResumeError {
 /// One vehicle's read-back after a restart.
 #[derive(Debug)]
 pub(super) struct Recovery {
+    /// The journal's latest mission for it was started.
+    latest_started: bool,
+    /// An older mission the journal says it accepted and was started on, when the latest was
+    /// never accepted (the bridge stopped during its upload).
+    older: Option<BuiltMission>,
     download: Option<Download>,
     read: Option<Vec<MissionItem>>,
     /// MISSION_CURRENT: (seq, total).
     current: Option<(u16, u16)>,
     /// The download failed: why.
     failed: Option<String>,
+}
+
+/// What a resumed bridge makes of a vehicle it read back.
+enum Verdict {
+    /// It flies the journal's latest mission, at (seq, total): kept on it.
+    Adopt(u16, u16),
+    /// It holds a journalled mission it was started on but is not kept on it: what it passed
+    /// of that mission counts, then it is replanned.
+    Credit {
+        mission: BuiltMission,
+        seq: u16,
+        total: u16,
+        reason: String,
+    },
+    Replan(String),
 }
 
 impl Recovery {
@@ -99,13 +120,20 @@ impl Bridge {
             };
             let Some(plan) = &rv.plan else { continue };
             let built = b.built_from(plan)?;
+            let older = match &rv.held {
+                Some(h) if h.started && h.plan != *plan => Some(b.built_from(&h.plan)?),
+                _ => None,
+            };
             let v = &mut b.vehicles[i];
             v.home = Some(plan.home);
             v.in_plans = true;
             v.assigned = built.target_seqs.iter().map(|&(t, _)| t).collect();
             v.mission = Some(built);
-            if rv.started {
+            v.mission_no = 1;
+            if rv.started || older.is_some() {
                 v.recovery = Some(Recovery {
+                    latest_started: rv.started,
+                    older,
                     download: None,
                     read: None,
                     current: None,
@@ -250,44 +278,125 @@ impl Bridge {
         }
     }
 
-    /// Adopts vehicle i if it flies the mission the journal gave it, else leaves it for the
-    /// resume plan.
+    /// Adopts vehicle i if it flies the mission the journal gave it; else, when it holds a
+    /// journalled mission it was started on (the latest, which it no longer flies, or an older
+    /// one), credits what its MISSION_CURRENT says it passed of that; either way every vehicle
+    /// not adopted is left for the resume plan.
     fn judge(&mut self, i: usize, now: Instant) {
         let Some(r) = self.vehicles[i].recovery.take() else {
             return;
         };
-        let v = &self.vehicles[i];
-        let verdict = match (&v.mission, r.failed, r.read, r.current) {
-            (_, Some(reason), _, _) => Err(reason),
-            (Some(m), None, Some(read), Some((seq, total))) => {
-                match readback::compare(v.family, MissionKind::Mission, &m.items, &read) {
-                    Ok(()) if usize::from(total) == m.items.len() => Ok(seq),
-                    Ok(()) => Err(format!(
-                        "it reports {total} items, its mission has {}",
-                        m.items.len()
-                    )),
-                    Err(e) => Err(format!("it holds another mission ({e})")),
-                }
-            }
-            _ => Err("it was not heard while resuming".into()),
-        };
-        let vehicle = v.id.clone();
+        let verdict = self.verdict(i, r);
         match verdict {
-            Ok(seq) => self.adopt(i, seq, now),
-            Err(reason) => {
-                self.forget_mission(i);
-                self.emit(
-                    now,
-                    EventKind::VehicleResumed {
-                        vehicle,
-                        adopted: false,
-                        current_seq: None,
-                        counted: Vec::new(),
-                        reason,
-                    },
-                );
+            Verdict::Adopt(seq, total) => self.adopt(i, seq, total, now),
+            Verdict::Credit {
+                mission,
+                seq,
+                total,
+                reason,
+            } => {
+                let counted = self.credit_held(i, mission, false, (seq, total), now);
+                self.not_adopted(i, Some(seq), counted, reason, now);
             }
+            Verdict::Replan(reason) => self.not_adopted(i, None, Vec::new(), reason, now),
         }
+    }
+
+    fn verdict(&self, i: usize, r: Recovery) -> Verdict {
+        let v = &self.vehicles[i];
+        if let Some(reason) = r.failed {
+            return Verdict::Replan(reason);
+        }
+        let (Some(read), Some((seq, total)), Some(m)) = (r.read, r.current, &v.mission) else {
+            return Verdict::Replan("it was not heard while resuming".into());
+        };
+        let compare = |m: &BuiltMission| {
+            readback::compare(v.family, MissionKind::Mission, &m.items, &read)
+                .map_err(|e| format!("it holds another mission ({e})"))
+                .and_then(|()| {
+                    (usize::from(total) == m.items.len())
+                        .then_some(())
+                        .ok_or_else(|| {
+                            format!(
+                                "it reports {total} items, its mission has {}",
+                                m.items.len()
+                            )
+                        })
+                })
+        };
+        // Out of its mission's mode with targets ahead of it: a failsafe or a pilot stopped it
+        // (a finished mission ends in a hold, a return or a landing).
+        let stopped = v.in_mission_mode == Some(false) && m.target_seqs.iter().any(|t| t.1 >= seq);
+        match (compare(m), r.latest_started, r.older) {
+            (Ok(()), true, _) if !stopped => Verdict::Adopt(seq, total),
+            (Ok(()), true, _) => Verdict::Credit {
+                mission: m.clone(),
+                seq,
+                total,
+                reason: "it no longer flies its mission".into(),
+            },
+            (Ok(()), false, _) => Verdict::Replan("its mission was never started".into()),
+            (Err(_), _, Some(older)) if compare(&older).is_ok() => Verdict::Credit {
+                mission: older,
+                seq,
+                total,
+                reason: "it flies an older mission than the journal's latest".into(),
+            },
+            (Err(reason), _, _) => Verdict::Replan(reason),
+        }
+    }
+
+    /// Vehicle i is replanned by the resume plan.
+    fn not_adopted(
+        &mut self,
+        i: usize,
+        current_seq: Option<u16>,
+        counted: Vec<String>,
+        reason: String,
+        now: Instant,
+    ) {
+        self.forget_mission(i);
+        let vehicle = self.vehicles[i].id.clone();
+        self.emit(
+            now,
+            EventKind::VehicleResumed {
+                vehicle,
+                adopted: false,
+                current_seq,
+                counted,
+                reason,
+            },
+        );
+    }
+
+    /// Vehicle i holds `mission` (started; the latest when `latest`) at `current` = (seq,
+    /// total): what it passed is credited to it; returns the ids newly counted.
+    fn credit_held(
+        &mut self,
+        i: usize,
+        mission: BuiltMission,
+        latest: bool,
+        current: (u16, u16),
+        now: Instant,
+    ) -> Vec<String> {
+        let v = &mut self.vehicles[i];
+        let no = if latest { v.mission_no } else { 0 };
+        let held = Held {
+            no,
+            mission,
+            started: true,
+        };
+        v.progress.hold(held, None);
+        let how = v.family.replacement();
+        let passed = v.progress.current(current.0, current.1, how);
+        let before: Vec<bool> = self.targets.iter().map(|t| t.visited.is_some()).collect();
+        for t in passed {
+            self.credit(i, t, now);
+        }
+        (0..before.len())
+            .filter(|&t| !before[t] && self.targets[t].visited.is_some())
+            .map(|t| self.targets[t].waypoint.id.clone())
+            .collect()
     }
 
     fn forget_mission(&mut self, i: usize) {
@@ -297,11 +406,11 @@ impl Bridge {
         v.assigned.clear();
     }
 
-    /// Vehicle i flies its journalled mission at item `seq`: kept on it, and every target before
-    /// `seq` counts as reached by it.
-    fn adopt(&mut self, i: usize, seq: u16, now: Instant) {
+    /// Vehicle i flies its journalled mission at item `seq` of `total`: kept on it, and every
+    /// target before `seq` counts as reached by it.
+    fn adopt(&mut self, i: usize, seq: u16, total: u16, now: Instant) {
         let v = &mut self.vehicles[i];
-        let Some(m) = &v.mission else { return };
+        let Some(m) = v.mission.clone() else { return };
         let run = MissionRun {
             family: v.family,
             items: m.items.clone(),
@@ -310,21 +419,8 @@ impl Bridge {
             airborne: true,
             start: true,
         };
-        let passed: Vec<u16> = m
-            .target_seqs
-            .iter()
-            .map(|&(_, s)| s)
-            .filter(|&s| s < seq)
-            .collect();
         v.pipeline.adopt(run);
-        let before: Vec<bool> = self.targets.iter().map(|t| t.visited.is_some()).collect();
-        for s in passed {
-            self.on_reached(i, s, now);
-        }
-        let counted = (0..before.len())
-            .filter(|&t| !before[t] && self.targets[t].visited.is_some())
-            .map(|t| self.targets[t].waypoint.id.clone())
-            .collect();
+        let counted = self.credit_held(i, m, true, (seq, total), now);
         let vehicle = self.vehicles[i].id.clone();
         self.emit(
             now,

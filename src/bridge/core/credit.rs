@@ -1,0 +1,239 @@
+//! Progress credited to the mission a vehicle holds (`progress`), and what it changes: a target
+//! reached under an older mission, or by a vehicle the bridge had given up for lost, is dropped
+//! from every mission that still holds it (a replan); a vehicle whose HEARTBEAT says it left its
+//! mission (a GCS failsafe's RTL) is credited what its MISSION_CURRENT says it passed, then
+//! re-planned; a lost vehicle heard again is credited the same way before anyone plans with it.
+
+use std::time::{Duration, Instant};
+
+use super::{Bridge, Phase};
+use crate::bridge::events::{EventKind, Trigger};
+use crate::bridge::journal::JournalRecord;
+use crate::bridge::pipeline::PipelineEvent;
+use crate::mavlink::dialect::MavMissionType;
+use crate::mavlink::{MissionKind, Msg};
+
+impl Bridge {
+    /// How long a vehicle that left its mission or came back is waited for, for the
+    /// MISSION_CURRENT that says what it passed (it comes at 1 Hz).
+    fn progress_wait(&self) -> Duration {
+        Duration::from_secs_f64(self.settings.heartbeat_timeout_s)
+    }
+
+    /// A vehicle's own reports of its mission: its mode, items reached, its current item.
+    pub(super) fn on_progress_message(&mut self, i: usize, msg: &Msg, now: Instant) {
+        let how = self.vehicles[i].family.replacement();
+        match msg {
+            Msg::HEARTBEAT(h) => {
+                let v = &mut self.vehicles[i];
+                let in_mission = v.family.flies_mission(h.custom_mode);
+                v.in_mission_mode = Some(in_mission);
+                if !in_mission && v.pipeline.is_flying() {
+                    self.left_mission(i, now);
+                }
+            }
+            Msg::MISSION_ITEM_REACHED(r) => {
+                if let Some(t) = self.vehicles[i].progress.reached(r.seq, how) {
+                    self.credit(i, t, now);
+                }
+            }
+            Msg::MISSION_CURRENT(c) => {
+                let passed = self.vehicles[i].progress.current(c.seq, c.total, how);
+                for t in passed {
+                    self.credit(i, t, now);
+                }
+                if self.vehicles[i].awaiting.is_some() {
+                    self.resolve_awaiting(i, now);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// What a pipeline's upload and start tell about the mission the vehicle holds.
+    pub(super) fn on_pipeline_progress(&mut self, i: usize, ev: &PipelineEvent) {
+        let v = &mut self.vehicles[i];
+        match ev {
+            PipelineEvent::UploadStarted {
+                kind: MissionKind::Mission,
+                ..
+            } => v.progress.upload_began(),
+            PipelineEvent::Accepted {
+                kind: MissionKind::Mission,
+            } => {
+                if let Some(m) = v.mission.clone() {
+                    v.progress.accepted(v.mission_no, m, v.family.replacement());
+                }
+            }
+            PipelineEvent::Pointed { first_seq } | PipelineEvent::MissionStarted { first_seq } => {
+                v.progress.pointed(*first_seq)
+            }
+            _ => {}
+        }
+    }
+
+    /// An item of a mission upload went out to vehicle i.
+    pub(super) fn on_sent(&mut self, i: usize, msg: &Msg) {
+        if let Msg::MISSION_ITEM_INT(it) = msg {
+            if it.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION {
+                self.vehicles[i].progress.item_sent(it.seq);
+            }
+        }
+    }
+
+    /// Target t counts as reached by vehicle i; a mission that still holds it is re-planned.
+    pub(super) fn credit(&mut self, i: usize, t: usize, now: Instant) {
+        if self.targets[t].visited.is_some() {
+            return;
+        }
+        let vehicle = self.vehicles[i].id.clone();
+        let at = (now - self.started).as_secs_f64();
+        self.targets[t].visited = Some((vehicle.clone(), at));
+        let target = self.targets[t].waypoint.id.clone();
+        self.record(JournalRecord::TargetReached {
+            target: target.clone(),
+            vehicle: vehicle.clone(),
+            at_s: at,
+        });
+        self.emit(now, EventKind::TargetReached { vehicle, target });
+        if self.targets.iter().all(|t| t.visited.is_some()) && self.phase != Phase::Done {
+            self.phase = Phase::Done;
+            self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
+        }
+        // A plan being solved leaves visited targets out of the missions it builds.
+        if !self.replanning_pays() || self.replan_due.is_some() || self.planning.is_some() {
+            return;
+        }
+        let stale = (0..self.vehicles.len()).find(|&j| {
+            self.alive(j) && self.vehicles[j].assigned.contains(&t) && self.mission_stale(j)
+        });
+        if let Some(j) = stale {
+            let trigger = Trigger::StaleMission(self.vehicles[j].id.clone());
+            self.replan_due = Some((trigger, now));
+        }
+    }
+
+    /// Vehicle j's newest mission holds a target visited by someone else, or by itself under
+    /// another mission than this one flown in order: flying it would fly that target again.
+    pub(super) fn mission_stale(&self, j: usize) -> bool {
+        let v = &self.vehicles[j];
+        let flies_it = v
+            .progress
+            .held()
+            .is_some_and(|h| h.no == v.mission_no && h.started);
+        v.assigned.iter().any(|&t| match &self.targets[t].visited {
+            None => false,
+            Some((by, _)) => !(flies_it && *by == v.id),
+        })
+    }
+
+    /// Vehicle i's HEARTBEAT says it no longer flies its mission. With targets of it left, its
+    /// pipeline stops (it is started again by the next plan) and, once its MISSION_CURRENT says
+    /// what it passed, it is re-planned.
+    fn left_mission(&mut self, i: usize, now: Instant) {
+        let unvisited = self.unvisited_of(i);
+        if unvisited.is_empty() {
+            // A finished mission: its last item is a hold, a return or a landing.
+            return;
+        }
+        let wait = self.progress_wait();
+        let v = &mut self.vehicles[i];
+        v.pipeline.stop();
+        let vehicle = v.id.clone();
+        v.awaiting = Some((Trigger::LeftMission(vehicle.clone()), now + wait));
+        self.emit(now, EventKind::VehicleLeftMission { vehicle, unvisited });
+    }
+
+    /// Ids of vehicle i's targets not known to be visited.
+    fn unvisited_of(&self, i: usize) -> Vec<String> {
+        self.vehicles[i]
+            .assigned
+            .iter()
+            .filter(|&&t| self.targets[t].visited.is_none())
+            .map(|&t| self.targets[t].waypoint.id.clone())
+            .collect()
+    }
+
+    /// The wait for vehicle i's progress is over (its MISSION_CURRENT came, or the wait ended):
+    /// replan for what is still open.
+    pub(super) fn resolve_awaiting(&mut self, i: usize, now: Instant) {
+        let Some((trigger, _)) = self.vehicles[i].awaiting.take() else {
+            return;
+        };
+        if !self.replanning_pays() || self.replan_due.is_some() {
+            return;
+        }
+        let due = match trigger {
+            Trigger::LeftMission(_) => !self.unvisited_of(i).is_empty(),
+            // Re-admitted at the next replan; at once when some open target has no live
+            // vehicle (e.g. every vehicle seemed lost at the same time).
+            _ => self.orphaned(),
+        };
+        if due {
+            self.replan_due = Some((trigger, now));
+        }
+    }
+
+    /// Ends the waits whose time is up.
+    pub(super) fn awaiting_timeouts(&mut self, now: Instant) {
+        for i in 0..self.vehicles.len() {
+            if self.vehicles[i]
+                .awaiting
+                .as_ref()
+                .is_some_and(|(_, at)| now >= *at)
+            {
+                self.resolve_awaiting(i, now);
+            }
+        }
+    }
+
+    pub(super) fn on_lost(&mut self, i: usize, now: Instant) {
+        let v = &mut self.vehicles[i];
+        v.pipeline.stop();
+        v.awaiting = None;
+        let unvisited = self.unvisited_of(i);
+        let vehicle = self.vehicles[i].id.clone();
+        let v = vehicle.clone();
+        self.record(JournalRecord::VehicleLost { vehicle: v });
+        self.emit(
+            now,
+            EventKind::VehicleLost {
+                vehicle: vehicle.clone(),
+                unvisited,
+            },
+        );
+        if self.replanning_pays() {
+            self.replan_due = Some((Trigger::VehicleLost(vehicle), now));
+        }
+    }
+
+    /// A lost vehicle heard again: what it passed while silent is credited from its
+    /// MISSION_CURRENT (its held mission says which targets those are) before it is planned
+    /// with; a vehicle that was given up joins afresh (`check_join`).
+    pub(super) fn on_returned(&mut self, i: usize, now: Instant) {
+        let wait = self.progress_wait();
+        let v = &mut self.vehicles[i];
+        v.given_up = false;
+        let vehicle = v.id.clone();
+        v.awaiting = Some((Trigger::VehicleReturned(vehicle.clone()), now + wait));
+        let v = vehicle.clone();
+        self.record(JournalRecord::VehicleReturned { vehicle: v });
+        self.emit(now, EventKind::VehicleReturned { vehicle });
+    }
+
+    /// True when an unvisited target is assigned to no live vehicle other than the returned
+    /// ones (a vehicle that returns keeps nothing: its old assignment may have been handed on).
+    pub(super) fn orphaned(&self) -> bool {
+        (0..self.targets.len())
+            .filter(|&t| self.targets[t].visited.is_none())
+            .any(|t| {
+                !(0..self.vehicles.len()).any(|i| {
+                    let v = &self.vehicles[i];
+                    self.alive(i)
+                        && !v.given_up
+                        && v.assigned.contains(&t)
+                        && v.pipeline.is_active()
+                })
+            })
+    }
+}
