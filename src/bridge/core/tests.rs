@@ -2,6 +2,7 @@
 //! sockets: every message between the two is delivered by the harness, which can drop messages
 //! (seeded), silence a vehicle, boot one late, or hide its heartbeats for a while.
 
+mod held;
 mod operators;
 mod resume;
 mod tiers;
@@ -34,6 +35,8 @@ struct Slot {
     silent: bool,
     /// Its HEARTBEATs are lost until then (the rest goes through).
     no_heartbeats_until: Option<Instant>,
+    /// Hears nothing (the bridge still hears it).
+    deaf: bool,
 }
 
 struct Harness {
@@ -61,6 +64,9 @@ struct Harness {
     /// The truth of visits: per target, how many times some vehicle came within 1.5 m of it
     /// (a new pass once it was more than 10 m away), and whether one is within it now.
     passes: Vec<(usize, bool)>,
+    /// When the bridge's links send their next ground-station HEARTBEAT (1 Hz, as the runner's
+    /// links do; only a vehicle with a GCS failsafe cares).
+    next_heartbeat: Instant,
 }
 
 /// A fleet file: `n` vehicles (uav1.. on system ids 1..) at 10 m/s, the targets (local
@@ -105,6 +111,7 @@ impl Harness {
                     sim: None,
                     silent: false,
                     no_heartbeats_until: None,
+                    deaf: false,
                 }
             })
             .collect();
@@ -124,6 +131,7 @@ impl Harness {
             journal: Vec::new(),
             down: false,
             passes: Vec::new(),
+            next_heartbeat: t0,
         }
     }
 
@@ -156,7 +164,7 @@ impl Harness {
                 let (now, tamper) = (self.now, self.tamper);
                 if let Some(k) = self.slots.iter().position(|s| s.cfg.system_id == system) {
                     let slot = &mut self.slots[k];
-                    if let (Some(sim), false) = (slot.sim.as_mut(), slot.silent) {
+                    if let (Some(sim), false) = (slot.sim.as_mut(), slot.silent || slot.deaf) {
                         sim.handle_message(me, &msg, now);
                         if let Some(f) = tamper {
                             f(k, sim);
@@ -213,6 +221,18 @@ impl Harness {
         }
         if !self.down && self.bridge.poll_timeout().is_some_and(|t| t <= now) {
             self.bridge.handle_timeout(now);
+        }
+        if !self.down && now >= self.next_heartbeat {
+            self.next_heartbeat = now + crate::mavlink::heartbeat::GCS_HEARTBEAT_PERIOD;
+            let me = self.bridge.identity();
+            let beat = crate::mavlink::heartbeat::gcs_heartbeat();
+            for slot in &mut self.slots {
+                if let (Some(sim), false) = (slot.sim.as_mut(), slot.silent || slot.deaf) {
+                    if !(self.loss > 0.0 && self.rng.gen_bool(self.loss)) {
+                        sim.handle_message(me, &beat, now);
+                    }
+                }
+            }
         }
         self.exchange();
     }

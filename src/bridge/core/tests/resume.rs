@@ -14,14 +14,14 @@ fn config(text: &str) -> FleetConfig {
 
 impl Harness {
     /// The bridge dies now; the vehicles fly on for `secs`.
-    fn crash_for(&mut self, secs: f64) {
+    pub(super) fn crash_for(&mut self, secs: f64) {
         self.down = true;
         let end = (self.now - self.t0).as_secs_f64() + secs;
         self.run_until(end, |_| false);
     }
 
     /// A new bridge from the journal, `now - t0` after the first one started.
-    fn resume(&mut self, text: &str) -> usize {
+    pub(super) fn resume(&mut self, text: &str) -> usize {
         let recovered = replay(&self.journal);
         self.bridge = Bridge::resume(config(text), recovered, self.now - self.t0, self.now)
             .expect("the journal fits the fleet");
@@ -29,7 +29,7 @@ impl Harness {
         self.events.len()
     }
 
-    fn after(&self, from: usize, name: &str) -> usize {
+    pub(super) fn after(&self, from: usize, name: &str) -> usize {
         self.events[from..]
             .iter()
             .filter(|e| e.kind.name() == name)
@@ -39,7 +39,7 @@ impl Harness {
 
 /// Every target flown over exactly once, by the vehicles' own positions, and visited in the
 /// bridge's account.
-fn assert_each_flown_once(h: &Harness) {
+pub(super) fn assert_each_flown_once(h: &Harness) {
     let visited = h.bridge.visited();
     for (k, t) in h.bridge.targets.iter().enumerate() {
         let id = &t.waypoint.id;

@@ -1,0 +1,211 @@
+//! Progress credited to the mission each vehicle holds, against the vehicles' own flights
+//! (`passes`: how often a target was really flown over): a reach of the old mission while the
+//! new one cannot be uploaded, a vehicle whose GCS failsafe took it off its mission (declared
+//! lost and back, or never lost), and a bridge resumed while a vehicle flew an older mission
+//! than the journal's latest.
+#![cfg(test)]
+
+use super::operators::e7;
+use super::resume::assert_each_flown_once;
+use super::*;
+use crate::geometry::Point;
+use crate::mavlink::autopilot::ardupilot_mode;
+use crate::mavlink::items::{MissionItem, CMD_NAV_WAYPOINT};
+use crate::mavlink::transfer::Outcome;
+use crate::sim::{GcsFailsafe, GcsFailsafeAction};
+
+/// Vehicle v's position in the fleet's local frame.
+fn position(h: &Harness, v: usize) -> Point {
+    let g = LocalFrame::new(h.slots[v].cfg.home).to_geodetic(h.sim(v).position_enu());
+    let p = LocalFrame::new(ORIGIN).to_enu(LatLonAlt::new(g.lat_deg, g.lon_deg, ORIGIN.alt_m));
+    Point::new(p.x, p.y)
+}
+
+/// The first target of vehicle v's mission not visited yet, and how far v is from it.
+fn next_target(h: &Harness, v: usize) -> Option<(usize, f64)> {
+    let t = *h.bridge.vehicles[v]
+        .assigned
+        .iter()
+        .find(|&&t| h.bridge.targets[t].visited.is_none())?;
+    let (p, q) = (position(h, v), h.bridge.targets[t].waypoint.pos);
+    Some((t, ((p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sqrt()))
+}
+
+/// Both vehicles started, vehicle v within `m` metres of its next target: that target.
+fn approaching(h: &mut Harness, v: usize, m: f64) -> usize {
+    let near = |h: &Harness| {
+        h.count("mission_started") >= 2 && next_target(h, v).is_some_and(|(_, d)| d < m)
+    };
+    assert!(h.run_until(120.0, near), "{:#?}", h.names());
+    next_target(h, v).map(|(t, _)| t).unwrap()
+}
+
+/// A new target 15 m from target t, and a replan for it (local repair puts it next to t).
+fn add_target_beside(h: &mut Harness, t: usize) {
+    let p = h.bridge.targets[t].waypoint.pos;
+    h.bridge.targets.push(super::super::Target {
+        waypoint: crate::scenario::Waypoint {
+            id: "t9".into(),
+            pos: Point::new(p.x + 15.0, p.y + 15.0),
+            kind: None,
+        },
+        visited: None,
+    });
+    h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
+}
+
+fn replanned_by(h: &Harness, by: impl Fn(&Trigger) -> bool) -> bool {
+    h.events
+        .iter()
+        .any(|e| matches!(&e.kind, EventKind::Replan { trigger, .. } if by(trigger)))
+}
+
+#[test]
+fn a_target_reached_under_the_old_mission_while_the_new_one_is_pending_is_not_flown_again() {
+    let text = fleet(2, &spread_targets(), "replan = \"local\"", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    let t = approaching(&mut h, 0, 30.0);
+    // uav1 hears nothing for 6 s: the replan's new mission for it (with t) cannot be uploaded
+    // while it flies over t with its old one.
+    h.slots[0].deaf = true;
+    add_target_beside(&mut h, t);
+    let deaf_until = h.now + Duration::from_secs(6);
+    assert!(h.run_until(120.0, |h| h.now >= deaf_until));
+    assert!(h.bridge.vehicles[0].progress.held().is_some());
+    let by = h.bridge.targets[t].visited.clone();
+    assert_eq!(
+        by.map(|(v, _)| v),
+        Some("uav1".into()),
+        "credited to the old mission: {:#?}",
+        h.names()
+    );
+    assert!(replanned_by(
+        &h,
+        |t| matches!(t, Trigger::StaleMission(v) if v == "uav1")
+    ));
+    h.slots[0].deaf = false;
+    assert!(
+        h.run_until(200.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    assert_each_flown_once(&h);
+}
+
+fn with_failsafe(h: &mut Harness) {
+    for s in &mut h.slots {
+        s.cfg.gcs_failsafe = GcsFailsafe::enabled(GcsFailsafeAction::Rtl, 2.0, 245).unwrap();
+    }
+}
+
+/// Two vehicles, two targets each on their own side, 400 m apart.
+fn two_sides() -> Vec<(f64, f64)> {
+    vec![
+        (100.0, -100.0),
+        (150.0, -100.0),
+        (100.0, 300.0),
+        (150.0, 300.0),
+    ]
+}
+
+#[test]
+fn a_lost_vehicle_heard_again_is_credited_what_it_reached_while_silent() {
+    let text = fleet(2, &two_sides(), "", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    with_failsafe(&mut h);
+    let t = approaching(&mut h, 0, 10.0);
+    // Silent: uav1 reaches t unheard, its failsafe sends it home at 2 s, the bridge calls it
+    // lost at 3 s and gives t to uav2, 400 m away.
+    h.slots[0].silent = true;
+    let given = |h: &Harness| {
+        h.count("vehicle_lost") == 1
+            && h.last_plan()
+                .iter()
+                .any(|(v, ts)| v == "uav2" && ts.contains(&h.bridge.targets[t].waypoint.id))
+    };
+    assert!(h.run_until(120.0, given), "{:#?}", h.names());
+    assert_eq!(h.sim(0).mode(), ardupilot_mode::RTL, "the failsafe's RTL");
+    h.slots[0].silent = false;
+    assert!(
+        h.run_until(300.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let by = h.bridge.targets[t].visited.clone().map(|(v, _)| v);
+    assert_eq!(by, Some("uav1".into()), "{:#?}", h.names());
+    assert!(replanned_by(
+        &h,
+        |t| matches!(t, Trigger::StaleMission(v) if v == "uav2")
+    ));
+    assert_each_flown_once(&h);
+}
+
+#[test]
+fn a_vehicle_its_failsafe_took_off_its_mission_is_replanned_without_being_lost() {
+    let text = fleet(2, &two_sides(), "", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    with_failsafe(&mut h);
+    approaching(&mut h, 0, 60.0);
+    // 2.5 s without the bridge's heartbeats: uav1 returns home; the bridge still hears it.
+    h.slots[0].deaf = true;
+    let until = h.now + Duration::from_millis(2500);
+    assert!(h.run_until(120.0, |h| h.now >= until));
+    h.slots[0].deaf = false;
+    assert!(
+        h.run_until(300.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(h.count("vehicle_lost"), 0, "{:#?}", h.names());
+    assert!(h.count("vehicle_left_mission") >= 1, "{:#?}", h.names());
+    assert!(replanned_by(
+        &h,
+        |t| matches!(t, Trigger::LeftMission(v) if v == "uav1")
+    ));
+    assert_each_flown_once(&h);
+}
+
+#[test]
+fn a_vehicle_found_flying_an_older_mission_after_a_crash_is_credited_what_it_flew_of_it() {
+    let extra = "replan = \"local\"\noperators = [250]";
+    let text = fleet(2, &spread_targets(), extra, "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    h.bridge.enable_journal();
+    let t = approaching(&mut h, 0, 60.0);
+    // An operator's target beside t gives uav1 a new mission it never hears of; the bridge
+    // dies during its upload.
+    h.slots[0].deaf = true;
+    let p = h.bridge.targets[t].waypoint.pos;
+    let (la, lo) = e7(p.x + 15.0, p.y + 15.0);
+    let wp = vec![MissionItem::global(0, CMD_NAV_WAYPOINT, la, lo, 20.0)];
+    let r = h.operator_upload(250, MissionKind::Mission, wp);
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+    assert!(h.run_until(120.0, |h| h.count("replan") >= 1));
+    assert!(
+        h.bridge.vehicles[0].mission_no > h.bridge.vehicles[0].progress.held().unwrap().no,
+        "uav1 was given a new mission: {:#?}",
+        h.names()
+    );
+    h.crash_for(10.0);
+    h.slots[0].deaf = false;
+    let resumed = h.resume(&text);
+    assert!(
+        h.run_until(400.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let verdict = h.events[resumed..].iter().find_map(|e| match &e.kind {
+        EventKind::VehicleResumed {
+            vehicle,
+            adopted,
+            counted,
+            reason,
+            ..
+        } if vehicle == "uav1" => Some((*adopted, counted.clone(), reason.clone())),
+        _ => None,
+    });
+    let (adopted, counted, reason) = verdict.expect("uav1 was judged");
+    assert!(!adopted && reason.contains("older mission"), "{reason}");
+    assert!(!counted.is_empty(), "{:#?}", h.names());
+    assert_each_flown_once(&h);
+}
