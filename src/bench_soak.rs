@@ -2,8 +2,10 @@
 //! loopback UDP: 50 simulated vehicles with seeded 10% loss each way, random vehicle silences and
 //! returns, an operator (system 250, listed in `[bridge] operators`) uploading fences and
 //! targets through the bridge's MissionServer every few seconds, and one bridge kill with a
-//! resume from the journal half way. The vehicles' own records of the items they reached say
-//! which targets were flown never, once or more than once. An I/O edge like `bench_bridge`.
+//! resume from the journal half way. The vehicles run ArduCopter's GCS failsafe (RTL) with a
+//! timeout below the bridge's heartbeat timeout, so a vehicle the bridge calls lost has already
+//! left its mission. The vehicles' own records of the items they reached say which targets
+//! were flown never, once or more than once. An I/O edge like `bench_bridge`.
 
 use std::collections::HashMap;
 use std::fmt::Write;
@@ -29,7 +31,7 @@ use crate::link::{self, Identity, LinkAddress, LinkEvent};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
 use crate::mavlink::transfer::Upload;
 use crate::mavlink::{Endpoint, MissionKind, RetryConfig};
-use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
+use crate::sim::{spawn_udp, GcsFailsafeAction, SimConfig, SimControl, SimLink, SimSnapshot};
 
 /// The soak's knobs (all printed with the result).
 #[derive(Debug, Clone)]
@@ -44,10 +46,16 @@ pub struct SoakOptions {
     pub operator_every_s: f64,
     /// Seconds between vehicle silences (each lasts 4 to 12 s).
     pub silence_every_s: f64,
+    /// The vehicles' FS_GCS_TIMEOUT (RTL after that long without the bridge's HEARTBEAT);
+    /// `None`: no GCS failsafe. Below `HEARTBEAT_TIMEOUT_S` to mean anything.
+    pub fs_gcs_timeout_s: Option<f64>,
     pub seed: u64,
     /// Where the journal is written.
     pub dir: PathBuf,
 }
+
+/// The bridge's `heartbeat_timeout_s` in the soak: silence after which a vehicle is lost.
+pub const HEARTBEAT_TIMEOUT_S: f64 = 3.0;
 
 /// Why the soak could not run.
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +70,8 @@ pub enum SoakError {
     Bridge(#[from] crate::bridge::run::RunError),
     #[error("the bridge never opened its link")]
     NotReady,
+    #[error(transparent)]
+    Failsafe(#[from] crate::sim::failsafe::GcsFailsafeError),
 }
 
 /// What the soak measured.
@@ -72,11 +82,15 @@ pub struct SoakReport {
     pub flown: usize,
     /// Never flown over.
     pub lost: Vec<String>,
-    /// Flown over more than once (by whoever).
-    pub twice: Vec<String>,
+    /// Flown over more than once (by whoever): the target and who flew it, in vehicle order.
+    pub twice: Vec<(String, Vec<String>)>,
     /// Visited in the bridge's own account (its final summary).
     pub bridge_visited: usize,
     pub replans: usize,
+    /// Replans because a credited target was still held by a mission (`stale_mission`).
+    pub stale_replans: usize,
+    /// Vehicles seen leaving their mission with targets on it (`vehicle_left_mission`).
+    pub left_mission: usize,
     pub silences: usize,
     pub operator_uploads: usize,
     /// (minute, VmRSS KiB) samples.
@@ -112,11 +126,11 @@ fn grid_targets(n: usize) -> Vec<(f64, f64)> {
 fn fleet_text(o: &SoakOptions) -> String {
     let mut s = format!(
         "coordinates = \"local\"\n[origin]\nlat = {}\nlon = {}\nalt = {}\n[bridge]\n\
-         links = [\"udpin:127.0.0.1:0\"]\nstate = \"soak-state.db\"\nheartbeat_timeout_s = 3.0\n\
+         links = [\"udpin:127.0.0.1:0\"]\nstate = \"soak-state.db\"\nheartbeat_timeout_s = {}\n\
          startup_timeout_s = 30.0\naltitude_m = 20.0\non_finish = \"loiter\"\n\
          operators = [250]\nupload_fence = false\n[planner]\nalpha = 0.1\nn_max = 3\n\
          trajectories = false\ntime_limit_s = 2.0\n",
-        DEMO_ORIGIN.lat_deg, DEMO_ORIGIN.lon_deg, DEMO_ORIGIN.alt_m
+        DEMO_ORIGIN.lat_deg, DEMO_ORIGIN.lon_deg, DEMO_ORIGIN.alt_m, HEARTBEAT_TIMEOUT_S
     );
     for v in 1..=o.vehicles {
         s += &format!("[[vehicle]]\nid = \"v{v}\"\nsystem_id = {v}\nspeed = 10.0\n");
@@ -336,8 +350,13 @@ impl Operator {
 /// own records of the items they reached (positions equal to the degE7 unit and one more, as
 /// an operator's target goes through the bridge's local frame and back).
 fn flown_counts(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>>]) -> Vec<usize> {
-    let mut counts = vec![0; targets.len()];
-    for s in states {
+    flown_by(targets, states).iter().map(Vec::len).collect()
+}
+
+/// Who flew each target (vehicle indices, one entry per flight), by the same rules.
+fn flown_by(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>>]) -> Vec<Vec<usize>> {
+    let mut by = vec![Vec::new(); targets.len()];
+    for (v, s) in states.iter().enumerate() {
         let snap = s.lock().unwrap_or_else(|p| p.into_inner()).clone();
         let flown = snap.map(|s| s.flown).unwrap_or_default();
         // Waypoints only (a finishing loiter sits on the last target), and one visit for the
@@ -352,12 +371,12 @@ fn flown_counts(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>
         for (x, y) in points {
             for (k, &(tx, ty)) in targets.iter().enumerate() {
                 if (x - tx).abs() <= 2 && (y - ty).abs() <= 2 {
-                    counts[k] += 1;
+                    by[k].push(v);
                 }
             }
         }
     }
-    counts
+    by
 }
 
 /// Runs the soak; `minutes` of chaos, then a drain of up to two minutes for the last targets.
@@ -393,6 +412,11 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
             LatLonAlt::new(home.lat_deg, home.lon_deg, DEMO_ORIGIN.alt_m),
         );
         cfg.speedup = o.speedup;
+        if let Some(t) = o.fs_gcs_timeout_s {
+            // SYSID_MYGCS is the bridge's system id (the operator, 250, is not its GCS).
+            let gcs = crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID;
+            cfg.gcs_failsafe = crate::sim::GcsFailsafe::enabled(GcsFailsafeAction::Rtl, t, gcs)?;
+        }
         let control = Arc::new(SimControl::default());
         let snap = Arc::new(Mutex::new(None));
         controls.push(control.clone());
@@ -417,7 +441,15 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
     loop {
         let t = wall.elapsed();
         if t >= next_sample {
-            rss.extend(proc_status_kib("VmRSS:").map(|k| (t.as_secs_f64() / 60.0, k)));
+            if let Some(k) = proc_status_kib("VmRSS:") {
+                rss.push((t.as_secs_f64() / 60.0, k));
+                let n = log.lock().unwrap_or_else(|p| p.into_inner()).len();
+                eprintln!(
+                    "soak {:.1} min: VmRSS {} MiB, {n} events",
+                    t.as_secs_f64() / 60.0,
+                    k / 1024
+                );
+            }
             next_sample += Duration::from_secs(30);
         }
         if t >= chaos {
@@ -487,7 +519,8 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
     let summary = bridge.task.await.map_err(|_| SoakError::NotReady)??;
     let _ = stop_sims.send(true);
     let targets = all_targets(&operator);
-    let counts = flown_counts(&targets, &states);
+    let by = flown_by(&targets, &states);
+    let counts: Vec<usize> = by.iter().map(Vec::len).collect();
     let n_cfg = o.vehicles;
     let name = |k: usize| {
         if k < n_cfg {
@@ -506,12 +539,33 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
             .collect(),
         twice: (0..counts.len())
             .filter(|&k| counts[k] > 1)
-            .map(name)
+            .map(|k| {
+                (
+                    name(k),
+                    by[k].iter().map(|v| format!("v{}", v + 1)).collect(),
+                )
+            })
             .collect(),
         bridge_visited: summary.visited.len(),
         replans: events
             .iter()
             .filter(|e| matches!(e.kind, EventKind::Replan { .. }))
+            .count(),
+        stale_replans: events
+            .iter()
+            .filter(|e| {
+                matches!(
+                    &e.kind,
+                    EventKind::Replan {
+                        trigger: crate::bridge::events::Trigger::StaleMission(_),
+                        ..
+                    }
+                )
+            })
+            .count(),
+        left_mission: events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::VehicleLeftMission { .. }))
             .count(),
         silences,
         operator_uploads: operator.uploads,
@@ -593,9 +647,12 @@ async fn kill_and_resume(
 /// The report as Markdown.
 pub fn render(o: &SoakOptions, r: &SoakReport, cpu_model: &str) -> String {
     let mut s = String::new();
+    let failsafe = o.fs_gcs_timeout_s.map_or("no GCS failsafe".into(), |t| {
+        format!("GCS failsafe RTL after {t} s, bridge heartbeat timeout {HEARTBEAT_TIMEOUT_S} s")
+    });
     let _ = writeln!(
         s,
-        "## soak: {} vehicles, {:.0}% loss each way, {} min of chaos (speedup {}), {cpu_model}",
+        "## soak: {} vehicles, {:.0}% loss each way, {} min of chaos (speedup {}), {failsafe}, {cpu_model}",
         o.vehicles,
         o.loss * 100.0,
         o.minutes,
@@ -605,18 +662,32 @@ pub fn render(o: &SoakOptions, r: &SoakReport, cpu_model: &str) -> String {
     let _ = writeln!(s, "| targets (configured + operator) | {} |", r.targets);
     let _ = writeln!(s, "| flown (vehicles' records) | {} |", r.flown);
     let _ = writeln!(s, "| lost (never flown) | {} {:?} |", r.lost.len(), r.lost);
+    let twice: Vec<String> = r
+        .twice
+        .iter()
+        .map(|(t, by)| format!("{t} by {}", by.join(", ")))
+        .collect();
     let _ = writeln!(
         s,
         "| flown more than once | {} {:?} |",
         r.twice.len(),
-        r.twice
+        twice
     );
     let _ = writeln!(
         s,
         "| visited in the bridge's account | {} |",
         r.bridge_visited
     );
-    let _ = writeln!(s, "| replans | {} |", r.replans);
+    let _ = writeln!(
+        s,
+        "| replans (of them stale_mission) | {} ({}) |",
+        r.replans, r.stale_replans
+    );
+    let _ = writeln!(
+        s,
+        "| vehicles leaving their mission (failsafe) | {} |",
+        r.left_mission
+    );
     let _ = writeln!(s, "| vehicle silences | {} |", r.silences);
     let _ = writeln!(s, "| operator uploads | {} |", r.operator_uploads);
     let rss: Vec<String> = r
@@ -656,6 +727,7 @@ mod tests {
             speedup: 10.0,
             operator_every_s: 5.0,
             silence_every_s: 4.0,
+            fs_gcs_timeout_s: Some(2.0),
             seed: 1,
             dir: PathBuf::from("/tmp"),
         };

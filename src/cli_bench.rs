@@ -28,6 +28,9 @@ pub(crate) fn soak_bench(minutes: f64) -> anyhow::Result<()> {
         speedup: 10.0,
         operator_every_s: 5.0,
         silence_every_s: 4.0,
+        // Below the soak bridge's 3 s heartbeat timeout, above two of its 1 Hz heartbeats: one
+        // heartbeat lost (10% of them are) does not send a vehicle home, two in a row do.
+        fs_gcs_timeout_s: Some(2.5),
         seed: 1,
         dir: dir.clone(),
     };
