@@ -97,11 +97,19 @@ pub struct MissionRun {
     pub airborne: bool,
     /// Start the mission once uploaded (else the vehicle just holds it).
     pub start: bool,
+    /// Tell the flying vehicle to hold first (its old mission flies towards targets the new
+    /// one gives to others), then upload.
+    pub hold_first: Option<Hold>,
 }
 
 #[derive(Debug)]
 enum Step {
     Idle,
+    /// Holding the vehicle before the upload (`MissionRun::hold_first`).
+    Pause {
+        call: CommandCall,
+        hold: Hold,
+    },
     Upload {
         engine: Upload,
         kind: MissionKind,
@@ -186,10 +194,18 @@ impl Pipeline {
     /// Replaces whatever the pipeline was doing with a new mission: upload it (and the fence),
     /// then start it.
     pub fn run(&mut self, run: MissionRun, now: Instant) {
+        let hold_first = run.hold_first.map(|h| (run.family.hold_command(h), h));
         self.run = Some(run);
         self.uploaded = false;
         self.attempts = 0;
-        self.begin(Pending::Upload(MissionKind::Mission), now);
+        match hold_first {
+            Some((c, hold)) => {
+                let (me, target, retry) = (self.cfg.me, self.target, self.cfg.retry);
+                let call = CommandCall::new(me, target, c.command, c.params, retry, now);
+                self.step = Step::Pause { call, hold };
+            }
+            None => self.begin(Pending::Upload(MissionKind::Mission), now),
+        }
         self.flush(now);
     }
 
@@ -267,7 +283,9 @@ impl Pipeline {
         match &mut self.step {
             Step::Upload { engine, .. } => engine.handle_message(from, msg, now),
             Step::Verify { engine, .. } => engine.handle_message(from, msg, now),
-            Step::Command { call, .. } | Step::Hold { call, .. } => call.handle_message(from, msg),
+            Step::Command { call, .. } | Step::Hold { call, .. } | Step::Pause { call, .. } => {
+                call.handle_message(from, msg)
+            }
             _ => {}
         }
         self.flush(now);
@@ -277,7 +295,9 @@ impl Pipeline {
         match &mut self.step {
             Step::Upload { engine, .. } => engine.handle_timeout(now),
             Step::Verify { engine, .. } => engine.handle_timeout(now),
-            Step::Command { call, .. } | Step::Hold { call, .. } => call.handle_timeout(now),
+            Step::Command { call, .. } | Step::Hold { call, .. } | Step::Pause { call, .. } => {
+                call.handle_timeout(now)
+            }
             _ => {}
         }
         self.flush(now);
@@ -287,7 +307,9 @@ impl Pipeline {
         match &self.step {
             Step::Upload { engine, .. } => engine.poll_timeout(),
             Step::Verify { engine, .. } => engine.poll_timeout(),
-            Step::Command { call, .. } | Step::Hold { call, .. } => call.poll_timeout(),
+            Step::Command { call, .. } | Step::Hold { call, .. } | Step::Pause { call, .. } => {
+                call.poll_timeout()
+            }
             Step::WaitArmed { until, .. } | Step::Backoff { until, .. } => Some(*until),
             Step::Idle | Step::Flying | Step::Holding | Step::Failed => None,
         }
@@ -307,7 +329,9 @@ impl Pipeline {
             let sent = match &mut self.step {
                 Step::Upload { engine, .. } => engine.poll_transmit(),
                 Step::Verify { engine, .. } => engine.poll_transmit(),
-                Step::Command { call, .. } | Step::Hold { call, .. } => call.poll_transmit(),
+                Step::Command { call, .. } | Step::Hold { call, .. } | Step::Pause { call, .. } => {
+                    call.poll_transmit()
+                }
                 _ => None,
             };
             if let Some(m) = sent {
@@ -430,15 +454,24 @@ impl Pipeline {
                 self.begin(next, now);
                 true
             }
+            Step::Pause { call, hold } => {
+                let hold = *hold;
+                let Some(outcome) = call.outcome() else {
+                    return false;
+                };
+                // Held or not, the new mission goes up: a vehicle that did not hold is
+                // re-pointed by it as soon as it is started.
+                let result = command_result(outcome);
+                self.events.push_back(PipelineEvent::Held { hold, result });
+                self.begin(Pending::Upload(MissionKind::Mission), now);
+                true
+            }
             Step::Hold { call, hold } => {
                 let hold = *hold;
                 let Some(outcome) = call.outcome() else {
                     return false;
                 };
-                let result = match outcome {
-                    CommandOutcome::Acked(r) => format!("{r:?}"),
-                    CommandOutcome::TimedOut => "no COMMAND_ACK".into(),
-                };
+                let result = command_result(outcome);
                 self.step = Step::Holding;
                 self.events.push_back(PipelineEvent::Held { hold, result });
                 false
@@ -602,6 +635,14 @@ impl Pipeline {
             },
         };
         self.events.push_back(event);
+    }
+}
+
+/// A command's outcome as the event log says it.
+fn command_result(outcome: CommandOutcome) -> String {
+    match outcome {
+        CommandOutcome::Acked(r) => format!("{r:?}"),
+        CommandOutcome::TimedOut => "no COMMAND_ACK".into(),
     }
 }
 

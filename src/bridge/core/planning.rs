@@ -18,6 +18,7 @@ use crate::bridge::pipeline::MissionRun;
 use crate::fleet::Coordinates;
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, PointClass, Polygon};
+use crate::mavlink::autopilot::Hold;
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
 use crate::plan::replan::{self, Change, ReplanConfig, Replanned, Tier};
 use crate::plan::{self, timing, Column, CostMethod, Plan, PlanOptions};
@@ -293,11 +294,18 @@ impl Bridge {
             .map(|k| {
                 let i = problem.vehicles[k];
                 // A vehicle lost meanwhile had its pipeline stopped: it starts again; one whose
-                // mission holds a target reached meanwhile is re-uploaded without it.
+                // mission holds a target reached meanwhile, or one this problem left out (a new
+                // zone covers it), is re-uploaded without it.
+                let v = &self.vehicles[i];
+                let left_out = v
+                    .assigned
+                    .iter()
+                    .any(|t| self.targets[*t].visited.is_none() && !problem.targets.contains(t));
                 !r.touched.contains(&k)
                     && last.vehicles.contains(&i)
-                    && self.vehicles[i].mission.is_some()
-                    && self.vehicles[i].pipeline.is_active()
+                    && v.mission.is_some()
+                    && v.pipeline.is_active()
+                    && !left_out
                     && !self.mission_stale(i)
             })
             .collect()
@@ -497,7 +505,10 @@ impl Bridge {
             };
             let built = mission::build(&problem.frame, &path, &targets, way_home.as_deref(), spec);
             summary.push((v.id.clone(), ids()));
-            v.assigned = targets.iter().map(|(t, _, _)| *t).collect();
+            let assigned: Vec<usize> = targets.iter().map(|(t, _, _)| *t).collect();
+            let hold_first = self.abandons(i, &assigned).then_some(Hold::Loiter);
+            let v = &mut self.vehicles[i];
+            v.assigned = assigned;
             let run = MissionRun {
                 family: v.family,
                 items: built.items.clone(),
@@ -506,6 +517,7 @@ impl Bridge {
                 first_seq: built.first_seq,
                 airborne: v.airborne,
                 start: self.settings.start && (v.airborne || !v.assigned.is_empty()),
+                hold_first,
             };
             v.mission = Some(built);
             v.mission_no += 1;
@@ -514,6 +526,23 @@ impl Bridge {
             self.journal_plan(i);
         }
         summary
+    }
+
+    /// Vehicle i flies (in its mission's mode) a mission it was started on whose targets ahead
+    /// of it include one its new mission (`assigned`) does not: the new plan gave it to
+    /// another vehicle (or it was visited meanwhile), and flying on until the new mission is
+    /// started would fly it again. Such a vehicle holds first.
+    fn abandons(&self, i: usize, assigned: &[usize]) -> bool {
+        let v = &self.vehicles[i];
+        let Some(held) = v.progress.held().filter(|h| h.started) else {
+            return false;
+        };
+        let from = v.progress.flying_seq().unwrap_or(0);
+        v.airborne
+            && v.in_mission_mode == Some(true)
+            && held.mission.target_seqs.iter().any(|&(t, s)| {
+                s >= from && self.targets[t].visited.is_none() && !assigned.contains(&t)
+            })
     }
 
     /// The document's timing constraints for a plan of the `open` targets made at `now`, whose

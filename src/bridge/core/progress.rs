@@ -73,6 +73,11 @@ impl Progress {
         self.held.as_ref()
     }
 
+    /// The held mission's item the vehicle flies, as it last said.
+    pub fn flying_seq(&self) -> Option<u16> {
+        self.current
+    }
+
     /// The vehicle holds `held`, flying item `current` (after a restart: read back).
     pub fn hold(&mut self, held: Held, current: Option<u16>) {
         *self = Progress {

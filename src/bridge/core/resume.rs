@@ -418,6 +418,7 @@ impl Bridge {
             first_seq: m.first_seq,
             airborne: true,
             start: true,
+            hold_first: None,
         };
         v.pipeline.adopt(run);
         let counted = self.credit_held(i, m, true, (seq, total), now);

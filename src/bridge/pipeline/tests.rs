@@ -46,6 +46,7 @@ fn ardupilot_run() -> MissionRun {
         first_seq: 1,
         airborne: false,
         start: true,
+        hold_first: None,
     }
 }
 

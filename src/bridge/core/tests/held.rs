@@ -5,12 +5,12 @@
 //! than the journal's latest.
 #![cfg(test)]
 
-use super::operators::e7;
+use super::operators::{e7, exclusion};
 use super::resume::assert_each_flown_once;
 use super::*;
 use crate::geometry::Point;
 use crate::mavlink::autopilot::ardupilot_mode;
-use crate::mavlink::items::{MissionItem, CMD_NAV_WAYPOINT};
+use crate::mavlink::items::{fence_items, MissionItem, CMD_NAV_WAYPOINT};
 use crate::mavlink::transfer::Outcome;
 use crate::sim::{GcsFailsafe, GcsFailsafeAction};
 
@@ -208,4 +208,67 @@ fn a_vehicle_found_flying_an_older_mission_after_a_crash_is_credited_what_it_fle
     assert!(!adopted && reason.contains("older mission"), "{reason}");
     assert!(!counted.is_empty(), "{:#?}", h.names());
     assert_each_flown_once(&h);
+}
+
+/// Corrupts uav1's stored missions while set (their read-back fails, so uploads are retried).
+static CORRUPT_UAV1: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+#[test]
+fn a_vehicle_whose_new_mission_drops_the_target_it_flies_to_holds_until_it_is_started() {
+    use std::sync::atomic::Ordering;
+    let extra = "operators = [250]\nattempts = 20\nbackoff_s = 0.2";
+    let text = fleet(2, &spread_targets(), extra, "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    h.tamper = Some(|k, sim| {
+        if k == 0 && CORRUPT_UAV1.load(Ordering::Relaxed) {
+            if let Some(it) = sim
+                .stored_mut(MissionKind::Mission)
+                .and_then(|m| m.get_mut(1))
+            {
+                it.z += 5.0;
+            }
+        }
+    });
+    let t = approaching(&mut h, 0, 40.0);
+    // A zone around t: uav1's new mission leaves it out, but cannot be uploaded for 4 s.
+    CORRUPT_UAV1.store(true, Ordering::Relaxed);
+    let p = h.bridge.targets[t].waypoint.pos;
+    let zone = exclusion(&[
+        (p.x - 8.0, p.y - 8.0),
+        (p.x + 8.0, p.y - 8.0),
+        (p.x + 8.0, p.y + 8.0),
+        (p.x - 8.0, p.y + 8.0),
+    ]);
+    let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[zone]));
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+    let (mark, until) = (h.events.len(), h.now + Duration::from_secs(4));
+    let mut closest = f64::INFINITY;
+    while h.now < until {
+        h.step();
+        let q = position(&h, 0);
+        closest = closest.min(((q.x - p.x).powi(2) + (q.y - p.y).powi(2)).sqrt());
+    }
+    CORRUPT_UAV1.store(false, Ordering::Relaxed);
+    assert!(
+        h.run_until(120.0, |h| h.after_mark(mark, "mission_started", "uav1")),
+        "{:#?}",
+        h.names()
+    );
+    assert!(
+        closest > 20.0,
+        "uav1 flew on to {} ({closest:.1} m): {:#?}",
+        h.bridge.targets[t].waypoint.id,
+        h.names()
+    );
+    assert!(h.events[mark..].iter().any(|e| matches!(&e.kind,
+        EventKind::VehicleHeld { vehicle, hold: "loiter", .. } if vehicle == "uav1")));
+}
+
+impl Harness {
+    /// An event `name` about `vehicle` since event `mark`.
+    fn after_mark(&self, mark: usize, name: &str, vehicle: &str) -> bool {
+        self.events[mark..]
+            .iter()
+            .any(|e| e.kind.name() == name && crate::io::events::summary_line(e).contains(vehicle))
+    }
 }
