@@ -176,6 +176,7 @@ impl ServerEpisode {
                 ServerEvent::Cleared { kind } => ("cleared", Some(*kind)),
                 ServerEvent::UploadAbandoned { .. } => ("abandoned", None),
                 ServerEvent::UploadTooLarge { .. } => ("too large", None),
+                ServerEvent::Text { .. } => ("text", None),
                 ServerEvent::UploadReceived { kind, from, .. } => {
                     self.awaiting.push((*from, *kind));
                     ("received", None)
