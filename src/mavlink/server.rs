@@ -88,7 +88,10 @@ pub enum ServerEvent {
     },
     /// A STATUSTEXT the autopilot sends with an answer (ArduPilot "Need mavlink2 for item
     /// transfer", PX4 "Operation timeout"...), for the owner to send.
-    Text { severity: MavSeverity, text: String },
+    Text {
+        severity: MavSeverity,
+        text: String,
+    },
 }
 
 #[derive(Debug)]
@@ -243,7 +246,13 @@ impl MissionServer {
     /// fence and rally transfers over MAVLink 1).
     // MISSION_REQUEST is deprecated but is what ArduPilot sends and still must be served.
     #[allow(deprecated)]
-    pub fn handle_frame(&mut self, from: Endpoint, msg: &Msg, version: MavlinkVersion, now: Instant) {
+    pub fn handle_frame(
+        &mut self,
+        from: Endpoint,
+        msg: &Msg,
+        version: MavlinkVersion,
+        now: Instant,
+    ) {
         let Some((mission_type, ts, tc)) = mission_addressing(msg) else {
             return;
         };
@@ -253,8 +262,16 @@ impl MissionServer {
         let kind = MissionKind::from_mav(mission_type);
         if let Some(kind) = kind {
             if self.needs_mavlink2(kind, msg, version) {
-                self.text(MavSeverity::MAV_SEVERITY_WARNING, "Need mavlink2 for item transfer");
-                self.ack(from, mission_type, MavMissionResult::MAV_MISSION_UNSUPPORTED, 0);
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "Need mavlink2 for item transfer",
+                );
+                self.ack(
+                    from,
+                    mission_type,
+                    MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                    0,
+                );
                 return;
             }
         }
@@ -264,7 +281,9 @@ impl MissionServer {
                 self.on_item(from, kind, MissionItem::from_data(it), now)
             }
             (Msg::MISSION_REQUEST_LIST(_), Some(kind)) => self.on_request_list(from, kind),
-            (Msg::MISSION_REQUEST_INT(r), Some(kind)) => self.on_request_item(from, kind, r.seq, true),
+            (Msg::MISSION_REQUEST_INT(r), Some(kind)) => {
+                self.on_request_item(from, kind, r.seq, true)
+            }
             (Msg::MISSION_REQUEST(r), Some(kind)) => self.on_request_item(from, kind, r.seq, false),
             (Msg::MISSION_CLEAR_ALL(_), _) => self.on_clear(from, mission_type, kind),
             // A ground station cancelling its own upload (ArduPilot has no explicit cancel).
@@ -347,7 +366,10 @@ impl MissionServer {
                 return;
             }
             Protocol::Px4 if self.is_receiving() => {
-                self.text(MavSeverity::MAV_SEVERITY_CRITICAL, "WPM: IGN CLEAR CMD: Busy");
+                self.text(
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    "WPM: IGN CLEAR CMD: Busy",
+                );
                 return;
             }
             _ => {}
@@ -363,7 +385,12 @@ impl MissionServer {
             self.plans.remove(&k);
             self.events.push_back(ServerEvent::Cleared { kind: k });
         }
-        self.ack(from, mission_type, MavMissionResult::MAV_MISSION_ACCEPTED, 0);
+        self.ack(
+            from,
+            mission_type,
+            MavMissionResult::MAV_MISSION_ACCEPTED,
+            0,
+        );
     }
 
     #[allow(deprecated)]
@@ -398,7 +425,12 @@ impl MissionServer {
             .and_then(|p| p.items.get(usize::from(seq)))
             .copied()
         else {
-            self.ack(to, kind.to_mav(), MavMissionResult::MAV_MISSION_INVALID_SEQUENCE, 0);
+            self.ack(
+                to,
+                kind.to_mav(),
+                MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                0,
+            );
             return;
         };
         if self.cfg.home_slot && kind == MissionKind::Mission && seq == 0 {

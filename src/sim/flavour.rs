@@ -234,6 +234,8 @@ fn ardupilot_stored(item: &MissionItem) -> MissionItem {
     s
 }
 
+mod protocol;
+
 /// Great-circle distance between two (lat, lon) in degrees on a sphere of the mean Earth
 /// radius, metres (PX4's `get_distance_to_next_waypoint`).
 pub fn great_circle_m(a: (f64, f64), b: (f64, f64)) -> f64 {

@@ -3,6 +3,7 @@
 //! UDP runner (`run`) that puts it on a socket with seeded message loss and a silence switch.
 //! Many run in one process for tests and the demo; `mavfleet sim` runs them standalone.
 
+pub mod fence;
 pub mod flavour;
 pub mod run;
 pub mod vehicle;

@@ -77,7 +77,7 @@ pub async fn spawn_udp(
                         control.dropped_in.fetch_add(1, Ordering::Relaxed);
                         continue;
                     }
-                    vehicle.handle_message(Endpoint::new(frame.system, frame.component), &frame.msg, now);
+                    vehicle.handle_frame(Endpoint::new(frame.system, frame.component), &frame.msg, frame.version, now);
                 }
             }
             _ = tokio::time::sleep_until(deadline) => {

@@ -45,6 +45,8 @@ pub struct SimConfig {
     pub arm_after: Option<Duration>,
     /// Distance at which a waypoint counts as reached, m.
     pub acceptance_radius_m: f64,
+    /// ArduPilot: the FENCE_* parameters (ArduCopter's defaults).
+    pub fence: crate::sim::fence::FenceParams,
 }
 
 impl SimConfig {
@@ -62,6 +64,7 @@ impl SimConfig {
             position_after: Duration::from_secs(30),
             arm_after: None,
             acceptance_radius_m: 1.0,
+            fence: Default::default(),
         }
     }
 
@@ -127,6 +130,7 @@ pub struct SimVehicle {
     status_id: u16,
     /// Mission seqs reached, in order (for tests and logs).
     reached: Vec<u16>,
+    fence: fence::FenceState,
 }
 
 /// Real-time period of HEARTBEAT and MISSION_CURRENT (and PX4's repeated reached item).
@@ -142,15 +146,18 @@ impl SimVehicle {
     pub fn new(cfg: SimConfig, now: Instant) -> Self {
         let me = Endpoint::new(cfg.system_id, COMP_AUTOPILOT);
         let flavour = cfg.flavour;
-        let mut server = MissionServer::new(ServerConfig {
-            me,
-            retry: RetryConfig::GROUND_STATION,
-            requests: flavour.requests(),
-            home_slot: flavour.home_slot(),
-            confirm_uploads: false,
-            per_sender: false,
-            max_items: u16::MAX,
-        });
+        let mut server = MissionServer::with_rules(
+            ServerConfig {
+                me,
+                retry: RetryConfig::GROUND_STATION,
+                requests: flavour.requests(),
+                home_slot: flavour.home_slot(),
+                confirm_uploads: false,
+                per_sender: false,
+                max_items: u16::MAX,
+            },
+            flavour.server_rules(),
+        );
         if flavour == Flavour::ArduPilot {
             // A mission upload before the first valid position got NO_SPACE.
             server.refuse_uploads_until(now + real(cfg.uploads_refused_for, cfg.speedup));
@@ -182,6 +189,7 @@ impl SimVehicle {
             queue: VecDeque::new(),
             status_id: 0,
             reached: Vec::new(),
+            fence: Default::default(),
             cfg,
         }
     }
@@ -252,8 +260,8 @@ impl SimVehicle {
         if let Some((_, at)) = self.last_reached {
             t = t.min(at);
         }
-        if let Some(s) = self.server.poll_timeout() {
-            t = t.min(s);
+        for d in [self.server.poll_timeout(), self.fence_deadline()] {
+            t = d.map_or(t, |d| t.min(d));
         }
         t
     }
@@ -280,15 +288,17 @@ impl SimVehicle {
         self.pos.z < GROUND_M
     }
 
+    /// A message as if it came in a MAVLink 2 frame.
+    pub fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
+        self.handle_frame(from, msg, crate::mavlink::MavlinkVersion::V2, now);
+    }
+
     // MISSION_SET_CURRENT is superseded by a command but ground stations still send it.
     #[allow(deprecated)]
-    pub fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
-        self.update(now);
-        self.server.handle_message(from, msg, now);
-        self.after_server(now);
+    fn on_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
         match msg {
             Msg::COMMAND_LONG(c) if self.me.accepts(c.target_system, c.target_component) => {
-                self.on_command(from, c)
+                self.on_command(from, c, now)
             }
             Msg::MISSION_SET_CURRENT(s) if self.me.accepts(s.target_system, s.target_component) => {
                 self.set_current_by_request(s.seq);
@@ -301,6 +311,7 @@ impl SimVehicle {
         self.update(now);
         self.server.handle_timeout(now);
         self.after_server(now);
+        self.fence_timeout(now);
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + ONE_HZ;
             self.queue.push_back(self.heartbeat());
@@ -325,25 +336,24 @@ impl SimVehicle {
         }
     }
 
-    /// Stores completed uploads in the flavour's own form.
+    /// Reacts to completed uploads (stored in the flavour's form by the server's rules) and
+    /// sends the server's texts.
     fn after_server(&mut self, now: Instant) {
         while let Some(ev) = self.server.poll_event() {
-            let ServerEvent::PlanReplaced { kind, .. } = ev else {
-                continue;
-            };
-            let flavour = self.flavour();
-            if let Some(items) = self.server.items_mut(kind) {
-                for it in items.iter_mut() {
-                    *it = flavour.stored(kind, it);
+            match ev {
+                ServerEvent::PlanReplaced {
+                    kind: MissionKind::Mission,
+                    ..
+                } => self.on_new_mission(now),
+                ServerEvent::PlanReplaced {
+                    kind: MissionKind::Fence,
+                    ..
                 }
-                if flavour == Flavour::Px4 && kind == MissionKind::Fence {
-                    if let Some(first) = items.first_mut() {
-                        first.current = 1;
-                    }
-                }
-            }
-            if kind == MissionKind::Mission {
-                self.on_new_mission(now);
+                | ServerEvent::Cleared {
+                    kind: MissionKind::Fence,
+                } => self.fence_changed(),
+                ServerEvent::Text { severity, text } => self.status_text(severity, &text),
+                _ => {}
             }
         }
     }
@@ -453,14 +463,15 @@ impl SimVehicle {
         } else {
             dialect::MissionState::MISSION_STATE_NOT_STARTED
         };
+        let (mission_id, fence_id, rally_points_id) = self.plan_ids();
         Msg::MISSION_CURRENT(dialect::MISSION_CURRENT_DATA {
             seq: self.current_seq,
             total,
             mission_state: state,
             mission_mode: u8::from(self.mode == Mode::Mission),
-            mission_id: 0,
-            fence_id: 0,
-            rally_points_id: 0,
+            mission_id,
+            fence_id,
+            rally_points_id,
         })
     }
 
@@ -483,7 +494,9 @@ fn real(sim: Duration, speedup: f64) -> Duration {
 }
 
 mod commands;
+mod fence;
 mod flight;
+mod protocol;
 
 #[cfg(test)]
 mod flavour_tests;

@@ -67,11 +67,13 @@ impl MissionServer {
         if self.cfg.per_sender {
             return None;
         }
-        self.receiving.iter().position(|r| match self.rules.protocol {
-            Protocol::Px4 => true,
-            Protocol::ArduPilot => r.from != from && r.kind == kind,
-            Protocol::Spec => r.from != from,
-        })
+        self.receiving
+            .iter()
+            .position(|r| match self.rules.protocol {
+                Protocol::Px4 => true,
+                Protocol::ArduPilot => r.from != from && r.kind == kind,
+                Protocol::Spec => r.from != from,
+            })
     }
 
     pub(super) fn on_count(&mut self, from: Endpoint, kind: MissionKind, count: u16, now: Instant) {
@@ -80,12 +82,22 @@ impl MissionServer {
             return;
         }
         if self.refuse_uploads_until.is_some_and(|t| now < t) {
-            self.ack(from, kind.to_mav(), MavMissionResult::MAV_MISSION_NO_SPACE, 0);
+            self.ack(
+                from,
+                kind.to_mav(),
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+                0,
+            );
             return;
         }
         let capacity = self.rules.capacity(kind);
         if count > capacity {
-            self.ack(from, kind.to_mav(), MavMissionResult::MAV_MISSION_NO_SPACE, 0);
+            self.ack(
+                from,
+                kind.to_mav(),
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+                0,
+            );
             if self.rules.protocol == Protocol::ArduPilot {
                 let text = format!("Only {capacity} items are supported");
                 self.text(MavSeverity::MAV_SEVERITY_WARNING, text);
@@ -226,7 +238,12 @@ impl MissionServer {
         if let Some((f, k, count)) = self.last_completed {
             if f == from && k == kind && u32::from(item.seq) + 1 == u32::from(count) {
                 let id = self.opaque_id(kind);
-                self.ack(from, kind.to_mav(), MavMissionResult::MAV_MISSION_ACCEPTED, id);
+                self.ack(
+                    from,
+                    kind.to_mav(),
+                    MavMissionResult::MAV_MISSION_ACCEPTED,
+                    id,
+                );
             }
         }
     }
@@ -291,8 +308,6 @@ impl MissionServer {
 fn next_deadline(timing: Timing, r: &Receiving) -> Instant {
     match timing {
         Timing::Retries(rc) => r.requested_at + rc.step_timeout,
-        Timing::Silence { resend, give_up } => {
-            (r.requested_at + resend).min(r.heard_at + give_up)
-        }
+        Timing::Silence { resend, give_up } => (r.requested_at + resend).min(r.heard_at + give_up),
     }
 }

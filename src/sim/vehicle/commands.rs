@@ -5,7 +5,12 @@
 use super::*;
 
 impl SimVehicle {
-    pub(super) fn on_command(&mut self, from: Endpoint, c: &dialect::COMMAND_LONG_DATA) {
+    pub(super) fn on_command(
+        &mut self,
+        from: Endpoint,
+        c: &dialect::COMMAND_LONG_DATA,
+        now: Instant,
+    ) {
         let result = match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm(c.param1 > 0.5),
             MavCmd::MAV_CMD_DO_SET_MODE => {
@@ -31,15 +36,16 @@ impl SimVehicle {
                 self.change_speed(c.param2);
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
-                if c.param1 as u32 == 33 {
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => match c.param1 as u32 {
+                33 => {
                     self.position_interval =
                         (c.param2 > 0.0).then(|| Duration::from_micros(c.param2 as u64));
                     MavResult::MAV_RESULT_ACCEPTED
-                } else {
-                    MavResult::MAV_RESULT_UNSUPPORTED
                 }
-            }
+                162 => self.fence_status_interval(c.param2, now),
+                _ => MavResult::MAV_RESULT_UNSUPPORTED,
+            },
+            MavCmd::MAV_CMD_DO_FENCE_ENABLE => self.fence_enable(c.param1, c.param2),
             MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(Mode::Rtl),
             MavCmd::MAV_CMD_NAV_LAND => self.set_mode(Mode::Land),
             _ => MavResult::MAV_RESULT_UNSUPPORTED,

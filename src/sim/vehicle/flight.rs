@@ -52,6 +52,7 @@ impl SimVehicle {
             Activity::Mission { seq, hold_until } => self.step_mission(seq, hold_until, dt, now),
         }
         self.auto_disarm();
+        self.check_fence(now);
     }
 
     /// PX4 disarms a vehicle that was armed and never took off.
