@@ -316,6 +316,12 @@ impl Transfer for Upload {
             Msg::MISSION_REQUEST_INT(r) => self.on_request(r.seq, now),
             // ArduPilot requests with the deprecated MISSION_REQUEST and accepts ITEM_INT answers.
             Msg::MISSION_REQUEST(r) => self.on_request(r.seq, now),
+            // ArduPilot NACKs an item it did not expect (our resend of one it already has)
+            // with INVALID_SEQUENCE and keeps waiting for the right one: a NACK does not end
+            // its upload (research §1.3); its next request moves on, our retries bound it.
+            Msg::MISSION_ACK(a)
+                if a.mavtype == MavMissionResult::MAV_MISSION_INVALID_SEQUENCE
+                    && self.last_sent.is_some() => {}
             Msg::MISSION_ACK(a) if a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED => {
                 self.core.fail_ack(a.mavtype)
             }

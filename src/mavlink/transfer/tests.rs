@@ -150,6 +150,31 @@ fn upload_resends_the_last_item_on_silence_and_gives_up_eventually() {
 }
 
 #[test]
+fn an_invalid_sequence_nack_of_a_resent_item_does_not_end_the_upload() {
+    // ArduPilot: its request for item 1 was lost, we resent item 0 on silence, it NACKed that
+    // with INVALID_SEQUENCE and re-requested item 1 a second later.
+    let t0 = Instant::now();
+    let mut u = upload(2, t0);
+    drain(&mut u);
+    u.handle_message(VEHICLE, &request(0, MissionKind::Mission), t0);
+    drain(&mut u);
+    let now = u.poll_timeout().unwrap();
+    u.handle_timeout(now);
+    assert_eq!(sent_item_seqs(&drain(&mut u)), vec![0]);
+    let nack = ack(
+        MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+        MissionKind::Mission,
+    );
+    u.handle_message(VEHICLE, &nack, now);
+    assert!(u.outcome().is_none(), "{:?}", u.outcome());
+    u.handle_message(VEHICLE, &request(1, MissionKind::Mission), now);
+    assert_eq!(sent_item_seqs(&drain(&mut u)), vec![1]);
+    let done = ack(MavMissionResult::MAV_MISSION_ACCEPTED, MissionKind::Mission);
+    u.handle_message(VEHICLE, &done, now);
+    assert!(matches!(u.outcome(), Some(Ok(_))));
+}
+
+#[test]
 fn progress_resets_the_retry_budget() {
     let t0 = Instant::now();
     let mut u = upload(5, t0);
