@@ -488,4 +488,6 @@ fn mission_addressing(msg: &Msg) -> Option<(dialect::MavMissionType, u8, u8)> {
 }
 
 #[cfg(test)]
+mod rules_tests;
+#[cfg(test)]
 mod tests;
