@@ -499,6 +499,8 @@ mod flight;
 mod protocol;
 
 #[cfg(test)]
+mod fence_tests;
+#[cfg(test)]
 mod flavour_tests;
 #[cfg(test)]
 mod tests;

@@ -15,7 +15,7 @@ fn vehicle(flavour: Flavour, speedup: f64, t0: Instant) -> SimVehicle {
     SimVehicle::new(cfg, t0)
 }
 
-fn upload(
+pub(super) fn upload(
     v: &mut SimVehicle,
     kind: MissionKind,
     items: Vec<MissionItem>,
@@ -51,7 +51,12 @@ fn download(v: &mut SimVehicle, kind: MissionKind, now: Instant) -> Vec<MissionI
     }
 }
 
-fn send(v: &mut SimVehicle, cmd: MavCmd, p: [f32; 3], now: Instant) -> (MavResult, Vec<String>) {
+pub(super) fn send(
+    v: &mut SimVehicle,
+    cmd: MavCmd,
+    p: [f32; 3],
+    now: Instant,
+) -> (MavResult, Vec<String>) {
     let mut msg = command(cmd, p[0], p[1], 0.0, v.system_id());
     if let Msg::COMMAND_LONG(c) = &mut msg {
         c.param3 = p[2];
