@@ -80,12 +80,19 @@ fn is_polygon(command: u16) -> bool {
     )
 }
 
-/// ArduPilot's conversion of one fence item as it arrives: the global frames only
+/// ArduPilot's conversion of one item as it arrives. A fence item: the global frames only
 /// (UNSUPPORTED_FRAME), a finite param1 and a vertex count of 0-255 (INVALID_PARAM1), the five
-/// fence commands (UNSUPPORTED). Other plan types pass.
+/// fence commands (UNSUPPORTED). A mission item: a fence command is a command AP_Mission does
+/// not know (`mavlink_int_to_mission_cmd`'s default: UNSUPPORTED). Rally points pass.
 pub fn ardupilot_item_check(kind: MissionKind, it: &MissionItem) -> Result<(), Refusal> {
-    if kind != MissionKind::Fence {
-        return Ok(());
+    let fence_command =
+        (CMD_NAV_FENCE_RETURN_POINT..=CMD_FENCE_CIRCLE_EXCLUSION).contains(&it.command);
+    match kind {
+        MissionKind::Fence => {}
+        MissionKind::Mission if fence_command => {
+            return Err(Refusal::new(MavMissionResult::MAV_MISSION_UNSUPPORTED))
+        }
+        MissionKind::Mission | MissionKind::Rally => return Ok(()),
     }
     // GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_TERRAIN_ALT and their _INT forms.
     if !matches!(it.frame, 0 | 3 | 10 | 5 | 6 | 11) {

@@ -131,6 +131,7 @@ pub struct SimVehicle {
     /// Mission seqs reached, in order (for tests and logs).
     reached: Vec<u16>,
     fence: fence::FenceState,
+    boot_texts: protocol::BootTexts,
 }
 
 /// Real-time period of HEARTBEAT and MISSION_CURRENT (and PX4's repeated reached item).
@@ -190,6 +191,7 @@ impl SimVehicle {
             status_id: 0,
             reached: Vec::new(),
             fence: Default::default(),
+            boot_texts: Default::default(),
             cfg,
         }
     }
@@ -301,7 +303,7 @@ impl SimVehicle {
                 self.on_command(from, c, now)
             }
             Msg::MISSION_SET_CURRENT(s) if self.me.accepts(s.target_system, s.target_component) => {
-                self.set_current_by_request(s.seq);
+                self.mission_set_current(s.seq);
             }
             _ => {}
         }
@@ -315,6 +317,7 @@ impl SimVehicle {
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + ONE_HZ;
             self.queue.push_back(self.heartbeat());
+            self.once_a_second();
         }
         if let Some(period) = self.position_interval {
             if now >= self.next_position && self.position_known() {

@@ -3,7 +3,7 @@
 //! non-atomic missions, plan ids.
 #![cfg(test)]
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use super::*;
 use crate::mavlink::items::CMD_NAV_WAYPOINT;

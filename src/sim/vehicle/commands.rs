@@ -4,6 +4,9 @@
 
 use super::*;
 
+/// COMPONENT_ARM_DISARM param2 that forces arming (ArduPilot: skips the arming checks).
+const FORCE_ARM: f32 = 21196.0;
+
 impl SimVehicle {
     pub(super) fn on_command(
         &mut self,
@@ -12,7 +15,7 @@ impl SimVehicle {
         now: Instant,
     ) {
         let result = match c.command {
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm(c.param1 > 0.5),
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm(c.param1 > 0.5, c.param2 == FORCE_ARM),
             MavCmd::MAV_CMD_DO_SET_MODE => {
                 match self.flavour().requested_mode(c.param2, c.param3) {
                     Some(mode) => self.set_mode(mode),
@@ -67,7 +70,8 @@ impl SimVehicle {
         }
     }
 
-    pub(super) fn arm(&mut self, arm: bool) -> MavResult {
+    /// Arms or disarms; `force` (param2 = 21196) skips ArduPilot's arming checks.
+    pub(super) fn arm(&mut self, arm: bool, force: bool) -> MavResult {
         if !arm {
             self.armed = false;
             self.armed_on_ground_at = None;
@@ -76,9 +80,11 @@ impl SimVehicle {
         if self.armed {
             return MavResult::MAV_RESULT_ACCEPTED;
         }
+        let forced = force && self.flavour() == Flavour::ArduPilot;
         let refusal = self
             .flavour()
-            .arming_refusal(self.since_boot(), self.cfg.arm_after());
+            .arming_refusal(self.since_boot(), self.cfg.arm_after())
+            .filter(|_| !forced);
         if let Some((result, reason)) = refusal {
             self.status_text(MavSeverity::MAV_SEVERITY_CRITICAL, reason);
             if self.flavour() == Flavour::Px4 && !self.position_known() {
@@ -89,7 +95,7 @@ impl SimVehicle {
             }
             return result;
         }
-        if self.flavour() == Flavour::ArduPilot && self.mode == Mode::Mission {
+        if self.flavour() == Flavour::ArduPilot && self.mode == Mode::Mission && !forced {
             self.status_text(MavSeverity::MAV_SEVERITY_CRITICAL, "Arm: Mode not armable");
             return MavResult::MAV_RESULT_FAILED;
         }
@@ -101,6 +107,11 @@ impl SimVehicle {
     pub(super) fn set_mode(&mut self, mode: Mode) -> MavResult {
         match mode {
             Mode::Mission => match self.flavour() {
+                // Copter enters AUTO disarmed (then refuses to arm in it); armed, it starts.
+                Flavour::ArduPilot if !self.armed => {
+                    self.mode = Mode::Mission;
+                    MavResult::MAV_RESULT_ACCEPTED
+                }
                 Flavour::ArduPilot => self.ardupilot_start_or_resume(),
                 Flavour::Px4 => self.px4_mission_mode(self.current_seq),
                 Flavour::Generic => self.generic_start(0),

@@ -119,7 +119,7 @@ impl SimVehicle {
         }
         if self.armed && self.cfg.fence.rtl_on_breach {
             if self.on_ground() {
-                self.arm(false);
+                self.arm(false, false);
             } else {
                 self.set_mode(Mode::Rtl);
             }

@@ -63,3 +63,54 @@ impl SimVehicle {
         )
     }
 }
+
+/// ArduCopter's boot texts not tied to a refusal, sent once each.
+#[derive(Debug, Default)]
+pub(super) struct BootTexts {
+    prearm: bool,
+    origin: bool,
+}
+
+impl SimVehicle {
+    /// The MISSION_SET_CURRENT message: PX4 says "WPM: WP CURR CMD: Not in list" for an item
+    /// past the mission (`handle_mission_set_current`).
+    pub(super) fn mission_set_current(&mut self, seq: u16) {
+        if self.set_current_by_request(seq) != MavResult::MAV_RESULT_ACCEPTED
+            && self.flavour() == Flavour::Px4
+        {
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                "WPM: WP CURR CMD: Not in list",
+            );
+        }
+    }
+
+    /// With each heartbeat: SYSTEM_TIME (PX4 and the generic vehicle stream it; ArduPilot,
+    /// like its other streams, not unasked), and ArduCopter's boot texts: "PreArm: Need
+    /// Position Estimate" until the GPS is ready, "EKF3 IMU0 origin set" and "EKF3 IMU0 is
+    /// using GPS" at 4.0 of the measured 4.8 s before arming was possible (research 9, 9.1).
+    pub(super) fn once_a_second(&mut self) {
+        if self.flavour() != Flavour::ArduPilot {
+            self.queue
+                .push_back(Msg::SYSTEM_TIME(dialect::SYSTEM_TIME_DATA {
+                    // No wall clock in the model: 0 is "unknown" (no GPS time).
+                    time_unix_usec: 0,
+                    time_boot_ms: (self.sim_time * 1000.0) as u32,
+                }));
+            return;
+        }
+        if !self.boot_texts.prearm && !self.gps_ready() {
+            self.boot_texts.prearm = true;
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                "PreArm: Need Position Estimate",
+            );
+        }
+        let origin_at = self.cfg.arm_after().mul_f64(4.0 / 4.8);
+        if !self.boot_texts.origin && self.since_boot() >= origin_at {
+            self.boot_texts.origin = true;
+            self.status_text(MavSeverity::MAV_SEVERITY_INFO, "EKF3 IMU0 origin set");
+            self.status_text(MavSeverity::MAV_SEVERITY_INFO, "EKF3 IMU0 is using GPS");
+        }
+    }
+}
