@@ -19,6 +19,8 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+import fence  # noqa: E402
+
 mavutil.set_dialect("common")
 m = mavutil.mavlink
 
@@ -72,6 +74,14 @@ class Generic:
     boot_mode = LOITER
     default_speed = 10.0
     streams_position = True  # GLOBAL_POSITION_INT at 5 Hz without being asked
+    # The mission server's rules (sitl/mission_server.py): whose protocol, plan capacity per
+    # mission type, ("retries", every s, times) or ("silence", every s, give up s after the last
+    # item), and whether plan ids (CRC32) are reported.
+    protocol = "spec"
+    capacity = {m.MAV_MISSION_TYPE_MISSION: 65535, m.MAV_MISSION_TYPE_FENCE: 65535, m.MAV_MISSION_TYPE_RALLY: 65535}
+    timing = ("retries", 1.5, 5)
+    plan_ids = True
+    enforces_fence = False  # a geofence (DO_FENCE_ENABLE, sitl/fence.py)
 
     def __init__(self, arm_after=None, position_after=None):
         self.arm_after = arm_after
@@ -101,6 +111,14 @@ class Generic:
         """The items kept (read back and flown) when an upload completes."""
         return items
 
+    def check_item(self, mtype, item):
+        """None, or (MAV_MISSION_RESULT, [(severity, text)]) refusing an item as it arrives."""
+        return None
+
+    def check_plan(self, mtype, items):
+        """None, or (MAV_MISSION_RESULT, [(severity, text)]) refusing a complete upload."""
+        return None
+
     def read_back(self, v, mtype, seq, item):
         return item
 
@@ -108,7 +126,8 @@ class Generic:
         """Called after a completed upload (or a cleared plan) has been acknowledged."""
 
     # --- commands ----------------------------------------------------------------------
-    def arm(self, v):
+    def arm(self, v, force=False):
+        """COMPONENT_ARM_DISARM(1); `force` is param2 = 21196."""
         v.armed = True
         return m.MAV_RESULT_ACCEPTED
 
@@ -158,6 +177,10 @@ class Generic:
     def tick(self, v, now):
         """Once per vehicle tick (real time `now`), after the simulation stepped."""
 
+    def once_a_second(self, v):
+        """With each HEARTBEAT: SYSTEM_TIME (no wall clock: time_unix_usec 0, unknown)."""
+        v.send(m.MAVLink_system_time_message(0, int(v.sim_t * 1000) & 0xFFFFFFFF))
+
 
 class ArduPilot(Generic):
     """ArduCopter as observed (research notes 9, 9.1; AP_Mission.cpp storage rules)."""
@@ -168,6 +191,13 @@ class ArduPilot(Generic):
     streams_position = False  # only after SET_MESSAGE_INTERVAL(33)
     gps_after = 2.0  # first valid position; uploads before it get NO_SPACE
     default_arm_after = 4.8
+    # StorageManager's copter layout (16 KiB+ boards): 15-byte commands in 9758 bytes, 8-byte
+    # fence points in 560, 15-byte rally points in 690; MissionItemProtocol's 1 s / 8 s.
+    protocol = "ardupilot"
+    capacity = {m.MAV_MISSION_TYPE_MISSION: 650, m.MAV_MISSION_TYPE_FENCE: fence.CAPACITY, m.MAV_MISSION_TYPE_RALLY: 46}
+    timing = ("silence", 1.0, 8.0)
+    plan_ids = False
+    enforces_fence = True
 
     # AP_Mission keeps the non-INT frame numbers; x/y/z only for positional commands.
     STORED_FRAME = {m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: m.MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -187,6 +217,7 @@ class ArduPilot(Generic):
     def __init__(self, arm_after=None, position_after=None):
         super().__init__(self.default_arm_after if arm_after is None else arm_after)
         self.resume = None  # the mission index start_or_resume resumes at
+        self.said_prearm = self.said_origin = False  # the boot texts, sent once each
 
     def gps_ready(self, v):
         return v.sim_t >= self.gps_after
@@ -196,6 +227,12 @@ class ArduPilot(Generic):
 
     def request(self, src, mtype, seq):
         return m.MAVLink_mission_request_message(src[0], src[1], seq, mtype)
+
+    def check_item(self, mtype, item):
+        return fence.item_check(mtype, item)
+
+    def check_plan(self, mtype, items):
+        return fence.plan_check(mtype, items)
 
     def store(self, mtype, items):
         if mtype != m.MAV_MISSION_TYPE_MISSION:
@@ -220,10 +257,31 @@ class ArduPilot(Generic):
             x, y, z = int(round(v.home[0] * 1e7)), int(round(v.home[1] * 1e7)), centimetres(v.home[2])
         return Item(m.MAV_FRAME_GLOBAL, m.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, x, y, z)
 
-    def arm(self, v):
+    def once_a_second(self, v):
+        """No SYSTEM_TIME unasked (nor any stream); the boot texts: "PreArm: Need Position
+        Estimate" before the GPS, the EKF's origin at 4.0 of the measured 4.8 s to arming."""
+        if not self.said_prearm and not self.gps_ready(v):
+            self.said_prearm = True
+            v.status(m.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
+        if not self.said_origin and v.sim_t >= self.arm_after * 4.0 / 4.8:
+            self.said_origin = True
+            v.status(m.MAV_SEVERITY_INFO, "EKF3 IMU0 origin set")
+            v.status(m.MAV_SEVERITY_INFO, "EKF3 IMU0 is using GPS")
+
+    def set_mode(self, v, p1, p2, p3):
+        # Copter enters AUTO disarmed (and then refuses to arm in it); armed, AUTO starts.
+        if math.isfinite(p2) and int(p2) == ARDUCOPTER_MODES[AUTO] and not v.armed:
+            v.hold(AUTO)
+            return m.MAV_RESULT_ACCEPTED
+        return super().set_mode(v, p1, p2, p3)
+
+    def arm(self, v, force=False):
         if v.armed:
             return m.MAV_RESULT_ACCEPTED  # AP_Arming::arm: already armed
         t = v.sim_t
+        if force:
+            v.armed = True  # 21196: the arming checks skipped
+            return m.MAV_RESULT_ACCEPTED
         if t < self.arm_after:
             if t < 0.25 * self.arm_after:
                 reason = "Arm: System not initialised"
@@ -295,6 +353,11 @@ class PX4(Generic):
     default_position_after = 30.0
     first_wp_max = 900.0  # MIS_DIST_1WP
     preflight_disarm_after = 10.0  # COM_DISARM_PRFLT
+    # dataman.h: CONFIG_NUM_MISSION_ITMES_SUPPORTED's generic 500, 64 fence, 32 safe points;
+    # mavlink_mission.h: MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT 250 ms, PROTOCOL_TIMEOUT 5 s.
+    protocol = "px4"
+    capacity = {m.MAV_MISSION_TYPE_MISSION: 500, m.MAV_MISSION_TYPE_FENCE: 64, m.MAV_MISSION_TYPE_RALLY: 32}
+    timing = ("silence", 0.25, 5.0)
     # custom_mode = main << 16 | sub << 24
     MODES = {POSCTL: (3, 0), LOITER: (4, 3), AUTO: (4, 4), RTL: (4, 5), LAND: (4, 6)}
 
@@ -317,6 +380,16 @@ class PX4(Generic):
         if seq == 0:
             return m.MAVLink_mission_request_message(src[0], src[1], seq, mtype)
         return m.MAVLink_mission_request_int_message(src[0], src[1], seq, mtype)
+
+    def check_item(self, mtype, item):
+        """handle_mission_item_both: a fence command in a mission, or a polygon vertex count
+        (param1 + 0.5) below 3 ("Fence: too few vertices"): ERROR, the upload ends."""
+        fence_cmd = fence.RETURN_POINT <= item.command <= fence.CIRCLE_EXCL
+        if mtype == m.MAV_MISSION_TYPE_MISSION and fence_cmd:
+            return (m.MAV_MISSION_ERROR, [])
+        if mtype == m.MAV_MISSION_TYPE_FENCE and item.command in fence.POLYGONS and int(item.param1 + 0.5) < 3:
+            return (m.MAV_MISSION_ERROR, [])
+        return None
 
     def read_back(self, v, mtype, seq, item):
         if mtype == m.MAV_MISSION_TYPE_MISSION:
@@ -368,7 +441,7 @@ class PX4(Generic):
             return True
         return False
 
-    def arm(self, v):
+    def arm(self, v, force=False):
         if v.sim_t < self.arm_after:
             if not self.position_exists(v):
                 v.status(m.MAV_SEVERITY_WARNING, "Preflight Fail: vertical velocity unstable")
@@ -421,6 +494,7 @@ class PX4(Generic):
 
     def mission_set_current_msg(self, v, seq):
         if seq >= len(v.mission()):
+            v.status(m.MAV_SEVERITY_CRITICAL, "WPM: WP CURR CMD: Not in list")
             return
         v.current = seq
         if not self.follow_mission(v):

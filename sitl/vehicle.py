@@ -58,7 +58,9 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 sys.dont_write_bytecode = True  # no sitl/__pycache__ in the work tree from importing flavours
-from flavours import AUTO, FLAVOURS, GUIDED, LAND, LOITER, RTL, Item  # noqa: E402
+from fence import Fence  # noqa: E402
+from flavours import AUTO, FLAVOURS, GUIDED, LAND, LOITER, RTL  # noqa: E402
+from mission_server import MissionServer, with_extension  # noqa: E402
 
 mavutil.set_dialect("common")
 m = mavutil.mavlink
@@ -87,6 +89,8 @@ class Vehicle:
     def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour):
         self.sysid = sysid
         self.conn = mavutil.mavlink_connection(connect, source_system=sysid, source_component=1)
+        # Like ArduPilot SITL: replies are taken only from the address it sends to (research 9).
+        self.conn.port.connect(self.conn.destination_addr)
         self.home = home
         self.flavour = flavour
         self.speed = flavour.default_speed if speed is None else speed
@@ -97,11 +101,12 @@ class Vehicle:
         self.last = self.boot
         self.sim_t = 0.0
         self.pos = [0.0, 0.0, 0.0]
+        self.vel = [0.0, 0.0, 0.0]  # east, north, up m/s, in the last step
         self.armed = False
         self.mode = flavour.boot_mode
         self.plans = {m.MAV_MISSION_TYPE_MISSION: [], m.MAV_MISSION_TYPE_FENCE: [], m.MAV_MISSION_TYPE_RALLY: []}
-        self.rx = None  # upload in progress: dict(src, type, count, items, deadline, retries)
-        self.last_done = None
+        self.server = MissionServer(self)
+        self.fence = Fence(self) if flavour.enforces_fence else None
         self.current = 0
         self.activity = None  # ("mission", seq, hold_until) | ("climb", z) | ("rtl",) | ("land",)
         self.pos_period = 0.2 if flavour.streams_position else None
@@ -148,88 +153,24 @@ class Vehicle:
         tc = getattr(msg, "target_component", 0)
         if tc not in (0, 1):
             return
-        if t == "MISSION_COUNT":
-            self.on_count(src, msg)
-        elif t == "MISSION_ITEM_INT":
-            self.on_item(src, msg)
-        elif t == "MISSION_REQUEST_LIST":
-            items = self.plans.get(msg.mission_type, [])
-            self.send(m.MAVLink_mission_count_message(src[0], src[1], len(items), msg.mission_type))
-        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            self.serve(src, msg.mission_type, msg.seq)
-        elif t == "MISSION_CLEAR_ALL":
-            kinds = list(self.plans) if msg.mission_type == m.MAV_MISSION_TYPE_ALL else [msg.mission_type]
-            for k in kinds:
-                self.plans[k] = []
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, msg.mission_type))
-            for k in kinds:
-                self.flavour.upload_complete(self, k)
-        elif t == "MISSION_SET_CURRENT":
+        if self.server.handle(src, msg):
+            return
+        if t == "MISSION_SET_CURRENT":
             self.flavour.mission_set_current_msg(self, msg.seq)
         elif t == "COMMAND_LONG":
             self.on_command(src, msg)
 
-    def on_count(self, src, msg):
-        if self.rx and self.rx["src"] != src:
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_DENIED, msg.mission_type))
-            return
-        refusal = self.flavour.refuse_upload(self)
-        if refusal is not None:
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], refusal, msg.mission_type))
-            return
-        if msg.count == 0:
-            self.rx = None
-            self.complete(src, msg.mission_type, [])
-            return
-        self.rx = dict(src=src, type=msg.mission_type, count=msg.count, items=[], deadline=time.monotonic() + 1.5, retries=0)
-        self.request(src, msg.mission_type, 0)
-        self.last_done = None
-
-    def request(self, src, mtype, seq):
-        self.send(self.flavour.request(src, mtype, seq))
-
-    def on_item(self, src, msg):
-        rx = self.rx
-        if not rx or rx["src"] != src or rx["type"] != msg.mission_type:
-            done = self.last_done
-            if done and done == (src, msg.mission_type, msg.seq + 1):
-                self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, msg.mission_type))
-            return
-        expected = len(rx["items"])
-        if msg.seq != expected:
-            self.request(src, rx["type"], expected)
-            return
-        rx["items"].append(Item.from_msg(msg))
-        rx["retries"] = 0
-        rx["deadline"] = time.monotonic() + 1.5
-        if len(rx["items"]) == rx["count"]:
-            self.last_done = (src, rx["type"], rx["count"])
-            self.rx = None
-            self.complete(src, rx["type"], rx["items"])
-        else:
-            self.request(src, rx["type"], expected + 1)
-
-    def complete(self, src, mtype, items):
-        """An upload completed: store by the flavour's rules, acknowledge, let the flavour react."""
-        self.plans[mtype] = self.flavour.store(mtype, items)
-        self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_ACCEPTED, mtype))
+    def plan_changed(self, mtype):
+        """A completed upload or a clear of a plan (called by the mission server)."""
+        if mtype == m.MAV_MISSION_TYPE_FENCE and self.fence:
+            self.fence.plan_changed(self.plans[mtype], lambda lat, lon: enu_offset(self.home, lat, lon))
         self.flavour.upload_complete(self, mtype)
-
-    def serve(self, src, mtype, seq):
-        items = self.plans.get(mtype, [])
-        if seq >= len(items):
-            self.send(m.MAVLink_mission_ack_message(src[0], src[1], m.MAV_MISSION_INVALID_SEQUENCE, mtype))
-            return
-        it = self.flavour.read_back(self, mtype, seq, items[seq])
-        self.send(m.MAVLink_mission_item_int_message(
-            src[0], src[1], seq, it.frame, it.command, it.current, it.autocontinue,
-            it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mtype))
 
     def on_command(self, src, c):
         cmd = c.command
         res = m.MAV_RESULT_UNSUPPORTED
         if cmd == m.MAV_CMD_COMPONENT_ARM_DISARM:
-            res = self.disarm() if c.param1 < 0.5 else self.flavour.arm(self)
+            res = self.disarm() if c.param1 < 0.5 else self.flavour.arm(self, force=c.param2 == 21196)
         elif cmd == m.MAV_CMD_DO_SET_MODE:
             res = self.flavour.set_mode(self, c.param1, c.param2, c.param3)
         elif cmd == m.MAV_CMD_NAV_TAKEOFF:
@@ -248,6 +189,10 @@ class Vehicle:
             if int(c.param1) == 33:
                 self.pos_period = c.param2 / 1e6 if c.param2 > 0 else None
                 res = m.MAV_RESULT_ACCEPTED
+            elif int(c.param1) == 162 and self.fence:
+                res = self.fence.set_interval(c.param2, time.monotonic())
+        elif cmd == m.MAV_CMD_DO_FENCE_ENABLE and self.fence:
+            res = self.fence.enable(c.param1, c.param2)
         self.send(m.MAVLink_command_ack_message(cmd, res, 0, 0, src[0], src[1]))
 
     # --- modes and the mission index (used by the flavours) ----------------------------
@@ -302,6 +247,7 @@ class Vehicle:
             self.pos = list(target)
         else:
             self.pos = [self.pos[i] + d[i] * step / dist for i in range(3)]
+            self.vel = [d[i] * self.speed / dist for i in range(3)]
         return math.dist(self.pos, target) <= 1.0
 
     def item_target(self, it):
@@ -312,6 +258,7 @@ class Vehicle:
 
     def step(self, dt):
         a = self.activity
+        self.vel = [0.0, 0.0, 0.0]
         if a is None:
             return
         if a[0] == "climb":
@@ -395,7 +342,9 @@ class Vehicle:
             state = m.MISSION_STATE_COMPLETE
         else:
             state = m.MISSION_STATE_NOT_STARTED
-        self.send(m.MAVLink_mission_current_message(self.current, len(items), state, int(self.mode == AUTO)))
+        ids = [self.server.ids[k] for k in (m.MAV_MISSION_TYPE_MISSION, m.MAV_MISSION_TYPE_FENCE, m.MAV_MISSION_TYPE_RALLY)]
+        cur = m.MAVLink_mission_current_message(self.current, len(items), state, int(self.mode == AUTO))
+        self.send(with_extension(cur, "<III", *ids))
 
     def tick(self, now):
         dt_real = now - self.last
@@ -406,27 +355,29 @@ class Vehicle:
             remaining -= dt
             self.sim_t += dt
             self.step(dt)
+            if self.fence:
+                self.fence.check(now)
         self.flavour.tick(self, now)
-        if self.rx and now >= self.rx["deadline"]:
-            if self.rx["retries"] >= 5:
-                rx, self.rx = self.rx, None
-                self.send(m.MAVLink_mission_ack_message(rx["src"][0], rx["src"][1], m.MAV_MISSION_OPERATION_CANCELLED, rx["type"]))
-            else:
-                self.rx["retries"] += 1
-                self.rx["deadline"] = now + 1.5
-                self.request(self.rx["src"], self.rx["type"], len(self.rx["items"]))
+        self.server.tick(now)
+        if self.fence:
+            self.fence.tick(now)
         if now >= self.next_hb:
             self.next_hb = now + 1.0
             base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (m.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
             self.send(m.MAVLink_heartbeat_message(m.MAV_TYPE_QUADROTOR, self.flavour.autopilot, base,
                                                    self.flavour.custom_mode(self.mode),
                                                    m.MAV_STATE_ACTIVE if self.armed else m.MAV_STATE_STANDBY, 3))
+            self.flavour.once_a_second(self)
         if self.pos_period and now >= self.next_pos and self.flavour.position_exists(self):
             self.next_pos = now + self.pos_period
             lat, lon = self.latlon() if self.flavour.gps_ready(self) else (0.0, 0.0)
             self.send(m.MAVLink_global_position_int_message(
                 int(self.sim_t * 1000) & 0xFFFFFFFF, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                int((self.home[2] + self.pos[2]) * 1000), int(self.pos[2] * 1000), 0, 0, 0, 65535))
+                int((self.home[2] + self.pos[2]) * 1000), int(self.pos[2] * 1000),
+                # north, east, down cm/s; heading from the horizontal velocity
+                int(self.vel[1] * 100), int(self.vel[0] * 100), int(-self.vel[2] * 100),
+                int(math.degrees(math.atan2(self.vel[0], self.vel[1])) % 360 * 100)
+                if math.hypot(self.vel[0], self.vel[1]) > 0.1 else 65535))
         if now >= self.next_cur:
             self.next_cur = now + 1.0
             self.send_current()
