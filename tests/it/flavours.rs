@@ -3,277 +3,29 @@
 //! per flavour, run over loopback UDP against each implementation, with our ground-station
 //! engines.
 
-use std::collections::HashMap;
-use std::process::Stdio;
-use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use mavfleet::geodesy::{deg_to_e7, LatLonAlt};
-use mavfleet::link::{LinkEvent, LinkHandle};
+use mavfleet::geodesy::deg_to_e7;
 use mavfleet::mavlink::autopilot::{ardupilot_mode, px4_mode, Family};
 use mavfleet::mavlink::dialect::{self, MavAutopilot, MavCmd, MavModeFlag, MavResult};
 use mavfleet::mavlink::items::{
-    fence_items, FenceRegion, MissionItem, CMD_DO_CHANGE_SPEED, CMD_NAV_LOITER_TIME,
+    fence_items, FenceRegion, MissionItem, CMD_DO_CHANGE_SPEED, CMD_NAV_DELAY, CMD_NAV_LOITER_TIME,
     CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_MISSION,
 };
 use mavfleet::mavlink::readback;
-use mavfleet::mavlink::transfer::{Download, Outcome, Transfer, TransferError, Upload};
-use mavfleet::mavlink::{Endpoint, MissionKind, Msg, RetryConfig, COMP_AUTOPILOT};
-use mavfleet::sim::{spawn_udp, Flavour, SimConfig, SimControl, SimLink};
-use tokio::sync::{mpsc, watch};
+use mavfleet::mavlink::transfer::Outcome;
+use mavfleet::mavlink::{MissionKind, Msg};
+use mavfleet::sim::Flavour;
 
-use crate::mavlink_links::{fixture_link, GCS};
+use crate::flavour_gcs::Spec;
+pub(crate) use crate::flavour_gcs::{Gcs, Implementation, HOME, SYSTEM};
+use crate::flavour_steps as steps;
 
-const HOME: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
-const SYSTEM: u8 = 7;
-const RETRY: RetryConfig = RetryConfig {
-    step_timeout: Duration::from_millis(400),
-    retries: 5,
-};
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Implementation {
-    Rust,
-    Pymavlink,
-}
-
-/// A vehicle under test and how it was started.
-#[derive(Debug, Clone, Copy)]
-struct Spec {
-    flavour: Flavour,
-    speedup: f64,
-    arm_after: f64,
-    position_after: Option<f64>,
-}
-
-/// Keeps a vehicle running until dropped.
-enum Running {
-    Rust(#[allow(dead_code)] watch::Sender<bool>),
-    Python(#[allow(dead_code)] tokio::process::Child),
-}
-
-fn start(imp: Implementation, spec: Spec, port: u16) -> Running {
-    match imp {
-        Implementation::Rust => {
-            let mut cfg = SimConfig::new(SYSTEM, HOME);
-            cfg.flavour = spec.flavour;
-            cfg.speedup = spec.speedup;
-            cfg.arm_after = Some(Duration::from_secs_f64(spec.arm_after));
-            if let Some(p) = spec.position_after {
-                cfg.position_after = Duration::from_secs_f64(p);
-            }
-            let (stop, rx) = watch::channel(false);
-            tokio::spawn(spawn_udp(
-                cfg,
-                SimLink {
-                    connect: ([127, 0, 0, 1], port).into(),
-                    loss: 0.0,
-                    seed: 0,
-                },
-                Arc::new(SimControl::default()),
-                Arc::new(std::sync::Mutex::new(None)),
-                rx,
-            ));
-            Running::Rust(stop)
-        }
-        Implementation::Pymavlink => {
-            let mut args = vec![
-                "--system-id".to_string(),
-                SYSTEM.to_string(),
-                "--connect".into(),
-                format!("udpout:127.0.0.1:{port}"),
-                format!("--home={},{},{}", HOME.lat_deg, HOME.lon_deg, HOME.alt_m),
-                "--speedup".into(),
-                spec.speedup.to_string(),
-                "--arm-after".into(),
-                spec.arm_after.to_string(),
-            ];
-            args.push(match spec.flavour {
-                Flavour::ArduPilot => "--ardupilot".into(),
-                Flavour::Px4 => "--px4".into(),
-                Flavour::Generic => unreachable!("the checklists are per flavour"),
-            });
-            if let Some(p) = spec.position_after {
-                args.extend(["--position-after".into(), p.to_string()]);
-            }
-            let child = tokio::process::Command::new(crate::interop::python())
-                .arg(crate::interop::sitl("vehicle.py"))
-                .args(&args)
-                .stdout(Stdio::null())
-                .kill_on_drop(true)
-                .spawn()
-                .unwrap();
-            Running::Python(child)
-        }
-    }
-}
-
-/// Our ground-station side: a link, every frame the vehicle sent, its STATUSTEXTs reassembled.
-struct Gcs {
-    link: LinkHandle,
-    events: mpsc::UnboundedReceiver<LinkEvent>,
-    target: Endpoint,
-    texts: Vec<String>,
-    chunks: HashMap<u16, String>,
-    /// Message ids seen (e.g. to know which item requests the vehicle sent).
-    seen: Vec<Msg>,
-    /// The first HEARTBEAT, received right after the vehicle booted.
-    boot_heartbeat: dialect::HEARTBEAT_DATA,
-    _vehicle: Running,
-}
-
-impl Gcs {
-    async fn connect(imp: Implementation, spec: Spec) -> Self {
-        let (link, events) = fixture_link().await;
-        let port = link.local_addr().unwrap().port();
-        let vehicle = start(imp, spec, port);
-        let mut gcs = Self {
-            link,
-            events,
-            target: Endpoint::new(SYSTEM, COMP_AUTOPILOT),
-            texts: Vec::new(),
-            chunks: HashMap::new(),
-            seen: Vec::new(),
-            boot_heartbeat: dialect::HEARTBEAT_DATA::default(),
-            _vehicle: vehicle,
-        };
-        match gcs
-            .wait(Duration::from_secs(20), |m| matches!(m, Msg::HEARTBEAT(_)))
-            .await
-        {
-            Some(Msg::HEARTBEAT(h)) => gcs.boot_heartbeat = h,
-            other => panic!("{imp:?}: no heartbeat ({other:?})"),
-        }
-        gcs
-    }
-
-    /// The next frame from the vehicle within `timeout`; STATUSTEXTs are collected on the way.
-    async fn next(&mut self, until: tokio::time::Instant) -> Option<Msg> {
-        loop {
-            let ev = tokio::time::timeout_at(until, self.events.recv())
-                .await
-                .ok()??;
-            let LinkEvent::Frame { frame, .. } = ev else {
-                continue;
-            };
-            if frame.system != SYSTEM {
-                continue;
-            }
-            if let Msg::STATUSTEXT(t) = &frame.msg {
-                self.on_text(t);
-            }
-            self.seen.push(frame.msg.clone());
-            return Some(frame.msg);
-        }
-    }
-
-    fn on_text(&mut self, t: &dialect::STATUSTEXT_DATA) {
-        let end = t.text.iter().position(|&b| b == 0);
-        let part = String::from_utf8_lossy(&t.text[..end.unwrap_or(t.text.len())]).to_string();
-        if t.id == 0 {
-            self.texts.push(part);
-            return;
-        }
-        let whole = self.chunks.entry(t.id).or_default();
-        whole.push_str(&part);
-        if end.is_some() {
-            let text = std::mem::take(whole);
-            self.texts.push(text);
-        }
-    }
-
-    async fn wait(&mut self, timeout: Duration, mut pred: impl FnMut(&Msg) -> bool) -> Option<Msg> {
-        let until = tokio::time::Instant::now() + timeout;
-        while let Some(m) = self.next(until).await {
-            if pred(&m) {
-                return Some(m);
-            }
-        }
-        None
-    }
-
-    /// Sends a command and returns the vehicle's answer.
-    async fn command(&mut self, cmd: MavCmd, p: [f32; 3]) -> MavResult {
-        let msg = Msg::COMMAND_LONG(dialect::COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: 0.0,
-            param5: 0.0,
-            param6: 0.0,
-            param7: 0.0,
-            command: cmd,
-            target_system: SYSTEM,
-            target_component: COMP_AUTOPILOT,
-            confirmation: 0,
-        });
-        self.link.send(Some(SYSTEM), msg);
-        let ack = self
-            .wait(
-                Duration::from_secs(5),
-                |m| matches!(m, Msg::COMMAND_ACK(a) if a.command == cmd),
-            )
-            .await;
-        match ack {
-            Some(Msg::COMMAND_ACK(a)) => a.result,
-            other => panic!("{cmd:?}: no COMMAND_ACK ({other:?})"),
-        }
-    }
-
-    /// Runs a transfer engine to its end, keeping every frame seen.
-    async fn transfer(&mut self, engine: &mut impl Transfer) -> Result<Outcome, TransferError> {
-        loop {
-            while let Some(m) = engine.poll_transmit() {
-                self.link.send(Some(SYSTEM), m);
-            }
-            if let Some(o) = engine.outcome() {
-                return o.clone();
-            }
-            let until = engine
-                .poll_timeout()
-                .map(tokio::time::Instant::from_std)
-                .unwrap_or_else(|| tokio::time::Instant::now() + Duration::from_secs(5));
-            match self.next(until).await {
-                Some(m) => engine.handle_message(self.target, &m, Instant::now()),
-                None => engine.handle_timeout(Instant::now()),
-            }
-        }
-    }
-
-    async fn upload(
-        &mut self,
-        kind: MissionKind,
-        items: &[MissionItem],
-    ) -> Result<Outcome, TransferError> {
-        let mut up = Upload::new(
-            GCS,
-            self.target,
-            kind,
-            items.to_vec(),
-            RETRY,
-            Instant::now(),
-        );
-        self.transfer(&mut up).await
-    }
-
-    async fn download(&mut self, kind: MissionKind) -> Vec<MissionItem> {
-        let mut down = Download::new(GCS, self.target, kind, RETRY, Instant::now());
-        match self.transfer(&mut down).await {
-            Ok(Outcome::Items(items)) => items,
-            other => panic!("{kind:?} download: {other:?}"),
-        }
-    }
-
-    fn text_starting(&self, prefix: &str) -> bool {
-        self.texts.iter().any(|t| t.starts_with(prefix))
-    }
-}
-
-/// A mission: [home slot], takeoff (at `takeoff`), 8 m/s, a waypoint 100 m north with a 4.2 s
-/// loiter, RTL.
+/// A mission: [home slot], takeoff (at `takeoff`), 8 m/s, a waypoint 100 m south with a 4.2 s
+/// loiter, a 3.7 s NAV_DELAY, RTL.
 fn mission(home_slot: bool, takeoff: (i32, i32)) -> Vec<MissionItem> {
     let (lat, lon) = (deg_to_e7(HOME.lat_deg), deg_to_e7(HOME.lon_deg));
-    let north = lat - 9_000; // about 100 m
+    let north = lat - 9_000; // about 100 m south
     let mut items = Vec::new();
     if home_slot {
         items.push(MissionItem::global(0, CMD_NAV_WAYPOINT, lat, lon, 0.0));
@@ -292,6 +44,10 @@ fn mission(home_slot: bool, takeoff: (i32, i32)) -> Vec<MissionItem> {
     let mut loiter = MissionItem::global(0, CMD_NAV_LOITER_TIME, north, lon, 20.0);
     loiter.param1 = 4.2;
     items.push(loiter);
+    let mut delay = MissionItem::global(0, CMD_NAV_DELAY, 0, 0, 0.0);
+    delay.frame = FRAME_MISSION;
+    (delay.param1, delay.param2, delay.param3, delay.param4) = (3.7, -1.0, -1.0, -1.0);
+    items.push(delay);
     items.push(MissionItem::global(0, CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0.0));
     for (i, it) in items.iter_mut().enumerate() {
         it.seq = i as u16;
@@ -311,7 +67,7 @@ fn fence() -> Vec<MissionItem> {
 }
 
 #[allow(deprecated)] // MISSION_REQUEST is what ArduPilot and PX4 send
-fn requests(seen: &[Msg]) -> Vec<(bool, u16)> {
+pub(crate) fn requests(seen: &[Msg]) -> Vec<(bool, u16)> {
     seen.iter()
         .filter_map(|m| match m {
             Msg::MISSION_REQUEST(r) => Some((true, r.seq)),
@@ -347,19 +103,30 @@ async fn ardupilot_checklist(imp: Implementation) {
         MavResult::MAV_RESULT_FAILED
     );
     assert!(g.text_starting("Arm: "), "{imp:?}: {:?}", g.texts);
-    // No position stream until asked.
+    assert!(
+        g.text_starting("PreArm: Need Position Estimate"),
+        "{imp:?}: {:?}",
+        g.texts
+    );
+    // Forced (param2 = 21196), it arms anyway.
+    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
+    assert_eq!(
+        g.command(arm, [1.0, 21196.0, 0.0]).await,
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{imp:?}: forced"
+    );
+    assert_eq!(
+        g.command(arm, [0.0, 0.0, 0.0]).await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // No position stream until asked (and a command for another system is not answered).
     assert!(
         !g.seen
             .iter()
             .any(|m| matches!(m, Msg::GLOBAL_POSITION_INT(_))),
         "{imp:?}"
     );
-    let interval = [33.0, 200_000.0, 0.0];
-    assert_eq!(
-        g.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, interval)
-            .await,
-        MavResult::MAV_RESULT_ACCEPTED
-    );
+    steps::other_systems_commands_are_ignored(&mut g, imp).await;
     let fix = g
         .wait(
             Duration::from_secs(5),
@@ -371,6 +138,7 @@ async fn ardupilot_checklist(imp: Implementation) {
         booted.elapsed() >= Duration::from_millis(700),
         "{imp:?}: lat/lon 0 for 2 simulated s"
     );
+    steps::ardupilot_fence_protocol(&mut g, imp).await;
     // Items requested with MISSION_REQUEST; read back in ArduPilot's form.
     let sent = mission(true, home);
     g.seen.clear();
@@ -399,8 +167,22 @@ async fn ardupilot_checklist(imp: Implementation) {
         (4.0, 1.0),
         "{imp:?}: whole-second loiter, param3 1"
     );
-    assert_eq!(read[5].frame, 0, "{imp:?}: RTL without a position: frame 0");
+    assert_eq!(
+        (read[5].frame, read[5].param1, read[5].param4),
+        (0, 3.7, -1.0),
+        "{imp:?}: NAV_DELAY: frame 0, param1 kept as a float, the -1s kept"
+    );
+    assert_eq!(read[6].frame, 0, "{imp:?}: RTL without a position: frame 0");
     assert_eq!((read[0].x, read[0].y), home, "{imp:?}: seq 0 is home");
+    steps::ardupilot_mission_is_not_atomic(&mut g, imp, &sent).await;
+    assert!(
+        matches!(
+            g.upload(MissionKind::Mission, &sent).await,
+            Ok(Outcome::Accepted { opaque_id: 0 })
+        ),
+        "{imp:?}: no opaque id"
+    );
+    steps::legacy_request_is_answered(&mut g, imp, 1).await;
     let fence = fence();
     assert!(g.upload(MissionKind::Fence, &fence).await.is_ok());
     assert_eq!(
@@ -408,14 +190,74 @@ async fn ardupilot_checklist(imp: Implementation) {
         fence,
         "{imp:?}: fence read back unchanged"
     );
+    assert!(
+        g.text_starting("EKF3 IMU0 origin set"),
+        "{imp:?}: {:?}",
+        g.texts
+    );
+    // A no-fly zone across the way south, enforced only once enabled: FENCE_STATUS streams
+    // only then.
+    let zone = steps::zone(0.0, -50.0, 10.0);
+    assert!(g.upload(MissionKind::Fence, &zone).await.is_ok());
+    let status = [162.0, 200_000.0, 0.0];
+    assert_eq!(
+        g.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, status)
+            .await,
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{imp:?}"
+    );
+    g.seen.clear();
+    g.wait(Duration::from_secs(3), |m| matches!(m, Msg::HEARTBEAT(_)))
+        .await;
+    assert!(
+        !g.seen.iter().any(|m| matches!(m, Msg::FENCE_STATUS(_))),
+        "{imp:?}: no FENCE_STATUS while no fence is enabled"
+    );
+    assert_eq!(
+        g.command(MavCmd::MAV_CMD_DO_FENCE_ENABLE, [1.0, 0.0, 0.0])
+            .await,
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{imp:?}"
+    );
+    let clear = g
+        .wait(Duration::from_secs(3), |m| {
+            matches!(m, Msg::FENCE_STATUS(_))
+        })
+        .await;
+    assert!(
+        matches!(&clear, Some(Msg::FENCE_STATUS(f)) if f.breach_status == 0),
+        "{imp:?}: {clear:?}"
+    );
     // Armed after the window; MISSION_START only with (0, 0), then AUTO from seq 1.
     tokio::time::sleep_until(booted + Duration::from_millis(1600)).await;
+    // Disarmed: no MISSION_START, AUTO is entered but arming in it refused.
+    let start = MavCmd::MAV_CMD_MISSION_START;
     assert_eq!(
-        g.command(
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, ardupilot_mode::GUIDED as f32, 0.0]
-        )
-        .await,
+        g.command(start, [0.0; 3]).await,
+        MavResult::MAV_RESULT_DENIED,
+        "{imp:?}"
+    );
+    let mode = MavCmd::MAV_CMD_DO_SET_MODE;
+    let auto_mode = [1.0, ardupilot_mode::AUTO as f32, 0.0];
+    assert_eq!(
+        g.command(mode, auto_mode).await,
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{imp:?}"
+    );
+    g.texts.clear();
+    assert_eq!(
+        g.command(arm, [1.0, 0.0, 0.0]).await,
+        MavResult::MAV_RESULT_FAILED,
+        "{imp:?}: not in AUTO"
+    );
+    assert!(
+        g.text_starting("Arm: Mode not armable"),
+        "{imp:?}: {:?}",
+        g.texts
+    );
+    assert_eq!(
+        g.command(mode, [1.0, ardupilot_mode::GUIDED as f32, 0.0])
+            .await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     assert_eq!(
@@ -425,6 +267,41 @@ async fn ardupilot_checklist(imp: Implementation) {
     );
     let armed = g.wait(Duration::from_secs(3), |m| matches!(m, Msg::HEARTBEAT(h) if h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))).await;
     assert!(armed.is_some(), "{imp:?}: the heartbeat says armed");
+    // Pointed past the takeoff on the ground, it refuses to start; pointed back, it climbs.
+    let set = MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT;
+    assert_eq!(
+        g.command(set, [3.0, 0.0, 0.0]).await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.texts.clear();
+    assert_eq!(
+        g.command(MavCmd::MAV_CMD_MISSION_START, [0.0, 0.0, 0.0])
+            .await,
+        MavResult::MAV_RESULT_DENIED,
+        "{imp:?}: resumes at 3, no takeoff there"
+    );
+    assert!(
+        g.text_starting("Auto: Missing Takeoff Cmd"),
+        "{imp:?}: {:?}",
+        g.texts
+    );
+    assert_eq!(
+        g.command(set, [1.0, 0.0, 0.0]).await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command7(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 3], 10.0)
+            .await,
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{imp:?}: GUIDED takeoff"
+    );
+    let up = g
+        .wait(
+            Duration::from_secs(5),
+            |m| matches!(m, Msg::GLOBAL_POSITION_INT(p) if p.relative_alt >= 5_000),
+        )
+        .await;
+    assert!(up.is_some(), "{imp:?}: climbing");
     assert_eq!(
         g.command(MavCmd::MAV_CMD_MISSION_START, [1.0, 0.0, 0.0])
             .await,
@@ -445,12 +322,20 @@ async fn ardupilot_checklist(imp: Implementation) {
         )
         .await;
     assert!(auto.is_some(), "{imp:?}: AUTO");
-    let reached = g
-        .wait(Duration::from_secs(10), |m| {
-            matches!(m, Msg::MISSION_ITEM_REACHED(_))
-        })
-        .await;
-    assert!(reached.is_some());
+    // (From 10 m up the takeoff item may be reached before that heartbeat.)
+    let reached_before = |g: &Gcs| {
+        g.seen
+            .iter()
+            .any(|m| matches!(m, Msg::MISSION_ITEM_REACHED(_)))
+    };
+    if !reached_before(&g) {
+        let reached = g
+            .wait(Duration::from_secs(10), |m| {
+                matches!(m, Msg::MISSION_ITEM_REACHED(_))
+            })
+            .await;
+        assert!(reached.is_some(), "{imp:?}");
+    }
     let first = g.seen.iter().find_map(|m| match m {
         Msg::MISSION_ITEM_REACHED(r) => Some(r.seq),
         _ => None,
@@ -468,6 +353,60 @@ async fn ardupilot_checklist(imp: Implementation) {
         )
         .await;
     assert!(current.is_some(), "{imp:?}: MISSION_CURRENT 4");
+    // The mission it flies cannot be cleared.
+    g.link.send(
+        Some(SYSTEM),
+        Msg::MISSION_CLEAR_ALL(dialect::MISSION_CLEAR_ALL_DATA {
+            target_system: SYSTEM,
+            target_component: 1,
+            mission_type: MissionKind::Mission.to_mav(),
+        }),
+    );
+    let refused = g
+        .wait(Duration::from_secs(3), |m| matches!(m, Msg::MISSION_ACK(_)))
+        .await;
+    assert!(
+        matches!(&refused, Some(Msg::MISSION_ACK(a)) if a.mavtype == dialect::MavMissionResult::MAV_MISSION_ERROR),
+        "{imp:?}: {refused:?}"
+    );
+    // On its way south it enters the zone: FENCE_STATUS says so and it returns home.
+    let breach = g
+        .wait(
+            Duration::from_secs(15),
+            |m| matches!(m, Msg::FENCE_STATUS(f) if f.breach_status == 1),
+        )
+        .await;
+    assert!(
+        matches!(&breach, Some(Msg::FENCE_STATUS(f)) if f.breach_type == dialect::FenceBreach::FENCE_BREACH_BOUNDARY && f.breach_count == 1),
+        "{imp:?}: {breach:?}"
+    );
+    let rtl = g
+        .wait(
+            Duration::from_secs(3),
+            |m| matches!(m, Msg::HEARTBEAT(h) if h.custom_mode == ardupilot_mode::RTL),
+        )
+        .await;
+    assert!(rtl.is_some(), "{imp:?}: RTL after the breach");
+    // Back in AUTO (the fence off), a mission of no items is taken where a clear was not.
+    let fence_off = [0.0, 0.0, 0.0];
+    let enable = MavCmd::MAV_CMD_DO_FENCE_ENABLE;
+    assert_eq!(
+        g.command(enable, fence_off).await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command(mode, auto_mode).await,
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{imp:?}: resumed in the air"
+    );
+    assert!(
+        matches!(
+            g.upload(MissionKind::Mission, &[]).await,
+            Ok(Outcome::Accepted { .. })
+        ),
+        "{imp:?}"
+    );
+    assert!(g.download(MissionKind::Mission).await.is_empty(), "{imp:?}");
 }
 
 async fn px4_checklist(imp: Implementation) {
@@ -513,6 +452,8 @@ async fn px4_checklist(imp: Implementation) {
         booted.elapsed() >= Duration::from_millis(800),
         "{imp:?}: no position before"
     );
+    steps::px4_protocol(&mut g, imp).await;
+    steps::other_systems_commands_are_ignored(&mut g, imp).await;
     // A takeoff at 0, 0 invalidates the whole mission; seq 0 requested the legacy way.
     g.seen.clear();
     g.texts.clear();
@@ -545,7 +486,8 @@ async fn px4_checklist(imp: Implementation) {
     // A valid mission reads back as sent but for the active item; the fence in PX4's form.
     let home = (deg_to_e7(HOME.lat_deg), deg_to_e7(HOME.lon_deg));
     let sent = mission(false, home);
-    assert!(g.upload(MissionKind::Mission, &sent).await.is_ok());
+    let fence = fence();
+    steps::px4_plan_ids(&mut g, imp, &sent, &fence).await;
     let read = g.download(MissionKind::Mission).await;
     assert_eq!(
         readback::compare(Family::Px4, MissionKind::Mission, &sent, &read),
@@ -557,8 +499,6 @@ async fn px4_checklist(imp: Implementation) {
         (1, 6),
         "{imp:?}: active item current, frame 6 kept"
     );
-    let fence = fence();
-    assert!(g.upload(MissionKind::Fence, &fence).await.is_ok());
     let rf = g.download(MissionKind::Fence).await;
     assert!(
         rf.iter().all(|it| it.frame == 5 && it.autocontinue == 0),
@@ -574,12 +514,58 @@ async fn px4_checklist(imp: Implementation) {
         Ok(())
     );
     assert_ne!(rf, fence, "not byte-identical");
+    steps::clear_empties_the_plan(&mut g, imp, MissionKind::Fence).await;
     assert_eq!(
         g.command(MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT, [1.0, 0.0, 0.0])
             .await,
         MavResult::MAV_RESULT_UNSUPPORTED,
         "{imp:?}"
     );
+    // The MISSION_SET_CURRENT message works: MISSION_CURRENT and the active item move.
+    #[allow(deprecated)]
+    let set_current = |seq| {
+        Msg::MISSION_SET_CURRENT(dialect::MISSION_SET_CURRENT_DATA {
+            seq,
+            target_system: SYSTEM,
+            target_component: 1,
+        })
+    };
+    g.link.send(Some(SYSTEM), set_current(2));
+    let moved = g
+        .wait(
+            Duration::from_secs(3),
+            |m| matches!(m, Msg::MISSION_CURRENT(c) if c.seq == 2),
+        )
+        .await;
+    assert!(moved.is_some(), "{imp:?}: MISSION_CURRENT 2");
+    let read = g.download(MissionKind::Mission).await;
+    assert_eq!(
+        read.iter().map(|it| it.current).collect::<Vec<_>>(),
+        vec![0, 0, 1, 0, 0, 0],
+        "{imp:?}"
+    );
+    g.texts.clear();
+    g.link.send(Some(SYSTEM), set_current(99));
+    g.wait(Duration::from_secs(3), |m| matches!(m, Msg::STATUSTEXT(_)))
+        .await;
+    assert!(
+        g.text_starting("WPM: WP CURR CMD: Not in list"),
+        "{imp:?}: {:?}",
+        g.texts
+    );
+    steps::legacy_request_is_answered(&mut g, imp, 1).await;
+    // SYSTEM_TIME at 1 Hz, counting up.
+    let mut boot_ms = Vec::new();
+    while boot_ms.len() < 2 {
+        match g
+            .wait(Duration::from_secs(3), |m| matches!(m, Msg::SYSTEM_TIME(_)))
+            .await
+        {
+            Some(Msg::SYSTEM_TIME(t)) => boot_ms.push(t.time_boot_ms),
+            other => panic!("{imp:?}: no SYSTEM_TIME ({other:?})"),
+        }
+    }
+    assert!(boot_ms[1] > boot_ms[0], "{imp:?}: {boot_ms:?}");
     // Armed (after 6 simulated s) and left on the ground, it disarms itself 10 s later.
     tokio::time::sleep_until(booted + Duration::from_millis(1700)).await;
     let hold = [1.0, px4_mode::MAIN_AUTO as f32, px4_mode::SUB_LOITER as f32];
@@ -603,15 +589,15 @@ async fn px4_checklist(imp: Implementation) {
         "{imp:?}: {:?}",
         g.texts
     );
-    // Armed again and started with the first-item parameter: AUTO/MISSION, items reached and the
-    // last one repeated.
+    // Armed again and started with the first-item parameter at the waypoint (past the speed
+    // change): AUTO/MISSION at its own 5 m/s, items reached from there, the last one repeated.
     assert_eq!(
         g.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0])
             .await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     assert_eq!(
-        g.command(MavCmd::MAV_CMD_MISSION_START, [0.0, 0.0, 0.0])
+        g.command(MavCmd::MAV_CMD_MISSION_START, [2.0, 0.0, 0.0])
             .await,
         MavResult::MAV_RESULT_ACCEPTED
     );
@@ -624,8 +610,42 @@ async fn px4_checklist(imp: Implementation) {
         .await;
     assert!(m.is_some(), "{imp:?}: AUTO/MISSION");
     g.seen.clear();
-    g.wait(Duration::from_millis(2500), |_| false).await;
-    let reached: Vec<u16> = g
+    let first = g
+        .wait(Duration::from_secs(10), |m| {
+            matches!(m, Msg::MISSION_ITEM_REACHED(_))
+        })
+        .await;
+    assert!(
+        matches!(&first, Some(Msg::MISSION_ITEM_REACHED(r)) if r.seq == 2),
+        "{imp:?}: {first:?}"
+    );
+    let fastest = g
+        .seen
+        .iter()
+        .filter_map(|m| match m {
+            Msg::GLOBAL_POSITION_INT(p) => Some(
+                (f64::from(p.vx).powi(2) + f64::from(p.vy).powi(2) + f64::from(p.vz).powi(2))
+                    .sqrt(),
+            ),
+            _ => None,
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        (490.0..=501.0).contains(&fastest),
+        "{imp:?}: PX4 cruises at 5 m/s, {fastest} cm/s"
+    );
+    // The loiter, the delay and the RTL follow; the RTL, last reached, is repeated.
+    let rtl = (sent.len() - 1) as u16;
+    for _ in 0..2 {
+        let again = g
+            .wait(
+                Duration::from_secs(10),
+                |m| matches!(m, Msg::MISSION_ITEM_REACHED(r) if r.seq == rtl),
+            )
+            .await;
+        assert!(again.is_some(), "{imp:?}: MISSION_ITEM_REACHED {rtl} twice");
+    }
+    let mut reached: Vec<u16> = g
         .seen
         .iter()
         .filter_map(|m| match m {
@@ -633,11 +653,8 @@ async fn px4_checklist(imp: Implementation) {
             _ => None,
         })
         .collect();
-    let last = *reached.last().expect("items reached");
-    assert!(
-        reached.iter().filter(|&&s| s == last).count() >= 2,
-        "{imp:?}: repeated: {reached:?}"
-    );
+    reached.dedup();
+    assert_eq!(reached, vec![2, 3, 4, rtl], "{imp:?}: from seq 2, in order");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

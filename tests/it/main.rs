@@ -8,6 +8,8 @@ mod configs;
 mod detail;
 mod edges;
 mod exhaustive;
+mod flavour_gcs;
+mod flavour_steps;
 mod flavours;
 mod formats;
 mod fuzz;
