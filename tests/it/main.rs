@@ -9,6 +9,7 @@ mod detail;
 mod edges;
 mod exhaustive;
 mod flavour_gcs;
+mod flavour_raw;
 mod flavour_steps;
 mod flavours;
 mod formats;

@@ -1,0 +1,156 @@
+//! Both simulators with frames from a raw socket: a fence transfer over MAVLink 1 (ArduPilot
+//! refuses it, "Need mavlink2 for item transfer"; PX4 serves it), and a stranger's command
+//! (ignored: each vehicle takes datagrams only from the address it sends to, research 9).
+
+use std::time::Duration;
+
+use mavfleet::mavlink::codec::{encode_v2, Decoder};
+use mavfleet::mavlink::dialect::{self, MavCmd, MavMissionResult};
+use mavfleet::mavlink::{MissionKind, Msg};
+use mavfleet::sim::Flavour;
+use mavlink::Message;
+use tokio::net::UdpSocket;
+
+use crate::flavour_gcs::{start, Implementation, Spec};
+use crate::flavour_steps::count;
+use crate::mavlink_links::GCS;
+
+/// A MAVLink 1 frame of `msg` with the extension bytes a MAVLink 2 serialiser writes (a
+/// MAVLink 1 frame may carry them; receivers read what is there).
+fn v1_frame(msg: &Msg) -> Vec<u8> {
+    let v2 = encode_v2(GCS.system, GCS.component, 0, msg);
+    let len = usize::from(v2[1]);
+    let id = u8::try_from(msg.message_id()).expect("a MAVLink 1 message id");
+    let mut f = vec![0xFE, v2[1], 0, GCS.system, GCS.component, id];
+    f.extend_from_slice(&v2[10..10 + len]);
+    let crc = mavlink::calculate_crc(&f[1..], Msg::extra_crc(msg.message_id()));
+    f.extend_from_slice(&crc.to_le_bytes());
+    f
+}
+
+fn command(cmd: MavCmd, p1: f32, p2: f32) -> Msg {
+    Msg::COMMAND_LONG(dialect::COMMAND_LONG_DATA {
+        command: cmd,
+        param1: p1,
+        param2: p2,
+        target_system: crate::flavour_gcs::SYSTEM,
+        target_component: 1,
+        ..Default::default()
+    })
+}
+
+/// Frames from the vehicle until `pred` holds (or 5 s pass), with the texts on the way.
+async fn until(
+    sock: &UdpSocket,
+    dec: &mut Decoder,
+    texts: &mut Vec<String>,
+    mut pred: impl FnMut(&Msg) -> bool,
+) -> Option<Msg> {
+    let mut buf = [0u8; 2048];
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    loop {
+        while let Some(f) = dec.next_frame() {
+            if let Msg::STATUSTEXT(t) = &f.msg {
+                let end = t.text.iter().position(|&b| b == 0).unwrap_or(t.text.len());
+                texts.push(String::from_utf8_lossy(&t.text[..end]).to_string());
+            }
+            if pred(&f.msg) {
+                return Some(f.msg);
+            }
+        }
+        let n = tokio::time::timeout_at(deadline, sock.recv(&mut buf))
+            .await
+            .ok()?
+            .ok()?;
+        dec.push(&buf[..n]);
+    }
+}
+
+#[allow(deprecated)] // MISSION_REQUEST is what PX4 asks seq 0 with
+async fn raw_frames(imp: Implementation, flavour: Flavour) {
+    let gcs = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let spec = Spec {
+        flavour,
+        speedup: 1.0,
+        arm_after: 0.0,
+        position_after: (flavour == Flavour::Px4).then_some(0.0),
+    };
+    let _vehicle = start(imp, spec, gcs.local_addr().unwrap().port());
+    let mut buf = [0u8; 2048];
+    let (n, vehicle) = tokio::time::timeout(Duration::from_secs(20), gcs.recv_from(&mut buf))
+        .await
+        .expect("the vehicle speaks")
+        .unwrap();
+    gcs.connect(vehicle).await.unwrap();
+    let mut dec = Decoder::new();
+    dec.push(&buf[..n]);
+    let mut texts = Vec::new();
+    gcs.send(&v1_frame(&count(MissionKind::Fence, 3)))
+        .await
+        .unwrap();
+    let answer = until(&gcs, &mut dec, &mut texts, |m| {
+        matches!(
+            m,
+            Msg::MISSION_ACK(_) | Msg::MISSION_REQUEST(_) | Msg::MISSION_REQUEST_INT(_)
+        )
+    })
+    .await;
+    if flavour == Flavour::ArduPilot {
+        assert!(
+            matches!(&answer, Some(Msg::MISSION_ACK(a)) if a.mavtype == MavMissionResult::MAV_MISSION_UNSUPPORTED),
+            "{imp:?}: {answer:?}"
+        );
+        until(&gcs, &mut dec, &mut texts, |m| {
+            matches!(m, Msg::STATUSTEXT(_))
+        })
+        .await;
+        assert!(
+            texts.iter().any(|t| t == "Need mavlink2 for item transfer"),
+            "{imp:?}: {texts:?}"
+        );
+    } else {
+        assert!(
+            matches!(&answer, Some(Msg::MISSION_REQUEST(r)) if r.seq == 0),
+            "{imp:?}: PX4 takes it: {answer:?}"
+        );
+    }
+    // A stranger's command first, then ours: ours is answered, the stranger's never.
+    let stranger = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let speed = command(MavCmd::MAV_CMD_DO_CHANGE_SPEED, 1.0, 3.0);
+    stranger
+        .send_to(&encode_v2(GCS.system, GCS.component, 1, &speed), vehicle)
+        .await
+        .unwrap();
+    let interval = command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 33.0, 200_000.0);
+    gcs.send(&encode_v2(GCS.system, GCS.component, 2, &interval))
+        .await
+        .unwrap();
+    let mut acks = Vec::new();
+    let ours = until(&gcs, &mut dec, &mut texts, |m| match m {
+        Msg::COMMAND_ACK(a) => {
+            acks.push(a.command);
+            a.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+        }
+        _ => false,
+    })
+    .await;
+    assert!(ours.is_some(), "{imp:?}: our command answered");
+    assert_eq!(acks, vec![MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL], "{imp:?}");
+    let mut scratch = [0u8; 64];
+    assert!(
+        stranger.try_recv_from(&mut scratch).is_err(),
+        "{imp:?}: a reply went to the stranger"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_rust_sim_refuses_mavlink_1_fences_like_ardupilot_and_ignores_strangers() {
+    raw_frames(Implementation::Rust, Flavour::ArduPilot).await;
+    raw_frames(Implementation::Rust, Flavour::Px4).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_pymavlink_sim_refuses_mavlink_1_fences_like_ardupilot_and_ignores_strangers() {
+    raw_frames(Implementation::Pymavlink, Flavour::ArduPilot).await;
+    raw_frames(Implementation::Pymavlink, Flavour::Px4).await;
+}
