@@ -5,6 +5,7 @@
 //! Many run in one process for tests and the demo; `mavfleet sim` runs them standalone.
 
 pub mod failsafe;
+pub mod fence;
 pub mod flavour;
 pub mod run;
 pub mod vehicle;

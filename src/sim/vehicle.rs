@@ -49,6 +49,8 @@ pub struct SimConfig {
     /// ArduCopter's GCS failsafe (FS_GCS_ENABLE, FS_GCS_TIMEOUT, SYSID_MYGCS); off by default,
     /// as on ArduCopter since 4.0, whatever the flavour.
     pub gcs_failsafe: GcsFailsafe,
+    /// ArduPilot: the FENCE_* parameters (ArduCopter's defaults).
+    pub fence: crate::sim::fence::FenceParams,
 }
 
 impl SimConfig {
@@ -67,6 +69,7 @@ impl SimConfig {
             arm_after: None,
             acceptance_radius_m: 1.0,
             gcs_failsafe: GcsFailsafe::default(),
+            fence: Default::default(),
         }
     }
 
@@ -144,6 +147,8 @@ pub struct SimVehicle {
     gcs_seen: Option<Instant>,
     /// The GCS failsafe has triggered and not cleared.
     in_gcs_failsafe: bool,
+    fence: fence::FenceState,
+    boot_texts: protocol::BootTexts,
 }
 
 /// Real-time period of HEARTBEAT and MISSION_CURRENT (and PX4's repeated reached item).
@@ -159,15 +164,18 @@ impl SimVehicle {
     pub fn new(cfg: SimConfig, now: Instant) -> Self {
         let me = Endpoint::new(cfg.system_id, COMP_AUTOPILOT);
         let flavour = cfg.flavour;
-        let mut server = MissionServer::new(ServerConfig {
-            me,
-            retry: RetryConfig::GROUND_STATION,
-            requests: flavour.requests(),
-            home_slot: flavour.home_slot(),
-            confirm_uploads: false,
-            per_sender: false,
-            max_items: u16::MAX,
-        });
+        let mut server = MissionServer::with_rules(
+            ServerConfig {
+                me,
+                retry: RetryConfig::GROUND_STATION,
+                requests: flavour.requests(),
+                home_slot: flavour.home_slot(),
+                confirm_uploads: false,
+                per_sender: false,
+                max_items: u16::MAX,
+            },
+            flavour.server_rules(),
+        );
         if flavour == Flavour::ArduPilot {
             // A mission upload before the first valid position got NO_SPACE.
             server.refuse_uploads_until(now + real(cfg.uploads_refused_for, cfg.speedup));
@@ -202,6 +210,8 @@ impl SimVehicle {
             flown: Vec::new(),
             gcs_seen: None,
             in_gcs_failsafe: false,
+            fence: Default::default(),
+            boot_texts: Default::default(),
             cfg,
         }
     }
@@ -282,8 +292,8 @@ impl SimVehicle {
         if let Some((_, at)) = self.last_reached {
             t = t.min(at);
         }
-        if let Some(s) = self.server.poll_timeout() {
-            t = t.min(s);
+        for d in [self.server.poll_timeout(), self.fence_deadline()] {
+            t = d.map_or(t, |d| t.min(d));
         }
         if let Some(at) = self.gcs_failsafe_due() {
             t = t.min(at);
@@ -313,21 +323,20 @@ impl SimVehicle {
         self.pos.z < GROUND_M
     }
 
+    /// A message as if it came in a MAVLink 2 frame.
+    pub fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
+        self.handle_frame(from, msg, crate::mavlink::MavlinkVersion::V2, now);
+    }
+
     // MISSION_SET_CURRENT is superseded by a command but ground stations still send it.
     #[allow(deprecated)]
-    pub fn handle_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
-        self.update(now);
-        if matches!(msg, Msg::HEARTBEAT(_)) && from.system == self.cfg.gcs_failsafe.gcs_system {
-            self.gcs_heard(now);
-        }
-        self.server.handle_message(from, msg, now);
-        self.after_server(now);
+    fn on_message(&mut self, from: Endpoint, msg: &Msg, now: Instant) {
         match msg {
             Msg::COMMAND_LONG(c) if self.me.accepts(c.target_system, c.target_component) => {
-                self.on_command(from, c)
+                self.on_command(from, c, now)
             }
             Msg::MISSION_SET_CURRENT(s) if self.me.accepts(s.target_system, s.target_component) => {
-                self.set_current_by_request(s.seq);
+                self.mission_set_current(s.seq);
             }
             _ => {}
         }
@@ -338,9 +347,11 @@ impl SimVehicle {
         self.check_gcs_failsafe(now);
         self.server.handle_timeout(now);
         self.after_server(now);
+        self.fence_timeout(now);
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + ONE_HZ;
             self.queue.push_back(self.heartbeat());
+            self.once_a_second();
         }
         if let Some(period) = self.position_interval {
             if now >= self.next_position && self.position_known() {
@@ -362,25 +373,24 @@ impl SimVehicle {
         }
     }
 
-    /// Stores completed uploads in the flavour's own form.
+    /// Reacts to completed uploads (stored in the flavour's form by the server's rules) and
+    /// sends the server's texts.
     fn after_server(&mut self, now: Instant) {
         while let Some(ev) = self.server.poll_event() {
-            let ServerEvent::PlanReplaced { kind, .. } = ev else {
-                continue;
-            };
-            let flavour = self.flavour();
-            if let Some(items) = self.server.items_mut(kind) {
-                for it in items.iter_mut() {
-                    *it = flavour.stored(kind, it);
+            match ev {
+                ServerEvent::PlanReplaced {
+                    kind: MissionKind::Mission,
+                    ..
+                } => self.on_new_mission(now),
+                ServerEvent::PlanReplaced {
+                    kind: MissionKind::Fence,
+                    ..
                 }
-                if flavour == Flavour::Px4 && kind == MissionKind::Fence {
-                    if let Some(first) = items.first_mut() {
-                        first.current = 1;
-                    }
-                }
-            }
-            if kind == MissionKind::Mission {
-                self.on_new_mission(now);
+                | ServerEvent::Cleared {
+                    kind: MissionKind::Fence,
+                } => self.fence_changed(),
+                ServerEvent::Text { severity, text } => self.status_text(severity, &text),
+                _ => {}
             }
         }
     }
@@ -487,14 +497,15 @@ impl SimVehicle {
         } else {
             dialect::MissionState::MISSION_STATE_NOT_STARTED
         };
+        let (mission_id, fence_id, rally_points_id) = self.plan_ids();
         Msg::MISSION_CURRENT(dialect::MISSION_CURRENT_DATA {
             seq: self.current_seq,
             total,
             mission_state: state,
             mission_mode: u8::from(self.mode == Mode::Mission),
-            mission_id: 0,
-            fence_id: 0,
-            rally_points_id: 0,
+            mission_id,
+            fence_id,
+            rally_points_id,
         })
     }
 
@@ -518,10 +529,13 @@ fn real(sim: Duration, speedup: f64) -> Duration {
 
 mod commands;
 mod failsafe;
+mod fence;
 mod flight;
+mod protocol;
 
 #[cfg(test)]
 mod failsafe_tests;
+mod fence_tests;
 #[cfg(test)]
 mod flavour_tests;
 #[cfg(test)]

@@ -41,7 +41,7 @@ impl SimVehicle {
         match response {
             FailsafeResponse::Announce => {}
             FailsafeResponse::Disarm => {
-                self.arm(false);
+                self.arm(false, false);
                 self.activity = Activity::Idle;
             }
             FailsafeResponse::Act(GcsFailsafeAction::Rtl) => {

@@ -56,6 +56,7 @@ impl SimVehicle {
             } => self.step_mission(seq, item, hold_until, dt, now),
         }
         self.auto_disarm();
+        self.check_fence(now);
     }
 
     /// PX4 disarms a vehicle that was armed and never took off.
