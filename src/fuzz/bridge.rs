@@ -314,9 +314,8 @@ impl super::Episode for BridgeEpisode {
         let view = self.bridge.view(0.0);
         let seen = |n: &str| self.names.contains_key(n);
         let label = format!(
-            "{}{}{}{}{}",
+            "{}{}{}{}",
             view.phase,
-            if seen("replan") { ", replanned" } else { "" },
             if seen("mission_started") {
                 ", started"
             } else {

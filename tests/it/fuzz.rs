@@ -73,7 +73,9 @@ fn config_parser_answers_every_mutation_with_a_document_or_a_located_error() {
 
 #[test]
 fn bridge_core_keeps_its_targets_and_truth_under_hostile_frames() {
-    let r = fuzz(Target::Bridge, 20_000, 3);
+    // Two outcomes at least: with holds and credits the bridge finishes nearly every episode
+    // of this slice ("done"), some are still flying; that targets were reached is asserted below.
+    let r = fuzz(Target::Bridge, 20_000, 2);
     // Not vacuous: missions were flown and targets reached while the frames kept coming.
     assert!(
         r.outcomes.keys().any(|k| k.contains("reached")),

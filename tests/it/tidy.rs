@@ -115,7 +115,7 @@ fn the_bridge_asks_the_autopilot_table_instead_of_testing_the_autopilot() {
         "MAV_CMD_DO_SET_MISSION_CURRENT",
     ] {
         for f in files_naming(needle) {
-            let test = f.ends_with("tests.rs");
+            let test = f.ends_with("tests.rs") || f.contains("/tests/");
             assert!(!f.starts_with("bridge/") || test, "{f} names {needle}");
         }
     }
@@ -126,7 +126,7 @@ fn no_cycle_through_the_file_format_and_no_transport_in_the_planning_problem() {
     // io/ depends on the bridge's events and the fleet's types; the bridge must not depend on
     // io/ (the fleet document is plain data in fleet.rs). Tests may use the file format.
     for f in files_naming("crate::io::") {
-        let test = f.ends_with("tests.rs");
+        let test = f.ends_with("tests.rs") || f.contains("/tests/");
         assert!(
             !f.starts_with("bridge/") || test,
             "{f} depends on the file format"
