@@ -65,12 +65,15 @@ async fn pymavlink_fleet_loses_a_vehicle(flags: &[&str]) {
     let mut running = start_bridge(&fleet(&targets)).await;
     let mut vehicles = pymavlink_vehicles(running.addr, flags);
     wait_for(&mut running.names, "target_reached", 1).await;
-    vehicles[1].kill().await.unwrap();
+    // The vehicle with the most targets still to fly: losing one that has flown all of its
+    // own leaves nothing to re-allocate (the replan touches nobody).
+    let (lost, index) = busiest_vehicle(&running.log.lock().unwrap());
+    vehicles[index].kill().await.unwrap();
     let (summary, events) = running.finish().await;
     assert!(summary.all_visited, "{flags:?}: {:?}", names(&events));
     assert!(
         events.iter().any(|e| matches!(&e.kind,
-            EventKind::Replan { trigger: Trigger::VehicleLost(v), .. } if v == "uav2")),
+            EventKind::Replan { trigger: Trigger::VehicleLost(v), .. } if *v == lost)),
         "{flags:?}: {:?}",
         names(&events)
     );
@@ -111,6 +114,37 @@ async fn pymavlink_fleet_loses_a_vehicle(flags: &[&str]) {
         EventKind::VehicleStatus { text, .. } if text.starts_with("Arm") && text.contains(':'))
     });
     assert!(refused, "{flags:?}: arming was refused with a reason first");
+}
+
+/// The name and process index (`uav<i+1>`) of the vehicle of the latest plan with the most
+/// targets not yet reached.
+fn busiest_vehicle(events: &[mavfleet::bridge::events::Event]) -> (String, usize) {
+    let plan = events
+        .iter()
+        .rev()
+        .find_map(|e| match &e.kind {
+            EventKind::Plan { vehicles, .. } => Some(vehicles.clone()),
+            _ => None,
+        })
+        .expect("a plan before the first target is reached");
+    let reached: Vec<&str> = events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::TargetReached { target, .. } => Some(target.as_str()),
+            _ => None,
+        })
+        .collect();
+    let (name, _) = plan
+        .iter()
+        .map(|(v, targets)| {
+            let left = targets.iter().filter(|t| !reached.contains(&t.as_str()));
+            (v.clone(), left.count())
+        })
+        .max_by_key(|(_, left)| *left)
+        .filter(|(_, left)| *left > 0)
+        .expect("a vehicle with targets left");
+    let index = name.trim_start_matches("uav").parse::<usize>().unwrap() - 1;
+    (name, index)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
