@@ -82,6 +82,7 @@ class Generic:
     timing = ("retries", 1.5, 5)
     plan_ids = True
     enforces_fence = False  # a geofence (DO_FENCE_ENABLE, sitl/fence.py)
+    takes_setup_signing = True  # ArduPilot's GCS_Signing.cpp (sitl/signing.py)
 
     def __init__(self, arm_after=None, position_after=None):
         self.arm_after = arm_after
@@ -351,6 +352,7 @@ class PX4(Generic):
     boot_mode = LOITER
     default_speed = 5.0  # MPC_XY_CRUISE
     default_position_after = 30.0
+    takes_setup_signing = False  # the research notes record no signing of PX4's
     first_wp_max = 900.0  # MIS_DIST_1WP
     preflight_disarm_after = 10.0  # COM_DISARM_PRFLT
     # dataman.h: CONFIG_NUM_MISSION_ITMES_SUPPORTED's generic 500, 64 fence, 32 safe points;

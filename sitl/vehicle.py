@@ -10,12 +10,16 @@ mission item or a command) sets the cruise speed from its param2 (m/s, when > 0)
 
     python3 sitl/vehicle.py --system-id N --connect udpout:127.0.0.1:14550 [--home LAT,LON,ALT]
         [--speed M_S] [--speedup X] [--loss FRACTION] [--seed S] [--count K]
-        [--ardupilot | --px4] [--arm-after S] [--position-after S] [--signing-key FILE]
+        [--ardupilot | --px4] [--arm-after S] [--position-after S]
+        [--signing-key FILE] [--mavlink-channel N]
         [--fs-gcs-timeout S [--fs-gcs-action rtl|land] [--sysid-mygcs N]]
 
---signing-key FILE signs every frame with pymavlink's own MAVLink 2 signing and accepts only
-validly signed frames (the key file as the bridge reads it: 64 hex digits, base64 of 32 bytes,
-or a passphrase hashed with SHA-256); it counts what it rejected and prints it at exit.
+Signing is ArduPilot's, on pymavlink's own implementation (sitl/signing.py): SETUP_SIGNING
+turns it on (a zero key with timestamp 0 off; not on --px4); --signing-key FILE stores a key
+before boot (the key file as the bridge reads it: 64 hex digits, base64 of 32 bytes, or a
+passphrase hashed with SHA-256). While on, every frame is signed with --mavlink-channel N as link
+id (default 0, SITL's serial0); channel 0 still takes unsigned frames, any other only validly
+signed ones (and RADIO_STATUS).
 
 Flavours (one spec shared with `mavfleet sim`; the rules live in sitl/flavours.py; delays are
 simulated seconds since boot, message rates real time):
@@ -74,6 +78,7 @@ sys.dont_write_bytecode = True  # no sitl/__pycache__ in the work tree from impo
 from fence import Fence  # noqa: E402
 from flavours import AUTO, FLAVOURS, GUIDED, LAND, LOITER, RTL  # noqa: E402
 from mission_server import MissionServer, with_extension  # noqa: E402
+from signing import LinkSigning  # noqa: E402
 
 mavutil.set_dialect("common")
 m = mavutil.mavlink
@@ -99,11 +104,13 @@ def enu_to_latlon(home, e, n):
 
 
 class Vehicle:
-    def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour, failsafe=None):
+    def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour, failsafe=None,
+                 channel=0, signing_key=None):
         self.sysid = sysid
         self.conn = mavutil.mavlink_connection(connect, source_system=sysid, source_component=1)
         # Like ArduPilot SITL: replies are taken only from the address it sends to (research 9).
         self.conn.port.connect(self.conn.destination_addr)
+        self.signing = LinkSigning(self.conn, channel, signing_key, flavour.takes_setup_signing)
         self.home = home
         self.flavour = flavour
         self.speed = flavour.default_speed if speed is None else speed
@@ -175,7 +182,9 @@ class Vehicle:
             return
         if self.server.handle(src, msg):
             return
-        if t == "MISSION_SET_CURRENT":
+        if t == "SETUP_SIGNING":
+            self.signing.setup(msg)
+        elif t == "MISSION_SET_CURRENT":
             self.flavour.mission_set_current_msg(self, msg.seq)
         elif t == "COMMAND_LONG":
             self.on_command(src, msg)
@@ -407,6 +416,7 @@ class Vehicle:
             if self.fence:
                 self.fence.check(now)
         self.flavour.tick(self, now)
+        self.signing.tick(self.flavour.gps_ready(self))
         self.check_failsafe(now)
         self.server.tick(now)
         if self.fence:
@@ -482,7 +492,9 @@ def main():
     ap.add_argument("--arm-after", type=seconds, default=None,
                     help="simulated seconds after boot before arming is accepted (ardupilot 4.8, px4 position-after + 2)")
     ap.add_argument("--signing-key", type=signing_key, default=None, metavar="FILE",
-                    help="sign every frame and accept only signed ones (pymavlink's signing)")
+                    help="a signing key stored before boot: sign every frame (pymavlink's signing)")
+    ap.add_argument("--mavlink-channel", type=int, default=0, metavar="N",
+                    help="the link's channel: link id when signing; 0 (serial0) takes unsigned frames too")
     ap.add_argument("--position-after", type=seconds, default=None,
                     help="px4: simulated seconds after boot before any GLOBAL_POSITION_INT (default 30)")
     ap.add_argument("--fs-gcs-timeout", type=float, default=None, metavar="S",
@@ -516,12 +528,11 @@ def main():
         if not 1 <= a.sysid_mygcs <= 255:
             ap.error("--sysid-mygcs must be 1..255")
         failsafe = dict(timeout=a.fs_gcs_timeout, action=a.fs_gcs_action, gcs=a.sysid_mygcs)
+    if not 0 <= a.mavlink_channel <= 255:
+        ap.error("--mavlink-channel must be 0..255")
     vehicles = [Vehicle(i, a.connect, home, a.speed, a.speedup, a.loss, a.seed,
-                        FLAVOURS[name](a.arm_after, a.position_after), failsafe) for i in ids]
-    if a.signing_key is not None:
-        for v in vehicles:
-            # No allow_unsigned_callback: pymavlink then rejects every unsigned frame.
-            v.conn.setup_signing(a.signing_key, sign_outgoing=True)
+                        FLAVOURS[name](a.arm_after, a.position_after), failsafe,
+                        a.mavlink_channel, a.signing_key) for i in ids]
     socks = {v.conn.port.fileno(): v for v in vehicles}
     print("vehicles %s sending to %s" % (ids, a.connect), flush=True)
     while True:

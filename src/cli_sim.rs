@@ -60,6 +60,16 @@ pub(crate) struct SimArgs {
     /// sends as its `[bridge] system_id`, 245 by default).
     #[arg(long, default_value_t = mavfleet::sim::failsafe::SYSID_MYGCS_DEFAULT, requires = "fs_gcs_timeout")]
     sysid_mygcs: u8,
+    /// The MAVLink channel of each vehicle's link (ArduPilot numbers its serial ports so;
+    /// SITL's serial0 = 0, the default): the link id of its signed frames; channel 0 takes
+    /// unsigned frames even while signing is on, any other only signed ones (and RADIO_STATUS).
+    #[arg(long, default_value_t = 0)]
+    mavlink_channel: u8,
+    /// A signing key stored before boot (64 hex digits, base64 of 32 bytes, or a passphrase
+    /// hashed with SHA-256, as the bridge reads key files): signing on from the start.
+    /// Without it signing starts at a SETUP_SIGNING (ArduPilot and generic flavours).
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<std::path::PathBuf>,
     /// Record every frame in and out of the vehicles as a .tlog.
     #[arg(long, value_name = "FILE.tlog")]
     tlog: Option<std::path::PathBuf>,
@@ -79,6 +89,22 @@ struct Common {
     arm_after: Option<std::time::Duration>,
     position_after: Option<std::time::Duration>,
     gcs_failsafe: GcsFailsafe,
+    mavlink_channel: u8,
+    signing_key: Option<mavfleet::mavlink::signing::SigningKey>,
+}
+
+/// The key of `--signing-key FILE`, read as the bridge reads key files.
+fn read_key(
+    path: Option<&std::path::Path>,
+) -> Result<Option<mavfleet::mavlink::signing::SigningKey>, InputError> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| InputError(format!("--signing-key {}: {e}", path.display())))?;
+    mavfleet::mavlink::signing::SigningKey::parse(&text)
+        .map(Some)
+        .map_err(|e| InputError(format!("--signing-key {}: {e}", path.display())))
 }
 
 /// Checks the arguments that clap cannot (numbers, the failsafe's range, the ids).
@@ -118,6 +144,8 @@ fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
         arm_after: seconds("--arm-after", a.arm_after)?,
         position_after: seconds("--position-after", a.position_after)?,
         gcs_failsafe,
+        mavlink_channel: a.mavlink_channel,
+        signing_key: read_key(a.signing_key.as_deref())?,
     };
     let ids: Vec<u8> = if a.system_id.len() > 1 {
         a.system_id.clone()
@@ -180,6 +208,8 @@ pub(crate) fn run_sim(a: SimArgs) -> anyhow::Result<()> {
             cfg.flavour = common.flavour;
             cfg.arm_after = common.arm_after;
             cfg.gcs_failsafe = common.gcs_failsafe;
+            cfg.mavlink_channel = common.mavlink_channel;
+            cfg.signing_key = common.signing_key.clone();
             if let Some(p) = common.position_after {
                 cfg.position_after = p;
             }

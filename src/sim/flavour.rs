@@ -71,6 +71,12 @@ impl Flavour {
         }
     }
 
+    /// Takes a key from SETUP_SIGNING (ArduPilot's `GCS_Signing.cpp`; the generic vehicle
+    /// follows ArduPilot; the research notes record no signing of PX4's).
+    pub fn takes_setup_signing(self) -> bool {
+        self != Flavour::Px4
+    }
+
     pub fn home_slot(self) -> bool {
         self == Flavour::ArduPilot
     }

@@ -1,6 +1,7 @@
 //! The I/O edge of a simulated vehicle: one connected UDP socket per vehicle (it sends from its
 //! own address and accepts datagrams only from the address it sends to, like ArduPilot SITL),
-//! seeded loss in each direction, and a silence switch to simulate a lost vehicle.
+//! seeded loss in each direction, a silence switch to simulate a lost vehicle, and the link's
+//! signing (`sim::signing`).
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -11,6 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 
+use super::signing::{LinkSigning, Reception};
 use super::vehicle::{SimConfig, SimVehicle};
 use crate::mavlink::codec::{encode_v2, Decoder};
 use crate::mavlink::{Endpoint, COMP_AUTOPILOT};
@@ -23,6 +25,8 @@ pub struct SimControl {
     pub dropped_in: AtomicU64,
     pub dropped_out: AtomicU64,
     pub sent: AtomicU64,
+    /// Frames dropped by the signing rules (`sim::signing`).
+    pub refused_signing: AtomicU64,
 }
 
 /// Link settings of one simulated vehicle.
@@ -53,6 +57,11 @@ pub async fn spawn_udp(
     let socket = UdpSocket::bind(bind).await?;
     socket.connect(link.connect).await?;
     let mut rng = ChaCha8Rng::seed_from_u64(link.seed ^ u64::from(cfg.system_id));
+    let mut signing = LinkSigning::new(
+        cfg.mavlink_channel,
+        cfg.signing_key.clone().map(|k| (k, signing_now())),
+        cfg.flavour.takes_setup_signing(),
+    );
     let mut vehicle = SimVehicle::new(cfg, tokio::time::Instant::now().into_std());
     let mut decoder = Decoder::new();
     let mut seq: u8 = 0;
@@ -76,6 +85,10 @@ pub async fn spawn_udp(
                         control.dropped_in.fetch_add(1, Ordering::Relaxed);
                         continue;
                     }
+                    if let Reception::Refused(_) = signing.receive(vehicle.system_id(), &frame, signing_now()) {
+                        control.refused_signing.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
                     vehicle.handle_frame(Endpoint::new(frame.system, frame.component), &frame.msg, frame.version, now);
                 }
             }
@@ -91,8 +104,9 @@ pub async fn spawn_udp(
                 control.dropped_out.fetch_add(1, Ordering::Relaxed);
                 continue;
             }
-            let bytes = encode_v2(vehicle.system_id(), COMP_AUTOPILOT, seq, &msg);
+            let mut bytes = encode_v2(vehicle.system_id(), COMP_AUTOPILOT, seq, &msg);
             seq = seq.wrapping_add(1);
+            signing.sign(&mut bytes, vehicle.has_gps_time().then(signing_now));
             match socket.send(&bytes).await {
                 Ok(_) => {
                     control.sent.fetch_add(1, Ordering::Relaxed);
@@ -105,6 +119,14 @@ pub async fn spawn_udp(
             *s = Some(SimSnapshot::of(&vehicle));
         }
     }
+}
+
+/// The wall clock in signing units: the I/O edge's time for signatures and GPS time.
+fn signing_now() -> u64 {
+    let us = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros());
+    crate::mavlink::signing::timestamp_from_unix_micros(us)
 }
 
 /// What a test may inspect of a running vehicle.

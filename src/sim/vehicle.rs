@@ -51,6 +51,12 @@ pub struct SimConfig {
     pub gcs_failsafe: GcsFailsafe,
     /// ArduPilot: the FENCE_* parameters (ArduCopter's defaults).
     pub fence: crate::sim::fence::FenceParams,
+    /// The MAVLink channel of the vehicle's link: the link id of its signed frames; channel 0
+    /// (SITL's serial0, the default) takes unsigned frames even while signing is on.
+    pub mavlink_channel: u8,
+    /// A signing key stored before boot (signing on from the start), as SETUP_SIGNING would
+    /// leave it; `None` = signing off until a SETUP_SIGNING.
+    pub signing_key: Option<crate::mavlink::signing::SigningKey>,
 }
 
 impl SimConfig {
@@ -70,6 +76,8 @@ impl SimConfig {
             acceptance_radius_m: 1.0,
             gcs_failsafe: GcsFailsafe::default(),
             fence: Default::default(),
+            mavlink_channel: 0,
+            signing_key: None,
         }
     }
 
@@ -310,6 +318,12 @@ impl SimVehicle {
     }
 
     /// ArduPilot reports zero latitude/longitude until its GPS is ready.
+    /// Whether the vehicle knows GPS time (ArduPilot: once its GPS is ready; the others report
+    /// a position from boot, or not at all, and have no GPS time of their own until then).
+    pub fn has_gps_time(&self) -> bool {
+        self.gps_ready()
+    }
+
     fn gps_ready(&self) -> bool {
         self.flavour() != Flavour::ArduPilot || self.since_boot() >= self.cfg.gps_ready_after
     }

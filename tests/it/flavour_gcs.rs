@@ -38,6 +38,8 @@ pub(crate) struct Spec {
     pub(crate) speedup: f64,
     pub(crate) arm_after: f64,
     pub(crate) position_after: Option<f64>,
+    /// The vehicle link's MAVLink channel (0 = SITL's serial0, which takes unsigned frames).
+    pub(crate) mavlink_channel: u8,
 }
 
 /// Keeps a vehicle running until dropped.
@@ -56,6 +58,7 @@ pub(crate) fn start(imp: Implementation, spec: Spec, port: u16) -> Running {
             if let Some(p) = spec.position_after {
                 cfg.position_after = Duration::from_secs_f64(p);
             }
+            cfg.mavlink_channel = spec.mavlink_channel;
             let (stop, rx) = watch::channel(false);
             tokio::spawn(spawn_udp(
                 cfg,
@@ -81,6 +84,8 @@ pub(crate) fn start(imp: Implementation, spec: Spec, port: u16) -> Running {
                 spec.speedup.to_string(),
                 "--arm-after".into(),
                 spec.arm_after.to_string(),
+                "--mavlink-channel".into(),
+                spec.mavlink_channel.to_string(),
             ];
             args.push(match spec.flavour {
                 Flavour::ArduPilot => "--ardupilot".into(),

@@ -74,6 +74,7 @@ async fn raw_frames(imp: Implementation, flavour: Flavour) {
         speedup: 1.0,
         arm_after: 0.0,
         position_after: (flavour == Flavour::Px4).then_some(0.0),
+        mavlink_channel: 0,
     };
     let _vehicle = start(imp, spec, gcs.local_addr().unwrap().port());
     let mut buf = [0u8; 2048];

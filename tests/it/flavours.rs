@@ -83,6 +83,7 @@ async fn ardupilot_checklist(imp: Implementation) {
         speedup: 2.0,
         arm_after: 3.0,
         position_after: None,
+        mavlink_channel: 0,
     };
     let mut g = Gcs::connect(imp, spec).await;
     let booted = tokio::time::Instant::now();
@@ -415,6 +416,7 @@ async fn px4_checklist(imp: Implementation) {
         speedup: 4.0,
         arm_after: 6.0,
         position_after: Some(4.0),
+        mavlink_channel: 0,
     };
     let mut g = Gcs::connect(imp, spec).await;
     let booted = tokio::time::Instant::now();

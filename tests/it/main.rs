@@ -11,6 +11,7 @@ mod exhaustive;
 mod failsafe;
 mod flavour_gcs;
 mod flavour_raw;
+mod flavour_signing;
 mod flavour_steps;
 mod flavours;
 mod formats;
