@@ -11,7 +11,7 @@ mission item or a command) sets the cruise speed from its param2 (m/s, when > 0)
     python3 sitl/vehicle.py --system-id N --connect udpout:127.0.0.1:14550 [--home LAT,LON,ALT]
         [--speed M_S] [--speedup X] [--loss FRACTION] [--seed S] [--count K]
         [--ardupilot | --px4] [--arm-after S] [--position-after S]
-        [--signing-key FILE] [--mavlink-channel N]
+        [--signing-key FILE] [--mavlink-channel N] [--local-port PORT]
         [--fs-gcs-timeout S [--fs-gcs-action rtl|land] [--sysid-mygcs N]]
 
 Signing is ArduPilot's, on pymavlink's own implementation (sitl/signing.py): SETUP_SIGNING
@@ -34,7 +34,8 @@ simulated seconds since boot, message rates real time):
   STATUSTEXT reasons, and in AUTO; MISSION_START only with params 0, armed, from a resume index
   or seq 1, and from the ground only into a NAV_TAKEOFF; DO_SET_MISSION_CURRENT flies to seq
   in AUTO, else sets the resume index.
-- --px4: PX4 v1.15 SIH as observed (section 9.2): autopilot PX4, custom_mode main << 16 |
+- --px4: PX4 v1.15 SIH as observed (section 9.2): each vehicle sends from 18570 + system id - 1
+  (PX4 SITL's ground-station link of instance i, --local-port 0 for ephemeral ports); autopilot PX4, custom_mode main << 16 |
   sub << 24, AUTO/LOITER at boot; position at 5 Hz unasked but none before --position-after
   (default 30 s); arming TEMPORARILY_REJECTED until --arm-after (default position-after + 2)
   and an armed vehicle that never climbs disarms itself after 10 s; seq 0 requested with
@@ -105,9 +106,12 @@ def enu_to_latlon(home, e, n):
 
 class Vehicle:
     def __init__(self, sysid, connect, home, speed, speedup, loss, seed, flavour, failsafe=None,
-                 channel=0, signing_key=None):
+                 channel=0, signing_key=None, local_port=None):
         self.sysid = sysid
         self.conn = mavutil.mavlink_connection(connect, source_system=sysid, source_component=1)
+        if local_port is not None:
+            # PX4 SITL instance i sends from 18570 + i (research 7 and 9.2).
+            self.conn.port.bind(("127.0.0.1", local_port))
         # Like ArduPilot SITL: replies are taken only from the address it sends to (research 9).
         self.conn.port.connect(self.conn.destination_addr)
         self.signing = LinkSigning(self.conn, channel, signing_key, flavour.takes_setup_signing)
@@ -493,6 +497,9 @@ def main():
                     help="simulated seconds after boot before arming is accepted (ardupilot 4.8, px4 position-after + 2)")
     ap.add_argument("--signing-key", type=signing_key, default=None, metavar="FILE",
                     help="a signing key stored before boot: sign every frame (pymavlink's signing)")
+    ap.add_argument("--local-port", type=int, default=None, metavar="PORT",
+                    help="the port system id 1 sends from, the others counting up (default with --px4: "
+                         "18570, PX4 SITL's 18570 + instance; 0 or otherwise: ephemeral)")
     ap.add_argument("--mavlink-channel", type=int, default=0, metavar="N",
                     help="the link's channel: link id when signing; 0 (serial0) takes unsigned frames too")
     ap.add_argument("--position-after", type=seconds, default=None,
@@ -530,9 +537,12 @@ def main():
         failsafe = dict(timeout=a.fs_gcs_timeout, action=a.fs_gcs_action, gcs=a.sysid_mygcs)
     if not 0 <= a.mavlink_channel <= 255:
         ap.error("--mavlink-channel must be 0..255")
+    base = a.local_port if a.local_port is not None else (18570 if name == "px4" else 0)
+    if not 0 <= base <= 65535 or (base and base + max(ids) - 1 > 65535):
+        ap.error("--local-port %d: every vehicle's port (PORT + system id - 1) must be 1..65535" % base)
     vehicles = [Vehicle(i, a.connect, home, a.speed, a.speedup, a.loss, a.seed,
                         FLAVOURS[name](a.arm_after, a.position_after), failsafe,
-                        a.mavlink_channel, a.signing_key) for i in ids]
+                        a.mavlink_channel, a.signing_key, base + i - 1 if base else None) for i in ids]
     socks = {v.conn.port.fileno(): v for v in vehicles}
     print("vehicles %s sending to %s" % (ids, a.connect), flush=True)
     while True:

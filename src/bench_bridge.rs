@@ -300,6 +300,7 @@ fn spawn_sims(n: usize, bridge: std::net::SocketAddr, stop: &watch::Receiver<boo
                 connect: bridge,
                 loss: 0.0,
                 seed: 1,
+                bind_port: None,
             },
             Arc::new(SimControl::default()),
             Arc::default(),

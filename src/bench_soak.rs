@@ -425,6 +425,7 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
             connect: relay.front,
             loss: o.loss,
             seed: o.seed,
+            bind_port: None,
         };
         tokio::spawn(spawn_udp(cfg, link, control, snap, stop_rx.clone()));
     }

@@ -70,6 +70,11 @@ pub(crate) struct SimArgs {
     /// Without it signing starts at a SETUP_SIGNING (ArduPilot and generic flavours).
     #[arg(long, value_name = "FILE")]
     signing_key: Option<std::path::PathBuf>,
+    /// The UDP port the vehicle with system id 1 sends from, the others counting up (PX4 SITL
+    /// instance i sends from 18570 + i: the default with --px4); 0 = an ephemeral port each
+    /// (the default otherwise, as ArduPilot's udpclient).
+    #[arg(long, value_name = "PORT")]
+    local_port: Option<u16>,
     /// Record every frame in and out of the vehicles as a .tlog.
     #[arg(long, value_name = "FILE.tlog")]
     tlog: Option<std::path::PathBuf>,
@@ -91,6 +96,8 @@ struct Common {
     gcs_failsafe: GcsFailsafe,
     mavlink_channel: u8,
     signing_key: Option<mavfleet::mavlink::signing::SigningKey>,
+    /// The port vehicle 1 sends from (0 or none: ephemeral).
+    base_port: Option<u16>,
 }
 
 /// The key of `--signing-key FILE`, read as the bridge reads key files.
@@ -133,12 +140,13 @@ fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
                 .map_err(|e| InputError(format!("--fs-gcs-timeout: {e}")))?
         }
     };
+    let flavour = match (a.ardupilot, a.px4) {
+        (true, _) => Flavour::ArduPilot,
+        (_, true) => Flavour::Px4,
+        _ => Flavour::Generic,
+    };
     let common = Common {
-        flavour: match (a.ardupilot, a.px4) {
-            (true, _) => Flavour::ArduPilot,
-            (_, true) => Flavour::Px4,
-            _ => Flavour::Generic,
-        },
+        flavour,
         speed: a.speed,
         speedup: a.speedup,
         arm_after: seconds("--arm-after", a.arm_after)?,
@@ -146,6 +154,10 @@ fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
         gcs_failsafe,
         mavlink_channel: a.mavlink_channel,
         signing_key: read_key(a.signing_key.as_deref())?,
+        base_port: a
+            .local_port
+            .or(flavour.default_base_port())
+            .filter(|p| *p != 0),
     };
     let ids: Vec<u8> = if a.system_id.len() > 1 {
         a.system_id.clone()
@@ -161,6 +173,17 @@ fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
                 ))
             })?
     };
+    if let Some(base) = common.base_port {
+        if let Some(last) = ids
+            .iter()
+            .find(|id| mavfleet::sim::flavour::instance_port(base, **id).is_none())
+        {
+            return Err(InputError(format!(
+                "--local-port {base}: vehicle {last} would send from a port past 65535"
+            ))
+            .into());
+        }
+    }
     Ok((common, ids))
 }
 
@@ -217,6 +240,9 @@ pub(crate) fn run_sim(a: SimArgs) -> anyhow::Result<()> {
                 connect: remote,
                 loss,
                 seed,
+                bind_port: common
+                    .base_port
+                    .and_then(|b| mavfleet::sim::flavour::instance_port(b, *id)),
             };
             let state = std::sync::Arc::new(std::sync::Mutex::new(None));
             let control = std::sync::Arc::new(mavfleet::sim::SimControl::default());
@@ -229,7 +255,11 @@ pub(crate) fn run_sim(a: SimArgs) -> anyhow::Result<()> {
                 }
             }));
         }
-        println!("simulating vehicles {ids:?}, sending to {remote}; Ctrl-C stops");
+        let from = match common.base_port {
+            Some(b) => format!(" from port {b} + system id - 1"),
+            None => String::new(),
+        };
+        println!("simulating vehicles {ids:?}, sending to {remote}{from}; Ctrl-C stops");
         let _ = tokio::signal::ctrl_c().await;
         let _ = stop.send(true);
         for t in tasks {

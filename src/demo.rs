@@ -242,6 +242,7 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
                 connect: addr,
                 loss: 0.0,
                 seed: 1,
+                bind_port: None,
             },
             controls[i].clone(),
             states[i].clone(),

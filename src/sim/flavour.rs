@@ -51,6 +51,8 @@ pub enum Mode {
 pub const PX4_FIRST_WAYPOINT_MAX_M: f64 = 900.0;
 /// PX4's COM_DISARM_PRFLT: an armed vehicle that does not take off disarms after this.
 pub const PX4_PREFLIGHT_DISARM: Duration = Duration::from_secs(10);
+/// PX4 SITL instance 0's ground-station link port (`px4-rc.mavlink`: 18570 + instance).
+pub const PX4_GCS_BASE_PORT: u16 = 18570;
 /// When the ArduPilot flavour's GPS reports its first position.
 pub const ARDUPILOT_GPS_READY: Duration = Duration::from_secs(2);
 
@@ -68,6 +70,17 @@ impl Flavour {
             Flavour::Generic => ItemRequests::Int,
             Flavour::ArduPilot => ItemRequests::Legacy,
             Flavour::Px4 => ItemRequests::LegacyFirst,
+        }
+    }
+
+    /// The port the vehicle with system id 1 sends from, the others counting up; `None` = an
+    /// ephemeral port each. PX4 SITL instance i (system id i + 1) sends its ground-station
+    /// link from 18570 + i (`px4-rc.mavlink`, research §7 and 9.2); ArduPilot's `udpclient`
+    /// from an ephemeral port (research 9).
+    pub fn default_base_port(self) -> Option<u16> {
+        match self {
+            Flavour::Px4 => Some(PX4_GCS_BASE_PORT),
+            Flavour::Generic | Flavour::ArduPilot => None,
         }
     }
 
@@ -260,6 +273,13 @@ pub fn first_position(mission: &[MissionItem]) -> Option<&MissionItem> {
         .find(|it| has_position(MissionKind::Mission, it.command))
 }
 
+/// The port vehicle `system_id` sends from when the one with system id 1 sends from `base`
+/// (PX4 SITL: instance = system id - 1); `None` past 65535 (or for system id 0).
+pub fn instance_port(base: u16, system_id: u8) -> Option<u16> {
+    let offset = u16::from(system_id).checked_sub(1)?;
+    base.checked_add(offset)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,5 +340,15 @@ mod tests {
             px4.map(|r| r.0),
             Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED)
         );
+    }
+
+    #[test]
+    fn px4_instances_send_from_18570_plus_their_instance() {
+        assert_eq!(Flavour::Px4.default_base_port(), Some(18570));
+        assert_eq!(Flavour::ArduPilot.default_base_port(), None);
+        assert_eq!(instance_port(18570, 1), Some(18570));
+        assert_eq!(instance_port(18570, 3), Some(18572));
+        assert_eq!(instance_port(65535, 2), None);
+        assert_eq!(instance_port(18570, 0), None);
     }
 }

@@ -36,6 +36,9 @@ pub struct SimLink {
     /// Fraction of messages dropped in each direction.
     pub loss: f64,
     pub seed: u64,
+    /// The local port to send from; `None` = an ephemeral one (ArduPilot SITL's
+    /// `udpclient`). PX4 SITL instance i sends from 18570 + i (`cli_sim` chooses).
+    pub bind_port: Option<u16>,
 }
 
 /// Runs one simulated vehicle on its own UDP socket until `stop` turns true. The vehicle's
@@ -47,14 +50,15 @@ pub async fn spawn_udp(
     state: Arc<std::sync::Mutex<Option<SimSnapshot>>>,
     mut stop: watch::Receiver<bool>,
 ) -> std::io::Result<()> {
-    let bind: SocketAddr = if link.connect.is_ipv4() {
-        "127.0.0.1:0"
+    let ip: std::net::IpAddr = if link.connect.is_ipv4() {
+        std::net::Ipv4Addr::LOCALHOST.into()
     } else {
-        "[::1]:0"
-    }
-    .parse()
-    .map_err(std::io::Error::other)?;
-    let socket = UdpSocket::bind(bind).await?;
+        std::net::Ipv6Addr::LOCALHOST.into()
+    };
+    let bind = SocketAddr::new(ip, link.bind_port.unwrap_or(0));
+    let socket = UdpSocket::bind(bind)
+        .await
+        .map_err(|e| std::io::Error::new(e.kind(), format!("binding {bind}: {e}")))?;
     socket.connect(link.connect).await?;
     let mut rng = ChaCha8Rng::seed_from_u64(link.seed ^ u64::from(cfg.system_id));
     let mut signing = LinkSigning::new(

@@ -45,6 +45,8 @@ fn pymavlink_vehicles(addr: std::net::SocketAddr, flags: &[&str]) -> Vec<tokio::
                     h.lat_deg, h.lon_deg, ORIGIN.alt_m
                 ))
                 .args(["--speedup", speedup])
+                // Ephemeral ports: PX4's 18570 + instance would collide between tests.
+                .args(["--local-port", "0"])
                 .args(flags)
                 .stdout(std::process::Stdio::null())
                 .kill_on_drop(true)

@@ -95,6 +95,7 @@ pub(crate) fn start_sims_with(
                 connect: addr,
                 loss,
                 seed: 7,
+                bind_port: None,
             },
             control,
             state,

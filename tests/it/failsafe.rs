@@ -38,6 +38,7 @@ fn start(python: bool, port: u16) -> Vehicle {
             connect: ([127, 0, 0, 1], port).into(),
             loss: 0.0,
             seed: 0,
+            bind_port: None,
         };
         let state = Arc::new(std::sync::Mutex::new(None));
         tokio::spawn(spawn_udp(cfg, link, Arc::default(), state, rx));

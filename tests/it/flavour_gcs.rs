@@ -66,6 +66,7 @@ pub(crate) fn start(imp: Implementation, spec: Spec, port: u16) -> Running {
                     connect: ([127, 0, 0, 1], port).into(),
                     loss: 0.0,
                     seed: 0,
+                    bind_port: None,
                 },
                 Arc::new(SimControl::default()),
                 Arc::new(std::sync::Mutex::new(None)),
@@ -86,6 +87,9 @@ pub(crate) fn start(imp: Implementation, spec: Spec, port: u16) -> Running {
                 spec.arm_after.to_string(),
                 "--mavlink-channel".into(),
                 spec.mavlink_channel.to_string(),
+                // Ephemeral ports: PX4's 18570 + instance would collide between tests.
+                "--local-port".into(),
+                "0".into(),
             ];
             args.push(match spec.flavour {
                 Flavour::ArduPilot => "--ardupilot".into(),

@@ -1,6 +1,7 @@
 //! Both simulators with frames from a raw socket: a fence transfer over MAVLink 1 (ArduPilot
 //! refuses it, "Need mavlink2 for item transfer"; PX4 serves it), and a stranger's command
-//! (ignored: each vehicle takes datagrams only from the address it sends to, research 9).
+//! (ignored: each vehicle takes datagrams only from the address it sends to, research 9), and
+//! PX4's port layout (instance i sends from 18570 + i).
 
 use std::time::Duration;
 
@@ -154,4 +155,75 @@ async fn the_rust_sim_refuses_mavlink_1_fences_like_ardupilot_and_ignores_strang
 async fn the_pymavlink_sim_refuses_mavlink_1_fences_like_ardupilot_and_ignores_strangers() {
     raw_frames(Implementation::Pymavlink, Flavour::ArduPilot).await;
     raw_frames(Implementation::Pymavlink, Flavour::Px4).await;
+}
+
+/// A port `p` with `p + 1` free too, found by binding both at 0-chosen addresses and letting
+/// them go (the simulators bind them next; another process taking one meanwhile makes the
+/// simulator fail loudly, not this test pass wrongly).
+fn two_free_ports() -> u16 {
+    for _ in 0..50 {
+        let a = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let p = a.local_addr().unwrap().port();
+        if p < u16::MAX && std::net::UdpSocket::bind(("127.0.0.1", p + 1)).is_ok() {
+            return p;
+        }
+    }
+    panic!("no two consecutive free UDP ports");
+}
+
+/// PX4 SITL instance i sends its ground-station link from 18570 + i (research §7, 9.2): both
+/// simulators' command lines with `--px4` send vehicle `s` from `--local-port` + s - 1.
+async fn px4_port_layout(simulator: &str) {
+    let gcs = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let base = two_free_ports();
+    let connect = format!("udpout:127.0.0.1:{}", gcs.local_addr().unwrap().port());
+    let args = [
+        "--system-id",
+        "1",
+        "--count",
+        "2",
+        "--px4",
+        "--position-after",
+        "0",
+        "--connect",
+        &connect,
+        "--local-port",
+        &base.to_string(),
+    ];
+    let mut command = if simulator == "rust" {
+        let mut c = tokio::process::Command::new(env!("CARGO_BIN_EXE_mavfleet"));
+        c.arg("sim");
+        c
+    } else {
+        let mut c = tokio::process::Command::new(crate::interop::python());
+        c.arg(crate::interop::sitl("vehicle.py"));
+        c
+    };
+    let _child = command
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    let mut seen = std::collections::BTreeMap::new();
+    let mut buf = [0u8; 2048];
+    while seen.len() < 2 {
+        let (n, from) = tokio::time::timeout(Duration::from_secs(20), gcs.recv_from(&mut buf))
+            .await
+            .unwrap_or_else(|_| panic!("{simulator}: both vehicles speak ({seen:?})"))
+            .unwrap();
+        let mut dec = Decoder::new();
+        dec.push(&buf[..n]);
+        while let Some(f) = dec.next_frame() {
+            seen.insert(f.system, from.port());
+        }
+    }
+    let expected: std::collections::BTreeMap<u8, u16> = [(1, base), (2, base + 1)].into();
+    assert_eq!(seen, expected, "{simulator}: system id -> source port");
+}
+
+#[tokio::test]
+async fn both_px4_sims_send_each_instance_from_its_own_port_as_px4_sitl() {
+    px4_port_layout("rust").await;
+    px4_port_layout("pymavlink").await;
 }

@@ -159,6 +159,7 @@ async fn pymavlink_ground_station_uploads_to_the_rust_vehicle() {
             connect: ([127, 0, 0, 1], port).into(),
             loss: 0.0,
             seed: 0,
+            bind_port: None,
         },
         Arc::new(SimControl::default()),
         state.clone(),

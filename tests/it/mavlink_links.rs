@@ -65,6 +65,7 @@ pub async fn fixture(systems: &[u8], loss: f64, seed: u64, ardupilot: bool) -> F
                 connect: addr,
                 loss,
                 seed,
+                bind_port: None,
             },
             control,
             state,
