@@ -530,6 +530,12 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
         }
     };
     let events = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    // The bridges' event log beside the journal, to trace a double (`jq`, `grep`).
+    let lines: String = events
+        .iter()
+        .map(|e| crate::io::events::to_json_line(e) + "\n")
+        .collect();
+    std::fs::write(o.dir.join("soak-events.jsonl"), lines)?;
     Ok(SoakReport {
         targets: targets.len(),
         flown: counts.iter().filter(|&&c| c > 0).count(),

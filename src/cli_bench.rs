@@ -56,6 +56,7 @@ pub(crate) fn soak_bench(minutes: f64) -> anyhow::Result<()> {
 journal: {}",
         dir.join("soak-state.db").display()
     );
+    println!("events: {}", dir.join("soak-events.jsonl").display());
     if report.lost.is_empty() && report.twice.is_empty() {
         Ok(())
     } else {

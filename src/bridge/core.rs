@@ -700,11 +700,7 @@ impl Bridge {
         v.in_plans = false;
         let trigger = Trigger::GaveUp(v.id.clone());
         if v.airborne {
-            let hold = match self.settings.on_finish {
-                OnFinish::Rtl => Hold::ReturnToLaunch,
-                OnFinish::Loiter => Hold::Loiter,
-                OnFinish::Land => Hold::Land,
-            };
+            let hold = finish_hold(self.settings.on_finish);
             v.pipeline.hold(v.family, hold, now);
         }
         if self.replanning_pays() {
@@ -790,6 +786,15 @@ impl Bridge {
             return;
         }
         self.replan_due = Some((Trigger::VehicleJoined(v.id.clone()), now));
+    }
+}
+
+/// How a vehicle that must stop its mission holds, after `on_finish`.
+fn finish_hold(on_finish: OnFinish) -> Hold {
+    match on_finish {
+        OnFinish::Rtl => Hold::ReturnToLaunch,
+        OnFinish::Loiter => Hold::Loiter,
+        OnFinish::Land => Hold::Land,
     }
 }
 

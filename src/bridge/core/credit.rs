@@ -65,8 +65,11 @@ impl Bridge {
                     v.progress.accepted(v.mission_no, m, v.family.replacement());
                 }
             }
-            PipelineEvent::Pointed { first_seq } | PipelineEvent::MissionStarted { first_seq } => {
-                v.progress.pointed(*first_seq)
+            PipelineEvent::Pointed { first_seq } => v.progress.pointed(*first_seq),
+            PipelineEvent::MissionStarted { first_seq } => {
+                v.progress.pointed(*first_seq);
+                // Started: in its mission's mode until a HEARTBEAT says otherwise.
+                v.in_mission_mode = Some(true);
             }
             _ => {}
         }
@@ -100,17 +103,38 @@ impl Bridge {
             self.phase = Phase::Done;
             self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
         }
+        let stale: Vec<usize> = (0..self.vehicles.len())
+            .filter(|&j| self.alive(j) && self.vehicles[j].assigned.contains(&t))
+            .filter(|&j| self.mission_stale(j))
+            .collect();
+        if self.phase == Phase::Done {
+            // Nothing left to plan: a stale mission is stopped (after `on_finish`).
+            for j in stale {
+                self.stop_stale(j, now);
+            }
+            return;
+        }
         // A plan being solved leaves visited targets out of the missions it builds.
         if !self.replanning_pays() || self.replan_due.is_some() || self.planning.is_some() {
             return;
         }
-        let stale = (0..self.vehicles.len()).find(|&j| {
-            self.alive(j) && self.vehicles[j].assigned.contains(&t) && self.mission_stale(j)
-        });
-        if let Some(j) = stale {
+        if let Some(&j) = stale.first() {
             let trigger = Trigger::StaleMission(self.vehicles[j].id.clone());
             self.replan_due = Some((trigger, now));
         }
+    }
+
+    /// Vehicle j's mission holds only visited targets and no plan is coming: a flying vehicle
+    /// holds (after `on_finish`), one on the ground is not started.
+    fn stop_stale(&mut self, j: usize, now: Instant) {
+        let hold = super::finish_hold(self.settings.on_finish);
+        let v = &mut self.vehicles[j];
+        if v.airborne {
+            v.pipeline.hold(v.family, hold, now);
+        } else {
+            v.pipeline.stop();
+        }
+        self.after_pipeline(j, now);
     }
 
     /// Vehicle j's newest mission holds a target visited by someone else, or by itself under

@@ -528,7 +528,7 @@ impl Bridge {
         summary
     }
 
-    /// Vehicle i flies (in its mission's mode) a mission it was started on whose targets ahead
+    /// Vehicle i flies a mission it was started on whose targets ahead
     /// of it include one its new mission (`assigned`) does not: the new plan gave it to
     /// another vehicle (or it was visited meanwhile), and flying on until the new mission is
     /// started would fly it again. Such a vehicle holds first.
@@ -538,8 +538,8 @@ impl Bridge {
             return false;
         };
         let from = v.progress.flying_seq().unwrap_or(0);
-        v.airborne
-            && v.in_mission_mode == Some(true)
+        // Started and not seen leaving it (a HEARTBEAT may not have said AUTO yet).
+        (v.pipeline.is_flying() || v.in_mission_mode == Some(true))
             && held.mission.target_seqs.iter().any(|&(t, s)| {
                 s >= from && self.targets[t].visited.is_none() && !assigned.contains(&t)
             })

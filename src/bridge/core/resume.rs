@@ -8,7 +8,10 @@
 //! by meaning (`readback::compare`), is *adopted*: its pipeline flies on without an upload or a
 //! start, and every target item before its current item counts as reached by it (the journal
 //! may have missed reports while the bridge was down; the vehicle flies its items in order, so
-//! those were flown). Every other vehicle is replanned. When every such vehicle has been judged
+//! those were flown). A vehicle found holding an older mission the journal says it was started
+//! on (the bridge died during a newer upload), or holding its latest but out of its mission's
+//! mode with targets ahead (a GCS failsafe sent it home), is credited the same way for that
+//! mission and replanned. Every other vehicle is replanned. When every such vehicle has been judged
 //! and every configured vehicle is ready (or at `startup_timeout_s`), one plan covers the
 //! targets no adopted vehicle holds, among the vehicles not adopted.
 
@@ -502,11 +505,7 @@ impl Bridge {
             if !self.ready(i) || !v.airborne || v.pipeline.is_active() {
                 continue;
             }
-            let hold = match self.settings.on_finish {
-                crate::fleet::OnFinish::Rtl => crate::mavlink::autopilot::Hold::ReturnToLaunch,
-                crate::fleet::OnFinish::Loiter => crate::mavlink::autopilot::Hold::Loiter,
-                crate::fleet::OnFinish::Land => crate::mavlink::autopilot::Hold::Land,
-            };
+            let hold = super::finish_hold(self.settings.on_finish);
             let v = &mut self.vehicles[i];
             v.pipeline.hold(v.family, hold, now);
             self.after_pipeline(i, now);

@@ -31,10 +31,10 @@ fn next_target(h: &Harness, v: usize) -> Option<(usize, f64)> {
     Some((t, ((p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sqrt()))
 }
 
-/// Both vehicles started, vehicle v within `m` metres of its next target: that target.
+/// Vehicle v started and within `m` metres of its next target: that target.
 fn approaching(h: &mut Harness, v: usize, m: f64) -> usize {
     let near = |h: &Harness| {
-        h.count("mission_started") >= 2 && next_target(h, v).is_some_and(|(_, d)| d < m)
+        h.bridge.vehicles[v].pipeline.is_flying() && next_target(h, v).is_some_and(|(_, d)| d < m)
     };
     assert!(h.run_until(120.0, near), "{:#?}", h.names());
     next_target(h, v).map(|(t, _)| t).unwrap()
@@ -271,4 +271,37 @@ impl Harness {
             .iter()
             .any(|e| e.kind.name() == name && crate::io::events::summary_line(e).contains(vehicle))
     }
+}
+
+#[test]
+fn the_last_target_credited_on_a_return_stops_the_vehicle_it_was_given_to() {
+    // One target, far from uav2: uav1 reaches it unheard and comes back after it went to uav2.
+    let text = fleet(2, &[(100.0, -100.0)], "", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    with_failsafe(&mut h);
+    let t = approaching(&mut h, 0, 10.0);
+    h.slots[0].silent = true;
+    let given = |h: &Harness| {
+        h.count("vehicle_lost") == 1
+            && h.last_plan()
+                .iter()
+                .any(|(v, ts)| v == "uav2" && !ts.is_empty())
+    };
+    assert!(h.run_until(120.0, given), "{:#?}", h.names());
+    h.slots[0].silent = false;
+    assert!(
+        h.run_until(120.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    // Done: nothing is planned any more, and uav2, sent to a visited target, is stopped (on
+    // the ground: never started).
+    let end = (h.now - h.t0).as_secs_f64() + 60.0;
+    h.run_until(end, |_| false);
+    assert_eq!(h.passes[t].0, 1, "{:#?}", h.names());
+    assert!(
+        !h.after_mark(0, "mission_started", "uav2"),
+        "{:#?}",
+        h.names()
+    );
 }
