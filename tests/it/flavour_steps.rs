@@ -160,7 +160,12 @@ pub(crate) async fn ardupilot_fence_protocol(g: &mut Gcs, imp: Implementation) {
         g.download(MissionKind::Fence).await.is_empty(),
         "{imp:?}: nothing stored"
     );
-    // Out of sequence: a NACK, and the right item is still awaited; no download meanwhile.
+    ardupilot_upload_rules(g, imp, &good).await;
+}
+
+/// Out of sequence: a NACK, and the right item is still awaited; no download meanwhile; no
+/// cancel; re-requests every second and the give-up 8 s after the last item; the fence atomic.
+async fn ardupilot_upload_rules(g: &mut Gcs, imp: Implementation, good: &[MissionItem]) {
     g.link.send(Some(SYSTEM), count(MissionKind::Fence, 4));
     assert_eq!(next_request(g).await, 0);
     g.link

@@ -86,6 +86,18 @@ async fn ardupilot_checklist(imp: Implementation) {
     };
     let mut g = Gcs::connect(imp, spec).await;
     let booted = tokio::time::Instant::now();
+    ardupilot_boot(&mut g, imp, booted).await;
+    ardupilot_plans(&mut g, imp).await;
+    // Armed after the window; MISSION_START only with (0, 0), then AUTO from seq 1.
+    tokio::time::sleep_until(booted + Duration::from_millis(1600)).await;
+    ardupilot_arming(&mut g, imp).await;
+    ardupilot_start(&mut g, imp).await;
+    ardupilot_fence_breach(&mut g, imp).await;
+}
+
+/// Boot: ArduCopter's heartbeat, early refusals (uploads, arming, unless forced), no position
+/// stream until asked, then a position once the GPS is ready.
+async fn ardupilot_boot(g: &mut Gcs, imp: Implementation, booted: tokio::time::Instant) {
     let h = g.boot_heartbeat.clone();
     assert_eq!(
         (h.autopilot, h.custom_mode),
@@ -126,7 +138,7 @@ async fn ardupilot_checklist(imp: Implementation) {
             .any(|m| matches!(m, Msg::GLOBAL_POSITION_INT(_))),
         "{imp:?}"
     );
-    steps::other_systems_commands_are_ignored(&mut g, imp).await;
+    steps::other_systems_commands_are_ignored(g, imp).await;
     let fix = g
         .wait(
             Duration::from_secs(5),
@@ -138,7 +150,13 @@ async fn ardupilot_checklist(imp: Implementation) {
         booted.elapsed() >= Duration::from_millis(700),
         "{imp:?}: lat/lon 0 for 2 simulated s"
     );
-    steps::ardupilot_fence_protocol(&mut g, imp).await;
+}
+
+/// Plans: the mission protocol's rules, the mission and fence read back in ArduPilot's form,
+/// the non-atomic mission, then a no-fly zone across the way south, enabled.
+async fn ardupilot_plans(g: &mut Gcs, imp: Implementation) {
+    let home = (deg_to_e7(HOME.lat_deg), deg_to_e7(HOME.lon_deg));
+    steps::ardupilot_fence_protocol(g, imp).await;
     // Items requested with MISSION_REQUEST; read back in ArduPilot's form.
     let sent = mission(true, home);
     g.seen.clear();
@@ -174,7 +192,7 @@ async fn ardupilot_checklist(imp: Implementation) {
     );
     assert_eq!(read[6].frame, 0, "{imp:?}: RTL without a position: frame 0");
     assert_eq!((read[0].x, read[0].y), home, "{imp:?}: seq 0 is home");
-    steps::ardupilot_mission_is_not_atomic(&mut g, imp, &sent).await;
+    steps::ardupilot_mission_is_not_atomic(g, imp, &sent).await;
     assert!(
         matches!(
             g.upload(MissionKind::Mission, &sent).await,
@@ -182,7 +200,7 @@ async fn ardupilot_checklist(imp: Implementation) {
         ),
         "{imp:?}: no opaque id"
     );
-    steps::legacy_request_is_answered(&mut g, imp, 1).await;
+    steps::legacy_request_is_answered(g, imp, 1).await;
     let fence = fence();
     assert!(g.upload(MissionKind::Fence, &fence).await.is_ok());
     assert_eq!(
@@ -228,8 +246,11 @@ async fn ardupilot_checklist(imp: Implementation) {
         matches!(&clear, Some(Msg::FENCE_STATUS(f)) if f.breach_status == 0),
         "{imp:?}: {clear:?}"
     );
-    // Armed after the window; MISSION_START only with (0, 0), then AUTO from seq 1.
-    tokio::time::sleep_until(booted + Duration::from_millis(1600)).await;
+}
+
+/// Arming: not before MISSION_START, not in AUTO; in GUIDED.
+async fn ardupilot_arming(g: &mut Gcs, imp: Implementation) {
+    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
     // Disarmed: no MISSION_START, AUTO is entered but arming in it refused.
     let start = MavCmd::MAV_CMD_MISSION_START;
     assert_eq!(
@@ -267,6 +288,11 @@ async fn ardupilot_checklist(imp: Implementation) {
     );
     let armed = g.wait(Duration::from_secs(3), |m| matches!(m, Msg::HEARTBEAT(h) if h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))).await;
     assert!(armed.is_some(), "{imp:?}: the heartbeat says armed");
+}
+
+/// The start: no start from the ground past the takeoff, a GUIDED takeoff, MISSION_START only
+/// with (0, 0), AUTO from seq 1, DO_SET_MISSION_CURRENT in flight.
+async fn ardupilot_start(g: &mut Gcs, imp: Implementation) {
     // Pointed past the takeoff on the ground, it refuses to start; pointed back, it climbs.
     let set = MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT;
     assert_eq!(
@@ -328,7 +354,7 @@ async fn ardupilot_checklist(imp: Implementation) {
             .iter()
             .any(|m| matches!(m, Msg::MISSION_ITEM_REACHED(_)))
     };
-    if !reached_before(&g) {
+    if !reached_before(g) {
         let reached = g
             .wait(Duration::from_secs(10), |m| {
                 matches!(m, Msg::MISSION_ITEM_REACHED(_))
@@ -353,6 +379,13 @@ async fn ardupilot_checklist(imp: Implementation) {
         )
         .await;
     assert!(current.is_some(), "{imp:?}: MISSION_CURRENT 4");
+}
+
+/// In flight: no clear of the mission flown; the zone breached, FENCE_STATUS and RTL; back in
+/// AUTO, an upload of no items.
+async fn ardupilot_fence_breach(g: &mut Gcs, imp: Implementation) {
+    let mode = MavCmd::MAV_CMD_DO_SET_MODE;
+    let auto_mode = [1.0, ardupilot_mode::AUTO as f32, 0.0];
     // The mission it flies cannot be cleared.
     g.link.send(
         Some(SYSTEM),
@@ -418,6 +451,19 @@ async fn px4_checklist(imp: Implementation) {
     };
     let mut g = Gcs::connect(imp, spec).await;
     let booted = tokio::time::Instant::now();
+    px4_boot(&mut g, imp, booted).await;
+    let home = (deg_to_e7(HOME.lat_deg), deg_to_e7(HOME.lon_deg));
+    let sent = mission(false, home);
+    px4_plans(&mut g, imp, &sent).await;
+    px4_set_current(&mut g, imp).await;
+    // Armed (after 6 simulated s) and left on the ground, it disarms itself 10 s later.
+    tokio::time::sleep_until(booted + Duration::from_millis(1700)).await;
+    px4_flight(&mut g, imp, &sent).await;
+}
+
+/// Boot: PX4's heartbeat and arming refusal, no position until the estimator settles, the
+/// mission protocol's rules.
+async fn px4_boot(g: &mut Gcs, imp: Implementation, booted: tokio::time::Instant) {
     let h = g.boot_heartbeat.clone();
     let boot_mode = px4_mode::custom_mode(px4_mode::MAIN_AUTO, px4_mode::SUB_LOITER);
     assert_eq!(
@@ -452,8 +498,13 @@ async fn px4_checklist(imp: Implementation) {
         booted.elapsed() >= Duration::from_millis(800),
         "{imp:?}: no position before"
     );
-    steps::px4_protocol(&mut g, imp).await;
-    steps::other_systems_commands_are_ignored(&mut g, imp).await;
+    steps::px4_protocol(g, imp).await;
+    steps::other_systems_commands_are_ignored(g, imp).await;
+}
+
+/// Plans: a takeoff at 0, 0 refused, a valid mission and a fence with their CRC32 ids, read
+/// back in PX4's form; a clear.
+async fn px4_plans(g: &mut Gcs, imp: Implementation, sent: &[MissionItem]) {
     // A takeoff at 0, 0 invalidates the whole mission; seq 0 requested the legacy way.
     g.seen.clear();
     g.texts.clear();
@@ -484,13 +535,11 @@ async fn px4_checklist(imp: Implementation) {
         g.texts
     );
     // A valid mission reads back as sent but for the active item; the fence in PX4's form.
-    let home = (deg_to_e7(HOME.lat_deg), deg_to_e7(HOME.lon_deg));
-    let sent = mission(false, home);
     let fence = fence();
-    steps::px4_plan_ids(&mut g, imp, &sent, &fence).await;
+    steps::px4_plan_ids(g, imp, sent, &fence).await;
     let read = g.download(MissionKind::Mission).await;
     assert_eq!(
-        readback::compare(Family::Px4, MissionKind::Mission, &sent, &read),
+        readback::compare(Family::Px4, MissionKind::Mission, sent, &read),
         Ok(()),
         "{imp:?}"
     );
@@ -514,13 +563,18 @@ async fn px4_checklist(imp: Implementation) {
         Ok(())
     );
     assert_ne!(rf, fence, "not byte-identical");
-    steps::clear_empties_the_plan(&mut g, imp, MissionKind::Fence).await;
+    steps::clear_empties_the_plan(g, imp, MissionKind::Fence).await;
     assert_eq!(
         g.command(MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT, [1.0, 0.0, 0.0])
             .await,
         MavResult::MAV_RESULT_UNSUPPORTED,
         "{imp:?}"
     );
+}
+
+/// MISSION_SET_CURRENT (DO_SET_MISSION_CURRENT is unsupported), a legacy request answered,
+/// SYSTEM_TIME.
+async fn px4_set_current(g: &mut Gcs, imp: Implementation) {
     // The MISSION_SET_CURRENT message works: MISSION_CURRENT and the active item move.
     #[allow(deprecated)]
     let set_current = |seq| {
@@ -553,7 +607,7 @@ async fn px4_checklist(imp: Implementation) {
         "{imp:?}: {:?}",
         g.texts
     );
-    steps::legacy_request_is_answered(&mut g, imp, 1).await;
+    steps::legacy_request_is_answered(g, imp, 1).await;
     // SYSTEM_TIME at 1 Hz, counting up.
     let mut boot_ms = Vec::new();
     while boot_ms.len() < 2 {
@@ -566,8 +620,11 @@ async fn px4_checklist(imp: Implementation) {
         }
     }
     assert!(boot_ms[1] > boot_ms[0], "{imp:?}: {boot_ms:?}");
-    // Armed (after 6 simulated s) and left on the ground, it disarms itself 10 s later.
-    tokio::time::sleep_until(booted + Duration::from_millis(1700)).await;
+}
+
+/// Flight: disarmed after 10 s on the ground, then started at the waypoint at its own 5 m/s,
+/// the items reached in order and the last repeated.
+async fn px4_flight(g: &mut Gcs, imp: Implementation, sent: &[MissionItem]) {
     let hold = [1.0, px4_mode::MAIN_AUTO as f32, px4_mode::SUB_LOITER as f32];
     assert_eq!(
         g.command(MavCmd::MAV_CMD_DO_SET_MODE, hold).await,
