@@ -39,9 +39,13 @@ simulated seconds since boot, message rates real time):
   param1, also in flight; DO_SET_MISSION_CURRENT unsupported (MISSION_SET_CURRENT works); cruise
   5 m/s by default; the last MISSION_ITEM_REACHED repeated every second until a new mission.
 
+Each flavour's mission-server rules (wrong, busy and oversized transfers, capacity, retry
+timing, plan ids) are in sitl/mission_server.py, ArduCopter's geofence (DO_FENCE_ENABLE,
+FENCE_STATUS, RTL on a breach) in sitl/fence.py.
+
 pymavlink's common dialect predates some MAVLink 2 extension fields our Rust dialect has
-(MISSION_COUNT/ACK opaque_id, MISSION_CURRENT ids); receivers zero-fill missing extensions, so
-both sides interoperate, and that difference is part of what the interop tests exercise.
+(MISSION_COUNT/ACK opaque_id, MISSION_CURRENT ids): the vehicle packs them after the fields
+pymavlink knows (mission_server.with_extension); receivers zero-fill missing extensions.
 """
 import argparse
 import base64
