@@ -57,9 +57,13 @@ A mission replaced while the vehicle flies it changes the items after the one be
 that one (ArduPilot keeps its active command in memory, `AP_Mission::replace_cmd`; the generic
 vehicle does the same); PX4 restarts at the new mission's first item.
 
+Each flavour's mission-server rules (wrong, busy and oversized transfers, capacity, retry
+timing, plan ids) are in sitl/mission_server.py, ArduCopter's geofence (DO_FENCE_ENABLE,
+FENCE_STATUS, RTL on a breach) in sitl/fence.py.
+
 pymavlink's common dialect predates some MAVLink 2 extension fields our Rust dialect has
-(MISSION_COUNT/ACK opaque_id, MISSION_CURRENT ids); receivers zero-fill missing extensions, so
-both sides interoperate, and that difference is part of what the interop tests exercise.
+(MISSION_COUNT/ACK opaque_id, MISSION_CURRENT ids): the vehicle packs them after the fields
+pymavlink knows (mission_server.with_extension); receivers zero-fill missing extensions.
 """
 import argparse
 import base64
