@@ -239,6 +239,30 @@ impl Pipeline {
         self.step = Step::Idle;
     }
 
+    /// Moves the start of the run's mission on to `seq` (never back) while the start sequence
+    /// has not begun: the vehicle flew on into the new mission's first items while it was
+    /// uploaded (an in-place replacement) and reached them, and starting at the old first item
+    /// would fly them again. Whether it moved.
+    pub fn start_later(&mut self, seq: u16) -> bool {
+        let before_start = matches!(
+            self.step,
+            Step::Pause { .. }
+                | Step::Upload { .. }
+                | Step::Verify { .. }
+                | Step::Backoff {
+                    next: Pending::Upload(_),
+                    ..
+                }
+        );
+        match &mut self.run {
+            Some(run) if before_start && seq > run.first_seq => {
+                run.first_seq = seq;
+                true
+            }
+            _ => false,
+        }
+    }
+
     pub fn is_flying(&self) -> bool {
         matches!(self.step, Step::Flying)
     }

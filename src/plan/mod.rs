@@ -419,6 +419,18 @@ pub fn shortest_path(scenario: &Scenario, a: Point, b: Point) -> Option<Vec<Poin
     table.path(0, 1).map(|p| p.points)
 }
 
+/// The shortest path visiting `points` in order (the first point once, each leg around the
+/// zones), or `None` when a leg has no path.
+pub fn path_through(scenario: &Scenario, points: &[Point]) -> Option<Vec<Point>> {
+    let table = PathTable::build(&obstacles(scenario), points);
+    let mut path = points.first().copied().into_iter().collect::<Vec<_>>();
+    for k in 1..points.len() {
+        let leg = table.path(k - 1, k)?.points;
+        path.extend(leg.into_iter().skip(1));
+    }
+    Some(path)
+}
+
 /// The obstacle set a scenario's paths avoid (its zones inflated by the margin).
 pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
     obstacles_of(scenario, &scenario.zones)

@@ -99,6 +99,7 @@ impl Bridge {
             at_s: at,
         });
         self.emit(now, EventKind::TargetReached { vehicle, target });
+        self.start_after_reached(i);
         if self.targets.iter().all(|t| t.visited.is_some()) && self.phase != Phase::Done {
             self.phase = Phase::Done;
             self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
@@ -121,6 +122,32 @@ impl Bridge {
         if let Some(&j) = stale.first() {
             let trigger = Trigger::StaleMission(self.vehicles[j].id.clone());
             self.replan_due = Some((trigger, now));
+        }
+    }
+
+    /// Vehicle i reached the first targets of the mission it is being given before that
+    /// mission is started (it flew on into the new items while they were uploaded): the
+    /// start moves past the last of them, so that they are not flown again. Only past
+    /// targets i reached itself: the items after one begin where it stands, so no leg of the
+    /// path is cut short across a zone.
+    fn start_after_reached(&mut self, i: usize) {
+        let v = &mut self.vehicles[i];
+        let Some(m) = &v.mission else {
+            return;
+        };
+        let mut after = None;
+        for &(t, seq) in &m.target_seqs {
+            match &self.targets[t].visited {
+                Some((by, _)) if *by == v.id => after = Some(seq + 1),
+                _ => break,
+            }
+        }
+        if let Some(seq) = after {
+            if v.pipeline.start_later(seq) {
+                if let Some(m) = v.mission.as_mut() {
+                    m.first_seq = seq;
+                }
+            }
         }
     }
 

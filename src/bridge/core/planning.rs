@@ -67,6 +67,17 @@ pub struct PlanOutcome {
     geometry: Option<Arc<GeometryCache>>,
 }
 
+#[cfg(test)]
+impl PlanOutcome {
+    /// The first target (bridge index) the plan gives vehicle `i`, if any.
+    pub(super) fn first_target_of(&self, i: usize) -> Option<usize> {
+        let k = self.problem.vehicles.iter().position(|&v| v == i)?;
+        let solved = self.result.as_ref().ok()?;
+        let w = *solved.plan.vehicles[k].waypoints.first()?;
+        Some(self.problem.targets[w])
+    }
+}
+
 /// A plan and, for a replan, how its tiers chose it.
 #[derive(Debug)]
 struct Solved {
@@ -499,12 +510,8 @@ impl Bridge {
                 continue;
             }
             let start = s.vehicles[k].start;
-            let path = if vp.path.is_empty() {
-                vec![start]
-            } else {
-                vp.path.clone()
-            };
-            // A target visited while the plan was solved stays a corner of the path, no more.
+            // A target visited while the plan was solved leaves the mission, and its point
+            // the path: flying over it again would be a second flight for nothing.
             let targets: Vec<(usize, Point, f32)> = vp
                 .waypoints
                 .iter()
@@ -512,6 +519,20 @@ impl Bridge {
                 .map(|(&w, &wait)| (problem.targets[w], s.waypoints[w].pos, wait as f32))
                 .filter(|&(t, _, _)| self.targets[t].visited.is_none())
                 .collect();
+            let planned = if vp.path.is_empty() {
+                vec![start]
+            } else {
+                vp.path.clone()
+            };
+            let path = if targets.len() < vp.waypoints.len() {
+                let points: Vec<Point> = std::iter::once(start)
+                    .chain(targets.iter().map(|&(_, p, _)| p))
+                    .collect();
+                // No leg without the visited point cannot be: the planned path is kept then.
+                plan::path_through(s, &points).unwrap_or(planned)
+            } else {
+                planned
+            };
             let v = &mut self.vehicles[i];
             let home = *v.home.get_or_insert(start);
             let last = *path.last().unwrap_or(&start);

@@ -274,3 +274,22 @@ fn a_hold_stops_the_mission_in_the_family_s_own_mode() {
     );
     assert!(!p.is_active());
 }
+
+#[test]
+fn the_start_moves_on_only_before_the_start_sequence_begins() {
+    let t0 = Instant::now();
+    let mut now = t0;
+    let mut v = ardupilot(0.0, t0);
+    let mut p = Pipeline::new(config(), VEHICLE);
+    p.run(ardupilot_run(), now);
+    // Uploading: the start can move on, never back.
+    assert!(p.start_later(2));
+    assert!(!p.start_later(1));
+    let events = fly(&mut p, &mut v, &mut now, 30.0);
+    assert!(
+        events.contains(&PipelineEvent::MissionStarted { first_seq: 2 }),
+        "{events:?}"
+    );
+    // Started: too late.
+    assert!(!p.start_later(3));
+}

@@ -8,6 +8,7 @@
 use super::operators::{e7, exclusion};
 use super::resume::assert_each_flown_once;
 use super::*;
+use crate::bridge::pipeline::PipelineEvent;
 use crate::geometry::Point;
 use crate::mavlink::autopilot::ardupilot_mode;
 use crate::mavlink::items::{fence_items, MissionItem, CMD_NAV_WAYPOINT};
@@ -304,4 +305,92 @@ fn the_last_target_credited_on_a_return_stops_the_vehicle_it_was_given_to() {
         "{:#?}",
         h.names()
     );
+}
+
+/// The waypoints of vehicle v's mission within 2e-7 degrees of target t (its points).
+fn waypoints_at(h: &Harness, v: usize, t: usize) -> usize {
+    let p = h.bridge.targets[t].waypoint.pos;
+    let (la, lo) = e7(p.x, p.y);
+    let m = h.bridge.vehicles[v].mission.as_ref().expect("a mission");
+    m.items
+        .iter()
+        .filter(|it| {
+            it.command == CMD_NAV_WAYPOINT && (it.x - la).abs() <= 2 && (it.y - lo).abs() <= 2
+        })
+        .count()
+}
+
+#[test]
+fn a_target_visited_while_the_plan_was_solved_leaves_the_path_too() {
+    let text = fleet(2, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    let job = loop {
+        h.advance();
+        if let Some(super::super::Action::Plan(job)) = h.bridge.poll_action() {
+            break job;
+        }
+        assert!(h.now < h.at(60.0), "no plan asked for: {:#?}", h.names());
+    };
+    let outcome = job.solve();
+    let t = outcome.first_target_of(0).expect("uav1 gets a target");
+    // uav2 reports t reached before the plan that gives it to uav1 comes back.
+    let now = h.now;
+    h.bridge.credit(1, t, now);
+    h.bridge.on_plan_result(outcome, now);
+    h.exchange();
+    assert!(!h.bridge.vehicles[0].assigned.contains(&t));
+    assert_eq!(
+        waypoints_at(&h, 0, t),
+        0,
+        "uav1 would fly over t for nothing"
+    );
+    assert!(
+        !h.bridge.vehicles[0].assigned.is_empty(),
+        "its other targets stay"
+    );
+}
+
+#[test]
+fn a_vehicle_that_reached_its_new_missions_first_target_during_the_upload_starts_after_it() {
+    let text = fleet(2, &spread_targets(), "replan = \"local\"", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    let t = approaching(&mut h, 0, 60.0);
+    // Deaf: the new mission's upload stalls; meanwhile the vehicle flies on. Plans take 2 s,
+    // as the soak's did under load: the stale-mission replan comes after the start.
+    h.slots[0].deaf = true;
+    h.compute = Duration::from_secs(2);
+    let before = h.bridge.vehicles[0].mission_no;
+    add_target_beside(&mut h, t);
+    assert!(h.run_until(120.0, |h| h.bridge.vehicles[0].mission_no > before));
+    let m = h.bridge.vehicles[0].mission.clone().unwrap();
+    let (first, seq) = m.target_seqs[0];
+    // The vehicle holds the new mission (as after its final MISSION_ACK) and reports its first
+    // target reached under it (the in-place replacement let it fly on into the new items)
+    // before the mission is started.
+    h.bridge.on_pipeline_progress(
+        0,
+        &PipelineEvent::Accepted {
+            kind: MissionKind::Mission,
+        },
+    );
+    let now = h.now;
+    h.bridge.credit(0, first, now);
+    let moved = h.bridge.vehicles[0].mission.as_ref().unwrap().first_seq;
+    assert_eq!(moved, seq + 1, "the start moves past it");
+    let from = h.events.len();
+    h.slots[0].deaf = false;
+    let started = |h: &Harness| {
+        h.events[from..].iter().find_map(|e| match &e.kind {
+            EventKind::MissionStarted { vehicle, first_seq } if vehicle == "uav1" => {
+                Some(*first_seq)
+            }
+            _ => None,
+        })
+    };
+    assert!(
+        h.run_until(200.0, |h| started(h).is_some()),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(started(&h), Some(seq + 1), "{:#?}", h.names());
 }
