@@ -102,6 +102,58 @@ pub struct SoakReport {
     pub resume_lines: Vec<String>,
 }
 
+/// The bridges' events as the soak keeps them: each written to `soak-events.jsonl` as it comes
+/// (to trace a double with `jq` or `grep`), counted, and only the resume's own kept: a soak
+/// that held every event would measure its own log's growth, not the bridge's memory.
+struct EventLog {
+    out: std::io::BufWriter<std::fs::File>,
+    count: usize,
+    replans: usize,
+    stale_replans: usize,
+    left_mission: usize,
+    /// Resuming, Resumed and VehicleResumed events.
+    resume: Vec<Event>,
+}
+
+type SharedLog = Arc<Mutex<EventLog>>;
+
+impl EventLog {
+    fn create(path: &Path) -> std::io::Result<SharedLog> {
+        Ok(Arc::new(Mutex::new(Self {
+            out: std::io::BufWriter::new(std::fs::File::create(path)?),
+            count: 0,
+            replans: 0,
+            stale_replans: 0,
+            left_mission: 0,
+            resume: Vec::new(),
+        })))
+    }
+
+    fn push(&mut self, e: &Event) {
+        use std::io::Write as _;
+        // A failed write loses a line of the trace, not the soak.
+        let _ = writeln!(self.out, "{}", crate::io::events::to_json_line(e));
+        self.count += 1;
+        match &e.kind {
+            EventKind::Replan { trigger, .. } => {
+                self.replans += 1;
+                if matches!(trigger, crate::bridge::events::Trigger::StaleMission(_)) {
+                    self.stale_replans += 1;
+                }
+            }
+            EventKind::VehicleLeftMission { .. } => self.left_mission += 1,
+            EventKind::Resuming { .. }
+            | EventKind::Resumed { .. }
+            | EventKind::VehicleResumed { .. } => self.resume.push(e.clone()),
+            _ => {}
+        }
+    }
+}
+
+fn lock(log: &SharedLog) -> std::sync::MutexGuard<'_, EventLog> {
+    log.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 fn proc_status_kib(key: &str) -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = s.lines().find(|l| l.starts_with(key))?;
@@ -217,18 +269,14 @@ async fn start_bridge(
     config: crate::fleet::FleetConfig,
     start: Start,
     journal: SqliteJournal,
-    log: Arc<Mutex<Vec<Event>>>,
+    log: SharedLog,
     relay: &Relay,
 ) -> Result<Running, SoakError> {
     let (ready_tx, ready_rx) = oneshot::channel();
     let (stop, stop_rx) = oneshot::channel::<()>();
     let task = tokio::spawn(async move {
         let mut journal = journal;
-        let on_event = move |e: &Event| {
-            log.lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .push(e.clone())
-        };
+        let on_event = move |e: &Event| lock(&log).push(e);
         let shutdown = async {
             let _ = stop_rx.await;
         };
@@ -379,32 +427,21 @@ fn flown_by(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>>]) 
     by
 }
 
-/// Runs the soak; `minutes` of chaos, then a drain of up to two minutes for the last targets.
-pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
-    let wall = std::time::Instant::now();
-    let text = fleet_text(o);
-    let fleet_path = o.dir.join("soak-fleet.toml");
-    let doc = crate::io::scenario_file::parse_document(&text, &fleet_path)
-        .map_err(|e| SoakError::Fleet(e.to_string()))?;
-    let fp = fingerprint(&doc);
-    let config =
-        || crate::fleet::FleetConfig::new(doc.clone()).map_err(|e| SoakError::Fleet(e.to_string()));
-    let state = o.dir.join("soak-state.db");
-    let _ = std::fs::remove_file(&state);
-    let frame = LocalFrame::new(DEMO_ORIGIN);
-    let relay = Relay::bind().await?;
-    let log: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let mut bridge = start_bridge(
-        config()?,
-        Start::Fresh,
-        SqliteJournal::create(&state, &fp)?,
-        log.clone(),
-        &relay,
-    )
-    .await?;
-    let (stop_sims, stop_rx) = watch::channel(false);
-    let mut controls = Vec::new();
-    let mut states = Vec::new();
+/// The simulated fleet: each vehicle's silence switch and last snapshot, and the stop.
+struct Fleet {
+    controls: Vec<Arc<SimControl>>,
+    states: Vec<Arc<Mutex<Option<SimSnapshot>>>>,
+    stop: watch::Sender<bool>,
+}
+
+/// Starts `o.vehicles` simulated vehicles, homes 10 m apart, sending to the relay.
+fn start_fleet(o: &SoakOptions, relay: &Relay, frame: &LocalFrame) -> Result<Fleet, SoakError> {
+    let (stop, stop_rx) = watch::channel(false);
+    let mut fleet = Fleet {
+        controls: Vec::new(),
+        states: Vec::new(),
+        stop,
+    };
     for v in 0..o.vehicles {
         let home = frame.to_geodetic(Vector3::new(-50.0, 10.0 * v as f64, 0.0));
         let mut cfg = SimConfig::new(
@@ -419,8 +456,8 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
         }
         let control = Arc::new(SimControl::default());
         let snap = Arc::new(Mutex::new(None));
-        controls.push(control.clone());
-        states.push(snap.clone());
+        fleet.controls.push(control.clone());
+        fleet.states.push(snap.clone());
         let link = SimLink {
             connect: relay.front,
             loss: o.loss,
@@ -429,159 +466,207 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
         };
         tokio::spawn(spawn_udp(cfg, link, control, snap, stop_rx.clone()));
     }
+    Ok(fleet)
+}
+
+/// The chaos schedule: vehicle silences (each 4 to 12 s) and operator uploads (alternately a
+/// fence and two targets), seeded.
+struct Chaos {
+    rng: ChaCha8Rng,
+    next_op: Duration,
+    next_silence: Duration,
+    silenced: Vec<(usize, Duration)>,
+    silences: usize,
+    fence_turn: bool,
+}
+
+impl Chaos {
+    fn new(seed: u64) -> Self {
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            next_op: Duration::from_secs(20),
+            next_silence: Duration::from_secs(20),
+            silenced: Vec::new(),
+            silences: 0,
+            fence_turn: true,
+        }
+    }
+
+    /// What is due at `t` (time since the start of the soak).
+    async fn step(&mut self, t: Duration, o: &SoakOptions, fleet: &Fleet, operator: &mut Operator) {
+        for (v, until) in &self.silenced {
+            if t >= *until {
+                fleet.controls[*v].silent.store(false, Ordering::Relaxed);
+            }
+        }
+        self.silenced.retain(|(_, until)| t < *until);
+        if t >= self.next_silence {
+            let v = self.rng.gen_range(0..o.vehicles);
+            if !self.silenced.iter().any(|(s, _)| *s == v) {
+                fleet.controls[v].silent.store(true, Ordering::Relaxed);
+                let until = t + Duration::from_secs_f64(self.rng.gen_range(4.0..12.0));
+                self.silenced.push((v, until));
+                self.silences += 1;
+            }
+            self.next_silence = t + Duration::from_secs_f64(o.silence_every_s);
+        }
+        if t >= self.next_op {
+            operator.act(&mut self.rng, self.fence_turn, false).await;
+            self.fence_turn = !self.fence_turn;
+            self.next_op = t + Duration::from_secs_f64(o.operator_every_s);
+        }
+    }
+}
+
+/// Runs the soak; `minutes` of chaos, then a drain of up to two minutes for the last targets.
+pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
+    let wall = std::time::Instant::now();
+    let text = fleet_text(o);
+    let fleet_path = o.dir.join("soak-fleet.toml");
+    let doc = crate::io::scenario_file::parse_document(&text, &fleet_path)
+        .map_err(|e| SoakError::Fleet(e.to_string()))?;
+    let fp = fingerprint(&doc);
+    let config =
+        || crate::fleet::FleetConfig::new(doc.clone()).map_err(|e| SoakError::Fleet(e.to_string()));
+    let state = o.dir.join("soak-state.db");
+    let _ = std::fs::remove_file(&state);
+    let frame = LocalFrame::new(DEMO_ORIGIN);
+    let relay = Relay::bind().await?;
+    let log = EventLog::create(&o.dir.join("soak-events.jsonl"))?;
+    let journal = SqliteJournal::create(&state, &fp)?;
+    let mut bridge = start_bridge(config()?, Start::Fresh, journal, log.clone(), &relay).await?;
+    let fleet = start_fleet(o, &relay, &frame)?;
     let mut operator = Operator::new(relay.front, frame);
-    let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
-    let chaos = Duration::from_secs_f64(o.minutes * 60.0);
-    let tick = Duration::from_millis(500);
-    let (mut next_op, mut next_silence) = (Duration::from_secs(20), Duration::from_secs(20));
-    let mut silenced: Vec<(usize, Duration)> = Vec::new();
-    let (mut silences, mut fence_turn, mut killed) = (0, true, false);
-    let mut rss = Vec::new();
-    let mut next_sample = Duration::ZERO;
-    let mut resume_lines = Vec::new();
+    let mut chaos = Chaos::new(o.seed);
+    let end = Duration::from_secs_f64(o.minutes * 60.0);
+    let (mut rss, mut next_sample) = (Vec::new(), Duration::ZERO);
+    let (mut killed, mut resume_lines) = (false, Vec::new());
     loop {
         let t = wall.elapsed();
         if t >= next_sample {
             if let Some(k) = proc_status_kib("VmRSS:") {
-                rss.push((t.as_secs_f64() / 60.0, k));
-                let n = log.lock().unwrap_or_else(|p| p.into_inner()).len();
-                eprintln!(
-                    "soak {:.1} min: VmRSS {} MiB, {n} events",
-                    t.as_secs_f64() / 60.0,
-                    k / 1024
-                );
+                let minute = t.as_secs_f64() / 60.0;
+                rss.push((minute, k));
+                let n = lock(&log).count;
+                eprintln!("soak {minute:.1} min: VmRSS {} MiB, {n} events", k / 1024);
             }
             next_sample += Duration::from_secs(30);
         }
-        if t >= chaos {
+        if t >= end {
             break;
         }
-        for (v, until) in &silenced {
-            if t >= *until {
-                controls[*v].silent.store(false, Ordering::Relaxed);
-            }
-        }
-        silenced.retain(|(_, until)| t < *until);
-        if t >= next_silence {
-            let v = rng.gen_range(0..o.vehicles);
-            if !silenced.iter().any(|(s, _)| *s == v) {
-                controls[v].silent.store(true, Ordering::Relaxed);
-                silenced.push((v, t + Duration::from_secs_f64(rng.gen_range(4.0..12.0))));
-                silences += 1;
-            }
-            next_silence = t + Duration::from_secs_f64(o.silence_every_s);
-        }
-        if t >= next_op {
-            operator.act(&mut rng, fence_turn, false).await;
-            fence_turn = !fence_turn;
-            next_op = wall.elapsed() + Duration::from_secs_f64(o.operator_every_s);
-        }
-        if !killed && t >= chaos / 2 {
+        chaos.step(t, o, &fleet, &mut operator).await;
+        if !killed && t >= end / 2 {
             killed = true;
-            bridge = kill_and_resume(
-                bridge,
-                &state,
-                &fp,
-                config()?,
-                &log,
-                &relay,
-                &mut resume_lines,
-            )
-            .await?;
+            let lines = &mut resume_lines;
+            bridge = kill_and_resume(bridge, &state, &fp, config()?, &log, &relay, lines).await?;
         }
-        tokio::time::sleep(tick).await;
+        tokio::time::sleep(TICK).await;
     }
-    // Drain: everyone heard again, the operators' zones cleared, until every target is flown
-    // (or two minutes).
-    for c in &controls {
-        c.silent.store(false, Ordering::Relaxed);
-    }
-    operator.act(&mut rng, true, true).await;
-    let all_targets = |op: &Operator| -> Vec<(i32, i32)> {
-        grid_targets(o.vehicles)
-            .into_iter()
-            .map(|p| e7(&frame, p))
-            .chain(op.added.iter().copied())
-            .collect()
-    };
-    let drain_until = wall.elapsed() + Duration::from_secs(120);
-    while wall.elapsed() < drain_until {
-        if flown_counts(&all_targets(&operator), &states)
-            .iter()
-            .all(|&c| c > 0)
-        {
-            break;
-        }
-        tokio::time::sleep(tick).await;
-    }
+    let targets = drain(o, &fleet, &mut operator, &mut chaos.rng, &frame).await;
     if let Some(stop) = bridge.stop.take() {
         let _ = stop.send(());
     }
     let summary = bridge.task.await.map_err(|_| SoakError::NotReady)??;
-    let _ = stop_sims.send(true);
-    let targets = all_targets(&operator);
-    let by = flown_by(&targets, &states);
-    let counts: Vec<usize> = by.iter().map(Vec::len).collect();
-    let n_cfg = o.vehicles;
+    let _ = fleet.stop.send(true);
+    let mut log = lock(&log);
+    {
+        use std::io::Write as _;
+        log.out.flush()?;
+    }
+    let measured = Measured {
+        rss,
+        silences: chaos.silences,
+        resume_lines,
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    Ok(report(
+        o, &targets, &fleet, &summary, &log, &operator, measured,
+    ))
+}
+
+/// How often the soak's loop looks at its schedule.
+const TICK: Duration = Duration::from_millis(500);
+
+/// Everyone heard again and the operator's zones cleared, until every target is flown (or two
+/// minutes); every target's position.
+async fn drain(
+    o: &SoakOptions,
+    fleet: &Fleet,
+    operator: &mut Operator,
+    rng: &mut ChaCha8Rng,
+    frame: &LocalFrame,
+) -> Vec<(i32, i32)> {
+    for c in &fleet.controls {
+        c.silent.store(false, Ordering::Relaxed);
+    }
+    operator.act(rng, true, true).await;
+    let targets: Vec<(i32, i32)> = grid_targets(o.vehicles)
+        .into_iter()
+        .map(|p| e7(frame, p))
+        .chain(operator.added.iter().copied())
+        .collect();
+    let until = std::time::Instant::now() + Duration::from_secs(120);
+    while std::time::Instant::now() < until {
+        if flown_counts(&targets, &fleet.states).iter().all(|&c| c > 0) {
+            break;
+        }
+        tokio::time::sleep(TICK).await;
+    }
+    targets
+}
+
+/// What the soak's loop measured on the way.
+struct Measured {
+    rss: Vec<(f64, u64)>,
+    silences: usize,
+    resume_lines: Vec<String>,
+    wall_s: f64,
+}
+
+fn report(
+    o: &SoakOptions,
+    targets: &[(i32, i32)],
+    fleet: &Fleet,
+    summary: &RunSummary,
+    log: &EventLog,
+    operator: &Operator,
+    m: Measured,
+) -> SoakReport {
+    let by = flown_by(targets, &fleet.states);
     let name = |k: usize| {
-        if k < n_cfg {
+        if k < o.vehicles {
             format!("t{}", k + 1)
         } else {
-            format!("op{}", k - n_cfg + 1)
+            format!("op{}", k - o.vehicles + 1)
         }
     };
-    let events = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
-    // The bridges' event log beside the journal, to trace a double (`jq`, `grep`).
-    let lines: String = events
-        .iter()
-        .map(|e| crate::io::events::to_json_line(e) + "\n")
-        .collect();
-    std::fs::write(o.dir.join("soak-events.jsonl"), lines)?;
-    Ok(SoakReport {
+    SoakReport {
         targets: targets.len(),
-        flown: counts.iter().filter(|&&c| c > 0).count(),
-        lost: (0..counts.len())
-            .filter(|&k| counts[k] == 0)
+        flown: by.iter().filter(|b| !b.is_empty()).count(),
+        lost: (0..by.len())
+            .filter(|&k| by[k].is_empty())
             .map(name)
             .collect(),
-        twice: (0..counts.len())
-            .filter(|&k| counts[k] > 1)
+        twice: (0..by.len())
+            .filter(|&k| by[k].len() > 1)
             .map(|k| {
-                (
-                    name(k),
-                    by[k].iter().map(|v| format!("v{}", v + 1)).collect(),
-                )
+                let who = by[k].iter().map(|v| format!("v{}", v + 1)).collect();
+                (name(k), who)
             })
             .collect(),
         bridge_visited: summary.visited.len(),
-        replans: events
-            .iter()
-            .filter(|e| matches!(e.kind, EventKind::Replan { .. }))
-            .count(),
-        stale_replans: events
-            .iter()
-            .filter(|e| {
-                matches!(
-                    &e.kind,
-                    EventKind::Replan {
-                        trigger: crate::bridge::events::Trigger::StaleMission(_),
-                        ..
-                    }
-                )
-            })
-            .count(),
-        left_mission: events
-            .iter()
-            .filter(|e| matches!(e.kind, EventKind::VehicleLeftMission { .. }))
-            .count(),
-        silences,
+        replans: log.replans,
+        stale_replans: log.stale_replans,
+        left_mission: log.left_mission,
+        silences: m.silences,
         operator_uploads: operator.uploads,
-        rss,
+        rss: m.rss,
         peak_kib: proc_status_kib("VmHWM:"),
         cpu_s: cpu_seconds(),
-        wall_s: wall.elapsed().as_secs_f64(),
-        resume_lines,
-    })
+        wall_s: m.wall_s,
+        resume_lines: m.resume_lines,
+    }
 }
 
 /// Aborts the bridge task mid-step (its destructors run, but no further step: nothing queued
@@ -592,7 +677,7 @@ async fn kill_and_resume(
     state: &Path,
     fp: &str,
     config: crate::fleet::FleetConfig,
-    log: &Arc<Mutex<Vec<Event>>>,
+    log: &SharedLog,
     relay: &Relay,
     lines: &mut Vec<String>,
 ) -> Result<Running, SoakError> {
@@ -606,7 +691,7 @@ async fn kill_and_resume(
         .map_or(0, |d| d.as_millis() as i64);
     let elapsed = Duration::from_millis((now_ms - loaded.created_unix_ms).max(0) as u64);
     let recovered = replay(&loaded.records);
-    let from = log.lock().unwrap_or_else(|p| p.into_inner()).len();
+    let from = lock(log).resume.len();
     let running = start_bridge(
         config,
         Start::Resume {
@@ -620,13 +705,13 @@ async fn kill_and_resume(
     .await?;
     // The resume's own account, once it is over (at most the start-up wait).
     for _ in 0..120 {
-        let events = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
-        if let Some(e) = events[from..]
+        let events = lock(log).resume[from..].to_vec();
+        if let Some(e) = events
             .iter()
             .find(|e| matches!(e.kind, EventKind::Resumed { .. }))
         {
             lines.extend(
-                events[from..]
+                events
                     .iter()
                     .filter(|e| {
                         matches!(
@@ -636,7 +721,7 @@ async fn kill_and_resume(
                     })
                     .map(crate::io::events::summary_line),
             );
-            let kept = events[from..]
+            let kept = events
                 .iter()
                 .filter(|e| matches!(e.kind, EventKind::VehicleResumed { adopted: true, .. }))
                 .count();
