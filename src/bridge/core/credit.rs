@@ -100,7 +100,12 @@ impl Bridge {
         });
         self.emit(now, EventKind::TargetReached { vehicle, target });
         self.start_after_reached(i);
-        if self.targets.iter().all(|t| t.visited.is_some()) && self.phase != Phase::Done {
+        // A resume that learns of the last visits ends itself, and says so (`end_resume`).
+        let resuming = matches!(self.phase, Phase::Resuming { .. });
+        if self.targets.iter().all(|t| t.visited.is_some())
+            && self.phase != Phase::Done
+            && !resuming
+        {
             self.phase = Phase::Done;
             self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
         }

@@ -193,3 +193,31 @@ fn the_plan_records_come_in_the_step_whose_frames_begin_the_uploads() {
     assert!(matches!(records[0], JournalRecord::Origin { .. }));
     assert_eq!(already, 0, "nothing was decided before the plan");
 }
+
+#[test]
+fn a_resume_during_which_the_last_targets_are_credited_still_ends_and_says_so() {
+    let text = fleet(3, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    h.bridge.enable_journal();
+    let n = h.bridge.targets.len();
+    assert!(h.run_until(200.0, |h| h.bridge.visited().len() + 1 >= n));
+    // Down until the last target is flown: the resumed bridge learns it from MISSION_CURRENT,
+    // while it is still resuming.
+    h.crash_for(40.0);
+    let resumed = h.resume(&text);
+    assert!(
+        h.run_until(400.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let step = h.now;
+    assert!(h.run_until(500.0, |h| h.now >= step + Duration::from_secs(70)));
+    assert_eq!(h.after(resumed, "resumed"), 1, "{:#?}", h.names());
+    assert_eq!(
+        h.after(resumed, "all_targets_visited"),
+        1,
+        "{:#?}",
+        h.names()
+    );
+    assert_each_flown_once(&h);
+}
