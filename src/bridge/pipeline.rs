@@ -239,11 +239,12 @@ impl Pipeline {
         self.step = Step::Idle;
     }
 
-    /// Moves the start of the run's mission on to `seq` (never back) while the start sequence
-    /// has not begun: the vehicle flew on into the new mission's first items while it was
-    /// uploaded (an in-place replacement) and reached them, and starting at the old first item
-    /// would fly them again. Whether it moved.
-    pub fn start_later(&mut self, seq: u16) -> bool {
+    /// Moves the start of the run's mission on to `seq` (never back): the vehicle flew on into
+    /// the new mission's first items while it was uploaded (an in-place replacement) and
+    /// reached them, and starting at the old first item would fly them again. Before the start
+    /// sequence the new start is simply used; during an in-flight start (no arming) the
+    /// sequence begins again with it. Whether it moved.
+    pub fn start_later(&mut self, seq: u16, now: Instant) -> bool {
         let before_start = matches!(
             self.step,
             Step::Pause { .. }
@@ -254,13 +255,27 @@ impl Pipeline {
                     ..
                 }
         );
-        match &mut self.run {
-            Some(run) if before_start && seq > run.first_seq => {
-                run.first_seq = seq;
-                true
-            }
-            _ => false,
+        let starting = matches!(
+            self.step,
+            Step::Command { .. }
+                | Step::Backoff {
+                    next: Pending::Command(_),
+                    ..
+                }
+        );
+        let Some(run) = self.run.as_mut() else {
+            return false;
+        };
+        if seq <= run.first_seq || !(before_start || starting && run.airborne) {
+            return false;
         }
+        run.first_seq = seq;
+        if starting {
+            self.start = run.family.start_sequence(true, seq);
+            self.begin(Pending::Command(0), now);
+            self.flush(now);
+        }
+        true
     }
 
     pub fn is_flying(&self) -> bool {

@@ -99,7 +99,7 @@ impl Bridge {
             at_s: at,
         });
         self.emit(now, EventKind::TargetReached { vehicle, target });
-        self.start_after_reached(i);
+        self.start_after_reached(i, now);
         // A resume that learns of the last visits ends itself, and says so (`end_resume`).
         let resuming = matches!(self.phase, Phase::Resuming { .. });
         if self.targets.iter().all(|t| t.visited.is_some())
@@ -135,7 +135,7 @@ impl Bridge {
     /// start moves past the last of them, so that they are not flown again. Only past
     /// targets i reached itself: the items after one begin where it stands, so no leg of the
     /// path is cut short across a zone.
-    fn start_after_reached(&mut self, i: usize) {
+    fn start_after_reached(&mut self, i: usize, now: Instant) {
         let v = &mut self.vehicles[i];
         let Some(m) = &v.mission else {
             return;
@@ -148,7 +148,7 @@ impl Bridge {
             }
         }
         if let Some(seq) = after {
-            if v.pipeline.start_later(seq) {
+            if v.pipeline.start_later(seq, now) {
                 if let Some(m) = v.mission.as_mut() {
                     m.first_seq = seq;
                 }

@@ -283,13 +283,55 @@ fn the_start_moves_on_only_before_the_start_sequence_begins() {
     let mut p = Pipeline::new(config(), VEHICLE);
     p.run(ardupilot_run(), now);
     // Uploading: the start can move on, never back.
-    assert!(p.start_later(2));
-    assert!(!p.start_later(1));
+    assert!(p.start_later(2, now));
+    assert!(!p.start_later(1, now));
     let events = fly(&mut p, &mut v, &mut now, 30.0);
     assert!(
         events.contains(&PipelineEvent::MissionStarted { first_seq: 2 }),
         "{events:?}"
     );
     // Started: too late.
-    assert!(!p.start_later(3));
+    assert!(!p.start_later(3, now));
+}
+
+#[test]
+fn an_in_flight_start_under_way_begins_again_at_the_later_item() {
+    let t0 = Instant::now();
+    let mut p = Pipeline::new(config(), VEHICLE);
+    let mut run = ardupilot_run();
+    run.airborne = true;
+    p.adopt(run.clone());
+    p.run(run, t0);
+    // Answer the upload until the start sequence sends its first command.
+    let mut v = ardupilot(0.0, t0);
+    let mut now = t0;
+    let first_command = loop {
+        now += Duration::from_millis(20);
+        v.handle_timeout(now);
+        let msg = p.poll_transmit();
+        match msg {
+            Some(Msg::COMMAND_LONG(c)) => break c,
+            Some(m) => v.handle_message(GCS, &m, now),
+            None => {}
+        }
+        while let Some(m) = v.poll_transmit() {
+            p.handle_message(VEHICLE, &m, now);
+        }
+        assert!(now < t0 + Duration::from_secs(10), "no start command");
+    };
+    assert_eq!(
+        first_command.command,
+        MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT
+    );
+    assert_eq!(first_command.param1, 1.0);
+    // The ack is not in yet: the start begins again at item 2.
+    assert!(p.start_later(2, now));
+    let again = std::iter::from_fn(|| p.poll_transmit())
+        .find_map(|m| match m {
+            Msg::COMMAND_LONG(c) => Some(c),
+            _ => None,
+        })
+        .expect("the start sent again");
+    assert_eq!(again.command, MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT);
+    assert_eq!(again.param1, 2.0);
 }
