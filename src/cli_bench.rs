@@ -1,5 +1,6 @@
-//! `mavfleet bench --soak`, `--fuzz` and `--scale`: the benchmark commands of the binary
-//! (the scale cases run in child processes of this same binary, `bench --case`).
+//! `mavfleet bench` and its variants `--soak`, `--fuzz`, `--tiers` and `--scale`: the
+//! benchmark commands of the binary (the scale cases run in child processes of this same
+//! binary, `bench --case`).
 
 use std::path::{Path, PathBuf};
 
@@ -8,11 +9,129 @@ use anyhow::Context;
 use mavfleet::io::scenario_file;
 use mavfleet::plan::{CostMethod, PlanOptions};
 
-use crate::{plan_or_input_error, InputError, DEMO_SCENARIO};
+use crate::{plan_or_input_error, terminal_progress, InputError, DEMO_SCENARIO};
+
+/// The shipped scenarios the benchmark tabulates (README's results table).
+const SHIPPED: [(&str, &str); 5] = [
+    ("basic_3x4", include_str!("../configs/basic_3x4.toml")),
+    (
+        "heterogeneous_3x4",
+        include_str!("../configs/heterogeneous_3x4.toml"),
+    ),
+    ("timing_3x4", include_str!("../configs/timing_3x4.toml")),
+    ("paper_6x12", DEMO_SCENARIO),
+    ("crossing_2x2", include_str!("../configs/crossing_2x2.toml")),
+];
+
+// The arguments of `mavfleet bench` (a plain comment: a doc comment would replace the
+// subcommand's help text).
+#[derive(clap::Args)]
+pub(crate) struct BenchArgs {
+    /// Fewer repetitions and smaller instances.
+    #[arg(long)]
+    quick: bool,
+    /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
+    #[arg(long)]
+    bridge: bool,
+    /// Instead: only the replanning tiers table of `--bridge` (pure planning, no sockets).
+    #[arg(long, conflicts_with_all = ["bridge", "scale"])]
+    tiers: bool,
+    /// Instead: planning at scale against OR-Tools and the mTSPLib best-known values.
+    #[arg(long)]
+    scale: bool,
+    /// The shared benchmark data (mtsp/tsplib/*.tsp, mtsp/mtsplib_minmax_summary.csv).
+    #[arg(long, value_name = "DIR", default_value = "../shared/bench-data")]
+    data: PathBuf,
+    /// Time limits of the scale benchmark, seconds, comma-separated.
+    #[arg(
+        long,
+        value_name = "S,S",
+        default_value = "1,10",
+        value_delimiter = ','
+    )]
+    seconds: Vec<f64>,
+    /// Only the scale cases whose label contains one of these (e.g. eil51,20x100).
+    #[arg(long, value_name = "TEXT,TEXT", value_delimiter = ',')]
+    only: Vec<String>,
+    /// Instead, fuzz every input-facing part (decoder, protocol engines, config parser,
+    /// bridge core) and print inputs, panics, outcomes, peak memory and time per target.
+    #[arg(long, conflicts_with_all = ["quick", "bridge", "scale", "tiers"])]
+    fuzz: bool,
+    /// Inputs per fuzz target.
+    #[arg(long, requires = "fuzz", default_value_t = 1_000_000)]
+    inputs: u64,
+    /// Seed of the fuzz run.
+    #[arg(long, requires = "fuzz", default_value_t = 1)]
+    seed: u64,
+    /// Instead: the bridge's soak for this many minutes (50 simulated vehicles, 10% loss,
+    /// silences, operator fences and targets, one kill and resume from the journal).
+    #[arg(long, value_name = "MINUTES", conflicts_with_all = ["quick", "bridge", "scale", "tiers", "fuzz"])]
+    soak: Option<f64>,
+}
+
+/// `mavfleet bench`: `--fuzz`, `--soak`, `--tiers` and `--scale` each run instead of the
+/// planner tables (in that order of precedence where clap lets two through).
+pub(crate) fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
+    if args.fuzz {
+        return fuzz_bench(args.inputs, args.seed);
+    }
+    if let Some(minutes) = args.soak {
+        return soak_bench(minutes);
+    }
+    if args.tiers {
+        print!(
+            "{}",
+            mavfleet::bench_tiers::run(if args.quick { 1 } else { 3 })
+        );
+        return Ok(());
+    }
+    if args.scale {
+        return bench_scale(args.quick, &args.data, &args.seconds, &args.only);
+    }
+    bench_tables(args.quick, args.bridge)
+}
+
+/// The default `mavfleet bench`: the shipped scenarios, planner and detailed-stage tables, and
+/// with `--bridge` the bridge over loopback, each printed above a progress line.
+fn bench_tables(quick: bool, bridge: bool) -> anyhow::Result<()> {
+    let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
+        .map_err(|e| InputError(e.to_string()))?;
+    let mut shipped = Vec::new();
+    for (name, text) in SHIPPED {
+        let path = format!("configs/{name}.toml");
+        let scenario =
+            scenario_file::parse(text, Path::new(&path)).map_err(|e| InputError(e.to_string()))?;
+        shipped.push((name.to_owned(), scenario));
+    }
+    let bar = terminal_progress(3 + u64::from(bridge));
+    // Each table is printed above the progress line as soon as it is done.
+    let section = |name: &str, table: &dyn Fn() -> String| {
+        bar.set_message(name.to_owned());
+        let text = table();
+        bar.suspend(|| print!("{text}"));
+        bar.inc(1);
+    };
+    section("shipped scenarios", &|| {
+        mavfleet::bench::scenarios_table(&shipped)
+    });
+    section("planner", &|| mavfleet::bench::run(&s, quick));
+    section("detailed stage", &|| {
+        mavfleet::bench::detail_bench(&shipped, quick)
+    });
+    if bridge {
+        let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+        section("bridge", &|| {
+            let table = rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }));
+            format!("\n{table}")
+        });
+    }
+    bar.finish_and_clear();
+    Ok(())
+}
 
 /// `mavfleet bench --soak MINUTES`: the journalled bridge under chaos; the journal lives in a
 /// temporary directory. Exit 1 when a target was lost or flown twice.
-pub(crate) fn soak_bench(minutes: f64) -> anyhow::Result<()> {
+fn soak_bench(minutes: f64) -> anyhow::Result<()> {
     if !(minutes.is_finite() && minutes > 0.0) {
         return Err(InputError(format!(
             "--soak {minutes}: must be a positive number of minutes"
@@ -66,7 +185,7 @@ journal: {}",
 
 /// `mavfleet bench --fuzz`: every target in turn, with the peak resident memory (VmHWM)
 /// before and after it; exit 1 when anything panicked or broke an invariant.
-pub(crate) fn fuzz_bench(inputs: u64, seed: u64) -> anyhow::Result<()> {
+fn fuzz_bench(inputs: u64, seed: u64) -> anyhow::Result<()> {
     use mavfleet::fuzz;
     println!("fuzzing, {inputs} inputs per target, seed {seed}");
     println!("| target | inputs | episodes | panics | violations | distinct outcomes | peak memory before → after | time |");
@@ -121,12 +240,7 @@ fn mib(kib: Option<u64>) -> String {
 }
 
 /// `mavfleet bench --scale`: the cases run in child processes, OR-Tools in its peer script.
-pub(crate) fn bench_scale(
-    quick: bool,
-    data: &Path,
-    seconds: &[f64],
-    only: &[String],
-) -> anyhow::Result<()> {
+fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> anyhow::Result<()> {
     use mavfleet::bench_scale::{Setup, MTSP_INSTANCES};
     use mavfleet::io::tsplib;
     if seconds.is_empty() || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {

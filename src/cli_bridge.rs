@@ -1,23 +1,162 @@
-//! The bridge command's edges in the binary: the journal it opens (`--resume`, `--fresh`),
-//! the telemetry log, the live map and the QGroundControl directory it writes.
+//! `mavfleet bridge` and its edges in the binary: the journal it opens (`--resume`,
+//! `--fresh`), the telemetry log, the live map and the QGroundControl directory it writes.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use mavfleet::io::qgc;
+use mavfleet::io::{qgc, scenario_file};
 use mavfleet::plan;
 use mavfleet::scenario::Scenario;
 
 use crate::{write, InputError};
 
-/// VmHWM (peak resident set) from /proc/self/status, KiB; `None` where there is no procfs.
+// The arguments of `mavfleet bridge` (a plain comment: a doc comment would replace the
+// subcommand's help text).
+#[derive(clap::Args)]
+pub(crate) struct BridgeArgs {
+    #[arg(long, value_name = "FLEET.toml")]
+    config: PathBuf,
+    /// Write every event as a JSON line.
+    #[arg(long, value_name = "FILE")]
+    events: Option<PathBuf>,
+    /// Record every frame in and out as a .tlog (replaces `[bridge] tlog`).
+    #[arg(long, value_name = "FILE.tlog")]
+    tlog: Option<PathBuf>,
+    /// Serve the live map here, e.g. 127.0.0.1:8080 (off by default).
+    #[arg(long, value_name = "ADDR")]
+    http: Option<std::net::SocketAddr>,
+    /// Continue the run recorded in `[bridge] state` (after a crash): visited targets stay
+    /// visited, vehicles flying their journalled missions are kept on them.
+    #[arg(long, conflicts_with = "fresh")]
+    resume: bool,
+    /// Discard the journal in `[bridge] state` and start a new run.
+    #[arg(long)]
+    fresh: bool,
+    /// Write each vehicle's mission as uploaded as a QGroundControl .plan, and fleet.json,
+    /// into this directory; rewritten after every plan's uploads.
+    #[arg(long, value_name = "DIR")]
+    qgc: Option<PathBuf>,
+}
+
+/// `mavfleet bridge`: flies the fleet file until Ctrl-C, printing every event (and writing it
+/// with `--events`), journalled when the file names a `[bridge] state`.
+pub(crate) fn bridge_command(args: BridgeArgs) -> anyhow::Result<()> {
+    let config = &args.config;
+    let fleet = scenario_file::load_fleet(config).map_err(|e| InputError(e.to_string()))?;
+    let state = open_state(&fleet, config, args.resume, args.fresh)?;
+    let mut log = match &args.events {
+        Some(p) => {
+            Some(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)
+        }
+        None => None,
+    };
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let (taps, sink) = bridge_taps(&rt, &fleet, &args)?;
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<Vec<std::net::SocketAddr>>();
+    rt.spawn(async move {
+        if let Ok(addrs) = ready_rx.await {
+            let list: Vec<String> = addrs.iter().map(|a| a.to_string()).collect();
+            println!(
+                "bridge ready, links open on {}; Ctrl-C stops",
+                list.join(", ")
+            );
+        }
+    });
+    let on_event = move |e: &mavfleet::bridge::events::Event| {
+        if let Some(s) = &sink {
+            s.push(e);
+        }
+        println!("{}", mavfleet::io::events::summary_line(e));
+        if let Some(f) = log.as_mut() {
+            use std::io::Write;
+            // A full disk must not stop the fleet: the event still went to stdout.
+            let _ = writeln!(f, "{}", mavfleet::io::events::to_json_line(e));
+        }
+    };
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    let summary = match state {
+        None => rt.block_on(mavfleet::bridge::run::run_with(
+            fleet,
+            on_event,
+            ctrl_c,
+            false,
+            Some(ready_tx),
+            taps,
+        )),
+        Some((mut journal, start)) => rt
+            .block_on(mavfleet::bridge::run::run_journaled(
+                fleet,
+                start,
+                &mut journal,
+                on_event,
+                ctrl_c,
+                false,
+                Some(ready_tx),
+                taps,
+            ))
+            .map_err(|e| match e {
+                mavfleet::bridge::run::RunError::Resume(_) => {
+                    anyhow::Error::new(InputError(format!("{}: {e}", config.display())))
+                }
+                e => anyhow::Error::new(e),
+            })?,
+    };
+    println!("stopped: {} targets visited", summary.visited.len());
+    Ok(())
+}
+
+/// What the bridge feeds besides stdout: the telemetry log (`--tlog`, else `[bridge] tlog`),
+/// the live map (`--http`, whose event sink is returned) and the `--qgc` directory's writer.
+fn bridge_taps(
+    rt: &tokio::runtime::Runtime,
+    fleet: &mavfleet::fleet::FleetConfig,
+    args: &BridgeArgs,
+) -> anyhow::Result<(
+    mavfleet::bridge::run::Taps,
+    Option<mavfleet::live::EventSink>,
+)> {
+    let raw = {
+        let _inside = rt.enter();
+        start_tlog(
+            args.tlog
+                .as_ref()
+                .or(fleet.bridge.tlog.as_ref())
+                .map(PathBuf::as_path),
+        )?
+    };
+    let (view, sink) = match args.http {
+        Some(addr) => Some(rt.block_on(start_live(addr))?),
+        None => None,
+    }
+    .unzip();
+    // `--qgc` reads the bridge's picture too (the live map's, or one of its own).
+    let view = match (&args.qgc, view) {
+        (Some(_), None) => {
+            Some(tokio::sync::watch::channel(mavfleet::bridge::core::FleetView::waiting()).0)
+        }
+        (_, view) => view,
+    };
+    if let (Some(dir), Some(view)) = (&args.qgc, &view) {
+        let out = qgc::QgcDir::create(dir).map_err(|e| InputError(e.to_string()))?;
+        rt.spawn(write_bridge_plans(out, view.subscribe()));
+    }
+    let taps = mavfleet::bridge::run::Taps {
+        raw,
+        view,
+        view_every: mavfleet::demo::LIVE_VIEW_EVERY,
+    };
+    Ok((taps, sink))
+}
+
 /// The journal of `[bridge] state`, opened for a new run or (with `--resume`) for the run it
 /// records. Refused with exit code 2: `--resume`/`--fresh` without `[bridge] state`, `--resume`
 /// without a journal, a journal that is corrupt, not a mavfleet journal, of a newer schema or of
 /// another fleet, and (without `--resume` or `--fresh`) a journal whose run is unfinished. A
 /// finished run's journal is emptied for the new run.
-pub(crate) fn open_state(
+fn open_state(
     fleet: &mavfleet::fleet::FleetConfig,
     config: &Path,
     resume: bool,
@@ -97,7 +236,7 @@ pub(crate) fn open_state(
 /// `bridge --qgc DIR`: rewrites the directory from each new picture of the bridge that holds
 /// other uploaded missions (a few small files, written on the runtime: the bridge's event loop
 /// runs on another worker). A failed write is reported and the bridge flies on.
-pub(crate) async fn write_bridge_plans(
+async fn write_bridge_plans(
     mut out: qgc::QgcDir,
     mut view: tokio::sync::watch::Receiver<mavfleet::bridge::core::FleetView>,
 ) {

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
-use mavfleet::io::{geojson, plan_json, qgc, scenario_file, svg};
+use mavfleet::io::{geojson, plan_json, scenario_file, svg};
 use mavfleet::plan::{self, CostMethod, Method, PlanOptions};
 use mavfleet::report;
 use mavfleet::scenario::Scenario;
@@ -16,22 +16,11 @@ use mavfleet::scenario::Scenario;
 mod cli_bench;
 mod cli_bridge;
 mod cli_sim;
-use cli_bench::{bench_case, bench_scale, fuzz_bench, soak_bench};
-use cli_bridge::{open_state, start_live, start_tlog, write_bridge_plans, write_qgc_dir};
+use cli_bench::bench_case;
+use cli_bridge::{start_live, start_tlog, write_qgc_dir};
 
 /// The embedded default scenario (the paper-shaped 6 vehicle / 12 waypoint case).
 const DEMO_SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
-/// The shipped scenarios the benchmark tabulates (README's results table).
-const SHIPPED: [(&str, &str); 5] = [
-    ("basic_3x4", include_str!("../configs/basic_3x4.toml")),
-    (
-        "heterogeneous_3x4",
-        include_str!("../configs/heterogeneous_3x4.toml"),
-    ),
-    ("timing_3x4", include_str!("../configs/timing_3x4.toml")),
-    ("paper_6x12", DEMO_SCENARIO),
-    ("crossing_2x2", include_str!("../configs/crossing_2x2.toml")),
-];
 
 #[derive(Parser)]
 #[command(
@@ -47,139 +36,16 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Plan a scenario file and print the allocation.
-    Plan {
-        scenario: PathBuf,
-        /// The engine: auto (exact when its columns fit max_columns, else lns), exact (subset
-        /// columns + MILP; `milp` is accepted too), lns (large-scale search) or greedy.
-        /// Default: the file's `[planner] method`, else auto.
-        #[arg(long, value_enum)]
-        method: Option<MethodArg>,
-        #[arg(long, value_enum, default_value_t = CostsArg::Dp)]
-        costs: CostsArg,
-        /// Seed of the large-scale search (default: the file's `[planner] seed`, else 0).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Seconds the whole plan may take (default: the file's `[planner] time_limit_s`,
-        /// else 30).
-        #[arg(long, value_name = "S")]
-        time_limit: Option<f64>,
-        /// Write the plan as JSON.
-        #[arg(long, value_name = "OUT.json")]
-        json: Option<PathBuf>,
-        /// Draw the plan as SVG.
-        #[arg(long, value_name = "OUT.svg")]
-        svg: Option<PathBuf>,
-        /// Take targets, zones and the operating area from a QGroundControl plan (replaces
-        /// the file's `[import] qgc_plan`).
-        #[arg(long, value_name = "AREA.plan")]
-        qgc_plan: Option<PathBuf>,
-        /// Write one QGroundControl `.plan` per vehicle and `fleet.json` into this directory
-        /// (needs a geodetic scenario: wgs84, or an `[origin]`).
-        #[arg(long, value_name = "DIR")]
-        qgc: Option<PathBuf>,
-        /// Write zones, area, targets, paths and trajectories as a GeoJSON FeatureCollection.
-        #[arg(long, value_name = "OUT.geojson")]
-        geojson: Option<PathBuf>,
-    },
+    Plan(PlanArgs),
     /// The whole system: the bridge flies the embedded 6x12 scenario with six simulated
     /// vehicles over loopback UDP, loses one mid-mission, replans, and draws the flown tracks.
-    Demo {
-        #[arg(long, value_name = "OUT.svg", default_value = "demo.svg")]
-        svg: PathBuf,
-        /// Write the bridge's events as JSON lines.
-        #[arg(long, value_name = "FILE")]
-        events: Option<PathBuf>,
-        /// Fly this scenario file instead (local metres around its `[origin]`, e.g.
-        /// configs/area.toml, which imports a QGroundControl plan); flown at scale 1.
-        #[arg(long, value_name = "FILE.toml")]
-        scenario: Option<PathBuf>,
-        /// Take targets and geofence from this QGroundControl plan (with --scenario).
-        #[arg(long, value_name = "AREA.plan", requires = "scenario")]
-        qgc_plan: Option<PathBuf>,
-        /// The vehicle that goes silent after 3 targets (default multi1; with --scenario the
-        /// file's first vehicle).
-        #[arg(long, value_name = "VEHICLE")]
-        lose: Option<String>,
-        /// Record every frame in and out of the bridge as a .tlog.
-        #[arg(long, value_name = "FILE.tlog")]
-        tlog: Option<PathBuf>,
-        /// Serve the live map here, e.g. 127.0.0.1:8080.
-        #[arg(long, value_name = "ADDR")]
-        http: Option<std::net::SocketAddr>,
-        /// With --http: keep the page up this many seconds after the demo (Ctrl-C ends it).
-        #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
-        linger: f64,
-    },
+    Demo(DemoArgs),
     /// Run the bridge on a fleet file until Ctrl-C.
-    Bridge {
-        #[arg(long, value_name = "FLEET.toml")]
-        config: PathBuf,
-        /// Write every event as a JSON line.
-        #[arg(long, value_name = "FILE")]
-        events: Option<PathBuf>,
-        /// Record every frame in and out as a .tlog (replaces `[bridge] tlog`).
-        #[arg(long, value_name = "FILE.tlog")]
-        tlog: Option<PathBuf>,
-        /// Serve the live map here, e.g. 127.0.0.1:8080 (off by default).
-        #[arg(long, value_name = "ADDR")]
-        http: Option<std::net::SocketAddr>,
-        /// Continue the run recorded in `[bridge] state` (after a crash): visited targets stay
-        /// visited, vehicles flying their journalled missions are kept on them.
-        #[arg(long, conflicts_with = "fresh")]
-        resume: bool,
-        /// Discard the journal in `[bridge] state` and start a new run.
-        #[arg(long)]
-        fresh: bool,
-        /// Write each vehicle's mission as uploaded as a QGroundControl .plan, and fleet.json,
-        /// into this directory; rewritten after every plan's uploads.
-        #[arg(long, value_name = "DIR")]
-        qgc: Option<PathBuf>,
-    },
+    Bridge(cli_bridge::BridgeArgs),
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
     Sim(cli_sim::SimArgs),
     /// Run the planner benchmarks and print their tables.
-    Bench {
-        /// Fewer repetitions and smaller instances.
-        #[arg(long)]
-        quick: bool,
-        /// Also benchmark the bridge over loopback (replan latency, 50 vehicles on one port).
-        #[arg(long)]
-        bridge: bool,
-        /// Instead: only the replanning tiers table of `--bridge` (pure planning, no sockets).
-        #[arg(long, conflicts_with_all = ["bridge", "scale"])]
-        tiers: bool,
-        /// Instead: planning at scale against OR-Tools and the mTSPLib best-known values.
-        #[arg(long)]
-        scale: bool,
-        /// The shared benchmark data (mtsp/tsplib/*.tsp, mtsp/mtsplib_minmax_summary.csv).
-        #[arg(long, value_name = "DIR", default_value = "../shared/bench-data")]
-        data: PathBuf,
-        /// Time limits of the scale benchmark, seconds, comma-separated.
-        #[arg(
-            long,
-            value_name = "S,S",
-            default_value = "1,10",
-            value_delimiter = ','
-        )]
-        seconds: Vec<f64>,
-        /// Only the scale cases whose label contains one of these (e.g. eil51,20x100).
-        #[arg(long, value_name = "TEXT,TEXT", value_delimiter = ',')]
-        only: Vec<String>,
-        /// Instead, fuzz every input-facing part (decoder, protocol engines, config parser,
-        /// bridge core) and print inputs, panics, outcomes, peak memory and time per target.
-        #[arg(long, conflicts_with_all = ["quick", "bridge", "scale", "tiers"])]
-        fuzz: bool,
-        /// Inputs per fuzz target.
-        #[arg(long, requires = "fuzz", default_value_t = 1_000_000)]
-        inputs: u64,
-        /// Seed of the fuzz run.
-        #[arg(long, requires = "fuzz", default_value_t = 1)]
-        seed: u64,
-        /// Instead: the bridge's soak for this many minutes (50 simulated vehicles, 10% loss,
-        /// silences, operator fences and targets, one kill and resume from the journal).
-        #[arg(long, value_name = "MINUTES", conflicts_with_all = ["quick", "bridge", "scale", "tiers", "fuzz"])]
-        soak: Option<f64>,
-    },
+    Bench(cli_bench::BenchArgs),
     /// One case of `bench --scale` in its own process (so its peak memory is its own).
     #[command(hide = true)]
     BenchCase {
@@ -199,6 +65,74 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+}
+
+// The arguments of `mavfleet plan` (a plain comment: a doc comment would replace the
+// subcommand's help text).
+#[derive(clap::Args)]
+struct PlanArgs {
+    scenario: PathBuf,
+    /// The engine: auto (exact when its columns fit max_columns, else lns), exact (subset
+    /// columns + MILP; `milp` is accepted too), lns (large-scale search) or greedy.
+    /// Default: the file's `[planner] method`, else auto.
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
+    #[arg(long, value_enum, default_value_t = CostsArg::Dp)]
+    costs: CostsArg,
+    /// Seed of the large-scale search (default: the file's `[planner] seed`, else 0).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Seconds the whole plan may take (default: the file's `[planner] time_limit_s`,
+    /// else 30).
+    #[arg(long, value_name = "S")]
+    time_limit: Option<f64>,
+    /// Write the plan as JSON.
+    #[arg(long, value_name = "OUT.json")]
+    json: Option<PathBuf>,
+    /// Draw the plan as SVG.
+    #[arg(long, value_name = "OUT.svg")]
+    svg: Option<PathBuf>,
+    /// Take targets, zones and the operating area from a QGroundControl plan (replaces
+    /// the file's `[import] qgc_plan`).
+    #[arg(long, value_name = "AREA.plan")]
+    qgc_plan: Option<PathBuf>,
+    /// Write one QGroundControl `.plan` per vehicle and `fleet.json` into this directory
+    /// (needs a geodetic scenario: wgs84, or an `[origin]`).
+    #[arg(long, value_name = "DIR")]
+    qgc: Option<PathBuf>,
+    /// Write zones, area, targets, paths and trajectories as a GeoJSON FeatureCollection.
+    #[arg(long, value_name = "OUT.geojson")]
+    geojson: Option<PathBuf>,
+}
+
+// The arguments of `mavfleet demo`.
+#[derive(clap::Args)]
+struct DemoArgs {
+    #[arg(long, value_name = "OUT.svg", default_value = "demo.svg")]
+    svg: PathBuf,
+    /// Write the bridge's events as JSON lines.
+    #[arg(long, value_name = "FILE")]
+    events: Option<PathBuf>,
+    /// Fly this scenario file instead (local metres around its `[origin]`, e.g.
+    /// configs/area.toml, which imports a QGroundControl plan); flown at scale 1.
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: Option<PathBuf>,
+    /// Take targets and geofence from this QGroundControl plan (with --scenario).
+    #[arg(long, value_name = "AREA.plan", requires = "scenario")]
+    qgc_plan: Option<PathBuf>,
+    /// The vehicle that goes silent after 3 targets (default multi1; with --scenario the
+    /// file's first vehicle).
+    #[arg(long, value_name = "VEHICLE")]
+    lose: Option<String>,
+    /// Record every frame in and out of the bridge as a .tlog.
+    #[arg(long, value_name = "FILE.tlog")]
+    tlog: Option<PathBuf>,
+    /// Serve the live map here, e.g. 127.0.0.1:8080.
+    #[arg(long, value_name = "ADDR")]
+    http: Option<std::net::SocketAddr>,
+    /// With --http: keep the page up this many seconds after the demo (Ctrl-C ends it).
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    linger: f64,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -256,320 +190,11 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Plan {
-            scenario,
-            method,
-            costs,
-            seed,
-            time_limit,
-            json,
-            svg,
-            qgc_plan,
-            qgc,
-            geojson,
-        } => {
-            let placed = scenario_file::load_placed(&scenario, qgc_plan.as_deref())
-                .map_err(|e| InputError(e.to_string()))?;
-            for note in &placed.document.notes {
-                eprintln!("note: {note}");
-            }
-            if qgc.is_some() && placed.frame.is_none() {
-                return Err(InputError(format!(
-                    "--qgc: {} is in local metres without an [origin]; QGroundControl plans need \
-                     geodetic positions (add [origin] or use coordinates = \"wgs84\")",
-                    scenario.display()
-                ))
-                .into());
-            }
-            let mut s = placed.scenario.clone();
-            if let Some(seed) = seed {
-                s.planner.seed = seed;
-            }
-            if let Some(t) = time_limit {
-                if !(t.is_finite() && t > 0.0) {
-                    return Err(InputError(format!(
-                        "--time-limit {t}: must be a finite number of seconds > 0"
-                    ))
-                    .into());
-                }
-                s.planner.time_limit_s = t;
-            }
-            if let Some(m) = method {
-                s.planner.method = m.method();
-            }
-            let options = PlanOptions {
-                method: s.planner.method,
-                costs: match costs {
-                    CostsArg::Dp => CostMethod::Dp,
-                    CostsArg::Brute => CostMethod::Brute,
-                },
-            };
-            let p = plan_with_spinner(&s, &options, &scenario)?;
-            print!("{}", report::summary(&s, &p));
-            if let Some(out) = json {
-                write(&out, &plan_json::to_json(&s, &p))?;
-            }
-            if let Some(out) = svg {
-                write(&out, &svg::render(&s, &p, &plan::obstacles(&s)))?;
-            }
-            if let Some(out) = geojson {
-                write(&out, &geojson::plan_features(&s, &p, placed.frame.as_ref()))?;
-            }
-            if let (Some(dir), Some(frame)) = (qgc, placed.frame.as_ref()) {
-                write_qgc_dir(&dir, &placed.document, &s, &p, frame)?;
-            }
-            Ok(())
-        }
-        Command::Demo {
-            svg: out,
-            events,
-            scenario,
-            qgc_plan,
-            lose,
-            tlog,
-            http,
-            linger,
-        } => {
-            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-            let (s, mut opts, name) = demo_scenario(scenario.as_deref(), qgc_plan.as_deref())?;
-            let path = Path::new(&name);
-            if let Some(id) = lose {
-                if !s.vehicles.iter().any(|v| v.id == id) {
-                    return Err(
-                        InputError(format!("--lose {id}: no such vehicle in {name}")).into(),
-                    );
-                }
-                opts.lose = Some((id, 3));
-            }
-            if !(linger.is_finite() && linger >= 0.0) {
-                return Err(InputError(format!("--linger {linger}: must be seconds >= 0")).into());
-            }
-            {
-                let _inside = rt.enter();
-                opts.tlog = start_tlog(tlog.as_deref())?;
-            }
-            if let Some(addr) = http {
-                opts.live = Some(rt.block_on(start_live(addr))?);
-            }
-            let milp = plan_or_input_error(
-                &s,
-                &PlanOptions {
-                    method: Method::Exact,
-                    costs: CostMethod::Dp,
-                },
-                path,
-            )?;
-            let greedy = plan_or_input_error(
-                &s,
-                &PlanOptions {
-                    method: Method::Greedy,
-                    costs: CostMethod::Dp,
-                },
-                path,
-            )?;
-            println!(
-                "offline plan of {name}: MILP J {:.3} ({} columns, {:.1} ms) vs greedy J {:.3} ({:+.1}%)",
-                milp.objective,
-                milp.stats.columns,
-                milp.stats.total_ms,
-                greedy.objective,
-                100.0 * (greedy.objective - milp.objective) / milp.objective
-            );
-            println!(
-                "flying it: {} simulated ArduPilot-like vehicles over loopback UDP, scale {} m, {} m/s, speed-up {}x; {} goes silent after {} targets\n",
-                s.vehicles.len(),
-                opts.scale,
-                opts.speed_m_s,
-                opts.speedup,
-                opts.lose.as_ref().map_or("none", |l| l.0.as_str()),
-                opts.lose.as_ref().map_or(0, |l| l.1)
-            );
-            let report = rt
-                .block_on(mavfleet::demo::run(&s, opts))
-                .context("running the demo")?;
-            for e in &report.events {
-                println!("{}", mavfleet::io::events::summary_line(e));
-            }
-            if let Some(file) = events {
-                let lines: Vec<String> = report
-                    .events
-                    .iter()
-                    .map(mavfleet::io::events::to_json_line)
-                    .collect();
-                write(&file, &(lines.join("\n") + "\n"))?;
-            }
-            let visited: Vec<(String, String)> = report
-                .events
-                .iter()
-                .filter_map(|e| match &e.kind {
-                    mavfleet::bridge::events::EventKind::TargetReached { vehicle, target } => {
-                        Some((target.clone(), vehicle.clone()))
-                    }
-                    _ => None,
-                })
-                .collect();
-            let title = format!(
-                "mavfleet demo: {} of {} targets visited{}",
-                visited.len(),
-                report.scenario.waypoints.len(),
-                report.lost.as_ref().map_or(String::new(), |(v, _)| format!(
-                    ", {v} lost and its targets re-allocated"
-                ))
-            );
-            write(
-                &out,
-                &svg::render_tracks(
-                    &report.scenario,
-                    &report.tracks,
-                    report.lost.as_ref(),
-                    &visited,
-                    &title,
-                ),
-            )?;
-            println!("\n{title}\nwrote {}", out.display());
-            if http.is_some() {
-                println!("the live map stays up for {linger} s; Ctrl-C ends it");
-                rt.block_on(async {
-                    tokio::select! {
-                        _ = tokio::time::sleep(std::time::Duration::from_secs_f64(linger)) => {}
-                        _ = tokio::signal::ctrl_c() => {}
-                    }
-                });
-            }
-            if report.all_visited {
-                Ok(())
-            } else {
-                anyhow::bail!("the demo ended before every target was visited")
-            }
-        }
-        Command::Bridge {
-            config,
-            events,
-            tlog,
-            http,
-            resume,
-            fresh,
-            qgc,
-        } => {
-            let fleet =
-                scenario_file::load_fleet(&config).map_err(|e| InputError(e.to_string()))?;
-            let state = open_state(&fleet, &config, resume, fresh)?;
-            let mut log = match &events {
-                Some(p) => Some(
-                    std::fs::File::create(p)
-                        .with_context(|| format!("creating {}", p.display()))?,
-                ),
-                None => None,
-            };
-            let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-            let raw = {
-                let _inside = rt.enter();
-                start_tlog(
-                    tlog.as_ref()
-                        .or(fleet.bridge.tlog.as_ref())
-                        .map(PathBuf::as_path),
-                )?
-            };
-            let (view, sink) = match http {
-                Some(addr) => Some(rt.block_on(start_live(addr))?),
-                None => None,
-            }
-            .unzip();
-            // `--qgc` reads the bridge's picture too (the live map's, or one of its own).
-            let view = match (&qgc, view) {
-                (Some(_), None) => Some(
-                    tokio::sync::watch::channel(mavfleet::bridge::core::FleetView::waiting()).0,
-                ),
-                (_, view) => view,
-            };
-            if let (Some(dir), Some(view)) = (&qgc, &view) {
-                let out = qgc::QgcDir::create(dir).map_err(|e| InputError(e.to_string()))?;
-                rt.spawn(write_bridge_plans(out, view.subscribe()));
-            }
-            let taps = mavfleet::bridge::run::Taps {
-                raw,
-                view,
-                view_every: mavfleet::demo::LIVE_VIEW_EVERY,
-            };
-            let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<Vec<std::net::SocketAddr>>();
-            rt.spawn(async move {
-                if let Ok(addrs) = ready_rx.await {
-                    let list: Vec<String> = addrs.iter().map(|a| a.to_string()).collect();
-                    println!(
-                        "bridge ready, links open on {}; Ctrl-C stops",
-                        list.join(", ")
-                    );
-                }
-            });
-            let on_event = move |e: &mavfleet::bridge::events::Event| {
-                if let Some(s) = &sink {
-                    s.push(e);
-                }
-                println!("{}", mavfleet::io::events::summary_line(e));
-                if let Some(f) = log.as_mut() {
-                    use std::io::Write;
-                    // A full disk must not stop the fleet: the event still went to stdout.
-                    let _ = writeln!(f, "{}", mavfleet::io::events::to_json_line(e));
-                }
-            };
-            let ctrl_c = async {
-                let _ = tokio::signal::ctrl_c().await;
-            };
-            let summary = match state {
-                None => rt.block_on(mavfleet::bridge::run::run_with(
-                    fleet,
-                    on_event,
-                    ctrl_c,
-                    false,
-                    Some(ready_tx),
-                    taps,
-                )),
-                Some((mut journal, start)) => rt
-                    .block_on(mavfleet::bridge::run::run_journaled(
-                        fleet,
-                        start,
-                        &mut journal,
-                        on_event,
-                        ctrl_c,
-                        false,
-                        Some(ready_tx),
-                        taps,
-                    ))
-                    .map_err(|e| match e {
-                        mavfleet::bridge::run::RunError::Resume(_) => {
-                            anyhow::Error::new(InputError(format!("{}: {e}", config.display())))
-                        }
-                        e => anyhow::Error::new(e),
-                    })?,
-            };
-            println!("stopped: {} targets visited", summary.visited.len());
-            Ok(())
-        }
+        Command::Plan(args) => plan_command(args),
+        Command::Demo(args) => demo_command(args),
+        Command::Bridge(args) => cli_bridge::bridge_command(args),
         Command::Sim(args) => cli_sim::run_sim(args),
-        Command::Bench {
-            fuzz: true,
-            inputs,
-            seed,
-            ..
-        } => fuzz_bench(inputs, seed),
-        Command::Bench {
-            soak: Some(minutes),
-            ..
-        } => soak_bench(minutes),
-        Command::Bench {
-            quick, tiers: true, ..
-        } => {
-            print!("{}", mavfleet::bench_tiers::run(if quick { 1 } else { 3 }));
-            Ok(())
-        }
-        Command::Bench {
-            quick,
-            scale: true,
-            data,
-            seconds,
-            only,
-            ..
-        } => bench_scale(quick, &data, &seconds, &only),
+        Command::Bench(args) => cli_bench::bench_command(args),
         Command::BenchCase {
             case,
             seconds,
@@ -578,43 +203,218 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             iterations,
             seed,
         } => bench_case(&case, seconds, &data, default_settings, iterations, seed),
-        Command::Bench { quick, bridge, .. } => {
-            let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
-                .map_err(|e| InputError(e.to_string()))?;
-            let mut shipped = Vec::new();
-            for (name, text) in SHIPPED {
-                let path = format!("configs/{name}.toml");
-                let scenario = scenario_file::parse(text, Path::new(&path))
-                    .map_err(|e| InputError(e.to_string()))?;
-                shipped.push((name.to_owned(), scenario));
-            }
-            let bar = terminal_progress(3 + u64::from(bridge));
-            // Each table is printed above the progress line as soon as it is done.
-            let section = |name: &str, table: &dyn Fn() -> String| {
-                bar.set_message(name.to_owned());
-                let text = table();
-                bar.suspend(|| print!("{text}"));
-                bar.inc(1);
-            };
-            section("shipped scenarios", &|| {
-                mavfleet::bench::scenarios_table(&shipped)
-            });
-            section("planner", &|| mavfleet::bench::run(&s, quick));
-            section("detailed stage", &|| {
-                mavfleet::bench::detail_bench(&shipped, quick)
-            });
-            if bridge {
-                let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-                section("bridge", &|| {
-                    let table =
-                        rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }));
-                    format!("\n{table}")
-                });
-            }
-            bar.finish_and_clear();
-            Ok(())
-        }
     }
+}
+
+/// `mavfleet plan`: plans the file (with the flags' overrides), prints the summary and writes
+/// the requested outputs.
+fn plan_command(args: PlanArgs) -> anyhow::Result<()> {
+    let placed = scenario_file::load_placed(&args.scenario, args.qgc_plan.as_deref())
+        .map_err(|e| InputError(e.to_string()))?;
+    print_notes(&placed.document);
+    if args.qgc.is_some() && placed.frame.is_none() {
+        return Err(InputError(format!(
+            "--qgc: {} is in local metres without an [origin]; QGroundControl plans need \
+             geodetic positions (add [origin] or use coordinates = \"wgs84\")",
+            args.scenario.display()
+        ))
+        .into());
+    }
+    let s = with_planner_flags(placed.scenario.clone(), &args)?;
+    let options = PlanOptions {
+        method: s.planner.method,
+        costs: match args.costs {
+            CostsArg::Dp => CostMethod::Dp,
+            CostsArg::Brute => CostMethod::Brute,
+        },
+    };
+    let p = plan_with_spinner(&s, &options, &args.scenario)?;
+    print!("{}", report::summary(&s, &p));
+    write_plan_outputs(&args, &placed, &s, &p)
+}
+
+/// The scenario with `--seed`, `--time-limit` and `--method` replacing the file's settings.
+fn with_planner_flags(mut s: Scenario, args: &PlanArgs) -> anyhow::Result<Scenario> {
+    if let Some(seed) = args.seed {
+        s.planner.seed = seed;
+    }
+    if let Some(t) = args.time_limit {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(InputError(format!(
+                "--time-limit {t}: must be a finite number of seconds > 0"
+            ))
+            .into());
+        }
+        s.planner.time_limit_s = t;
+    }
+    if let Some(m) = args.method {
+        s.planner.method = m.method();
+    }
+    Ok(s)
+}
+
+/// `plan --json`, `--svg`, `--geojson` and `--qgc`, in that order.
+fn write_plan_outputs(
+    args: &PlanArgs,
+    placed: &scenario_file::Placed,
+    s: &Scenario,
+    p: &plan::Plan,
+) -> anyhow::Result<()> {
+    if let Some(out) = &args.json {
+        write(out, &plan_json::to_json(s, p))?;
+    }
+    if let Some(out) = &args.svg {
+        write(out, &svg::render(s, p, &plan::obstacles(s)))?;
+    }
+    if let Some(out) = &args.geojson {
+        write(out, &geojson::plan_features(s, p, placed.frame.as_ref()))?;
+    }
+    if let (Some(dir), Some(frame)) = (&args.qgc, placed.frame.as_ref()) {
+        write_qgc_dir(dir, &placed.document, s, p, frame)?;
+    }
+    Ok(())
+}
+
+/// The notes an import left (what it held that is not used), on stderr.
+fn print_notes(document: &mavfleet::fleet::Document) {
+    for note in &document.notes {
+        eprintln!("note: {note}");
+    }
+}
+
+/// `mavfleet demo`: plans offline (MILP against greedy), flies the plan with simulated
+/// vehicles, prints the events and draws the flown tracks. Exit 1 when a target was left.
+fn demo_command(args: DemoArgs) -> anyhow::Result<()> {
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let (s, mut opts, name) = demo_scenario(args.scenario.as_deref(), args.qgc_plan.as_deref())?;
+    if let Some(id) = args.lose {
+        if !s.vehicles.iter().any(|v| v.id == id) {
+            return Err(InputError(format!("--lose {id}: no such vehicle in {name}")).into());
+        }
+        opts.lose = Some((id, 3));
+    }
+    let linger = args.linger;
+    if !(linger.is_finite() && linger >= 0.0) {
+        return Err(InputError(format!("--linger {linger}: must be seconds >= 0")).into());
+    }
+    {
+        let _inside = rt.enter();
+        opts.tlog = start_tlog(args.tlog.as_deref())?;
+    }
+    if let Some(addr) = args.http {
+        opts.live = Some(rt.block_on(start_live(addr))?);
+    }
+    print_offline_plans(&s, &name)?;
+    println!(
+        "flying it: {} simulated ArduPilot-like vehicles over loopback UDP, scale {} m, {} m/s, speed-up {}x; {} goes silent after {} targets\n",
+        s.vehicles.len(),
+        opts.scale,
+        opts.speed_m_s,
+        opts.speedup,
+        opts.lose.as_ref().map_or("none", |l| l.0.as_str()),
+        opts.lose.as_ref().map_or(0, |l| l.1)
+    );
+    let report = rt
+        .block_on(mavfleet::demo::run(&s, opts))
+        .context("running the demo")?;
+    print_and_write_events(&report.events, args.events.as_deref())?;
+    let title = write_demo_tracks(&report, &args.svg)?;
+    println!("\n{title}\nwrote {}", args.svg.display());
+    if args.http.is_some() {
+        println!("the live map stays up for {linger} s; Ctrl-C ends it");
+        rt.block_on(async {
+            tokio::select! {
+                _ = tokio::time::sleep(std::time::Duration::from_secs_f64(linger)) => {}
+                _ = tokio::signal::ctrl_c() => {}
+            }
+        });
+    }
+    if report.all_visited {
+        Ok(())
+    } else {
+        anyhow::bail!("the demo ended before every target was visited")
+    }
+}
+
+/// The demo's opening line: the exact plan's objective against greedy's.
+fn print_offline_plans(s: &Scenario, name: &str) -> anyhow::Result<()> {
+    let path = Path::new(name);
+    let milp = plan_or_input_error(
+        s,
+        &PlanOptions {
+            method: Method::Exact,
+            costs: CostMethod::Dp,
+        },
+        path,
+    )?;
+    let greedy = plan_or_input_error(
+        s,
+        &PlanOptions {
+            method: Method::Greedy,
+            costs: CostMethod::Dp,
+        },
+        path,
+    )?;
+    println!(
+        "offline plan of {name}: MILP J {:.3} ({} columns, {:.1} ms) vs greedy J {:.3} ({:+.1}%)",
+        milp.objective,
+        milp.stats.columns,
+        milp.stats.total_ms,
+        greedy.objective,
+        100.0 * (greedy.objective - milp.objective) / milp.objective
+    );
+    Ok(())
+}
+
+/// Each event's summary line on stdout, and (`--events FILE`) all of them as JSON lines.
+fn print_and_write_events(
+    events: &[mavfleet::bridge::events::Event],
+    file: Option<&Path>,
+) -> anyhow::Result<()> {
+    for e in events {
+        println!("{}", mavfleet::io::events::summary_line(e));
+    }
+    if let Some(file) = file {
+        let lines: Vec<String> = events
+            .iter()
+            .map(mavfleet::io::events::to_json_line)
+            .collect();
+        write(file, &(lines.join("\n") + "\n"))?;
+    }
+    Ok(())
+}
+
+/// Draws the flown tracks and the visited targets into `out`; returns the drawing's title.
+fn write_demo_tracks(report: &mavfleet::demo::DemoReport, out: &Path) -> anyhow::Result<String> {
+    let visited: Vec<(String, String)> = report
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            mavfleet::bridge::events::EventKind::TargetReached { vehicle, target } => {
+                Some((target.clone(), vehicle.clone()))
+            }
+            _ => None,
+        })
+        .collect();
+    let title = format!(
+        "mavfleet demo: {} of {} targets visited{}",
+        visited.len(),
+        report.scenario.waypoints.len(),
+        report.lost.as_ref().map_or(String::new(), |(v, _)| format!(
+            ", {v} lost and its targets re-allocated"
+        ))
+    );
+    write(
+        out,
+        &svg::render_tracks(
+            &report.scenario,
+            &report.tracks,
+            report.lost.as_ref(),
+            &visited,
+            &title,
+        ),
+    )?;
+    Ok(title)
 }
 
 fn plan_or_input_error(
@@ -627,7 +427,7 @@ fn plan_or_input_error(
 
 /// A progress line on stderr for long work (`plan`, `bench`), drawn only when stderr is a
 /// terminal: piped, redirected or JSON runs see nothing of it. `steps` 0 is a spinner.
-fn terminal_progress(steps: u64) -> indicatif::ProgressBar {
+pub(crate) fn terminal_progress(steps: u64) -> indicatif::ProgressBar {
     use std::io::IsTerminal;
     if !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
@@ -731,9 +531,7 @@ fn demo_scenario(
     };
     let placed =
         scenario_file::load_placed(file, qgc_plan).map_err(|e| InputError(e.to_string()))?;
-    for note in &placed.document.notes {
-        eprintln!("note: {note}");
-    }
+    print_notes(&placed.document);
     opts.scale = 1.0;
     if let Some(f) = &placed.frame {
         opts.origin = f.origin();
