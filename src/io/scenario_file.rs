@@ -16,8 +16,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::fleet::{BridgeSettings, FleetConfig, FleetVehicle, Profile};
 pub use crate::fleet::{Coordinates, Document};
-use crate::fleet::{FleetConfig, FleetVehicle, Profile};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, Polygon};
 use crate::scenario::{
@@ -259,6 +259,7 @@ pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError
 }
 
 /// [`parse_document`], importing `qgc_plan` (which replaces the file's `[import] qgc_plan`).
+/// The sections are validated in the order below; the first invalid entry is the error.
 pub fn parse_document_importing(
     text: &str,
     path: &Path,
@@ -268,25 +269,65 @@ pub fn parse_document_importing(
         path: path.to_owned(),
         message: e.to_string().trim_end().to_owned(),
     })?;
-    let invalid = |entry: String, reason: String| ScenarioError::Invalid {
-        path: path.to_owned(),
-        entry,
-        reason,
+    let cx = FileContext {
+        path,
+        coordinates: coordinates(doc.coordinates.as_deref(), path)?,
     };
-    let coordinates = match doc.coordinates.as_deref() {
-        None | Some("local") => Coordinates::Local,
-        Some("wgs84") => Coordinates::Wgs84,
-        Some(other) => {
-            return Err(invalid(
-                "coordinates".into(),
-                format!("must be \"local\" or \"wgs84\", got \"{other}\""),
-            ))
+    let origin = doc.origin.map(|o| origin(o, &cx)).transpose()?;
+    let bridge = doc.bridge.map(|b| bridge_settings(b, path)).transpose()?;
+    let planner_doc = doc.planner.ok_or_else(|| {
+        cx.invalid(
+            "[planner]".into(),
+            "missing table (it needs at least `alpha`)".into(),
+        )
+    })?;
+    let planner = planner_config(planner_doc)
+        .map_err(|(key, reason)| cx.invalid(format!("[planner] {key}"), reason))?;
+    // Ids are unique across vehicles, profiles, waypoints and zones.
+    let mut seen = HashSet::new();
+    let vehicles = vehicles(doc.vehicle, bridge.as_ref(), &mut seen, &cx)?;
+    let profiles = profiles(doc.profile, bridge.as_ref(), &mut seen, &cx)?;
+    let waypoints = waypoints(doc.waypoint, &vehicles, &profiles, &mut seen, &cx)?;
+    let zones = zones(doc.nfz, origin, &mut seen, &cx)?;
+    let timing = timing(doc.timing, &waypoints, &cx)?;
+    let mut document = Document {
+        planner,
+        coordinates: cx.coordinates,
+        origin,
+        bridge,
+        vehicles,
+        waypoints,
+        zones,
+        timing,
+        profiles,
+        area: None,
+        notes: Vec::new(),
+    };
+    import_qgc_plan(&mut document, qgc_plan, doc.import.as_ref(), &cx)?;
+    Ok(document)
+}
+
+/// What every section's checks need: the file, which every error names, and how its
+/// positions are written.
+struct FileContext<'a> {
+    path: &'a Path,
+    coordinates: Coordinates,
+}
+
+impl FileContext<'_> {
+    fn invalid(&self, entry: String, reason: String) -> ScenarioError {
+        ScenarioError::Invalid {
+            path: self.path.to_owned(),
+            entry,
+            reason,
         }
-    };
-    // In wgs84 files points are written [lat, lon]; keep them as (x = lon, y = lat).
-    let raw = |p: [f64; 2], what: &str| -> Result<Point, String> {
+    }
+
+    /// A position as written: in wgs84 files points are written [lat, lon]; they are kept as
+    /// (x = lon, y = lat).
+    fn raw(&self, p: [f64; 2], what: &str) -> Result<Point, String> {
         let pt = point(p).ok_or_else(|| format!("{what} is not a finite number"))?;
-        match coordinates {
+        match self.coordinates {
             Coordinates::Local => Ok(pt),
             Coordinates::Wgs84 => {
                 if !(-90.0..=90.0).contains(&pt.x) || !(-180.0..=180.0).contains(&pt.y) {
@@ -295,47 +336,59 @@ pub fn parse_document_importing(
                 Ok(Point::new(pt.y, pt.x))
             }
         }
-    };
-    let origin = match doc.origin {
-        None => None,
-        Some(o) => {
-            if !(o.lat.is_finite() && o.lon.is_finite() && o.alt.is_finite())
-                || o.lat.abs() > 90.0
-                || o.lon.abs() > 180.0
-            {
-                return Err(invalid(
-                    "[origin]".into(),
-                    "lat, lon and alt must be a valid position".into(),
-                ));
-            }
-            Some(LatLonAlt::new(o.lat, o.lon, o.alt))
-        }
-    };
-    let bridge = doc.bridge.map(|b| bridge_settings(b, path)).transpose()?;
-    let planner_doc = doc.planner.ok_or_else(|| {
-        invalid(
-            "[planner]".into(),
-            "missing table (it needs at least `alpha`)".into(),
-        )
-    })?;
-    let planner = planner_config(planner_doc)
-        .map_err(|(key, reason)| invalid(format!("[planner] {key}"), reason))?;
+    }
+}
 
-    if doc.vehicle.is_empty() {
+/// `coordinates`: "local" (the default) or "wgs84".
+fn coordinates(value: Option<&str>, path: &Path) -> Result<Coordinates, ScenarioError> {
+    match value {
+        None | Some("local") => Ok(Coordinates::Local),
+        Some("wgs84") => Ok(Coordinates::Wgs84),
+        Some(other) => Err(ScenarioError::Invalid {
+            path: path.to_owned(),
+            entry: "coordinates".into(),
+            reason: format!("must be \"local\" or \"wgs84\", got \"{other}\""),
+        }),
+    }
+}
+
+/// `[origin]`: a valid geodetic position.
+fn origin(o: OriginDoc, cx: &FileContext) -> Result<LatLonAlt, ScenarioError> {
+    if !(o.lat.is_finite() && o.lon.is_finite() && o.alt.is_finite())
+        || o.lat.abs() > 90.0
+        || o.lon.abs() > 180.0
+    {
+        return Err(cx.invalid(
+            "[origin]".into(),
+            "lat, lon and alt must be a valid position".into(),
+        ));
+    }
+    Ok(LatLonAlt::new(o.lat, o.lon, o.alt))
+}
+
+/// `[[vehicle]]`: at least one; in a fleet file (one with `[bridge]`) each with a system id
+/// unique among the vehicles and the bridge's own.
+fn vehicles(
+    docs: Vec<VehicleDoc>,
+    bridge: Option<&BridgeSettings>,
+    seen: &mut HashSet<String>,
+    cx: &FileContext,
+) -> Result<Vec<FleetVehicle>, ScenarioError> {
+    let invalid = |entry: String, reason: String| cx.invalid(entry, reason);
+    if docs.is_empty() {
         return Err(invalid(
             "[[vehicle]]".into(),
             "the scenario has no vehicle".into(),
         ));
     }
-    let mut seen = HashSet::new();
     let mut system_ids = HashSet::new();
     let mut vehicles = Vec::new();
-    for (i, v) in doc.vehicle.into_iter().enumerate() {
+    for (i, v) in docs.into_iter().enumerate() {
         let entry = format!("vehicle '{}' (entry {})", v.id, i + 1);
-        check_id(&v.id, "vehicle", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
+        check_id(&v.id, "vehicle", seen).map_err(|r| invalid(entry.clone(), r))?;
         let start = v
             .start
-            .map(|s| raw(s, "start"))
+            .map(|s| cx.raw(s, "start"))
             .transpose()
             .map_err(|r| invalid(entry.clone(), r))?;
         if !(v.speed.is_finite() && v.speed > 0.0) {
@@ -376,7 +429,7 @@ pub fn parse_document_importing(
             dynamics,
         });
     }
-    if let Some(b) = &bridge {
+    if let Some(b) = bridge {
         if system_ids.contains(&i64::from(b.system_id)) {
             return Err(invalid(
                 "[bridge] system_id".into(),
@@ -384,10 +437,22 @@ pub fn parse_document_importing(
             ));
         }
     }
+    Ok(vehicles)
+}
+
+/// `[[profile]]`: the vehicles the bridge may accept unknown; `[bridge] accept_unknown` must
+/// name one of them.
+fn profiles(
+    docs: Vec<ProfileDoc>,
+    bridge: Option<&BridgeSettings>,
+    seen: &mut HashSet<String>,
+    cx: &FileContext,
+) -> Result<Vec<Profile>, ScenarioError> {
+    let invalid = |entry: String, reason: String| cx.invalid(entry, reason);
     let mut profiles = Vec::new();
-    for (i, p) in doc.profile.into_iter().enumerate() {
+    for (i, p) in docs.into_iter().enumerate() {
         let entry = format!("profile '{}' (entry {})", p.id, i + 1);
-        check_id(&p.id, "profile", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
+        check_id(&p.id, "profile", seen).map_err(|r| invalid(entry.clone(), r))?;
         if !(p.speed.is_finite() && p.speed > 0.0) {
             return Err(invalid(
                 entry,
@@ -403,7 +468,7 @@ pub fn parse_document_importing(
             dynamics,
         });
     }
-    if let Some(id) = bridge.as_ref().and_then(|b| b.accept_unknown.as_ref()) {
+    if let Some(id) = bridge.and_then(|b| b.accept_unknown.as_ref()) {
         if !profiles.iter().any(|p| &p.id == id) {
             return Err(invalid(
                 "[bridge] accept_unknown".into(),
@@ -411,6 +476,18 @@ pub fn parse_document_importing(
             ));
         }
     }
+    Ok(profiles)
+}
+
+/// `[[waypoint]]`: the targets, each servable by a vehicle or a profile.
+fn waypoints(
+    docs: Vec<WaypointDoc>,
+    vehicles: &[FleetVehicle],
+    profiles: &[Profile],
+    seen: &mut HashSet<String>,
+    cx: &FileContext,
+) -> Result<Vec<Waypoint>, ScenarioError> {
+    let invalid = |entry: String, reason: String| cx.invalid(entry, reason);
     // A target only an accepted unknown vehicle can serve waits for one.
     let serves = |w: &Waypoint| {
         vehicles.iter().any(|v| v.can_serve(w))
@@ -418,12 +495,13 @@ pub fn parse_document_importing(
                 .iter()
                 .any(|p| capability_allows(p.capabilities.as_deref(), w.kind.as_deref()))
     };
-
     let mut waypoints = Vec::new();
-    for (i, w) in doc.waypoint.into_iter().enumerate() {
+    for (i, w) in docs.into_iter().enumerate() {
         let entry = format!("waypoint '{}' (entry {})", w.id, i + 1);
-        check_id(&w.id, "waypoint", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
-        let pos = raw(w.pos, "pos").map_err(|r| invalid(entry.clone(), r))?;
+        check_id(&w.id, "waypoint", seen).map_err(|r| invalid(entry.clone(), r))?;
+        let pos = cx
+            .raw(w.pos, "pos")
+            .map_err(|r| invalid(entry.clone(), r))?;
         let wp = Waypoint {
             id: w.id,
             pos,
@@ -438,57 +516,87 @@ pub fn parse_document_importing(
         }
         waypoints.push(wp);
     }
+    Ok(waypoints)
+}
 
+/// `[[nfz]]`: no-fly zones, each a `rect`, a `polygon` or the polygons of a GeoJSON file.
+fn zones(
+    docs: Vec<ZoneDoc>,
+    origin: Option<LatLonAlt>,
+    seen: &mut HashSet<String>,
+    cx: &FileContext,
+) -> Result<Vec<Zone>, ScenarioError> {
+    let invalid = |entry: String, reason: String| cx.invalid(entry, reason);
     let mut zones = Vec::new();
-    for (i, z) in doc.nfz.into_iter().enumerate() {
+    for (i, z) in docs.into_iter().enumerate() {
         let entry = format!("nfz '{}' (entry {})", z.id, i + 1);
         if let (None, None, Some(file)) = (&z.rect, &z.polygon, &z.geojson) {
-            let file = super::import::relative_to(path, file);
-            let read = super::import::geojson_zones(&z.id, &file, coordinates, origin, &entry)
+            let file = super::import::relative_to(cx.path, file);
+            let read = super::import::geojson_zones(&z.id, &file, cx.coordinates, origin, &entry)
                 .map_err(|(e, r)| invalid(e, r))?;
             for zone in read {
-                check_id(&zone.id, "nfz", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
+                check_id(&zone.id, "nfz", seen).map_err(|r| invalid(entry.clone(), r))?;
                 zones.push(zone);
             }
             continue;
         }
-        check_id(&z.id, "nfz", &mut seen).map_err(|r| invalid(entry.clone(), r))?;
-        let polygon = match (z.rect, z.polygon) {
-            (Some(r), None) => {
-                if r.iter().any(|x| !x.is_finite()) {
-                    return Err(invalid(entry, "rect is not a finite number".into()));
-                }
-                if !(r[0] < r[2] && r[1] < r[3]) {
-                    return Err(invalid(
-                        entry,
-                        format!("rect needs x_min < x_max and y_min < y_max, got {r:?}"),
-                    ));
-                }
-                match coordinates {
-                    Coordinates::Local => Polygon::rect(r[0], r[1], r[2], r[3]),
-                    // [lat_min, lon_min, lat_max, lon_max]
-                    Coordinates::Wgs84 => Polygon::rect(r[1], r[0], r[3], r[2]),
-                }
-            }
-            (None, Some(vs)) => {
-                let pts: Result<Vec<Point>, String> =
-                    vs.into_iter().map(|v| raw(v, "vertex")).collect();
-                Polygon::new(pts.map_err(|r| invalid(entry.clone(), r))?)
-            }
-            _ => {
-                return Err(invalid(
-                    entry,
-                    "give exactly one of `rect`, `polygon` or `geojson`".into(),
-                ))
-            }
-        }
-        .map_err(|e| invalid(entry.clone(), e.to_string()))?;
+        check_id(&z.id, "nfz", seen).map_err(|r| invalid(entry.clone(), r))?;
+        let polygon = zone_polygon(z.rect, z.polygon, entry, cx)?;
         zones.push(Zone { id: z.id, polygon });
     }
+    Ok(zones)
+}
 
+/// The polygon of an `[[nfz]]` entry given by exactly one of `rect` or `polygon`.
+fn zone_polygon(
+    rect: Option<[f64; 4]>,
+    polygon: Option<Vec<[f64; 2]>>,
+    entry: String,
+    cx: &FileContext,
+) -> Result<Polygon, ScenarioError> {
+    let invalid = |entry: String, reason: String| cx.invalid(entry, reason);
+    match (rect, polygon) {
+        (Some(r), None) => {
+            if r.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(entry, "rect is not a finite number".into()));
+            }
+            if !(r[0] < r[2] && r[1] < r[3]) {
+                return Err(invalid(
+                    entry,
+                    format!("rect needs x_min < x_max and y_min < y_max, got {r:?}"),
+                ));
+            }
+            match cx.coordinates {
+                Coordinates::Local => Polygon::rect(r[0], r[1], r[2], r[3]),
+                // [lat_min, lon_min, lat_max, lon_max]
+                Coordinates::Wgs84 => Polygon::rect(r[1], r[0], r[3], r[2]),
+            }
+        }
+        (None, Some(vs)) => {
+            let pts: Result<Vec<Point>, String> =
+                vs.into_iter().map(|v| cx.raw(v, "vertex")).collect();
+            Polygon::new(pts.map_err(|r| invalid(entry.clone(), r))?)
+        }
+        _ => {
+            return Err(invalid(
+                entry,
+                "give exactly one of `rect`, `polygon` or `geojson`".into(),
+            ))
+        }
+    }
+    .map_err(|e| invalid(entry.clone(), e.to_string()))
+}
+
+/// `[[timing]]`: gaps between two distinct waypoints' visits.
+fn timing(
+    docs: Vec<TimingDoc>,
+    waypoints: &[Waypoint],
+    cx: &FileContext,
+) -> Result<Vec<TimingConstraint>, ScenarioError> {
+    let invalid = |entry: String, reason: String| cx.invalid(entry, reason);
     let waypoint_ids: HashSet<&str> = waypoints.iter().map(|w| w.id.as_str()).collect();
     let mut timing = Vec::new();
-    for (i, t) in doc.timing.into_iter().enumerate() {
+    for (i, t) in docs.into_iter().enumerate() {
         let label = format!("timing {} ({} -> {})", i + 1, t.first, t.then);
         let entry = format!("[[timing]] entry {} ({} -> {})", i + 1, t.first, t.then);
         for id in [&t.first, &t.then] {
@@ -527,41 +635,38 @@ pub fn parse_document_importing(
             max_gap: t.max_gap,
         });
     }
+    Ok(timing)
+}
 
-    let mut document = Document {
-        planner,
-        coordinates,
-        origin,
-        bridge,
-        vehicles,
-        waypoints,
-        zones,
-        timing,
-        profiles,
-        area: None,
-        notes: Vec::new(),
-    };
-    let (qgc_plan, entry, target_type) = match (qgc_plan, &doc.import) {
+/// Imports the QGroundControl plan of `--qgc-plan` or else of `[import] qgc_plan` (relative
+/// to the file) into the document, keeping the import's notes.
+fn import_qgc_plan(
+    document: &mut Document,
+    qgc_plan: Option<&Path>,
+    import: Option<&super::import::ImportDoc>,
+    cx: &FileContext,
+) -> Result<(), ScenarioError> {
+    let (qgc_plan, entry, target_type) = match (qgc_plan, import) {
         (Some(p), i) => (
             Some(p.to_owned()),
             "--qgc-plan",
-            i.as_ref().and_then(|i| i.target_type.clone()),
+            i.and_then(|i| i.target_type.clone()),
         ),
         (None, Some(i)) => (
             i.qgc_plan
                 .as_ref()
-                .map(|f| super::import::relative_to(path, f)),
+                .map(|f| super::import::relative_to(cx.path, f)),
             "[import] qgc_plan",
             i.target_type.clone(),
         ),
         (None, None) => (None, "", None),
     };
     if let Some(plan) = qgc_plan {
-        let notes = super::import::apply_qgc(&mut document, &plan, target_type.as_deref(), entry)
-            .map_err(|(e, r)| invalid(e, r))?;
+        let notes = super::import::apply_qgc(document, &plan, target_type.as_deref(), entry)
+            .map_err(|(e, r)| cx.invalid(e, r))?;
         document.notes.extend(notes);
     }
-    Ok(document)
+    Ok(())
 }
 
 /// Reads and validates a fleet file for the bridge: a document with a `[bridge]` table whose
