@@ -84,60 +84,10 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
     pts.extend(plan.vehicles.iter().flat_map(|v| v.path.iter().copied()));
     let (w_px, legend_px) = (720.0, 260.0);
     let canvas = Canvas::fit(&pts, w_px);
-    let h_px = canvas.height();
-    let tx = |p: Point| canvas.tx(p);
-    let unit = canvas.span / 60.0 * canvas.scale;
 
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{:.0}" font-family="sans-serif" font-size="12">"#,
-        w_px + legend_px,
-        h_px.max(300.0)
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let detailed = plan.detail.as_ref().map_or(String::new(), |d| {
-        format!("; detailed {:.2}, J = {:.2}", d.mission_time, d.objective)
-    });
-    let _ = writeln!(
-        s,
-        r#"<text x="10" y="22" font-size="15">{} plan ({}): mission time {:.2}, J = {:.2}{detailed}</text>"#,
-        plan.method.as_str(),
-        plan.status.as_str(),
-        plan.mission_time,
-        plan.objective
-    );
-    let _ = writeln!(
-        s,
-        r##"<defs><marker id="arrow" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="7" markerHeight="7" orient="auto"><path d="M0,0L10,5L0,10z" fill="#7b2cbf"/></marker></defs>"##
-    );
-    let poly = |s: &mut String, vs: &[Point], style: &str| {
-        let d = canvas.points(vs);
-        let _ = writeln!(s, r#"<polygon points="{}" {style}/>"#, d);
-    };
-    if scenario.planner.margin > 0.0 {
-        for piece in obstacles.pieces() {
-            poly(
-                &mut s,
-                piece.vertices(),
-                r##"fill="#eeeeee" stroke="#999999" stroke-dasharray="4 3""##,
-            );
-        }
-    }
-    for z in &scenario.zones {
-        poly(
-            &mut s,
-            z.polygon.vertices(),
-            r##"fill="#c8c8c8" stroke="#555555""##,
-        );
-        let c = centroid(z.polygon.vertices());
-        let (x, y) = tx(c);
-        let _ = writeln!(
-            s,
-            r##"<text x="{x:.1}" y="{y:.1}" text-anchor="middle" fill="#333">{}</text>"##,
-            esc(&z.id)
-        );
-    }
+    plan_header(&mut s, plan, w_px + legend_px, canvas.height().max(300.0));
+    zone_layer(&mut s, &canvas, scenario, obstacles);
     for (i, vp) in plan.vehicles.iter().enumerate() {
         if vp.path.len() < 2 {
             continue;
@@ -155,9 +105,77 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
     }
     timing_arrows(&mut s, &canvas, scenario);
     let kinds = kinds(scenario);
+    markers(&mut s, &canvas, scenario, &kinds);
+    let lx = w_px + 10.0;
+    let ly = vehicle_legend(&mut s, lx, scenario, plan);
+    type_legend(&mut s, lx, ly + 28.0, scenario, &kinds);
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The document's opening: its size, a white background, the title line with the plan's
+/// method, status, mission time and objective, and the timing arrows' marker.
+fn plan_header(s: &mut String, plan: &Plan, width: f64, height: f64) {
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" font-family="sans-serif" font-size="12">"#,
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let detailed = plan.detail.as_ref().map_or(String::new(), |d| {
+        format!("; detailed {:.2}, J = {:.2}", d.mission_time, d.objective)
+    });
+    let _ = writeln!(
+        s,
+        r#"<text x="10" y="22" font-size="15">{} plan ({}): mission time {:.2}, J = {:.2}{detailed}</text>"#,
+        plan.method.as_str(),
+        plan.status.as_str(),
+        plan.mission_time,
+        plan.objective
+    );
+    let _ = writeln!(
+        s,
+        r##"<defs><marker id="arrow" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="7" markerHeight="7" orient="auto"><path d="M0,0L10,5L0,10z" fill="#7b2cbf"/></marker></defs>"##
+    );
+}
+
+/// The zones with their names, over their clearance outlines (drawn only with a margin).
+fn zone_layer(s: &mut String, canvas: &Canvas, scenario: &Scenario, obstacles: &ObstacleSet) {
+    let poly = |s: &mut String, vs: &[Point], style: &str| {
+        let d = canvas.points(vs);
+        let _ = writeln!(s, r#"<polygon points="{}" {style}/>"#, d);
+    };
+    if scenario.planner.margin > 0.0 {
+        for piece in obstacles.pieces() {
+            poly(
+                s,
+                piece.vertices(),
+                r##"fill="#eeeeee" stroke="#999999" stroke-dasharray="4 3""##,
+            );
+        }
+    }
+    for z in &scenario.zones {
+        poly(
+            s,
+            z.polygon.vertices(),
+            r##"fill="#c8c8c8" stroke="#555555""##,
+        );
+        let c = centroid(z.polygon.vertices());
+        let (x, y) = canvas.tx(c);
+        let _ = writeln!(
+            s,
+            r##"<text x="{x:.1}" y="{y:.1}" text-anchor="middle" fill="#333">{}</text>"##,
+            esc(&z.id)
+        );
+    }
+}
+
+/// Waypoints as crosses coloured by type and vehicle starts as circles in their path's
+/// colour, each labelled with its id; sized with the drawing (a 60th of its span).
+fn markers(s: &mut String, canvas: &Canvas, scenario: &Scenario, kinds: &[String]) {
+    let unit = canvas.span / 60.0 * canvas.scale;
     for w in &scenario.waypoints {
-        let (x, y) = tx(w.pos);
-        let colour = type_colour(&kinds, w.kind.as_deref());
+        let (x, y) = canvas.tx(w.pos);
+        let colour = type_colour(kinds, w.kind.as_deref());
         let r = unit.clamp(4.0, 9.0);
         let _ = writeln!(
             s,
@@ -180,7 +198,7 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         );
     }
     for (i, v) in scenario.vehicles.iter().enumerate() {
-        let (x, y) = tx(v.start);
+        let (x, y) = canvas.tx(v.start);
         let _ = writeln!(
             s,
             r#"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="{}" stroke="black"/>"#,
@@ -195,8 +213,12 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             esc(&v.id)
         );
     }
-    // Legend.
-    let lx = w_px + 10.0;
+}
+
+/// The legend's vehicles from (`lx`, 50): colour, capabilities and finish time, with a line of
+/// start delay, waits and the detailed stage's figures where there are any. Returns the last
+/// line's y.
+fn vehicle_legend(s: &mut String, lx: f64, scenario: &Scenario, plan: &Plan) -> f64 {
     let mut ly = 50.0;
     let _ = writeln!(
         s,
@@ -248,12 +270,16 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             );
         }
     }
-    ly += 28.0;
+    ly
+}
+
+/// The legend's waypoint types from (`lx`, `ly`), with "any" for untyped waypoints.
+fn type_legend(s: &mut String, lx: f64, mut ly: f64, scenario: &Scenario, kinds: &[String]) {
     let _ = writeln!(
         s,
         r#"<text x="{lx}" y="{ly}" font-weight="bold">waypoint types</text>"#
     );
-    let mut all = kinds.clone();
+    let mut all = kinds.to_vec();
     if scenario.waypoints.iter().any(|w| w.kind.is_none()) {
         all.push(String::new());
     }
@@ -264,7 +290,7 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
         } else {
             k.clone()
         };
-        let colour = type_colour(&kinds, (!k.is_empty()).then_some(k.as_str()));
+        let colour = type_colour(kinds, (!k.is_empty()).then_some(k.as_str()));
         let _ = writeln!(
             s,
             r#"<text x="{lx}" y="{ly}" fill="{colour}" font-weight="bold">×</text><text x="{:.0}" y="{ly}">{}</text>"#,
@@ -272,8 +298,6 @@ pub fn render(scenario: &Scenario, plan: &Plan, obstacles: &ObstacleSet) -> Stri
             esc(&name)
         );
     }
-    s.push_str("</svg>\n");
-    s
 }
 
 /// Trajectories (dashed), conflicts, and the replay animation.
