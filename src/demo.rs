@@ -113,10 +113,86 @@ fn scaled(s: &Scenario, k: f64) -> Scenario {
 pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<DemoReport> {
     let s = scaled(scenario, opts.scale);
     let frame = LocalFrame::new(opts.origin);
+    let doc = fleet_document(&s, &opts);
+
+    let events: Arc<Mutex<Vec<Event>>> = Arc::default();
+    let controls: Vec<Arc<SimControl>> = s
+        .vehicles
+        .iter()
+        .map(|_| Arc::new(SimControl::default()))
+        .collect();
+    let states: Vec<Arc<Mutex<Option<SimSnapshot>>>> =
+        s.vehicles.iter().map(|_| Arc::default()).collect();
+    let lose_index = opts
+        .lose
+        .as_ref()
+        .and_then(|(id, _)| s.vehicles.iter().position(|v| &v.id == id));
+    let lost_at: Arc<Mutex<Option<Point>>> = Arc::default();
+
+    let (ready_tx, ready_rx) = oneshot::channel();
+    let (view_tx, live_sink) = opts.live.clone().unzip();
+    let lose_after = opts.lose.as_ref().map_or(usize::MAX, |(_, n)| *n);
+    let on_event = event_handler(
+        events.clone(),
+        live_sink,
+        (lose_index, lose_after),
+        controls.clone(),
+        states.clone(),
+        lost_at.clone(),
+    );
+    // Built here with a [bridge] table and a system id per vehicle.
+    let config = crate::fleet::FleetConfig::new(doc).map_err(std::io::Error::other)?;
+    let taps = crate::bridge::run::Taps {
+        raw: opts.tlog.clone(),
+        view: view_tx,
+        view_every: LIVE_VIEW_EVERY,
+    };
+    let bridge = tokio::spawn(crate::bridge::run::run_with(
+        config,
+        on_event,
+        std::future::pending(),
+        true,
+        Some(ready_tx),
+        taps,
+    ));
+    let addr = ready_rx
+        .await
+        .map_err(|_| std::io::Error::other("the bridge did not open its link"))?[0];
+
+    let (stop, stop_rx) = watch::channel(false);
+    spawn_vehicles(&s, &frame, &opts, addr, &controls, &states, &stop_rx);
+
+    let offsets: Vec<Point> = s.vehicles.iter().map(|v| v.start).collect();
+    let (all_visited, tracks) =
+        fly_sampling(bridge, opts.timeout, &controls, &states, &offsets).await;
+    let _ = stop.send(true);
+    let lost = lose_index.and_then(|i| {
+        let at = lost_at.lock().ok().and_then(|l| *l).map(|p| offsets[i] + p);
+        at.map(|p| (s.vehicles[i].id.clone(), p))
+    });
+    let events = events.lock().map(|e| e.clone()).unwrap_or_default();
+    Ok(DemoReport {
+        tracks: s
+            .vehicles
+            .iter()
+            .map(|v| v.id.clone())
+            .zip(tracks)
+            .collect(),
+        scenario: s,
+        events,
+        lost,
+        all_visited,
+    })
+}
+
+/// The fleet file the demo's bridge flies: the scaled scenario with system ids 1, 2, ... at
+/// the demo's speed, one UDP link on an ephemeral loopback port and short timeouts (the
+/// vehicles are simulated next door).
+fn fleet_document(s: &Scenario, opts: &DemoOptions) -> Document {
     let mut planner = s.planner.clone();
     // Missions are a few hundred metres long: the paper-scale time limit is ample.
     planner.time_limit_s = planner.time_limit_s.min(10.0);
-    let doc = Document {
+    Document {
         planner,
         coordinates: Coordinates::Local,
         origin: Some(opts.origin),
@@ -166,67 +242,20 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         profiles: Vec::new(),
         area: s.area.clone(),
         notes: Vec::new(),
-    };
+    }
+}
 
-    let events: Arc<Mutex<Vec<Event>>> = Arc::default();
-    let controls: Vec<Arc<SimControl>> = s
-        .vehicles
-        .iter()
-        .map(|_| Arc::new(SimControl::default()))
-        .collect();
-    let states: Vec<Arc<Mutex<Option<SimSnapshot>>>> =
-        s.vehicles.iter().map(|_| Arc::default()).collect();
-    let lose_index = opts
-        .lose
-        .as_ref()
-        .and_then(|(id, _)| s.vehicles.iter().position(|v| &v.id == id));
-    let lost_at: Arc<Mutex<Option<Point>>> = Arc::default();
-
-    let (ready_tx, ready_rx) = oneshot::channel();
-    let sink = events.clone();
-    let (ctl, st, lost) = (controls.clone(), states.clone(), lost_at.clone());
-    let lose_after = opts.lose.as_ref().map_or(usize::MAX, |(_, n)| *n);
-    let mut reached = 0;
-    let (view_tx, live_sink) = opts.live.clone().unzip();
-    let on_event = move |e: &Event| {
-        if let Some(sink) = &live_sink {
-            sink.push(e);
-        }
-        if matches!(e.kind, EventKind::TargetReached { .. }) {
-            reached += 1;
-            if let (true, Some(i)) = (reached == lose_after, lose_index) {
-                ctl[i].silent.store(true, Ordering::Relaxed);
-                if let Some(snap) = st[i].lock().ok().and_then(|s| s.clone()) {
-                    if let Ok(mut l) = lost.lock() {
-                        *l = Some(Point::new(snap.position_enu[0], snap.position_enu[1]));
-                    }
-                }
-            }
-        }
-        if let Ok(mut v) = sink.lock() {
-            v.push(e.clone());
-        }
-    };
-    // Built here with a [bridge] table and a system id per vehicle.
-    let config = crate::fleet::FleetConfig::new(doc).map_err(std::io::Error::other)?;
-    let taps = crate::bridge::run::Taps {
-        raw: opts.tlog.clone(),
-        view: view_tx,
-        view_every: LIVE_VIEW_EVERY,
-    };
-    let bridge = tokio::spawn(crate::bridge::run::run_with(
-        config,
-        on_event,
-        std::future::pending(),
-        true,
-        Some(ready_tx),
-        taps,
-    ));
-    let addr = ready_rx
-        .await
-        .map_err(|_| std::io::Error::other("the bridge did not open its link"))?[0];
-
-    let (stop, stop_rx) = watch::channel(false);
+/// One simulated ArduPilot per vehicle, homed at its start and sending to the bridge at
+/// `addr` without loss, until `stop`.
+fn spawn_vehicles(
+    s: &Scenario,
+    frame: &LocalFrame,
+    opts: &DemoOptions,
+    addr: std::net::SocketAddr,
+    controls: &[Arc<SimControl>],
+    states: &[Arc<Mutex<Option<SimSnapshot>>>],
+    stop: &watch::Receiver<bool>,
+) {
     for (i, v) in s.vehicles.iter().enumerate() {
         let home = frame.to_geodetic(Vector3::new(v.start.x, v.start.y, 0.0));
         let mut cfg = SimConfig::new(
@@ -246,14 +275,56 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
             },
             controls[i].clone(),
             states[i].clone(),
-            stop_rx.clone(),
+            stop.clone(),
         ));
     }
+}
 
-    // Sample the simulated positions for the picture (the sims' homes differ: shift to the frame).
-    let offsets: Vec<Point> = s.vehicles.iter().map(|v| v.start).collect();
-    let mut tracks: Vec<Vec<Point>> = vec![Vec::new(); s.vehicles.len()];
-    let summary = tokio::time::timeout(opts.timeout, async {
+/// The bridge's event handler: feeds the live map, keeps every event, and when `lose.1`
+/// targets have been reached silences vehicle `lose.0`, noting where it was.
+fn event_handler(
+    events: Arc<Mutex<Vec<Event>>>,
+    live_sink: Option<crate::live::EventSink>,
+    (lose_index, lose_after): (Option<usize>, usize),
+    ctl: Vec<Arc<SimControl>>,
+    st: Vec<Arc<Mutex<Option<SimSnapshot>>>>,
+    lost: Arc<Mutex<Option<Point>>>,
+) -> impl FnMut(&Event) + Send + 'static {
+    let mut reached = 0;
+    move |e: &Event| {
+        if let Some(sink) = &live_sink {
+            sink.push(e);
+        }
+        if matches!(e.kind, EventKind::TargetReached { .. }) {
+            reached += 1;
+            if let (true, Some(i)) = (reached == lose_after, lose_index) {
+                ctl[i].silent.store(true, Ordering::Relaxed);
+                if let Some(snap) = st[i].lock().ok().and_then(|s| s.clone()) {
+                    if let Ok(mut l) = lost.lock() {
+                        *l = Some(Point::new(snap.position_enu[0], snap.position_enu[1]));
+                    }
+                }
+            }
+        }
+        if let Ok(mut v) = events.lock() {
+            v.push(e.clone());
+        }
+    }
+}
+
+/// Waits for the bridge (at most `timeout`), sampling the simulated positions for the picture
+/// every 50 ms; the sims' homes differ, so each is shifted by its vehicle's start (`offsets`)
+/// into the frame, and a silenced vehicle's track ends. Returns whether the bridge visited
+/// every target, and the tracks.
+async fn fly_sampling(
+    bridge: tokio::task::JoinHandle<crate::bridge::run::RunSummary>,
+    timeout: Duration,
+    controls: &[Arc<SimControl>],
+    states: &[Arc<Mutex<Option<SimSnapshot>>>],
+    offsets: &[Point],
+) -> (bool, Vec<Vec<Point>>) {
+    let mut tracks: Vec<Vec<Point>> = vec![Vec::new(); states.len()];
+    let summary = tokio::time::timeout(timeout, async {
         let mut bridge = bridge;
         let mut tick = tokio::time::interval(Duration::from_millis(50));
         loop {
@@ -273,23 +344,5 @@ pub async fn run(scenario: &Scenario, opts: DemoOptions) -> std::io::Result<Demo
         }
     })
     .await;
-    let _ = stop.send(true);
-    let all_visited = matches!(&summary, Ok(Ok(r)) if r.all_visited);
-    let lost = lose_index.and_then(|i| {
-        let at = lost_at.lock().ok().and_then(|l| *l).map(|p| offsets[i] + p);
-        at.map(|p| (s.vehicles[i].id.clone(), p))
-    });
-    let events = events.lock().map(|e| e.clone()).unwrap_or_default();
-    Ok(DemoReport {
-        tracks: s
-            .vehicles
-            .iter()
-            .map(|v| v.id.clone())
-            .zip(tracks)
-            .collect(),
-        scenario: s,
-        events,
-        lost,
-        all_visited,
-    })
+    (matches!(&summary, Ok(Ok(r)) if r.all_visited), tracks)
 }
