@@ -219,7 +219,7 @@ fn open_state(
         let configured: Vec<String> = fleet.doc.waypoints.iter().map(|w| w.id.clone()).collect();
         if recovered.records > 0 && recovered.unfinished(&configured) {
             return Err(InputError(format!(
-                "{}: the journal holds an unfinished run ({} of {} targets visited):                  --resume continues it, --fresh discards it",
+                "{}: the journal holds an unfinished run ({} of {} targets visited): --resume continues it, --fresh discards it",
                 path.display(),
                 recovered.visited.len(),
                 configured.len() + recovered.added_targets.len()
