@@ -130,8 +130,9 @@ pub struct SigningStats {
     pub replayed: u64,
 }
 
-/// The current time in MAVLink signing units (the link is the edge that reads the clock).
-fn signing_now() -> u64 {
+/// The current time in MAVLink signing units (the links, and the simulated vehicles' link, are
+/// the edges that read the clock).
+pub fn signing_now() -> u64 {
     let us = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_micros());

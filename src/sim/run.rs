@@ -14,6 +14,7 @@ use tokio::sync::watch;
 
 use super::signing::{LinkSigning, Reception};
 use super::vehicle::{SimConfig, SimVehicle};
+use crate::link::signing_now;
 use crate::mavlink::codec::{encode_v2, Decoder};
 use crate::mavlink::{Endpoint, COMP_AUTOPILOT};
 
@@ -123,14 +124,6 @@ pub async fn spawn_udp(
             *s = Some(SimSnapshot::of(&vehicle));
         }
     }
-}
-
-/// The wall clock in signing units: the I/O edge's time for signatures and GPS time.
-fn signing_now() -> u64 {
-    let us = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_micros());
-    crate::mavlink::signing::timestamp_from_unix_micros(us)
 }
 
 /// What a test may inspect of a running vehicle.

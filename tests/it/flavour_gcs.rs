@@ -111,6 +111,39 @@ pub(crate) fn start(imp: Implementation, spec: Spec, port: u16) -> Running {
     }
 }
 
+/// A vehicle in real time, arming at once (PX4: a position at once), sending to a raw UDP
+/// socket that is then connected to it: the socket, a decoder holding the first datagram, the
+/// vehicle's address, and the running vehicle.
+pub(crate) async fn connect_raw(
+    imp: Implementation,
+    flavour: Flavour,
+    mavlink_channel: u8,
+) -> (
+    tokio::net::UdpSocket,
+    mavfleet::mavlink::codec::Decoder,
+    std::net::SocketAddr,
+    Running,
+) {
+    let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let spec = Spec {
+        flavour,
+        speedup: 1.0,
+        arm_after: 0.0,
+        position_after: (flavour == Flavour::Px4).then_some(0.0),
+        mavlink_channel,
+    };
+    let vehicle = start(imp, spec, sock.local_addr().unwrap().port());
+    let mut buf = [0u8; 2048];
+    let (n, from) = tokio::time::timeout(Duration::from_secs(20), sock.recv_from(&mut buf))
+        .await
+        .expect("the vehicle speaks")
+        .unwrap();
+    sock.connect(from).await.unwrap();
+    let mut dec = mavfleet::mavlink::codec::Decoder::new();
+    dec.push(&buf[..n]);
+    (sock, dec, from, vehicle)
+}
+
 /// Our ground-station side: a link, every frame the vehicle sent, its STATUSTEXTs reassembled.
 pub(crate) struct Gcs {
     pub(crate) link: LinkHandle,

@@ -12,7 +12,7 @@ use mavfleet::sim::Flavour;
 use mavlink::Message;
 use tokio::net::UdpSocket;
 
-use crate::flavour_gcs::{start, Implementation, Spec};
+use crate::flavour_gcs::{connect_raw, Implementation};
 use crate::flavour_steps::count;
 use crate::mavlink_links::GCS;
 
@@ -69,23 +69,7 @@ async fn until(
 
 #[allow(deprecated)] // MISSION_REQUEST is what PX4 asks seq 0 with
 async fn raw_frames(imp: Implementation, flavour: Flavour) {
-    let gcs = UdpSocket::bind("127.0.0.1:0").await.unwrap();
-    let spec = Spec {
-        flavour,
-        speedup: 1.0,
-        arm_after: 0.0,
-        position_after: (flavour == Flavour::Px4).then_some(0.0),
-        mavlink_channel: 0,
-    };
-    let _vehicle = start(imp, spec, gcs.local_addr().unwrap().port());
-    let mut buf = [0u8; 2048];
-    let (n, vehicle) = tokio::time::timeout(Duration::from_secs(20), gcs.recv_from(&mut buf))
-        .await
-        .expect("the vehicle speaks")
-        .unwrap();
-    gcs.connect(vehicle).await.unwrap();
-    let mut dec = Decoder::new();
-    dec.push(&buf[..n]);
+    let (gcs, mut dec, vehicle, _vehicle) = connect_raw(imp, flavour, 0).await;
     let mut texts = Vec::new();
     gcs.send(&v1_frame(&count(MissionKind::Fence, 3)))
         .await

@@ -5,27 +5,18 @@
 
 use std::time::Duration;
 
+use mavfleet::link::signing_now;
 use mavfleet::mavlink::codec::{encode_v2, Decoder, Frame};
 use mavfleet::mavlink::dialect::{self, MavCmd};
-use mavfleet::mavlink::signing::{
-    timestamp_from_unix_micros, SignatureCheck, Signer, SigningKey, Verifier,
-};
+use mavfleet::mavlink::signing::{SignatureCheck, Signer, SigningKey, Verifier};
 use mavfleet::mavlink::Msg;
 use mavfleet::sim::Flavour;
 use tokio::net::UdpSocket;
 
-use crate::flavour_gcs::{start, Implementation, Running, Spec, SYSTEM};
+use crate::flavour_gcs::{connect_raw, Implementation, Running, SYSTEM};
 use crate::mavlink_links::GCS;
 
 const KEY: [u8; 32] = [0x5a; 32];
-
-fn signing_now() -> u64 {
-    let us = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_micros();
-    timestamp_from_unix_micros(us)
-}
 
 /// A raw ground-station socket connected to one vehicle, with its decoder and signer.
 struct Raw {
@@ -38,23 +29,7 @@ struct Raw {
 
 impl Raw {
     async fn start(imp: Implementation, flavour: Flavour, mavlink_channel: u8) -> Self {
-        let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
-        let spec = Spec {
-            flavour,
-            speedup: 1.0,
-            arm_after: 0.0,
-            position_after: (flavour == Flavour::Px4).then_some(0.0),
-            mavlink_channel,
-        };
-        let vehicle = start(imp, spec, sock.local_addr().unwrap().port());
-        let mut buf = [0u8; 2048];
-        let (n, from) = tokio::time::timeout(Duration::from_secs(20), sock.recv_from(&mut buf))
-            .await
-            .expect("the vehicle speaks")
-            .unwrap();
-        sock.connect(from).await.unwrap();
-        let mut dec = Decoder::new();
-        dec.push(&buf[..n]);
+        let (sock, dec, _, vehicle) = connect_raw(imp, flavour, mavlink_channel).await;
         Self {
             sock,
             dec,
