@@ -254,6 +254,9 @@ fn loopback_doc(n: usize, targets: usize, planner: crate::scenario::PlannerConfi
             ))],
             system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 3.0,
+            // The replans measured here hand a lost vehicle's targets on at once.
+            unheard_flight_s: 0.0,
+            withhold_s: 0.0,
             startup_timeout_s: 20.0,
             altitude_m: 30.0,
             on_finish: OnFinish::Loiter,

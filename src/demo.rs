@@ -202,6 +202,10 @@ fn fleet_document(s: &Scenario, opts: &DemoOptions) -> Document {
             ))],
             system_id: crate::fleet::DEFAULT_BRIDGE_SYSTEM_ID,
             heartbeat_timeout_s: 1.5,
+            // The demo's lost vehicle is stopped dead: it flies nothing unheard, and its
+            // targets are handed on at once.
+            unheard_flight_s: 0.0,
+            withhold_s: 0.0,
             startup_timeout_s: 10.0,
             altitude_m: 30.0,
             on_finish: OnFinish::Rtl,

@@ -222,6 +222,14 @@ pub struct BridgeSettings {
     pub system_id: u8,
     /// Silence after which a vehicle is lost. Default 3 s.
     pub heartbeat_timeout_s: f64,
+    /// How far, in seconds of flight from its last reported position, a vehicle may go on
+    /// flying its mission unheard: its GCS failsafe timeout (ArduCopter `FS_GCS_TIMEOUT`,
+    /// default 5 s). Default 5 s.
+    pub unheard_flight_s: f64,
+    /// How long the targets a lost vehicle could have reached unheard (`unheard_flight_s`)
+    /// are kept out of replans, waiting for it to be heard again and say whether it passed
+    /// them; 0 = handed on at once. Default 30 s.
+    pub withhold_s: f64,
     /// How long to wait for the configured vehicles before planning with those present.
     /// Default 60 s (PX4 reports no position for about 30 s after boot).
     pub startup_timeout_s: f64,

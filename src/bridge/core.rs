@@ -18,6 +18,7 @@ mod resume;
 #[cfg(test)]
 mod tests;
 mod view;
+mod withhold;
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -101,6 +102,8 @@ struct VehicleState {
     suspect_frames: u64,
     /// After a restart: reading back the mission the journal says it was flying.
     recovery: Option<resume::Recovery>,
+    /// Lost: the targets it may reach unheard, kept out of replans (`withhold`).
+    withheld: Option<withhold::Withheld>,
 }
 
 impl VehicleState {
@@ -128,6 +131,7 @@ impl VehicleState {
             given_up: false,
             in_plans: false,
             recovery: None,
+            withheld: None,
         }
     }
 }
@@ -409,6 +413,7 @@ impl Bridge {
             t.extend(v.pipeline.poll_timeout());
             t.extend(v.recovery.as_ref().and_then(|r| r.poll_timeout()));
             t.extend(v.awaiting.as_ref().map(|(_, at)| *at));
+            t.extend(v.withheld.as_ref().map(|w| w.until));
         }
         t.into_iter().min()
     }
@@ -576,6 +581,7 @@ impl Bridge {
             self.recovery_timeout(i, now);
         }
         self.awaiting_timeouts(now);
+        self.withhold_timeouts(now);
         self.maybe_end_resume(now);
         if let Phase::WaitingForFleet { until } = self.phase {
             if now >= until {

@@ -24,6 +24,27 @@ pub enum Trigger {
     TargetsReceived,
     /// A bridge resumed from its journal plans the work no vehicle is flying any more.
     Resumed,
+    /// A lost vehicle was not heard again within `withhold_s`: the targets it might have
+    /// reached unheard are planned.
+    WithholdExpired(String),
+}
+
+/// Why withheld targets went back to the plans.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Release {
+    /// The vehicle was heard again and said (or did not say in time) what it passed.
+    Heard,
+    /// `withhold_s` passed without it.
+    Expired,
+}
+
+impl Release {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Release::Heard => "heard",
+            Release::Expired => "expired",
+        }
+    }
 }
 
 impl std::fmt::Display for Trigger {
@@ -39,6 +60,7 @@ impl std::fmt::Display for Trigger {
             Trigger::FenceReceived => write!(f, "fence_received"),
             Trigger::TargetsReceived => write!(f, "targets_received"),
             Trigger::Resumed => write!(f, "resumed"),
+            Trigger::WithholdExpired(v) => write!(f, "withhold_expired:{v}"),
         }
     }
 }
@@ -118,6 +140,14 @@ pub enum EventKind {
     VehicleLost {
         vehicle: String,
         unvisited: Vec<String>,
+        /// Of those, the ones it may reach unheard: kept out of replans (`withhold`).
+        withheld: Vec<String>,
+    },
+    /// A lost vehicle's withheld targets go back to the plans (those still unvisited).
+    WithheldReleased {
+        vehicle: String,
+        targets: Vec<String>,
+        reason: Release,
     },
     VehicleReturned {
         vehicle: String,
@@ -261,6 +291,7 @@ impl EventKind {
             EventKind::TargetReached { .. } => "target_reached",
             EventKind::VehicleLost { .. } => "vehicle_lost",
             EventKind::VehicleReturned { .. } => "vehicle_returned",
+            EventKind::WithheldReleased { .. } => "withheld_released",
             EventKind::VehicleLeftMission { .. } => "vehicle_left_mission",
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",

@@ -70,8 +70,19 @@ pub fn to_json_line(e: &Event) -> String {
         EventKind::TargetReached { vehicle, target } => {
             json!({"vehicle": vehicle, "target": target})
         }
-        EventKind::VehicleLost { vehicle, unvisited } => {
-            json!({"vehicle": vehicle, "unvisited": unvisited})
+        EventKind::VehicleLost {
+            vehicle,
+            unvisited,
+            withheld,
+        } => {
+            json!({"vehicle": vehicle, "unvisited": unvisited, "withheld": withheld})
+        }
+        EventKind::WithheldReleased {
+            vehicle,
+            targets,
+            reason,
+        } => {
+            json!({"vehicle": vehicle, "targets": targets, "reason": reason.as_str()})
         }
         EventKind::VehicleReturned { vehicle } => json!({"vehicle": vehicle}),
         EventKind::VehicleLeftMission { vehicle, unvisited } => {
@@ -248,9 +259,22 @@ pub fn summary_line(e: &Event) -> String {
             format!("{vehicle} from item {first_seq}")
         }
         EventKind::TargetReached { vehicle, target } => format!("{target} by {vehicle}"),
-        EventKind::VehicleLost { vehicle, unvisited } => {
-            format!("{vehicle}; unvisited: {}", unvisited.join(","))
+        EventKind::VehicleLost {
+            vehicle,
+            unvisited,
+            withheld,
+        } => {
+            let mut s = format!("{vehicle}; unvisited: {}", unvisited.join(","));
+            if !withheld.is_empty() {
+                s += &format!("; withheld: {}", withheld.join(","));
+            }
+            s
         }
+        EventKind::WithheldReleased {
+            vehicle,
+            targets,
+            reason,
+        } => format!("{vehicle} ({}): {}", reason.as_str(), targets.join(",")),
         EventKind::VehicleReturned { vehicle } => vehicle.clone(),
         EventKind::VehicleLeftMission { vehicle, unvisited } => {
             format!("{vehicle}; unvisited: {}", unvisited.join(","))

@@ -7,7 +7,7 @@
 use std::time::{Duration, Instant};
 
 use super::{Bridge, Phase};
-use crate::bridge::events::{EventKind, Trigger};
+use crate::bridge::events::{EventKind, Release, Trigger};
 use crate::bridge::journal::JournalRecord;
 use crate::bridge::pipeline::PipelineEvent;
 use crate::mavlink::dialect::MavMissionType;
@@ -216,6 +216,10 @@ impl Bridge {
         let Some((trigger, _)) = self.vehicles[i].awaiting.take() else {
             return;
         };
+        if matches!(trigger, Trigger::VehicleReturned(_)) {
+            // What it passed unheard is credited now: the rest of what it withheld is planned.
+            self.release_withheld(i, Release::Heard, now);
+        }
         if !self.replanning_pays() || self.replan_due.is_some() {
             return;
         }
@@ -248,6 +252,7 @@ impl Bridge {
         v.pipeline.stop();
         v.awaiting = None;
         let unvisited = self.unvisited_of(i);
+        let withheld = self.withhold_reach(i, now);
         let vehicle = self.vehicles[i].id.clone();
         let v = vehicle.clone();
         self.record(JournalRecord::VehicleLost { vehicle: v });
@@ -256,6 +261,7 @@ impl Bridge {
             EventKind::VehicleLost {
                 vehicle: vehicle.clone(),
                 unvisited,
+                withheld,
             },
         );
         if self.replanning_pays() {
@@ -278,10 +284,11 @@ impl Bridge {
     }
 
     /// True when an unvisited target is assigned to no live vehicle other than the returned
-    /// ones (a vehicle that returns keeps nothing: its old assignment may have been handed on).
+    /// ones (a vehicle that returns keeps nothing: its old assignment may have been handed on),
+    /// and does not wait for a lost vehicle (`withhold`).
     pub(super) fn orphaned(&self) -> bool {
         (0..self.targets.len())
-            .filter(|&t| self.targets[t].visited.is_none())
+            .filter(|&t| self.targets[t].visited.is_none() && !self.is_withheld(t))
             .any(|t| {
                 !(0..self.vehicles.len()).any(|i| {
                     let v = &self.vehicles[i];

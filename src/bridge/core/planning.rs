@@ -364,8 +364,9 @@ impl Bridge {
         let vehicles: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.ready(i))
             .collect();
+        // Targets a lost vehicle may reach unheard wait for it (`withhold`).
         let targets: Vec<usize> = (0..self.targets.len())
-            .filter(|&t| self.targets[t].visited.is_none())
+            .filter(|&t| self.targets[t].visited.is_none() && !self.is_withheld(t))
             .collect();
         let (vehicles, targets) = self.resume_scope(vehicles, targets);
         let mut planner = self.doc.planner.clone();
@@ -626,7 +627,7 @@ impl Bridge {
 }
 
 /// A geodetic position in the local frame (horizontal).
-fn local(frame: &LocalFrame, p: LatLonAlt) -> Point {
+pub(super) fn local(frame: &LocalFrame, p: LatLonAlt) -> Point {
     let e = frame.to_enu(LatLonAlt::new(p.lat_deg, p.lon_deg, frame.origin().alt_m));
     Point::new(e.x, e.y)
 }

@@ -39,6 +39,8 @@ pub(super) struct BridgeDoc {
     signing_key_file: Option<String>,
     system_id: Option<i64>,
     heartbeat_timeout_s: Option<f64>,
+    unheard_flight_s: Option<f64>,
+    withhold_s: Option<f64>,
     startup_timeout_s: Option<f64>,
     altitude_m: Option<f64>,
     on_finish: Option<String>,
@@ -145,6 +147,15 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
             )),
         }
     };
+    let non_negative = |key: &str, x: Option<f64>, default: f64| -> Result<f64, ScenarioError> {
+        match x.unwrap_or(default) {
+            v if v.is_finite() && (0.0..=MAX_BRIDGE_VALUE).contains(&v) => Ok(v),
+            v => Err(invalid(
+                key,
+                format!("must be a number in [0, {MAX_BRIDGE_VALUE}], got {v}"),
+            )),
+        }
+    };
     let links = link_configs(&b, path)?;
     let replan = replan_config(&b, &invalid, &positive)?;
     let system_id = match b.system_id.unwrap_or(i64::from(DEFAULT_BRIDGE_SYSTEM_ID)) {
@@ -170,6 +181,8 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
         links,
         system_id,
         heartbeat_timeout_s: positive("heartbeat_timeout_s", b.heartbeat_timeout_s, 3.0)?,
+        unheard_flight_s: non_negative("unheard_flight_s", b.unheard_flight_s, 5.0)?,
+        withhold_s: non_negative("withhold_s", b.withhold_s, 30.0)?,
         startup_timeout_s: positive(
             "startup_timeout_s",
             b.startup_timeout_s,

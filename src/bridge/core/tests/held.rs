@@ -8,6 +8,7 @@
 use super::operators::{e7, exclusion};
 use super::resume::assert_each_flown_once;
 use super::*;
+use crate::bridge::events::Release;
 use crate::bridge::pipeline::PipelineEvent;
 use crate::geometry::Point;
 use crate::mavlink::autopilot::ardupilot_mode;
@@ -109,23 +110,48 @@ fn two_sides() -> Vec<(f64, f64)> {
     ]
 }
 
+/// The targets of vehicle v's `vehicle_lost` events that it withheld.
+fn withheld_at_loss(h: &Harness, v: &str) -> Vec<String> {
+    h.events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::VehicleLost {
+                vehicle, withheld, ..
+            } if vehicle == v => Some(withheld.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect()
+}
+
+/// Whether target t was in some vehicle's share of the latest plan.
+fn planned(h: &Harness, t: usize) -> bool {
+    let id = &h.bridge.targets[t].waypoint.id;
+    h.last_plan().iter().any(|(_, ts)| ts.contains(id))
+}
+
 #[test]
 fn a_lost_vehicle_heard_again_is_credited_what_it_reached_while_silent() {
-    let text = fleet(2, &two_sides(), "", "");
+    let text = fleet(2, &two_sides(), "withhold_s = 90.0", "");
     let mut h = Harness::new(&text, Flavour::Generic, 2);
     with_failsafe(&mut h);
     let t = approaching(&mut h, 0, 10.0);
-    // Silent: uav1 reaches t unheard, its failsafe sends it home at 2 s, the bridge calls it
-    // lost at 3 s and gives t to uav2, 400 m away.
+    // Silent for 60 s: uav1 reaches t unheard, its failsafe sends it home at 2 s, the bridge
+    // calls it lost at 3 s. t is within its unheard reach (5 s at 10 m/s), so it is withheld:
+    // handed to uav2, 400 m away, it would be flown again before uav1 is heard.
     h.slots[0].silent = true;
-    let given = |h: &Harness| {
-        h.count("vehicle_lost") == 1
-            && h.last_plan()
-                .iter()
-                .any(|(v, ts)| v == "uav2" && ts.contains(&h.bridge.targets[t].waypoint.id))
-    };
-    assert!(h.run_until(120.0, given), "{:#?}", h.names());
+    assert!(
+        h.run_until(120.0, |h| h.count("replan") >= 1 && h.count("vehicle_lost") == 1),
+        "{:#?}",
+        h.names()
+    );
+    let id = h.bridge.targets[t].waypoint.id.clone();
+    assert_eq!(withheld_at_loss(&h, "uav1"), vec![id.clone()]);
+    assert!(!planned(&h, t), "{:#?}", h.names());
+    let silent_until = h.now + Duration::from_secs(57);
+    assert!(h.run_until(120.0, |h| h.now >= silent_until));
     assert_eq!(h.sim(0).mode(), ardupilot_mode::RTL, "the failsafe's RTL");
+    assert!(h.bridge.targets[t].visited.is_none());
     h.slots[0].silent = false;
     assert!(
         h.run_until(300.0, |h| h.bridge.is_done()),
@@ -134,11 +160,51 @@ fn a_lost_vehicle_heard_again_is_credited_what_it_reached_while_silent() {
     );
     let by = h.bridge.targets[t].visited.clone().map(|(v, _)| v);
     assert_eq!(by, Some("uav1".into()), "{:#?}", h.names());
+    let released = h.events.iter().any(|e| {
+        matches!(&e.kind, EventKind::WithheldReleased { vehicle, reason: Release::Heard, .. }
+            if vehicle == "uav1")
+    });
+    assert!(released, "{:#?}", h.names());
+    assert_each_flown_once(&h);
+}
+
+#[test]
+fn a_lost_vehicle_not_heard_within_withhold_s_has_its_withheld_targets_planned() {
+    let text = fleet(2, &two_sides(), "withhold_s = 10.0", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    with_failsafe(&mut h);
+    let t = approaching(&mut h, 0, 20.0);
+    // uav1 is never heard again: t waits 10 s for it, then goes to uav2 (it may be flown
+    // twice, as uav1 may have reached it; it is never dropped).
+    h.slots[0].silent = true;
+    assert!(
+        h.run_until(120.0, |h| h.count("vehicle_lost") == 1),
+        "{:#?}",
+        h.names()
+    );
+    let id = h.bridge.targets[t].waypoint.id.clone();
+    assert!(withheld_at_loss(&h, "uav1").contains(&id));
+    assert!(
+        h.run_until(120.0, |h| h.count("withheld_released") == 1),
+        "{:#?}",
+        h.names()
+    );
+    let expired = h.events.iter().any(|e| {
+        matches!(&e.kind, EventKind::WithheldReleased { reason: Release::Expired, targets, .. }
+            if targets.contains(&id))
+    });
+    assert!(expired, "{:#?}", h.names());
+    assert!(
+        h.run_until(300.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let by = h.bridge.targets[t].visited.clone().map(|(v, _)| v);
+    assert_eq!(by, Some("uav2".into()), "{:#?}", h.names());
     assert!(replanned_by(
         &h,
-        |t| matches!(t, Trigger::StaleMission(v) if v == "uav2")
+        |t| matches!(t, Trigger::WithholdExpired(v) if v == "uav1")
     ));
-    assert_each_flown_once(&h);
 }
 
 #[test]

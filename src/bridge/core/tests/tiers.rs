@@ -142,7 +142,8 @@ fn a_fence_across_one_route_re_plans_that_vehicle_only_and_re_uploads_nothing_el
 
 #[test]
 fn a_lost_vehicle_s_targets_are_all_re_inserted_by_local_repair() {
-    let mut h = flying("replan = \"local\"", "");
+    // None withheld: every target of uav1 is handed on at once.
+    let mut h = flying("replan = \"local\"\nwithhold_s = 0.0", "");
     assert!(h.run_until(60.0, |h| h.count("target_reached") >= 1));
     h.slots[0].silent = true;
     assert!(
@@ -157,7 +158,9 @@ fn a_lost_vehicle_s_targets_are_all_re_inserted_by_local_repair() {
         .events
         .iter()
         .find_map(|e| match &e.kind {
-            EventKind::VehicleLost { vehicle, unvisited } if vehicle == "uav1" => {
+            EventKind::VehicleLost {
+                vehicle, unvisited, ..
+            } if vehicle == "uav1" => {
                 Some(unvisited.clone())
             }
             _ => None,
