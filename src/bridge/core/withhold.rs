@@ -14,10 +14,10 @@
 
 use std::time::{Duration, Instant};
 
+use super::planning::local;
 use super::{Bridge, Phase};
 use crate::bridge::events::{EventKind, Release, Trigger};
 use crate::bridge::mission::BuiltMission;
-use super::planning::local;
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
 use crate::geometry::Point;
 
@@ -172,7 +172,11 @@ mod tests {
     }
 
     fn seq_of(m: &BuiltMission, t: usize) -> u16 {
-        m.target_seqs.iter().find(|(x, _)| *x == t).map(|&(_, s)| s).unwrap()
+        m.target_seqs
+            .iter()
+            .find(|(x, _)| *x == t)
+            .map(|&(_, s)| s)
+            .unwrap()
     }
 
     #[test]

@@ -142,6 +142,33 @@ fn bad_fleet_files_are_rejected_before_any_link_opens() {
         (60.0, 60.0, 1.0),
         "documented defaults"
     );
+    assert_eq!((b.unheard_flight_s, b.withhold_s), (5.0, 30.0));
+    let off = FLEET.replace(
+        "start = true",
+        "start = true\nwithhold_s = 0\nunheard_flight_s = 0",
+    );
+    let b = parse_document(&off, Path::new("f"))
+        .unwrap()
+        .bridge
+        .unwrap();
+    assert_eq!(
+        (b.unheard_flight_s, b.withhold_s),
+        (0.0, 0.0),
+        "0 turns it off"
+    );
+    for bad in [
+        "withhold_s = -1.0",
+        "unheard_flight_s = nan",
+        "withhold_s = 1e9",
+    ] {
+        let text = FLEET.replace("start = true", &format!("start = true\n{bad}"));
+        let key = bad.split(' ').next().unwrap();
+        assert!(
+            e(&text).contains(&format!("[bridge] {key}")),
+            "{}",
+            e(&text)
+        );
+    }
     assert!(e(&FLEET.replace("system_id = 245", "system_id = 1")).contains("also a vehicle"));
     assert!(
         e(&FLEET.replace("coordinates = \"wgs84\"", "coordinates = \"utm\""))

@@ -141,7 +141,8 @@ fn a_lost_vehicle_heard_again_is_credited_what_it_reached_while_silent() {
     // handed to uav2, 400 m away, it would be flown again before uav1 is heard.
     h.slots[0].silent = true;
     assert!(
-        h.run_until(120.0, |h| h.count("replan") >= 1 && h.count("vehicle_lost") == 1),
+        h.run_until(120.0, |h| h.count("replan") >= 1
+            && h.count("vehicle_lost") == 1),
         "{:#?}",
         h.names()
     );

@@ -160,9 +160,7 @@ fn a_lost_vehicle_s_targets_are_all_re_inserted_by_local_repair() {
         .find_map(|e| match &e.kind {
             EventKind::VehicleLost {
                 vehicle, unvisited, ..
-            } if vehicle == "uav1" => {
-                Some(unvisited.clone())
-            }
+            } if vehicle == "uav1" => Some(unvisited.clone()),
             _ => None,
         })
         .unwrap();
