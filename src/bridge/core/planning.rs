@@ -19,7 +19,7 @@ use crate::bridge::pipeline::MissionRun;
 use crate::fleet::Coordinates;
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{Point, PointClass, Polygon};
-use crate::mavlink::autopilot::Hold;
+use crate::mavlink::autopilot::{Hold, Replacement};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
 use crate::plan::replan::{self, Change, ReplanConfig, Replanned, Tier};
 use crate::plan::{self, timing, Column, CostMethod, GeometryCache, Plan, PlanOptions};
@@ -552,7 +552,7 @@ impl Bridge {
             let built = mission::build(&problem.frame, &path, &targets, way_home.as_deref(), spec);
             summary.push((v.id.clone(), ids()));
             let assigned: Vec<usize> = targets.iter().map(|(t, _, _)| *t).collect();
-            let hold_first = self.abandons(i, &assigned).then_some(Hold::Loiter);
+            let hold_first = self.holds_first(i, &assigned).then_some(Hold::Loiter);
             let v = &mut self.vehicles[i];
             v.assigned = assigned;
             let run = MissionRun {
@@ -574,20 +574,26 @@ impl Bridge {
         summary
     }
 
-    /// Vehicle i flies a mission it was started on whose targets ahead
-    /// of it include one its new mission (`assigned`) does not: the new plan gave it to
-    /// another vehicle (or it was visited meanwhile), and flying on until the new mission is
-    /// started would fly it again. Such a vehicle holds first.
-    fn abandons(&self, i: usize, assigned: &[usize]) -> bool {
+    /// Vehicle i flies a mission it was started on with unvisited targets ahead of it, and
+    /// either its new mission (`assigned`) drops one of them (the new plan gave it to another
+    /// vehicle, or it was visited meanwhile: flying on until the new mission is started would
+    /// fly it again), or its family writes a new mission in place as it arrives (ArduPilot:
+    /// flying on, it would go from the item it finishes into half-written ones, and what it
+    /// reaches there cannot be told apart, so the start would fly it again). Such a vehicle
+    /// holds first.
+    fn holds_first(&self, i: usize, assigned: &[usize]) -> bool {
         let v = &self.vehicles[i];
         let Some(held) = v.progress.held().filter(|h| h.started) else {
             return false;
         };
         let from = v.progress.flying_seq().unwrap_or(0);
+        let in_place = v.family.replacement() == Replacement::InPlace;
         // Started and not seen leaving it (a HEARTBEAT may not have said AUTO yet).
         (v.pipeline.is_flying() || v.in_mission_mode == Some(true))
             && held.mission.target_seqs.iter().any(|&(t, s)| {
-                s >= from && self.targets[t].visited.is_none() && !assigned.contains(&t)
+                s >= from
+                    && self.targets[t].visited.is_none()
+                    && (in_place || !assigned.contains(&t))
             })
     }
 

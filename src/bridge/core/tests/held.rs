@@ -332,6 +332,34 @@ fn a_vehicle_whose_new_mission_drops_the_target_it_flies_to_holds_until_it_is_st
         EventKind::VehicleHeld { vehicle, hold: "loiter", .. } if vehicle == "uav1")));
 }
 
+/// Whether `vehicle` was told to hold after event `mark`.
+fn held_since(h: &Harness, mark: usize, vehicle: &str) -> bool {
+    h.events[mark..].iter().any(|e| {
+        matches!(&e.kind, EventKind::VehicleHeld { vehicle: v, hold: "loiter", .. } if v == vehicle)
+    })
+}
+
+#[test]
+fn a_vehicle_that_takes_missions_in_place_holds_before_a_new_one_even_if_it_keeps_its_targets() {
+    for (flavour, holds) in [(Flavour::Generic, true), (Flavour::Px4, false)] {
+        let text = fleet(2, &spread_targets(), "replan = \"local\"", "");
+        let mut h = Harness::new(&text, flavour, 2);
+        let t = approaching(&mut h, 0, 40.0);
+        // A target beside t: uav1's new mission keeps t and adds the new one. Written in place,
+        // the upload would meet uav1 flying on into half-written items.
+        let mark = h.events.len();
+        add_target_beside(&mut h, t);
+        assert!(h.run_until(200.0, |h| h.after_mark(mark, "mission_started", "uav1")));
+        assert_eq!(held_since(&h, mark, "uav1"), holds, "{flavour:?}: {:#?}", h.names());
+        assert!(
+            h.run_until(300.0, |h| h.bridge.is_done()),
+            "{:#?}",
+            h.names()
+        );
+        assert_each_flown_once(&h);
+    }
+}
+
 impl Harness {
     /// An event `name` about `vehicle` since event `mark`.
     fn after_mark(&self, mark: usize, name: &str, vehicle: &str) -> bool {
