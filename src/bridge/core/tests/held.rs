@@ -350,7 +350,12 @@ fn a_vehicle_that_takes_missions_in_place_holds_before_a_new_one_even_if_it_keep
         let mark = h.events.len();
         add_target_beside(&mut h, t);
         assert!(h.run_until(200.0, |h| h.after_mark(mark, "mission_started", "uav1")));
-        assert_eq!(held_since(&h, mark, "uav1"), holds, "{flavour:?}: {:#?}", h.names());
+        assert_eq!(
+            held_since(&h, mark, "uav1"),
+            holds,
+            "{flavour:?}: {:#?}",
+            h.names()
+        );
         assert!(
             h.run_until(300.0, |h| h.bridge.is_done()),
             "{:#?}",
