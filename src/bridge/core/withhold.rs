@@ -47,9 +47,13 @@ impl Bridge {
     }
 
     /// The unvisited targets vehicle i may reach, by its held mission, within
-    /// `unheard_flight_s` of flight from where it last said it was.
+    /// `unheard_flight_s` of flight from where it last said it was. None when its last
+    /// HEARTBEAT said it was out of its mission's mode (holding, returning): it flies none.
     fn unheard_reach(&self, i: usize) -> Vec<usize> {
         let v = &self.vehicles[i];
+        if v.in_mission_mode == Some(false) {
+            return Vec::new();
+        }
         let (Some(held), Some(seq), Some(pos), Some(frame)) = (
             v.progress.held().filter(|h| h.started),
             v.progress.flying_seq(),
