@@ -106,15 +106,14 @@ pub struct BridgeEpisode {
 }
 
 impl BridgeEpisode {
-    pub fn new(rng: &mut ChaCha8Rng) -> Self {
+    /// `Err` when the fixed fleet `fleet_text` writes is refused: a defect of the harness, not
+    /// an input under fuzzing.
+    pub fn new(rng: &mut ChaCha8Rng) -> Result<Self, String> {
         let text = fleet_text(rng.gen_bool(0.5));
         let now = Instant::now();
         let path = Path::new("fuzz-fleet.toml");
-        // Cannot fail: `fleet_text` writes a fixed, valid fleet (the bridge tests parse the same
-        // form), so parsing and validating it are not under fuzzing here.
-        let doc = parse_document(&text, path).expect("the fuzz fleet parses");
-        // Cannot fail: the same fixed fleet has a [bridge] table and system ids.
-        let config = FleetConfig::new(doc).expect("the fuzz fleet is a fleet");
+        let doc = parse_document(&text, path).map_err(|e| format!("the fuzz fleet: {e}"))?;
+        let config = FleetConfig::new(doc).map_err(|e| format!("the fuzz fleet: {e}"))?;
         let bridge = Bridge::new(config, now);
         let sims = (1..=2u8)
             .map(|v| {
@@ -127,14 +126,14 @@ impl BridgeEpisode {
             })
             .collect();
         let before = picture(&bridge);
-        Self {
+        Ok(Self {
             bridge,
             sims,
             now,
             before,
             names: BTreeMap::new(),
             inputs_left: rng.gen_range(100..3_000),
-        }
+        })
     }
 
     /// Drains the core after one call and checks the invariants; `from` is the frame's system.

@@ -87,8 +87,10 @@ impl Target {
         }
     }
 
-    fn episode(self, rng: &mut ChaCha8Rng) -> Box<dyn Episode> {
-        match self {
+    /// A new episode; `Err` says why the fixed set-up it starts from could not be built (a
+    /// defect of the harness, reported as a failed episode).
+    fn episode(self, rng: &mut ChaCha8Rng) -> Result<Box<dyn Episode>, String> {
+        Ok(match self {
             Target::Decoder => Box::new(codec::DecoderEpisode::new(rng)),
             Target::Upload => Box::new(transfer::TransferEpisode::upload(rng)),
             Target::Download => Box::new(transfer::TransferEpisode::download(rng)),
@@ -97,8 +99,8 @@ impl Target {
             Target::Command => Box::new(command::CommandEpisode::new(rng)),
             Target::Fleet => Box::new(fleet::FleetEpisode::new(rng)),
             Target::Config => Box::new(config::ConfigEpisode::default()),
-            Target::Bridge => Box::new(bridge::BridgeEpisode::new(rng)),
-        }
+            Target::Bridge => Box::new(bridge::BridgeEpisode::new(rng)?),
+        })
     }
 }
 
@@ -214,7 +216,8 @@ fn run_episode(target: Target, seed: u64, budget: u64) -> (u64, EpisodeResult) {
         what,
     };
     let mut episode = match catch_unwind(AssertUnwindSafe(|| target.episode(&mut rng))) {
-        Ok(e) => e,
+        Ok(Ok(e)) => e,
+        Ok(Err(what)) => return (1, EpisodeResult::Failed(fail(0, false, what))),
         Err(p) => return (1, EpisodeResult::Failed(fail(0, true, panic_text(&*p)))),
     };
     let mut input = 0;

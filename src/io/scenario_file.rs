@@ -30,6 +30,7 @@ use planner::{planner_config, PlannerDoc};
 
 mod bridge;
 #[cfg(test)]
+#[path = "scenario_file/tests/fleet.rs"]
 mod fleet_tests;
 mod planner;
 

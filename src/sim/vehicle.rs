@@ -548,9 +548,11 @@ mod flight;
 mod protocol;
 
 #[cfg(test)]
+#[path = "vehicle/tests/failsafe.rs"]
 mod failsafe_tests;
 mod fence_tests;
 #[cfg(test)]
+#[path = "vehicle/tests/flavour.rs"]
 mod flavour_tests;
 #[cfg(test)]
 mod tests;

@@ -1,7 +1,7 @@
 //! ArduCopter's GCS failsafe in both simulated vehicles (ours and the pymavlink one, run from
 //! the venv scripts/setup.sh makes), over loopback UDP: a ground station (system 245, the
 //! bridge's default, set as SYSID_MYGCS) sends its HEARTBEATs by hand, stops, and starts
-//! again. The exact timing is the Rust model's unit test (`sim::vehicle::failsafe_tests`).
+//! again. The exact timing is the Rust model's unit test (`sim::vehicle::failsafe_tests`, `src/sim/vehicle/tests/failsafe.rs`).
 
 use std::process::Stdio;
 use std::sync::Arc;
