@@ -140,7 +140,8 @@ pub enum EventKind {
     VehicleLost {
         vehicle: String,
         unvisited: Vec<String>,
-        /// Of those, the ones it may reach unheard: kept out of replans (`withhold`).
+        /// Unvisited targets of the mission it holds that it may reach unheard: kept out of
+        /// replans (`withhold`).
         withheld: Vec<String>,
     },
     /// A lost vehicle's withheld targets go back to the plans (those still unvisited).

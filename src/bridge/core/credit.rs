@@ -288,7 +288,7 @@ impl Bridge {
     /// and does not wait for a lost vehicle (`withhold`).
     pub(super) fn orphaned(&self) -> bool {
         (0..self.targets.len())
-            .filter(|&t| self.targets[t].visited.is_none() && !self.is_withheld(t))
+            .filter(|&t| self.plannable(t))
             .any(|t| {
                 !(0..self.vehicles.len()).any(|i| {
                     let v = &self.vehicles[i];

@@ -364,9 +364,8 @@ impl Bridge {
         let vehicles: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.ready(i))
             .collect();
-        // Targets a lost vehicle may reach unheard wait for it (`withhold`).
         let targets: Vec<usize> = (0..self.targets.len())
-            .filter(|&t| self.targets[t].visited.is_none() && !self.is_withheld(t))
+            .filter(|&t| self.plannable(t))
             .collect();
         let (vehicles, targets) = self.resume_scope(vehicles, targets);
         let mut planner = self.doc.planner.clone();

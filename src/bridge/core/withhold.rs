@@ -31,10 +31,12 @@ pub(super) struct Withheld {
 impl Bridge {
     /// Vehicle i was lost: withholds the unvisited targets it may reach unheard; their ids.
     pub(super) fn withhold_reach(&mut self, i: usize, now: Instant) -> Vec<String> {
+        self.vehicles[i].withheld = None;
+        if self.settings.withhold_s <= 0.0 {
+            return Vec::new();
+        }
         let targets = self.unheard_reach(i);
-        let v = &mut self.vehicles[i];
-        v.withheld = None;
-        if targets.is_empty() || self.settings.withhold_s <= 0.0 {
+        if targets.is_empty() {
             return Vec::new();
         }
         let until = now + Duration::from_secs_f64(self.settings.withhold_s);
@@ -42,7 +44,7 @@ impl Bridge {
             .iter()
             .map(|&t| self.targets[t].waypoint.id.clone())
             .collect();
-        v.withheld = Some(Withheld { targets, until });
+        self.vehicles[i].withheld = Some(Withheld { targets, until });
         ids
     }
 
@@ -70,11 +72,14 @@ impl Bridge {
             .collect()
     }
 
-    /// True when target t waits for a lost vehicle to be heard again.
-    pub(super) fn is_withheld(&self, t: usize) -> bool {
-        self.vehicles
-            .iter()
-            .any(|v| v.withheld.as_ref().is_some_and(|w| w.targets.contains(&t)))
+    /// True when target t is open to plans: not visited, and not waiting for a lost vehicle
+    /// to be heard again.
+    pub(super) fn plannable(&self, t: usize) -> bool {
+        self.targets[t].visited.is_none()
+            && !self
+                .vehicles
+                .iter()
+                .any(|v| v.withheld.as_ref().is_some_and(|w| w.targets.contains(&t)))
     }
 
     /// Vehicle i's withheld targets go back to the plans (their ids, still unvisited).
