@@ -74,21 +74,11 @@ impl PathTable {
         let mut nodes = keys.to_vec();
         nodes.extend(obstacles.graph_vertices());
         let n = nodes.len();
-        let bits = |p: &Point| (p.x.to_bits(), p.y.to_bits());
-        let mut earlier: std::collections::HashMap<(u64, u64), usize> = Default::default();
-        for (i, p) in previous.nodes.iter().enumerate() {
-            earlier.entry(bits(p)).or_insert(i);
-        }
-        // The previous index of each node (keys and corners alike: all are points of one
-        // graph), and the new index of each previous node.
-        let old: Vec<Option<usize>> = nodes
-            .iter()
-            .map(|p| earlier.get(&bits(p)).copied())
-            .collect();
+        let old = match_nodes(&previous.nodes, &nodes);
         let mut new_of = vec![None; pn];
         for (i, o) in old.iter().enumerate() {
             if let Some(o) = *o {
-                new_of[o].get_or_insert(i);
+                new_of[o] = Some(i);
             }
         }
         let apart = |a: Point, b: Point| {
@@ -224,6 +214,24 @@ impl PathTable {
         points.reverse();
         Some(ShortestPath { length, points })
     }
+}
+
+/// The previous index of each node (keys and corners alike: all are points of one graph),
+/// matched by position one to one. Several nodes may share a position (vehicles of one
+/// simulator or one launch site at the same home): each is matched to a distinct previous
+/// node there, in order, so a reused tree's root is its own key and never another at the
+/// same spot (whose tree it would then not reach: issue 20's missing first targets).
+fn match_nodes(previous: &[Point], nodes: &[Point]) -> Vec<Option<usize>> {
+    let bits = |p: &Point| (p.x.to_bits(), p.y.to_bits());
+    let mut earlier: std::collections::HashMap<(u64, u64), std::collections::VecDeque<usize>> =
+        Default::default();
+    for (i, p) in previous.iter().enumerate() {
+        earlier.entry(bits(p)).or_default().push_back(i);
+    }
+    nodes
+        .iter()
+        .map(|p| earlier.get_mut(&bits(p)).and_then(|free| free.pop_front()))
+        .collect()
 }
 
 /// Graphs from this many nodes are built in parallel (below, the threads cost more than they
@@ -470,6 +478,51 @@ mod tests {
                     .collect();
                 let table = PathTable::build_reusing(&other, &keys, &previous, &obstacles);
                 assert_same_as_built(&other, &keys, &table);
+            }
+        }
+    }
+
+    #[test]
+    fn chains_of_reused_tables_stay_the_tables_built_afresh() {
+        // A replanning bridge reuses each plan's table for the next: keys come and go (targets
+        // withheld and released, vehicles lost), grounded vehicles keep their bits, flying ones
+        // move. Every generation must still be the table built afresh.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..40 {
+            let zones: Vec<Polygon> = (0..rng.gen_range(1..5))
+                .map(|_| {
+                    let (x, y) = (rng.gen_range(0.0..40.0), rng.gen_range(0.0..40.0));
+                    let (w, h) = (rng.gen_range(1.0..8.0), rng.gen_range(1.0..8.0));
+                    Polygon::rect(x, y, x + w, y + h).unwrap()
+                })
+                .collect();
+            let obstacles = ObstacleSet::new(zones, 0.5, 0.3);
+            let free = |p: Point| obstacles.classify(p) == crate::geometry::PointClass::Free;
+            let mut pool: Vec<Point> = Vec::new();
+            while pool.len() < 30 {
+                let p = Point::new(rng.gen_range(-5.0..45.0), rng.gen_range(-5.0..45.0));
+                if free(p) {
+                    pool.push(p);
+                }
+            }
+            let mut keys: Vec<Point> = pool[..12].to_vec();
+            let mut table = PathTable::build(&obstacles, &keys);
+            for _ in 0..6 {
+                let mut next: Vec<Point> =
+                    keys.iter().copied().filter(|_| rng.gen_bool(0.8)).collect();
+                for _ in 0..rng.gen_range(0..5) {
+                    let p = pool[rng.gen_range(0..pool.len())];
+                    if !next.contains(&p) || rng.gen_bool(0.3) {
+                        next.insert(rng.gen_range(0..=next.len()), p);
+                    }
+                }
+                if next.len() < 2 {
+                    next = pool[..3].to_vec();
+                }
+                let reused = PathTable::build_reusing(&obstacles, &next, &table, &obstacles);
+                assert_same_as_built(&obstacles, &next, &reused);
+                (keys, table) = (next, reused);
             }
         }
     }

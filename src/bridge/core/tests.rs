@@ -2,6 +2,7 @@
 //! sockets: every message between the two is delivered by the harness, which can drop messages
 //! (seeded), silence a vehicle, boot one late, or hide its heartbeats for a while.
 
+mod assigned;
 mod held;
 mod operators;
 mod resume;

@@ -1,0 +1,144 @@
+//! A plan's assignment and the missions uploaded from it never disagree (issue 20): every
+//! target a plan gives a vehicle, open when the plan was applied, is a waypoint of the mission
+//! that vehicle then verifies. The fleet shares one home, as `mavfleet sim --count N` places
+//! its vehicles, and loses the vehicles holding the far targets at once, so that the loss
+//! replan hands those to vehicles that never left the ground.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use super::*;
+use crate::geodesy::deg_to_e7;
+use crate::mavlink::items::CMD_NAV_WAYPOINT;
+
+/// Watches a run: after every plan event, what it gave each vehicle that was still open; after
+/// every verified mission upload, whether the vehicle's stored mission holds each of those.
+#[derive(Default)]
+struct Watch {
+    seen: usize,
+    /// Per vehicle, the targets of the latest plan that were open when it was applied.
+    open: BTreeMap<String, Vec<String>>,
+    /// (vehicle, target) pairs missing from a verified mission.
+    missing: BTreeSet<(String, String)>,
+    /// Verified mission uploads checked, and the targets they were checked for.
+    checked: (usize, usize),
+}
+
+impl Watch {
+    /// [`Harness::run_until`], looking after every step.
+    fn run(&mut self, h: &mut Harness, limit: f64, done: impl Fn(&Harness) -> bool) -> bool {
+        let end = h.at(limit);
+        while h.now < end {
+            h.step();
+            self.look(h);
+            if done(h) {
+                return true;
+            }
+        }
+        false
+    }
+
+    fn look(&mut self, h: &Harness) {
+        let visited: BTreeSet<String> = h.bridge.visited().into_iter().map(|v| v.0).collect();
+        let frame = LocalFrame::new(ORIGIN);
+        for e in &h.events[self.seen..] {
+            match &e.kind {
+                EventKind::Plan { vehicles, .. } => {
+                    for (v, ts) in vehicles {
+                        let open = ts.iter().filter(|t| !visited.contains(*t)).cloned();
+                        self.open.insert(v.clone(), open.collect());
+                    }
+                }
+                EventKind::UploadDone {
+                    vehicle,
+                    kind: "mission",
+                    verified: true,
+                    ..
+                } => {
+                    let k = h
+                        .slots
+                        .iter()
+                        .position(|s| format!("uav{}", s.cfg.system_id) == *vehicle);
+                    let stored = h.sim(k.unwrap()).mission();
+                    let targets = self.open.get(vehicle).cloned().unwrap_or_default();
+                    self.checked.0 += 1;
+                    for t in targets {
+                        self.checked.1 += 1;
+                        let pos = h.bridge.targets.iter().find(|x| x.waypoint.id == t);
+                        let p = pos.unwrap().waypoint.pos;
+                        let g = frame.to_geodetic(Vector3::new(p.x, p.y, 0.0));
+                        let (lat, lon) = (deg_to_e7(g.lat_deg), deg_to_e7(g.lon_deg));
+                        let flown = stored.iter().any(|it| {
+                            it.command == CMD_NAV_WAYPOINT
+                                && (it.x - lat).abs() <= 2
+                                && (it.y - lon).abs() <= 2
+                        });
+                        if !flown {
+                            self.missing.insert((vehicle.clone(), t));
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        self.seen = h.events.len();
+    }
+}
+
+/// 40 targets within 300 m of the shared home, and a cluster of 8 about 900 m away that a few
+/// vehicles fly while most of the fleet waits on the ground.
+fn near_and_far() -> Vec<(f64, f64)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(20);
+    let mut ts: Vec<(f64, f64)> = (0..40)
+        .map(|_| (rng.gen_range(40.0..300.0), rng.gen_range(-150.0..150.0)))
+        .collect();
+    ts.extend((0..8).map(|_| (rng.gen_range(850.0..950.0), rng.gen_range(250.0..350.0))));
+    ts
+}
+
+#[test]
+fn a_batch_of_losses_gives_grounded_vehicles_at_one_home_missions_with_all_their_targets() {
+    let n = 30;
+    let targets = near_and_far();
+    let text = fleet(n, &targets, "withhold_s = 0\nreplan = \"full\"", "")
+        .replace("[planner]\n", "[planner]\niterations = 300\n");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, n);
+    let shared = h.slots[0].cfg.home;
+    for s in &mut h.slots {
+        s.cfg.home = shared;
+    }
+    let mut watch = Watch::default();
+    let started = |h: &Harness| h.count("mission_started") > 0 && !h.bridge.visited().is_empty();
+    assert!(watch.run(&mut h, 60.0, started), "{:#?}", h.names());
+    // The vehicles holding the far cluster are lost together.
+    let far: BTreeSet<String> = (41..=48).map(|k| format!("t{k}")).collect();
+    let holders: Vec<usize> = h
+        .last_plan()
+        .iter()
+        .filter(|(_, ts)| ts.iter().any(|t| far.contains(t)))
+        .map(|(v, _)| v.trim_start_matches("uav").parse::<usize>().unwrap() - 1)
+        .collect();
+    assert!(!holders.is_empty(), "{:?}", h.last_plan());
+    let grounded_before = h.last_plan().iter().filter(|(_, ts)| ts.is_empty()).count();
+    assert!(grounded_before >= 5, "{:?}", h.last_plan());
+    for &k in &holders {
+        h.slots[k].silent = true;
+    }
+    let done = watch.run(&mut h, 400.0, |h| {
+        h.bridge.visited().len() == h.bridge.targets.len()
+    });
+    assert!(
+        watch.missing.is_empty(),
+        "targets assigned but not uploaded: {:?}\n{:#?}",
+        watch.missing,
+        h.names()
+    );
+    // The loss replan did task vehicles on the ground with far targets, and was checked.
+    assert!(h.count("replan") >= 1, "{:#?}", h.names());
+    assert!(
+        watch.checked.0 > n && watch.checked.1 >= targets.len(),
+        "{:?} {:#?}",
+        watch.checked,
+        h.names()
+    );
+    assert!(done, "{:#?}", h.names());
+}
