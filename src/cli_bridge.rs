@@ -270,7 +270,8 @@ pub(crate) fn write_qgc_dir(
         firmware: 0,
     };
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let exports = qgc::plan_exports(s, p, frame, settings);
+    let exports = qgc::plan_exports(s, p, frame, settings)
+        .map_err(|(vehicle, e)| anyhow::anyhow!("vehicle '{vehicle}': no mission: {e}"))?;
     for (export, entry) in &exports {
         write(&dir.join(&entry.file), &qgc::vehicle_plan(export))?;
     }

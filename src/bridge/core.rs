@@ -23,7 +23,7 @@ mod withhold;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use super::events::{Event, EventKind, Trigger};
+use super::events::{Event, EventKind, IncompleteAt, Trigger};
 use super::journal::JournalRecord;
 use super::mission::BuiltMission;
 use super::pipeline::{Pipeline, PipelineConfig, PipelineEvent};
@@ -104,6 +104,9 @@ struct VehicleState {
     recovery: Option<resume::Recovery>,
     /// Lost: the targets it may reach unheard, kept out of replans (`withhold`).
     withheld: Option<withhold::Withheld>,
+    /// Its last mission was refused for lacking an assigned target (`mission_incomplete`);
+    /// a second refusal in a row gives it up.
+    incomplete: bool,
 }
 
 impl VehicleState {
@@ -132,6 +135,7 @@ impl VehicleState {
             in_plans: false,
             recovery: None,
             withheld: None,
+            incomplete: false,
         }
     }
 }
@@ -682,6 +686,11 @@ impl Bridge {
                 },
                 PipelineEvent::GaveUp => {
                     self.give_up(i, now);
+                    continue;
+                }
+                PipelineEvent::Incomplete { missing } => {
+                    let reason = "the upload read back has no waypoint at them".to_string();
+                    self.mission_incomplete(i, IncompleteAt::Upload, &missing, reason, now);
                     continue;
                 }
             };

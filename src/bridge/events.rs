@@ -27,6 +27,26 @@ pub enum Trigger {
     /// A lost vehicle was not heard again within `withhold_s`: the targets it might have
     /// reached unheard are planned.
     WithholdExpired(String),
+    /// A vehicle's mission would not have flown targets its plan gave it (`MissionIncomplete`).
+    MissionIncomplete(String),
+}
+
+/// Where a mission lacking an assigned target was caught.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IncompleteAt {
+    /// Building it: its path does not pass the target; nothing was uploaded.
+    Build,
+    /// Its read-back: what was sent has no waypoint at the target; it was not started.
+    Upload,
+}
+
+impl IncompleteAt {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            IncompleteAt::Build => "build",
+            IncompleteAt::Upload => "upload",
+        }
+    }
 }
 
 /// Why withheld targets went back to the plans.
@@ -61,6 +81,7 @@ impl std::fmt::Display for Trigger {
             Trigger::TargetsReceived => write!(f, "targets_received"),
             Trigger::Resumed => write!(f, "resumed"),
             Trigger::WithholdExpired(v) => write!(f, "withhold_expired:{v}"),
+            Trigger::MissionIncomplete(v) => write!(f, "mission_incomplete:{v}"),
         }
     }
 }
@@ -152,6 +173,14 @@ pub enum EventKind {
     },
     VehicleReturned {
         vehicle: String,
+    },
+    /// A vehicle's mission would not fly targets its plan assigned (`missing`): never started,
+    /// the vehicle keeps no targets (holding if airborne), and the open work is planned again.
+    MissionIncomplete {
+        vehicle: String,
+        missing: Vec<String>,
+        at: IncompleteAt,
+        reason: String,
     },
     /// A flying vehicle's HEARTBEAT says it left its mission's mode (a failsafe's RTL, a pilot)
     /// while targets of it are not known to be visited.
@@ -293,6 +322,7 @@ impl EventKind {
             EventKind::VehicleLost { .. } => "vehicle_lost",
             EventKind::VehicleReturned { .. } => "vehicle_returned",
             EventKind::WithheldReleased { .. } => "withheld_released",
+            EventKind::MissionIncomplete { .. } => "mission_incomplete",
             EventKind::VehicleLeftMission { .. } => "vehicle_left_mission",
             EventKind::Replan { .. } => "replan",
             EventKind::AllTargetsVisited { .. } => "all_targets_visited",

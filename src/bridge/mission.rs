@@ -57,16 +57,33 @@ pub struct BuiltMission {
     pub first_seq: u16,
 }
 
+/// Why no mission was built: the assignment and the path disagree. Never uploaded; the bridge
+/// reports it and plans again.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MissionError {
+    /// An assigned target is not a vertex of the path, in its order, so no waypoint flies it.
+    #[error("target {target} of the assignment is not on the path built for it")]
+    TargetOffPath { target: usize },
+    /// The path does not begin where the vehicle is.
+    #[error("the path is empty")]
+    EmptyPath,
+}
+
 /// Builds the mission for a path (`path[0]` is the vehicle's position) whose vertices include
-/// the targets `targets` (index, position, seconds to wait there) in order; `way_home` is the polyline from the last
-/// point back to home (used with RTL; its interior corners become waypoints).
+/// the assigned targets `targets` (index, position, seconds to wait there) in order;
+/// `way_home` is the polyline from the last point back to home (used with RTL; its interior
+/// corners become waypoints). Every assigned target gets its waypoint, or the whole mission is
+/// refused with the first that has none: a mission never silently lacks a target.
 pub fn build(
     frame: &LocalFrame,
     path: &[Point],
     targets: &[(usize, Point, f32)],
     way_home: Option<&[Point]>,
     spec: MissionSpec,
-) -> BuiltMission {
+) -> Result<BuiltMission, MissionError> {
+    if path.is_empty() {
+        return Err(MissionError::EmptyPath);
+    }
     let mut items = Vec::new();
     let alt = spec.altitude_m;
     let at = |p: Point| {
@@ -132,11 +149,54 @@ pub fn build(
             push(&mut items, CMD_NAV_LAND, last, 0.0);
         }
     }
-    BuiltMission {
+    if let Some(&(target, _, _)) = targets.get(next) {
+        return Err(MissionError::TargetOffPath { target });
+    }
+    Ok(BuiltMission {
         items,
         target_seqs,
         first_seq,
+    })
+}
+
+/// Where a target must be flown, as MISSION_ITEM_INT stores it (degE7): what an upload is
+/// checked against once it is read back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Required {
+    pub target: usize,
+    pub lat: i32,
+    pub lon: i32,
+}
+
+impl Required {
+    /// Target `target` at local position `p`.
+    pub fn at(frame: &LocalFrame, target: usize, p: Point) -> Self {
+        let g = frame.to_geodetic(Vector3::new(p.x, p.y, 0.0));
+        Self {
+            target,
+            lat: deg_to_e7(g.lat_deg),
+            lon: deg_to_e7(g.lon_deg),
+        }
     }
+}
+
+/// Integer-degree slack (1e-7 degrees, about a centimetre) of a waypoint on a required target:
+/// the rounding of one conversion.
+const REQUIRED_SLACK_E7: i32 = 1;
+
+/// The required targets no NAV_WAYPOINT of `items` flies (by position), in order.
+pub fn uncovered(items: &[MissionItem], required: &[Required]) -> Vec<usize> {
+    required
+        .iter()
+        .filter(|r| {
+            !items.iter().any(|it| {
+                it.command == CMD_NAV_WAYPOINT
+                    && (it.x - r.lat).abs() <= REQUIRED_SLACK_E7
+                    && (it.y - r.lon).abs() <= REQUIRED_SLACK_E7
+            })
+        })
+        .map(|r| r.target)
+        .collect()
 }
 
 /// What an item of a [`BuiltMission`] is for (`bridge --qgc` writes it into each waypoint).
@@ -218,7 +278,7 @@ mod tests {
             start_delay_s: 0.0,
             speed_m_s: None,
         };
-        let m = build(&frame(), &path, &targets, Some(&home), spec);
+        let m = build(&frame(), &path, &targets, Some(&home), spec).unwrap();
         let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
         assert_eq!(
             cmds,
@@ -273,7 +333,7 @@ mod tests {
             start_delay_s: 0.0,
             speed_m_s: None,
         };
-        let m = build(&frame(), &[Point::new(5.0, 5.0)], &[], None, spec);
+        let m = build(&frame(), &[Point::new(5.0, 5.0)], &[], None, spec).unwrap();
         assert_eq!(m.items.len(), 1);
         assert_eq!(m.items[0].command, CMD_NAV_LOITER_UNLIM);
         assert!(m.target_seqs.is_empty());
@@ -298,7 +358,7 @@ mod tests {
             start_delay_s: 7.0,
             speed_m_s: Some(8.0),
         };
-        let m = build(&frame(), &path, &targets, None, spec);
+        let m = build(&frame(), &path, &targets, None, spec).unwrap();
         let cmds: Vec<u16> = m.items.iter().map(|i| i.command).collect();
         assert_eq!(
             cmds,
@@ -333,5 +393,56 @@ mod tests {
             positional.into_iter().all(|i| i.z == 40.0),
             "the layer's altitude"
         );
+    }
+
+    #[test]
+    fn a_target_missing_from_the_path_refuses_the_mission_and_an_upload_is_checked_by_position() {
+        let spec = MissionSpec {
+            altitude_m: 30.0,
+            on_finish: OnFinish::Loiter,
+            home_slot: true,
+            takeoff: true,
+            start_delay_s: 0.0,
+            speed_m_s: Some(5.0),
+        };
+        let (a, b) = (Point::new(80.0, 0.0), Point::new(80.0, 60.0));
+        let targets = [(7, a, 0.0), (3, b, 0.0)];
+        // Issue 20: the first leg was dropped and the path reached only the second target.
+        let path = [Point::new(0.0, 0.0), Point::new(40.0, 30.0), b];
+        assert_eq!(
+            build(&frame(), &path, &targets, None, spec),
+            Err(MissionError::TargetOffPath { target: 7 })
+        );
+        // Out of order is off the path too: once 7 is flown, 3 has no waypoint after it.
+        let path = [Point::new(0.0, 0.0), b, a];
+        assert_eq!(
+            build(&frame(), &path, &targets, None, spec),
+            Err(MissionError::TargetOffPath { target: 3 })
+        );
+        assert_eq!(
+            build(&frame(), &[], &[], None, spec),
+            Err(MissionError::EmptyPath)
+        );
+        let m = build(
+            &frame(),
+            &[Point::new(0.0, 0.0), a, b],
+            &targets,
+            None,
+            spec,
+        )
+        .unwrap();
+        let required = [Required::at(&frame(), 7, a), Required::at(&frame(), 3, b)];
+        assert!(uncovered(&m.items, &required).is_empty());
+        // A loiter or a takeoff at a target's position is not its waypoint.
+        let mut cut = m.items.clone();
+        cut.retain(|it| (it.x, it.y) != (required[0].lat, required[0].lon));
+        cut.push(MissionItem::global(
+            9,
+            CMD_NAV_LOITER_UNLIM,
+            required[0].lat,
+            required[0].lon,
+            30.0,
+        ));
+        assert_eq!(uncovered(&cut, &required), vec![7]);
     }
 }

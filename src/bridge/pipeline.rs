@@ -13,6 +13,7 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
+use super::mission::{self, Required};
 use crate::mavlink::autopilot::{Family, Hold, StartCommand, StartStage};
 use crate::mavlink::command::{CommandCall, CommandOutcome};
 use crate::mavlink::dialect::MavResult;
@@ -78,6 +79,12 @@ pub enum PipelineEvent {
     },
     /// The mission never got flying: the vehicle should be given up.
     GaveUp,
+    /// The mission was accepted (and read back), but what was sent flies none of these
+    /// assigned targets (`MissionRun::required`): it is not started, and an airborne vehicle is
+    /// told to hold. The targets must be planned again.
+    Incomplete {
+        missing: Vec<usize>,
+    },
     /// The hold command was answered (or not).
     Held {
         hold: Hold,
@@ -100,6 +107,9 @@ pub struct MissionRun {
     /// Tell the flying vehicle to hold first (its old mission flies towards targets the new
     /// one gives to others), then upload.
     pub hold_first: Option<Hold>,
+    /// The open targets assigned to the vehicle, by position: once the mission is read back,
+    /// what was sent must fly each of them, or it is not started (`Incomplete`).
+    pub required: Vec<Required>,
 }
 
 #[derive(Debug)]
@@ -544,6 +554,19 @@ impl Pipeline {
             verified: read.is_some(),
         });
         let run = self.run.as_ref();
+        let missing = match run {
+            Some(r) if kind == MissionKind::Mission => mission::uncovered(&r.items, &r.required),
+            _ => Vec::new(),
+        };
+        if !missing.is_empty() {
+            let flying = run.filter(|r| r.airborne).map(|r| r.family);
+            self.events.push_back(PipelineEvent::Incomplete { missing });
+            match flying {
+                Some(family) => self.hold(family, Hold::Loiter, now),
+                None => self.step = Step::Idle,
+            }
+            return;
+        }
         let next = match kind {
             MissionKind::Mission if run.is_some_and(|r| r.fence.is_some()) => {
                 Some(Pending::Upload(MissionKind::Fence))

@@ -77,6 +77,12 @@ pub fn to_json_line(e: &Event) -> String {
         } => {
             json!({"vehicle": vehicle, "unvisited": unvisited, "withheld": withheld})
         }
+        EventKind::MissionIncomplete {
+            vehicle,
+            missing,
+            at,
+            reason,
+        } => json!({"vehicle": vehicle, "missing": missing, "at": at.as_str(), "reason": reason}),
         EventKind::WithheldReleased {
             vehicle,
             targets,
@@ -270,6 +276,16 @@ pub fn summary_line(e: &Event) -> String {
             }
             s
         }
+        EventKind::MissionIncomplete {
+            vehicle,
+            missing,
+            at,
+            reason,
+        } => format!(
+            "{vehicle}: not flown, lacks {} ({}: {reason}); replanning",
+            missing.join(","),
+            at.as_str()
+        ),
         EventKind::WithheldReleased {
             vehicle,
             targets,

@@ -49,7 +49,7 @@ pub(super) fn loop_a(
             };
             excluded.push(next.choice.clone());
             candidates += 1;
-            let next_plan = ctx.to_plan(Engine::Exact, &next);
+            let next_plan = ctx.to_plan(Engine::Exact, &next)?;
             let Ok(d) = detail::evaluate(input, &plan_routes(&next, &next_plan)) else {
                 continue;
             };
@@ -316,24 +316,26 @@ impl Context<'_> {
     }
 
     /// The plan of an allocation (statistics left empty for the caller).
-    pub fn to_plan(&self, engine: Engine, a: &Allocated) -> Plan {
+    pub fn to_plan(&self, engine: Engine, a: &Allocated) -> Result<Plan, PlanError> {
         let s = &a.schedule;
         let vehicles: Vec<VehiclePlan> = a
             .routes
             .iter()
             .enumerate()
-            .map(|(v, c)| VehiclePlan {
-                waypoints: c.waypoints.clone(),
-                arrivals: s.arrivals[v].clone(),
-                finish_time: s.finish[v],
-                travel_time: c.cost,
-                start_delay: s.start_delay[v],
-                loiter: s.loiter[v].clone(),
-                path: self.times.polyline(v, &c.waypoints),
+            .map(|(v, c)| {
+                Ok(VehiclePlan {
+                    waypoints: c.waypoints.clone(),
+                    arrivals: s.arrivals[v].clone(),
+                    finish_time: s.finish[v],
+                    travel_time: c.cost,
+                    start_delay: s.start_delay[v],
+                    loiter: s.loiter[v].clone(),
+                    path: self.times.polyline(v, &c.waypoints)?,
+                })
             })
-            .collect();
+            .collect::<Result<_, PlanError>>()?;
         let finish: Vec<f64> = vehicles.iter().map(|v| v.finish_time).collect();
-        Plan {
+        Ok(Plan {
             detail: None,
             method: engine,
             requested: self.requested,
@@ -347,7 +349,7 @@ impl Context<'_> {
                 gap: a.gap,
                 ..PlanStats::default()
             },
-        }
+        })
     }
 }
 

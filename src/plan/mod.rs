@@ -212,12 +212,20 @@ pub enum PlanError {
     BadTimeLimit(f64),
     #[error("MILP solver failed: {0}")]
     Solver(String),
+    /// A defect, never an input error: a leg of a chosen route has a length but its polyline
+    /// cannot be followed in the shortest-path table.
+    #[error("vehicle '{vehicle}': no path from {from} to {to} in the shortest-path table (a defect: please report it)")]
+    NoPath {
+        vehicle: String,
+        from: String,
+        to: String,
+    },
 }
 
 impl PlanError {
     /// True when the scenario itself is at fault (as opposed to the solver).
     pub fn is_input_error(&self) -> bool {
-        !matches!(self, PlanError::Solver(_))
+        !matches!(self, PlanError::Solver(_) | PlanError::NoPath { .. })
     }
 }
 
@@ -339,10 +347,12 @@ impl<'a> Times<'a> {
         self.vehicle_times(v, order).column(&positions)
     }
 
-    /// The flown polyline for vehicle v visiting `order`.
-    fn polyline(&self, v: usize, order: &[usize]) -> Vec<Point> {
+    /// The flown polyline for vehicle v visiting `order`: every leg's shortest path, or
+    /// [`PlanError::NoPath`] for a leg whose table has a length but no polyline (a defect of
+    /// the table: a leg is never left out, or its target would be missing from the mission).
+    fn polyline(&self, v: usize, order: &[usize]) -> Result<Vec<Point>, PlanError> {
         if order.is_empty() {
-            return Vec::new();
+            return Ok(Vec::new());
         }
         let mut keys = vec![v];
         keys.extend(order.iter().map(|&w| self.wkey(w)));
@@ -351,12 +361,20 @@ impl<'a> Times<'a> {
         }
         let mut points = vec![self.table.nodes_point(v)];
         for leg in keys.windows(2) {
-            // Every leg of a chosen order has a finite length, so a path exists.
-            if let Some(p) = self.table.path(leg[0], leg[1]) {
-                points.extend_from_slice(&p.points[1..]);
-            }
+            let p = self.table.path(leg[0], leg[1]).ok_or_else(|| {
+                let name = |key: usize| match key.checked_sub(self.vehicles()) {
+                    Some(w) => self.scenario.waypoints[w].id.clone(),
+                    None => format!("the start of {}", self.scenario.vehicles[key].id),
+                };
+                PlanError::NoPath {
+                    vehicle: self.scenario.vehicles[v].id.clone(),
+                    from: name(leg[0]),
+                    to: name(leg[1]),
+                }
+            })?;
+            points.extend_from_slice(&p.points[1..]);
         }
-        points
+        Ok(points)
     }
 }
 
@@ -735,7 +753,7 @@ fn run_in(
         (engine, _) => (ctx.allocate(engine, &[])?, None),
     };
     let solve_ms = ms(solve_started);
-    let mut plan = ctx.to_plan(choice.engine, &allocated);
+    let mut plan = ctx.to_plan(choice.engine, &allocated)?;
     if let Some(config) = &p.detail {
         let estimates: Vec<f64> = allocated.routes.iter().map(|c| c.cost).collect();
         let input = detail::DetailInput {

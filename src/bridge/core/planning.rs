@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 
 use super::Phase;
 use super::{Bridge, MIN_CLEARANCE_M};
-use crate::bridge::events::{EventKind, Trigger};
+use crate::bridge::events::{EventKind, IncompleteAt, Trigger};
 use crate::bridge::mission::{self, MissionSpec};
 use crate::bridge::pipeline::MissionRun;
 use crate::fleet::Coordinates;
@@ -56,6 +56,10 @@ struct ReplanRequest {
     /// The last plan's geometry, reused where its zones and points are the same.
     geometry: Option<Arc<GeometryCache>>,
 }
+
+/// A vehicle whose mission could not be built with all its targets: its fleet index, the
+/// targets the plan gave it, and why.
+type Refused = (usize, Vec<usize>, String);
 
 /// A solved job, to be fed back with `Bridge::on_plan_result`.
 #[derive(Debug)]
@@ -257,7 +261,7 @@ impl Bridge {
         };
         let problem = &outcome.problem;
         let keep = self.untouched(problem, replan.as_ref());
-        let summary = self.assign(problem, &p, &keep, now);
+        let (summary, refused) = self.assign(problem, &p, &keep, now);
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             if !problem.vehicles.contains(&i) {
                 // Its targets went to others in this plan.
@@ -280,13 +284,28 @@ impl Bridge {
                 latency_ms,
             },
         );
-        if trigger == Trigger::Startup {
-            return;
+        if trigger != Trigger::Startup {
+            let touched = (0..problem.vehicles.len())
+                .filter(|k| !keep[*k])
+                .map(|k| problem.scenario.vehicles[k].id.clone())
+                .collect();
+            self.emit_replan(trigger, replan, touched, latency_ms, p.objective, now);
         }
-        let touched = (0..problem.vehicles.len())
-            .filter(|k| !keep[*k])
-            .map(|k| problem.scenario.vehicles[k].id.clone())
-            .collect();
+        for (i, assigned, reason) in refused {
+            self.mission_incomplete(i, IncompleteAt::Build, &assigned, reason, now);
+        }
+    }
+
+    /// The `replan` event of an applied plan: its tiers, and the vehicles it touched.
+    fn emit_replan(
+        &mut self,
+        trigger: Trigger,
+        replan: Option<Replanned>,
+        touched: Vec<String>,
+        latency_ms: f64,
+        objective: f64,
+        now: Instant,
+    ) {
         let kind = match replan {
             Some(r) => EventKind::Replan {
                 trigger,
@@ -306,7 +325,7 @@ impl Bridge {
                 tier: Tier::Full,
                 latency_ms,
                 objective_before: None,
-                objective_after: p.objective,
+                objective_after: objective,
                 touched,
                 tried: Vec::new(),
             },
@@ -481,17 +500,20 @@ impl Bridge {
     }
 
     /// Builds every planned vehicle's mission from the plan and starts its upload; returns the
-    /// assignment summary (vehicle id, target ids) for the event log.
+    /// assignment summary (vehicle id, target ids) for the event log, and the vehicles whose
+    /// mission could not be built with all their targets (vehicle, targets, why), which are
+    /// given nothing (their summary is empty).
     fn assign(
         &mut self,
         problem: &Problem,
         p: &Plan,
         keep: &[bool],
         now: Instant,
-    ) -> Vec<(String, Vec<String>)> {
+    ) -> (Vec<(String, Vec<String>)>, Vec<Refused>) {
         let s = &problem.scenario;
         let flown = flown_schedule(s, p);
         let mut summary = Vec::new();
+        let mut refused = Vec::new();
         for (k, &i) in problem.vehicles.iter().enumerate() {
             if !self.ready(i) {
                 // Lost or given up while the plan was solved: that trigger asked for a new plan.
@@ -548,12 +570,23 @@ impl Bridge {
                 // The speed the plan's times assume, for everything that flies.
                 speed_m_s: (takeoff || v.airborne).then_some(s.vehicles[k].speed as f32),
             };
-            let built = mission::build(&problem.frame, &path, &targets, way_home.as_deref(), spec);
-            summary.push((v.id.clone(), ids()));
             let assigned: Vec<usize> = targets.iter().map(|(t, _, _)| *t).collect();
+            let built =
+                match mission::build(&problem.frame, &path, &targets, way_home.as_deref(), spec) {
+                    Ok(built) => built,
+                    Err(e) => {
+                        // Never uploaded: reported and planned again once the plan is applied.
+                        summary.push((v.id.clone(), Vec::new()));
+                        refused.push((i, assigned, e.to_string()));
+                        continue;
+                    }
+                };
+            summary.push((v.id.clone(), ids()));
             let hold_first = self.holds_first(i, &assigned).then_some(Hold::Loiter);
+            let required = self.required(&problem.frame, &assigned);
             let v = &mut self.vehicles[i];
             v.assigned = assigned;
+            v.incomplete = false;
             let run = MissionRun {
                 family: v.family,
                 items: built.items.clone(),
@@ -563,6 +596,7 @@ impl Bridge {
                 airborne: v.airborne,
                 start: self.settings.start && (v.airborne || !v.assigned.is_empty()),
                 hold_first,
+                required,
             };
             v.mission = Some(built);
             v.mission_no += 1;
@@ -570,7 +604,70 @@ impl Bridge {
             self.after_pipeline(i, now);
             self.journal_plan(i);
         }
-        summary
+        (summary, refused)
+    }
+
+    /// Where the bridge's own target list puts targets `assigned` (not the plan's copy of
+    /// them): what an upload is checked against once read back.
+    fn required(&self, frame: &LocalFrame, assigned: &[usize]) -> Vec<mission::Required> {
+        let coords = self.doc.coordinates;
+        assigned
+            .iter()
+            .map(|&t| {
+                let raw = self.targets[t].waypoint.pos;
+                mission::Required::at(frame, t, coords.to_local(Some(frame), raw))
+            })
+            .collect()
+    }
+
+    /// Vehicle i's mission would not fly targets `missing` of its assignment, caught at `at`:
+    /// it is not flown. An airborne vehicle holds (a refused build: told here; an incomplete
+    /// upload: by its pipeline), it keeps no targets, and the open work is planned again on
+    /// geometry built afresh (a reused table was the cause once: issue 20). A vehicle whose
+    /// mission is incomplete twice running is given up, so the fleet never loops on it.
+    pub(super) fn mission_incomplete(
+        &mut self,
+        i: usize,
+        at: IncompleteAt,
+        missing: &[usize],
+        reason: String,
+        now: Instant,
+    ) {
+        let v = &mut self.vehicles[i];
+        let again = std::mem::replace(&mut v.incomplete, true);
+        if at == IncompleteAt::Build {
+            if v.airborne {
+                v.pipeline.hold(v.family, Hold::Loiter, now);
+            } else {
+                v.pipeline.stop();
+            }
+            self.after_pipeline(i, now);
+        }
+        let v = &mut self.vehicles[i];
+        v.assigned.clear();
+        v.mission = None;
+        let vehicle = v.id.clone();
+        if let Some(last) = self.last_plan.as_mut() {
+            last.geometry = None;
+        }
+        let missing = missing
+            .iter()
+            .map(|&t| self.targets[t].waypoint.id.clone())
+            .collect();
+        self.emit(
+            now,
+            EventKind::MissionIncomplete {
+                vehicle: vehicle.clone(),
+                missing,
+                at,
+                reason,
+            },
+        );
+        if again {
+            self.give_up(i, now);
+        } else {
+            self.replan_due = Some((Trigger::MissionIncomplete(vehicle), now));
+        }
     }
 
     /// Vehicle i flies a mission it was started on with unvisited targets ahead of it, and

@@ -422,6 +422,7 @@ impl Bridge {
             airborne: true,
             start: true,
             hold_first: None,
+            required: Vec::new(),
         };
         v.pipeline.adopt(run);
         let counted = self.credit_held(i, m, true, (seq, total), now);

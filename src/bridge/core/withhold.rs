@@ -177,7 +177,7 @@ mod tests {
             start_delay_s: 0.0,
             speed_m_s: None,
         };
-        build(frame, &path, &targets, None, spec)
+        build(frame, &path, &targets, None, spec).unwrap()
     }
 
     fn seq_of(m: &BuiltMission, t: usize) -> u16 {

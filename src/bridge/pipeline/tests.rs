@@ -47,6 +47,7 @@ fn ardupilot_run() -> MissionRun {
         airborne: false,
         start: true,
         hold_first: None,
+        required: Vec::new(),
     }
 }
 

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 
 use super::export::{FleetEntry, ItemRole, VehicleExport};
-use crate::bridge::mission::{self, MissionSpec};
+use crate::bridge::mission::{self, MissionError, MissionSpec};
 use crate::fleet::OnFinish;
 use crate::geodesy::LocalFrame;
 use crate::geometry::{Point, Polygon};
@@ -21,12 +21,14 @@ pub struct ExportSettings {
 }
 
 /// Each vehicle's export and its `fleet.json` entry; `frame` places the scenario on the earth.
+/// A vehicle whose mission cannot carry all its waypoints (`MissionError`, a planner defect)
+/// fails the export with its id rather than writing a plan without them.
 pub fn plan_exports(
     s: &Scenario,
     p: &Plan,
     frame: &LocalFrame,
     settings: ExportSettings,
-) -> Vec<(VehicleExport, FleetEntry)> {
+) -> Result<Vec<(VehicleExport, FleetEntry)>, (String, MissionError)> {
     let geo = |q: Point| {
         let g = frame.to_geodetic(Vector3::new(q.x, q.y, 0.0));
         (g.lat_deg, g.lon_deg)
@@ -69,7 +71,8 @@ pub fn plan_exports(
                 start_delay_s: start_delay as f32,
                 speed_m_s: takeoff.then_some(v.speed as f32),
             };
-            let built = mission::build(frame, &path, &targets, way_home.as_deref(), spec);
+            let built = mission::build(frame, &path, &targets, way_home.as_deref(), spec)
+                .map_err(|e| (v.id.clone(), e))?;
             let items = built
                 .items
                 .iter()
@@ -111,7 +114,7 @@ pub fn plan_exports(
                     .collect(),
                 finish_time: finish,
             };
-            (export, entry)
+            Ok((export, entry))
         })
         .collect()
 }
