@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
+use mavfleet::bridge::mission::MissionError;
 use mavfleet::io::{qgc, scenario_file};
 use mavfleet::plan;
 use mavfleet::scenario::Scenario;
@@ -270,8 +271,15 @@ pub(crate) fn write_qgc_dir(
         firmware: 0,
     };
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let exports = qgc::plan_exports(s, p, frame, settings)
-        .map_err(|(vehicle, e)| anyhow::anyhow!("vehicle '{vehicle}': no mission: {e}"))?;
+    let exports = qgc::plan_exports(s, p, frame, settings).map_err(|(vehicle, e)| {
+        let what = match e {
+            MissionError::TargetOffPath { target } => {
+                format!("waypoint '{}'", s.waypoints[target].id)
+            }
+            MissionError::EmptyPath => "its path".to_string(),
+        };
+        anyhow::anyhow!("vehicle '{vehicle}': no mission ({what}): {e}")
+    })?;
     for (export, entry) in &exports {
         write(&dir.join(&entry.file), &qgc::vehicle_plan(export))?;
     }

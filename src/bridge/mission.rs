@@ -62,7 +62,7 @@ pub struct BuiltMission {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MissionError {
     /// An assigned target is not a vertex of the path, in its order, so no waypoint flies it.
-    #[error("target {target} of the assignment is not on the path built for it")]
+    #[error("an assigned target is not on the path built for it, in its order")]
     TargetOffPath { target: usize },
     /// The path does not begin where the vehicle is.
     #[error("the path is empty")]

@@ -58,7 +58,7 @@ struct ReplanRequest {
 }
 
 /// A vehicle whose mission could not be built with all its targets: its fleet index, the
-/// targets the plan gave it, and why.
+/// targets (bridge indices) its mission would not fly, and why.
 type Refused = (usize, Vec<usize>, String);
 
 /// A solved job, to be fed back with `Bridge::on_plan_result`.
@@ -78,6 +78,35 @@ impl PlanOutcome {
         let k = self.problem.vehicles.iter().position(|&v| v == i)?;
         let solved = self.result.as_ref().ok()?;
         let w = *solved.plan.vehicles[k].waypoints.first()?;
+        Some(self.problem.targets[w])
+    }
+
+    /// Issue 20's fault, made on purpose: the first target the plan gives vehicle `i` is cut
+    /// from the path it flies (the plan still assigns it). The target's bridge index, if any.
+    pub(super) fn cut_first_target_from_path(&mut self, i: usize) -> Option<usize> {
+        let k = self.problem.vehicles.iter().position(|&v| v == i)?;
+        let solved = self.result.as_mut().ok()?;
+        let vp = &mut solved.plan.vehicles[k];
+        let w = *vp.waypoints.first()?;
+        let p = self.problem.scenario.waypoints[w].pos;
+        vp.path.retain(|q| *q != p);
+        Some(self.problem.targets[w])
+    }
+
+    /// The plan's copy of vehicle `i`'s first target is `dx` metres east of where the bridge's
+    /// own target list has it, path included: a mission that agrees with the plan and misses
+    /// the target. The target's bridge index, if any.
+    pub(super) fn shift_first_target(&mut self, i: usize, dx: f64) -> Option<usize> {
+        let k = self.problem.vehicles.iter().position(|&v| v == i)?;
+        let solved = self.result.as_mut().ok()?;
+        let vp = &mut solved.plan.vehicles[k];
+        let w = *vp.waypoints.first()?;
+        let p = self.problem.scenario.waypoints[w].pos;
+        let moved = Point::new(p.x + dx, p.y);
+        for q in vp.path.iter_mut().filter(|q| **q == p) {
+            *q = moved;
+        }
+        self.problem.scenario.waypoints[w].pos = moved;
         Some(self.problem.targets[w])
     }
 }
@@ -577,7 +606,11 @@ impl Bridge {
                     Err(e) => {
                         // Never uploaded: reported and planned again once the plan is applied.
                         summary.push((v.id.clone(), Vec::new()));
-                        refused.push((i, assigned, e.to_string()));
+                        let missing = match e {
+                            mission::MissionError::TargetOffPath { target } => vec![target],
+                            mission::MissionError::EmptyPath => assigned,
+                        };
+                        refused.push((i, missing, e.to_string()));
                         continue;
                     }
                 };

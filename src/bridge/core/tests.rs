@@ -56,6 +56,8 @@ struct Harness {
     /// How long a plan takes to solve (harness time): results come back that much later.
     compute: Duration,
     solving: Vec<(Instant, super::PlanOutcome)>,
+    /// Runs on the next `.1` plan results before they are handed back (to corrupt a plan).
+    plan_tamper: Option<(fn(&mut super::PlanOutcome), usize)>,
     /// Plan jobs asked for, and how many of them reuse the last plan's geometry.
     jobs: (usize, usize),
     /// What the bridge sent to systems that are not simulated vehicles (operators).
@@ -130,6 +132,7 @@ impl Harness {
             closest: Vec::new(),
             compute: Duration::ZERO,
             solving: Vec::new(),
+            plan_tamper: None,
             jobs: (0, 0),
             others: Vec::new(),
             journal: Vec::new(),
@@ -251,7 +254,14 @@ impl Harness {
         while let Some(super::Action::Plan(job)) = self.bridge.poll_action() {
             self.jobs.0 += 1;
             self.jobs.1 += usize::from(job.reuses_geometry());
-            let outcome = job.solve();
+            let mut outcome = job.solve();
+            if let Some((tamper, left)) = self.plan_tamper.as_mut() {
+                tamper(&mut outcome);
+                *left -= 1;
+                if *left == 0 {
+                    self.plan_tamper = None;
+                }
+            }
             self.solving.push((self.now + self.compute, outcome));
         }
         let now = self.now;

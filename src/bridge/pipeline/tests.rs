@@ -336,3 +336,87 @@ fn an_in_flight_start_under_way_begins_again_at_the_later_item() {
     assert_eq!(again.command, MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT);
     assert_eq!(again.param1, 2.0);
 }
+
+#[test]
+fn an_upload_without_a_waypoint_at_a_required_target_is_never_started() {
+    let t0 = Instant::now();
+    let mut v = ardupilot(0.0, t0);
+    let mut p = Pipeline::new(config(), VEHICLE);
+    let mut now = t0;
+    let mut run = ardupilot_run();
+    let (lat, lon) = (run.items[2].x, run.items[2].y);
+    // Target 4 is the waypoint uploaded; target 9 is 2e-7 degrees (2 cm) east of it: no item
+    // flies it.
+    run.required = vec![
+        Required {
+            target: 4,
+            lat,
+            lon,
+        },
+        Required {
+            target: 9,
+            lat,
+            lon: lon + 2,
+        },
+    ];
+    p.run(run, now);
+    let events = fly(&mut p, &mut v, &mut now, 6.0);
+    assert!(
+        events.contains(&PipelineEvent::Incomplete { missing: vec![9] }),
+        "{events:?}"
+    );
+    assert!(
+        events.iter().all(|e| !matches!(
+            e,
+            PipelineEvent::MissionStarted { .. } | PipelineEvent::CommandFailed { .. }
+        )),
+        "never armed nor started: {events:?}"
+    );
+    assert!(!p.is_active() && !p.is_flying());
+    assert!(!v.is_armed(), "the vehicle stays on the ground");
+    // The same upload with every required target covered starts.
+    let mut p = Pipeline::new(config(), VEHICLE);
+    let mut run = ardupilot_run();
+    run.required = vec![Required {
+        target: 4,
+        lat,
+        lon: lon + 1,
+    }];
+    p.run(run, now);
+    let events = fly(&mut p, &mut v, &mut now, 6.0);
+    assert!(p.is_flying(), "within one degE7 of rounding: {events:?}");
+}
+
+#[test]
+fn an_airborne_vehicle_with_an_incomplete_upload_is_told_to_hold() {
+    let t0 = Instant::now();
+    let mut v = ardupilot(0.0, t0);
+    let mut now = t0;
+    let mut p = Pipeline::new(config(), VEHICLE);
+    p.run(ardupilot_run(), now);
+    fly(&mut p, &mut v, &mut now, 20.0);
+    assert!(p.is_flying() && v.is_armed());
+    let mut run = ardupilot_run();
+    run.airborne = true;
+    run.items[2].x -= 3_000;
+    run.required = vec![Required {
+        target: 1,
+        lat: 0,
+        lon: 0,
+    }];
+    p.run(run, now);
+    let events = fly(&mut p, &mut v, &mut now, 6.0);
+    let incomplete = events
+        .iter()
+        .position(|e| *e == PipelineEvent::Incomplete { missing: vec![1] });
+    let held = events.iter().position(|e| {
+        matches!(e, PipelineEvent::Held { hold: Hold::Loiter, result } if result == "MAV_RESULT_ACCEPTED")
+    });
+    assert!(
+        matches!((incomplete, held), (Some(a), Some(b)) if a < b),
+        "{events:?}"
+    );
+    assert!(events
+        .iter()
+        .all(|e| !matches!(e, PipelineEvent::MissionStarted { .. })));
+}

@@ -7,6 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use super::*;
+use crate::bridge::events::IncompleteAt;
 use crate::geodesy::deg_to_e7;
 use crate::mavlink::items::CMD_NAV_WAYPOINT;
 
@@ -141,4 +142,115 @@ fn a_batch_of_losses_gives_grounded_vehicles_at_one_home_missions_with_all_their
         h.names()
     );
     assert!(done, "{:#?}", h.names());
+}
+
+/// Where the first event `pick` matches is, if any.
+fn first(h: &Harness, pick: impl Fn(&EventKind) -> bool) -> Option<usize> {
+    h.events.iter().position(|e| pick(&e.kind))
+}
+
+/// The replan a refused or incomplete mission of `vehicle` asked for.
+fn replan_for(h: &Harness, vehicle: &str) -> Option<usize> {
+    first(
+        h,
+        |k| matches!(k, EventKind::Replan { trigger: Trigger::MissionIncomplete(v), .. } if v == vehicle),
+    )
+}
+
+/// Anything uploaded to or started on `vehicle` among `events`.
+fn flown_on(events: &[Event], vehicle: &str) -> Vec<String> {
+    events
+        .iter()
+        .filter(|e| match &e.kind {
+            EventKind::UploadStarted { vehicle: v, .. }
+            | EventKind::MissionStarted { vehicle: v, .. } => v == vehicle,
+            _ => false,
+        })
+        .map(crate::io::events::summary_line)
+        .collect()
+}
+
+#[test]
+fn a_plan_whose_path_lacks_an_assigned_target_is_refused_before_upload_and_planned_again() {
+    let text = fleet(3, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    let cut = |o: &mut super::super::PlanOutcome| {
+        o.cut_first_target_from_path(0).expect("uav1 gets a target");
+    };
+    h.plan_tamper = Some((cut, 1));
+    let done = h.run_until(300.0, |h| h.bridge.is_done());
+    assert!(done, "{:#?}", h.names());
+    let refused = first(&h, |k| {
+        matches!(k, EventKind::MissionIncomplete { vehicle, at: IncompleteAt::Build, missing, .. }
+            if vehicle == "uav1" && missing.len() == 1)
+    });
+    let refused = refused.unwrap_or_else(|| panic!("{:#?}", h.names()));
+    let replan = replan_for(&h, "uav1").unwrap_or_else(|| panic!("{:#?}", h.names()));
+    assert!(refused < replan, "{:#?}", h.names());
+    // The refused mission never left the bridge; the replan's did (its uploads are logged
+    // just before its plan event), and flew everything.
+    assert_eq!(flown_on(&h.events[..refused], "uav1"), Vec::<String>::new());
+    assert!(
+        !flown_on(&h.events[refused..], "uav1").is_empty(),
+        "{:#?}",
+        h.names()
+    );
+    assert_all_visited_once(&h, None);
+}
+
+#[test]
+fn an_upload_that_misses_an_assigned_target_is_not_started_and_the_target_is_flown() {
+    let text = fleet(3, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    let shift = |o: &mut super::super::PlanOutcome| {
+        o.shift_first_target(0, 5.0).expect("uav1 gets a target");
+    };
+    h.plan_tamper = Some((shift, 1));
+    let done = h.run_until(300.0, |h| h.bridge.is_done());
+    assert!(done, "{:#?}", h.names());
+    let incomplete = first(&h, |k| {
+        matches!(k, EventKind::MissionIncomplete { vehicle, at: IncompleteAt::Upload, missing, .. }
+            if vehicle == "uav1" && missing.len() == 1)
+    });
+    let incomplete = incomplete.unwrap_or_else(|| panic!("{:#?}", h.names()));
+    let replan = replan_for(&h, "uav1").unwrap_or_else(|| panic!("{:#?}", h.names()));
+    assert!(incomplete < replan, "{:#?}", h.names());
+    // It was uploaded and verified, then not started: the upload, not the vehicle, was wrong.
+    let before = flown_on(&h.events[..replan], "uav1");
+    assert!(
+        before.iter().all(|l| !l.contains("mission_started")),
+        "{before:#?}"
+    );
+    assert!(
+        before.iter().any(|l| l.contains("upload_started")),
+        "{before:#?}"
+    );
+    // Every target was really flown over, the shifted one included (within 1.5 m of the
+    // bridge's own position for it, not 5 m off).
+    assert_all_visited_once(&h, None);
+}
+
+#[test]
+fn a_vehicle_whose_missions_are_refused_twice_running_is_given_up_and_the_others_fly_its_work() {
+    let text = fleet(3, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    let cut = |o: &mut super::super::PlanOutcome| {
+        o.cut_first_target_from_path(0).expect("uav1 gets a target");
+    };
+    h.plan_tamper = Some((cut, 2));
+    let done = h.run_until(300.0, |h| h.bridge.is_done());
+    assert!(done, "{:#?}", h.names());
+    let refusals = h
+        .events
+        .iter()
+        .filter(|e| matches!(&e.kind, EventKind::MissionIncomplete { vehicle, .. } if vehicle == "uav1"))
+        .count();
+    assert_eq!(refusals, 2, "{:#?}", h.names());
+    let gave_up = first(
+        &h,
+        |k| matches!(k, EventKind::Replan { trigger: Trigger::GaveUp(v), .. } if v == "uav1"),
+    );
+    assert!(gave_up.is_some(), "{:#?}", h.names());
+    assert_eq!(flown_on(&h.events, "uav1"), Vec::<String>::new());
+    assert_all_visited_once(&h, None);
 }
