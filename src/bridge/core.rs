@@ -10,6 +10,7 @@
 //! alone. `planning` turns the live fleet into a planning problem (solved off the loop) and the
 //! plan into missions; `operator` takes fences and targets uploaded by a ground station.
 
+mod audit;
 mod credit;
 mod operator;
 mod planning;
@@ -38,6 +39,7 @@ use crate::mavlink::items::MissionItem;
 use crate::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
 use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
 use crate::scenario::{Waypoint, Zone};
+pub use audit::AssignmentGap;
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
 pub use resume::ResumeError;

@@ -9,7 +9,9 @@
 //! Invariants after every call into the core: no panic; the targets never shrink and a visit
 //! is never undone or re-attributed; a target is newly marked visited only while a frame from
 //! the visiting vehicle's own system id is handled; frames from systems that are not operators
-//! add no target and change no zone; and at most a bounded number of messages, events and
+//! add no target and change no zone; every open target assigned to a vehicle is a waypoint of
+//! its newest mission, and right after a plan is applied every open target it covered is
+//! assigned to a vehicle that can fly it (or a replan is due); and at most a bounded number of messages, events and
 //! actions come out of one call (queues are drained after each).
 
 use std::collections::BTreeMap;
@@ -24,6 +26,7 @@ use rand_chacha::ChaCha8Rng;
 use super::gen::{self, MissionTalk};
 use super::{check, Step};
 use crate::bridge::core::{Action, Bridge, FleetView};
+use crate::bridge::events::EventKind;
 use crate::fleet::FleetConfig;
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
 use crate::io::scenario_file::parse_document;
@@ -154,6 +157,13 @@ impl BridgeEpisode {
             outputs.2 += 1;
             let outcome = job.solve();
             self.bridge.on_plan_result(outcome, self.now);
+            let mut applied = false;
+            while let Some(ev) = self.bridge.poll_event() {
+                outputs.1 += 1;
+                applied |= matches!(ev.kind, EventKind::Plan { .. });
+                *self.names.entry(ev.kind.name()).or_default() += 1;
+            }
+            gaps(&self.bridge, applied)?;
             let before = std::mem::replace(&mut self.before, picture(&self.bridge));
             compare(&before, &self.before, None)?;
         }
@@ -161,6 +171,7 @@ impl BridgeEpisode {
             outputs.0 <= MAX_OUTPUT && outputs.1 <= MAX_OUTPUT && outputs.2 <= MAX_OUTPUT,
             || format!("one call produced {outputs:?} messages, events, actions"),
         )?;
+        gaps(&self.bridge, false)?;
         let after = picture(&self.bridge);
         let before = std::mem::replace(&mut self.before, after);
         compare(&before, &self.before, from)
@@ -262,6 +273,16 @@ impl BridgeEpisode {
         }
         Ok(())
     }
+}
+
+/// No assigned target is missing from its vehicle's mission; right after a plan is applied
+/// (`after_plan`), none of its open targets is assigned to nobody without a replan due.
+fn gaps(bridge: &Bridge, after_plan: bool) -> Result<(), String> {
+    let gaps = bridge.assignment_gaps(after_plan);
+    check(gaps.is_empty(), || {
+        let gaps: Vec<String> = gaps.iter().map(ToString::to_string).collect();
+        format!("assignment gaps: {}", gaps.join("; "))
+    })
 }
 
 /// The invariants between two pictures around one call (`from`: the frame's system, if any).

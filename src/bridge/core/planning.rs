@@ -169,6 +169,8 @@ impl PlanJob {
 #[derive(Debug, Clone)]
 pub(super) struct AppliedPlan {
     vehicles: Vec<usize>,
+    /// The targets it was asked to cover (bridge indices; blocked ones were left out).
+    pub(super) targets: Vec<usize>,
     zones: Vec<Zone>,
     geometry: Option<Arc<GeometryCache>>,
 }
@@ -299,6 +301,7 @@ impl Bridge {
         }
         self.last_plan = Some(AppliedPlan {
             vehicles: problem.vehicles.clone(),
+            targets: problem.targets.clone(),
             zones: problem.scenario.zones.clone(),
             geometry: outcome.geometry.clone(),
         });
@@ -642,7 +645,11 @@ impl Bridge {
 
     /// Where the bridge's own target list puts targets `assigned` (not the plan's copy of
     /// them): what an upload is checked against once read back.
-    fn required(&self, frame: &LocalFrame, assigned: &[usize]) -> Vec<mission::Required> {
+    pub(super) fn required(
+        &self,
+        frame: &LocalFrame,
+        assigned: &[usize],
+    ) -> Vec<mission::Required> {
         let coords = self.doc.coordinates;
         assigned
             .iter()

@@ -7,6 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use super::*;
+use crate::bridge::core::AssignmentGap;
 use crate::bridge::events::IncompleteAt;
 use crate::geodesy::deg_to_e7;
 use crate::mavlink::items::CMD_NAV_WAYPOINT;
@@ -39,6 +40,8 @@ impl Watch {
     }
 
     fn look(&mut self, h: &Harness) {
+        let gaps = h.bridge.assignment_gaps(false);
+        assert!(gaps.is_empty(), "{gaps:?}\n{:#?}", h.names());
         let visited: BTreeSet<String> = h.bridge.visited().into_iter().map(|v| v.0).collect();
         let frame = LocalFrame::new(ORIGIN);
         for e in &h.events[self.seen..] {
@@ -253,4 +256,34 @@ fn a_vehicle_whose_missions_are_refused_twice_running_is_given_up_and_the_others
     assert!(gave_up.is_some(), "{:#?}", h.names());
     assert_eq!(flown_on(&h.events, "uav1"), Vec::<String>::new());
     assert_all_visited_once(&h, None);
+}
+
+#[test]
+fn the_ledger_check_finds_a_target_missing_from_a_mission_and_one_assigned_to_nobody() {
+    let text = fleet(3, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    assert!(
+        h.run_until(30.0, |h| h.count("plan") == 1),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(h.bridge.assignment_gaps(true), Vec::new());
+    // uav1's mission flies its own targets, not uav2's first.
+    let theirs = h.bridge.vehicles[1].assigned[0];
+    h.bridge.vehicles[0].assigned.push(theirs);
+    let id = h.bridge.targets[theirs].waypoint.id.clone();
+    assert_eq!(
+        h.bridge.assignment_gaps(false),
+        vec![AssignmentGap::NotInMission {
+            vehicle: "uav1".into(),
+            target: id.clone()
+        }]
+    );
+    // Nobody flies uav2's targets, and no replan is due for them.
+    h.bridge.vehicles[0].assigned.pop();
+    let dropped = std::mem::take(&mut h.bridge.vehicles[1].assigned);
+    let gaps = h.bridge.assignment_gaps(true);
+    assert_eq!(gaps.len(), dropped.len(), "{gaps:?}");
+    assert!(gaps.contains(&AssignmentGap::Unassigned { target: id }));
+    assert_eq!(h.bridge.assignment_gaps(false), Vec::new());
 }
