@@ -358,3 +358,213 @@ async fn sim_tlog_records_the_frames_in_and_out_of_the_simulated_vehicles() {
     assert_eq!(got["inside"], true, "{got}");
     assert!(c.get("BAD_DATA").is_none(), "{got}");
 }
+
+/// The bridge's mission uploads in a .tlog, read by pymavlink: per target system, the items of
+/// its last MISSION_COUNT (mission plan type) as `[command, x, y]`, by seq.
+fn uploads_in_tlog(log: &Path) -> std::collections::BTreeMap<u8, Vec<[i64; 3]>> {
+    let script = r#"
+import json, sys
+from pymavlink import mavutil
+m = mavutil.mavlink_connection(sys.argv[1], dialect="common")
+last = {}
+while True:
+    msg = m.recv_match()
+    if msg is None:
+        break
+    if msg.get_srcSystem() != 245 or getattr(msg, "mission_type", 0) != 0:
+        continue
+    t = msg.get_type()
+    if t == "MISSION_COUNT":
+        last[msg.target_system] = [None] * msg.count
+    elif t == "MISSION_ITEM_INT" and msg.target_system in last:
+        items = last[msg.target_system]
+        if msg.seq < len(items):
+            items[msg.seq] = [msg.command, msg.x, msg.y]
+print(json.dumps({str(k): v for k, v in last.items()}))
+"#;
+    let out = std::process::Command::new(crate::interop::python())
+        .args(["-c", script, log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "pymavlink (run scripts/setup.sh): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got: std::collections::BTreeMap<String, Vec<Option<[i64; 3]>>> =
+        serde_json::from_slice(&out.stdout).unwrap();
+    got.into_iter()
+        .map(|(k, items)| {
+            let items: Option<Vec<[i64; 3]>> = items.into_iter().collect();
+            (
+                k.parse().unwrap(),
+                items.unwrap_or_else(|| panic!("system {k}: an item never sent")),
+            )
+        })
+        .collect()
+}
+
+/// 40 targets within 300 m of the shared home and a cluster of 8 about 900 m away (a fixed
+/// pattern: the same every run).
+fn near_and_far() -> Vec<(f64, f64)> {
+    let mut ts: Vec<(f64, f64)> = (0..40)
+        .map(|k| {
+            let k = f64::from(k);
+            (40.0 + (k * 37.0) % 260.0, -150.0 + (k * 71.0) % 300.0)
+        })
+        .collect();
+    ts.extend((0..8).map(|k| (850.0 + 12.0 * f64::from(k), 250.0 + 11.0 * f64::from(k))));
+    ts
+}
+
+/// Issue 20 as operators met it, on the real binaries: `mavfleet sim --count` puts a fleet at
+/// one home, part of it is killed mid-mission, and the loss replan tasks vehicles that never
+/// left the ground. The bridge's own tlog, read by pymavlink, must hold for every vehicle a
+/// last upload with a waypoint at every target the last plan gave it that was still open.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn after_a_batch_loss_at_one_home_every_upload_in_the_tlog_flies_its_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let targets = near_and_far();
+    let text = fleet_file(30, &targets, "")
+        .replace(
+            "[bridge]\n",
+            "[bridge]\nwithhold_s = 0\nreplan = \"full\"\n",
+        )
+        .replace("[planner]\n", "[planner]\niterations = 300\n");
+    let fleet = dir.path().join("fleet.toml");
+    std::fs::write(&fleet, text).unwrap();
+    let (log, events) = (
+        dir.path().join("bridge.tlog"),
+        dir.path().join("events.jsonl"),
+    );
+    let mut bin = Bin::start(&[
+        "bridge",
+        "--config",
+        fleet.to_str().unwrap(),
+        "--tlog",
+        log.to_str().unwrap(),
+        "--events",
+        events.to_str().unwrap(),
+    ]);
+    let addr = bin.bridge_addr().await.to_string();
+    let sim = |first: &str, count: &str| {
+        let connect = format!("udpout:{addr}");
+        let args = [
+            "sim",
+            "--system-id",
+            first,
+            "--count",
+            count,
+            "--connect",
+            &connect,
+        ];
+        Bin::start(&[&args[..], &["--ardupilot", "--speedup", "4"]].concat())
+    };
+    // The planner tasks the first vehicles of the fleet file when all share a home.
+    let (doomed, stay) = (sim("1", "8"), sim("9", "22"));
+    bin.line(" plan ").await;
+    bin.line("target_reached").await;
+    // uav1..uav8 vanish at once, mid-mission. Once all eight are lost, the replan after the
+    // last loss is the last plan (a trigger while a plan is solved supersedes it): wait for it
+    // and for every mission upload started since.
+    drop(doomed);
+    for _ in 0..8 {
+        bin.line("vehicle_lost").await;
+    }
+    let mut pending = std::collections::BTreeSet::new();
+    let mut replanned = false;
+    let vehicle = |l: &str| {
+        l.split_whitespace()
+            .nth(2)
+            .unwrap()
+            .trim_end_matches(':')
+            .to_owned()
+    };
+    // A guard against a hang only (link_stats lines keep `line` from timing out).
+    let deadline = tokio::time::Instant::now() + 4 * STEP;
+    while !(replanned && pending.is_empty()) {
+        let l = bin.line("").await;
+        assert!(!l.contains("plan_failed"), "{l}\n{:#?}", bin.seen);
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "no loss replan with its uploads done: {:#?}",
+            bin.seen
+        );
+        if l.contains("upload_started") && l.contains(": mission of") {
+            pending.insert(vehicle(&l));
+        } else if l.contains("upload_done") && l.contains(": mission accepted")
+            || l.contains("upload_failed") && l.contains("(giving up)")
+            || l.contains("mission_incomplete")
+        {
+            pending.remove(&vehicle(&l));
+        }
+        replanned |= l.contains("replan ") && l.contains("vehicle_lost:");
+        bin.seen.push(l);
+    }
+    assert!(bin.interrupt().await.success());
+    drop(stay);
+
+    // The last plan's open targets, per vehicle, from the events file.
+    let lines: Vec<Value> = std::fs::read_to_string(&events)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let last_plan = lines.iter().rposition(|e| e["event"] == "plan").unwrap();
+    let reached: std::collections::BTreeSet<&str> = lines[..last_plan]
+        .iter()
+        .filter(|e| e["event"] == "target_reached")
+        .map(|e| e["target"].as_str().unwrap())
+        .collect();
+    let uploads = uploads_in_tlog(&log);
+    let mut checked = 0;
+    for a in lines[last_plan]["assignments"].as_array().unwrap() {
+        let vehicle = a["vehicle"].as_str().unwrap();
+        let system: u8 = vehicle.trim_start_matches("uav").parse().unwrap();
+        let items = uploads.get(&system);
+        for t in a["targets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t.as_str().unwrap())
+        {
+            if reached.contains(t) {
+                continue;
+            }
+            let k: usize = t.trim_start_matches('t').parse().unwrap();
+            let (lat, lon) = crate::bridge_support::geodetic_e7(targets[k - 1].0, targets[k - 1].1);
+            let flown = items.is_some_and(|items| {
+                items.iter().any(|&[cmd, x, y]| {
+                    cmd == 16 && (x - i64::from(lat)).abs() <= 2 && (y - i64::from(lon)).abs() <= 2
+                })
+            });
+            assert!(
+                flown,
+                "{t} of {vehicle} is in no waypoint of its last upload: {items:?}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 0, "{}", lines[last_plan]);
+    // Not vacuous: the loss replan tasked vehicles still on the ground, and no mission had to
+    // be refused for lacking a target (the bridge's own check, `mission_incomplete`).
+    let first_plan = lines.iter().position(|e| e["event"] == "plan").unwrap();
+    let tasked = |plan: &Value| -> std::collections::BTreeSet<String> {
+        let a = plan["assignments"].as_array().unwrap().iter();
+        a.filter(|a| !a["targets"].as_array().unwrap().is_empty())
+            .map(|a| a["vehicle"].as_str().unwrap().to_owned())
+            .collect()
+    };
+    let (before, after) = (tasked(&lines[first_plan]), tasked(&lines[last_plan]));
+    assert!(
+        after.difference(&before).count() > 0,
+        "no grounded vehicle was tasked: {before:?} -> {after:?}\n{}\n{}",
+        lines[first_plan],
+        lines[last_plan]
+    );
+    let refused: Vec<&Value> = lines
+        .iter()
+        .filter(|e| e["event"] == "mission_incomplete" || e["event"] == "plan_failed")
+        .collect();
+    assert!(refused.is_empty(), "{refused:?}");
+}

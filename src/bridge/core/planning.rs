@@ -69,6 +69,8 @@ pub struct PlanOutcome {
     result: Result<Solved, plan::PlanError>,
     /// The geometry the plan was made on, for the next replan to reuse.
     geometry: Option<Arc<GeometryCache>>,
+    /// It was made on the last plan's geometry (reused, not built afresh).
+    reused: bool,
 }
 
 #[cfg(test)]
@@ -79,6 +81,20 @@ impl PlanOutcome {
         let solved = self.result.as_ref().ok()?;
         let w = *solved.plan.vehicles[k].waypoints.first()?;
         Some(self.problem.targets[w])
+    }
+
+    /// A replan on reused geometry fails as a defect of that geometry would
+    /// ([`plan::PlanError::NoPath`]); a plan built afresh is left alone. Whether it failed it.
+    pub(super) fn fail_with_no_path_if_reused(&mut self) -> bool {
+        if !self.reused {
+            return false;
+        }
+        self.result = Err(plan::PlanError::NoPath {
+            vehicle: "uav1".into(),
+            from: "its start".into(),
+            to: "t1".into(),
+        });
+        true
     }
 
     /// Issue 20's fault, made on purpose: the first target the plan gives vehicle `i` is cut
@@ -157,6 +173,7 @@ impl PlanJob {
         };
         PlanOutcome {
             id: self.id,
+            reused: cache.is_some(),
             problem: self.problem,
             result,
             geometry,
@@ -284,6 +301,22 @@ impl Bridge {
         let trigger = job.trigger;
         let Solved { plan: p, replan } = match outcome.result {
             Ok(solved) => solved,
+            Err(e @ plan::PlanError::NoPath { .. }) if outcome.reused => {
+                // A defect of the reused geometry (issue 20 was one): once more, built afresh.
+                let reason = format!("{e}; planning again on geometry built afresh");
+                self.emit(
+                    now,
+                    EventKind::PlanFailed {
+                        trigger: trigger.clone(),
+                        reason,
+                    },
+                );
+                if let Some(last) = self.last_plan.as_mut() {
+                    last.geometry = None;
+                }
+                self.replan_due.get_or_insert((trigger, now));
+                return;
+            }
             Err(e) => {
                 let reason = e.to_string();
                 self.emit(now, EventKind::PlanFailed { trigger, reason });

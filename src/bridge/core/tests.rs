@@ -40,6 +40,9 @@ struct Slot {
     deaf: bool,
 }
 
+/// Changes a plan result before the bridge sees it; says whether it changed this one.
+type PlanTamper = fn(&mut super::PlanOutcome) -> bool;
+
 struct Harness {
     bridge: Bridge,
     slots: Vec<Slot>,
@@ -56,8 +59,9 @@ struct Harness {
     /// How long a plan takes to solve (harness time): results come back that much later.
     compute: Duration,
     solving: Vec<(Instant, super::PlanOutcome)>,
-    /// Runs on the next `.1` plan results before they are handed back (to corrupt a plan).
-    plan_tamper: Option<(fn(&mut super::PlanOutcome), usize)>,
+    /// Runs on plan results before they are handed back (to corrupt a plan), until it has
+    /// changed `.1` of them (it says whether it changed one).
+    plan_tamper: Option<(PlanTamper, usize)>,
     /// Plan jobs asked for, and how many of them reuse the last plan's geometry.
     jobs: (usize, usize),
     /// What the bridge sent to systems that are not simulated vehicles (operators).
@@ -256,8 +260,7 @@ impl Harness {
             self.jobs.1 += usize::from(job.reuses_geometry());
             let mut outcome = job.solve();
             if let Some((tamper, left)) = self.plan_tamper.as_mut() {
-                tamper(&mut outcome);
-                *left -= 1;
+                *left -= usize::from(tamper(&mut outcome));
                 if *left == 0 {
                     self.plan_tamper = None;
                 }

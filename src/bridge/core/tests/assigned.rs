@@ -177,9 +177,7 @@ fn flown_on(events: &[Event], vehicle: &str) -> Vec<String> {
 fn a_plan_whose_path_lacks_an_assigned_target_is_refused_before_upload_and_planned_again() {
     let text = fleet(3, &spread_targets(), "", "");
     let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
-    let cut = |o: &mut super::super::PlanOutcome| {
-        o.cut_first_target_from_path(0).expect("uav1 gets a target");
-    };
+    let cut = |o: &mut super::super::PlanOutcome| o.cut_first_target_from_path(0).is_some();
     h.plan_tamper = Some((cut, 1));
     let done = h.run_until(300.0, |h| h.bridge.is_done());
     assert!(done, "{:#?}", h.names());
@@ -205,9 +203,7 @@ fn a_plan_whose_path_lacks_an_assigned_target_is_refused_before_upload_and_plann
 fn an_upload_that_misses_an_assigned_target_is_not_started_and_the_target_is_flown() {
     let text = fleet(3, &spread_targets(), "", "");
     let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
-    let shift = |o: &mut super::super::PlanOutcome| {
-        o.shift_first_target(0, 5.0).expect("uav1 gets a target");
-    };
+    let shift = |o: &mut super::super::PlanOutcome| o.shift_first_target(0, 5.0).is_some();
     h.plan_tamper = Some((shift, 1));
     let done = h.run_until(300.0, |h| h.bridge.is_done());
     assert!(done, "{:#?}", h.names());
@@ -237,9 +233,7 @@ fn an_upload_that_misses_an_assigned_target_is_not_started_and_the_target_is_flo
 fn a_vehicle_whose_missions_are_refused_twice_running_is_given_up_and_the_others_fly_its_work() {
     let text = fleet(3, &spread_targets(), "", "");
     let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
-    let cut = |o: &mut super::super::PlanOutcome| {
-        o.cut_first_target_from_path(0).expect("uav1 gets a target");
-    };
+    let cut = |o: &mut super::super::PlanOutcome| o.cut_first_target_from_path(0).is_some();
     h.plan_tamper = Some((cut, 2));
     let done = h.run_until(300.0, |h| h.bridge.is_done());
     assert!(done, "{:#?}", h.names());
@@ -286,4 +280,34 @@ fn the_ledger_check_finds_a_target_missing_from_a_mission_and_one_assigned_to_no
     assert_eq!(gaps.len(), dropped.len(), "{gaps:?}");
     assert!(gaps.contains(&AssignmentGap::Unassigned { target: id }));
     assert_eq!(h.bridge.assignment_gaps(false), Vec::new());
+}
+
+#[test]
+fn a_replan_that_finds_no_path_on_reused_geometry_is_solved_again_on_geometry_built_afresh() {
+    let text = fleet(3, &spread_targets(), "withhold_s = 0", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    let fail = |o: &mut super::super::PlanOutcome| o.fail_with_no_path_if_reused();
+    h.plan_tamper = Some((fail, 1));
+    assert!(
+        h.run_until(40.0, |h| !h.bridge.visited().is_empty()),
+        "{:#?}",
+        h.names()
+    );
+    h.slots[1].silent = true;
+    let done = h.run_until(300.0, |h| h.bridge.is_done());
+    assert!(done, "{:#?}", h.names());
+    let failed = first(
+        &h,
+        |k| matches!(k, EventKind::PlanFailed { reason, .. } if reason.ends_with("planning again on geometry built afresh")),
+    );
+    let failed = failed.unwrap_or_else(|| panic!("{:#?}", h.names()));
+    let replan = first(
+        &h,
+        |k| matches!(k, EventKind::Replan { trigger: Trigger::VehicleLost(v), .. } if v == "uav2"),
+    );
+    assert!(replan.is_some_and(|r| r > failed), "{:#?}", h.names());
+    // The startup plan and the failed replan reused nothing and something; the one after it
+    // was built afresh: three jobs, one reusing.
+    assert_eq!(h.jobs, (3, 1), "{:#?}", h.names());
+    assert_all_visited_once(&h, Some("uav2"));
 }
