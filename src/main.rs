@@ -8,16 +8,14 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
+use mavfleet::io::report;
 use mavfleet::io::{geojson, plan_json, scenario_file, svg};
 use mavfleet::plan::{self, CostMethod, Method, PlanOptions};
-use mavfleet::report;
 use mavfleet::scenario::Scenario;
 
-mod cli_bench;
-mod cli_bridge;
-mod cli_sim;
-use cli_bench::bench_case;
-use cli_bridge::{start_live, start_tlog, write_qgc_dir};
+mod cli;
+use cli::bench::bench_case;
+use cli::bridge::{start_live, start_tlog, write_qgc_dir};
 
 /// The embedded default scenario (the paper-shaped 6 vehicle / 12 waypoint case).
 const DEMO_SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
@@ -41,11 +39,11 @@ enum Command {
     /// vehicles over loopback UDP, loses one mid-mission, replans, and draws the flown tracks.
     Demo(DemoArgs),
     /// Run the bridge on a fleet file until Ctrl-C.
-    Bridge(cli_bridge::BridgeArgs),
+    Bridge(cli::bridge::BridgeArgs),
     /// Run simulated MAVLink vehicles, each on its own UDP socket, until Ctrl-C.
-    Sim(cli_sim::SimArgs),
+    Sim(cli::sim::SimArgs),
     /// Run the planner benchmarks and print their tables.
-    Bench(cli_bench::BenchArgs),
+    Bench(cli::bench::BenchArgs),
     /// One case of `bench --scale` in its own process (so its peak memory is its own).
     #[command(hide = true)]
     BenchCase {
@@ -192,9 +190,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Plan(args) => plan_command(args),
         Command::Demo(args) => demo_command(args),
-        Command::Bridge(args) => cli_bridge::bridge_command(args),
-        Command::Sim(args) => cli_sim::run_sim(args),
-        Command::Bench(args) => cli_bench::bench_command(args),
+        Command::Bridge(args) => cli::bridge::bridge_command(args),
+        Command::Sim(args) => cli::sim::run_sim(args),
+        Command::Bench(args) => cli::bench::bench_command(args),
         Command::BenchCase {
             case,
             seconds,
@@ -315,7 +313,7 @@ fn demo_command(args: DemoArgs) -> anyhow::Result<()> {
         opts.lose.as_ref().map_or(0, |l| l.1)
     );
     let report = rt
-        .block_on(mavfleet::demo::run(&s, opts))
+        .block_on(mavfleet::bench::demo::run(&s, opts))
         .context("running the demo")?;
     print_and_write_events(&report.events, args.events.as_deref())?;
     let title = write_demo_tracks(&report, &args.svg)?;
@@ -385,7 +383,10 @@ fn print_and_write_events(
 }
 
 /// Draws the flown tracks and the visited targets into `out`; returns the drawing's title.
-fn write_demo_tracks(report: &mavfleet::demo::DemoReport, out: &Path) -> anyhow::Result<String> {
+fn write_demo_tracks(
+    report: &mavfleet::bench::demo::DemoReport,
+    out: &Path,
+) -> anyhow::Result<String> {
     let visited: Vec<(String, String)> = report
         .events
         .iter()
@@ -521,8 +522,8 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 fn demo_scenario(
     file: Option<&Path>,
     qgc_plan: Option<&Path>,
-) -> anyhow::Result<(Scenario, mavfleet::demo::DemoOptions, String)> {
-    let mut opts = mavfleet::demo::DemoOptions::default();
+) -> anyhow::Result<(Scenario, mavfleet::bench::demo::DemoOptions, String)> {
+    let mut opts = mavfleet::bench::demo::DemoOptions::default();
     let Some(file) = file else {
         let name = "configs/paper_6x12.toml (embedded)";
         let s = scenario_file::parse(DEMO_SCENARIO, Path::new(name))

@@ -12,6 +12,7 @@ pub mod live_json;
 pub mod peer;
 pub mod plan_json;
 pub mod qgc;
+pub mod report;
 pub mod scenario_file;
 pub mod svg;
 pub mod tlog;

@@ -447,10 +447,10 @@ fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bench::{open_config, random_scenario, RandomShape};
     use crate::geometry::{Point, Polygon};
     use crate::plan::geometry;
     use crate::plan::CostMethod;
+    use crate::scenario::random::{open_config, random_scenario, RandomShape};
     use crate::scenario::{Dynamics, Vehicle, Waypoint};
 
     fn exact() -> PlanOptions {

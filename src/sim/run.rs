@@ -38,7 +38,7 @@ pub struct SimLink {
     pub loss: f64,
     pub seed: u64,
     /// The local port to send from; `None` = an ephemeral one (ArduPilot SITL's
-    /// `udpclient`). PX4 SITL instance i sends from 18570 + i (`cli_sim` chooses).
+    /// `udpclient`). PX4 SITL instance i sends from 18570 + i (`mavfleet sim` chooses).
     pub bind_port: Option<u16>,
 }
 

@@ -220,7 +220,7 @@ async fn the_demo_visits_every_target_despite_the_lost_vehicle() {
     .unwrap();
     let s =
         mavfleet::io::scenario_file::parse(&text, std::path::Path::new("paper_6x12.toml")).unwrap();
-    let report = mavfleet::demo::run(&s, mavfleet::demo::DemoOptions::default())
+    let report = mavfleet::bench::demo::run(&s, mavfleet::bench::demo::DemoOptions::default())
         .await
         .unwrap();
     let kinds = names(&report.events);

@@ -2,8 +2,8 @@
 //! at least the number of waypoints and no t_max), checked against plain enumeration on seeded
 //! random instances with zones, capabilities, clearance margins and the optional constraints.
 
-use mavfleet::bench::{open_config, random_scenario, RandomShape};
 use mavfleet::plan::{self, CostMethod, Method, PlanError, PlanOptions};
+use mavfleet::scenario::random::{open_config, random_scenario, RandomShape};
 use mavfleet::scenario::{TimingConstraint, TimingFirst, WaitMode};
 
 use crate::support::{check_plan, exhaustive_optimum};

@@ -528,14 +528,16 @@ async fn the_qgc_plan_flies_in_the_demo_with_a_loss_and_its_tlog_reads_back_in_p
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("demo.tlog");
     let t0 = unix_now() - 1.0;
-    let opts = mavfleet::demo::DemoOptions {
+    let opts = mavfleet::bench::demo::DemoOptions {
         scale: 1.0,
         origin: placed.frame.as_ref().unwrap().origin(),
         lose: Some(("quad2".into(), 3)),
         tlog: Some(mavfleet::io::tlog::start(&log).unwrap()),
         ..Default::default()
     };
-    let report = mavfleet::demo::run(&placed.scenario, opts).await.unwrap();
+    let report = mavfleet::bench::demo::run(&placed.scenario, opts)
+        .await
+        .unwrap();
     let kinds: Vec<String> = report
         .events
         .iter()

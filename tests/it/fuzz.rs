@@ -3,13 +3,13 @@
 //! outcomes (a generator stuck in one corner would pass vacuously). Plus checks that the
 //! generators and invariants themselves see what they claim to.
 
-use mavfleet::fuzz::gen::{self, Dialect};
-use mavfleet::fuzz::{replay, run, Target};
+use mavfleet::bench::fuzz::gen::{self, Dialect};
+use mavfleet::bench::fuzz::{replay, run, Target};
 use mavfleet::mavlink::codec::{encode_v2, Decoder};
 use mavfleet::mavlink::heartbeat::gcs_heartbeat;
 
 /// Runs `inputs` inputs of `target` and asserts no failure and at least `outcomes` outcomes.
-fn fuzz(target: Target, inputs: u64, outcomes: usize) -> mavfleet::fuzz::Report {
+fn fuzz(target: Target, inputs: u64, outcomes: usize) -> mavfleet::bench::fuzz::Report {
     let r = run(target, inputs, 12);
     assert_eq!(r.inputs, inputs);
     assert!(

@@ -246,11 +246,11 @@ fn the_live_map_shows_the_demo_and_its_vehicle_loss_in_headless_chromium() {
     let s = mavfleet::io::scenario_file::parse(&text, Path::new("paper_6x12.toml")).unwrap();
     let zones = s.zones.len();
     let browser = Browser::start();
-    let opts = mavfleet::demo::DemoOptions {
+    let opts = mavfleet::bench::demo::DemoOptions {
         live: Some((view, sink)),
         ..Default::default()
     };
-    let demo = rt.spawn(async move { mavfleet::demo::run(&s, opts).await });
+    let demo = rt.spawn(async move { mavfleet::bench::demo::run(&s, opts).await });
     browser.open(&format!("http://{addr}/"));
 
     // The vehicles appear while they fly.

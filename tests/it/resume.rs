@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use mavfleet::bench_soak::Relay;
+use mavfleet::bench::soak::Relay;
 use mavfleet::bridge::journal::{JournalRecord, JournalSink};
 use mavfleet::geodesy::{deg_to_e7, LocalFrame};
 use mavfleet::io::journal::{fingerprint, SqliteJournal};

@@ -6,8 +6,8 @@
 
 use std::path::Path;
 
-use mavfleet::bench::{open_config, random_scenario, RandomShape};
 use mavfleet::plan::{self, CostMethod, Engine, Method, PlanError, PlanOptions, PlanStatus};
+use mavfleet::scenario::random::{open_config, random_scenario, RandomShape};
 use mavfleet::scenario::{Scenario, TimingConstraint, TimingFirst};
 
 use crate::support::{check_plan, exhaustive_optimum};
@@ -319,8 +319,8 @@ fn mtsplib_instances_parse_and_known_tours_score_their_published_value() {
     }
     routes.retain(|r| !r.is_empty());
     assert_eq!(routes.len(), 3);
-    let s = mavfleet::bench_scale::mtsp_scenario(&tsp, 3);
-    let j = mavfleet::bench_scale::evaluate(&s, &routes).unwrap();
+    let s = mavfleet::bench::scale::mtsp_scenario(&tsp, 3);
+    let j = mavfleet::bench::scale::evaluate(&s, &routes).unwrap();
     let best =
         mavfleet::io::tsplib::load_best_known(&data.join("mtsplib_minmax_summary.csv")).unwrap();
     assert_eq!(best.len(), 16);

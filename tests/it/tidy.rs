@@ -87,21 +87,80 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
         for f in files_naming(needle) {
             // The edges: the binary, file formats, transports, the live map's HTTP server and
             // the simulator's socket runner.
-            let allowed = f == "main.rs"
-                || f == "cli_bench.rs"
-                || f == "cli_bridge.rs"
-                || f == "cli_sim.rs"
-                || f.starts_with("io/")
-                || f.starts_with("link/")
-                || f.starts_with("live/")
-                || f == "sim/run.rs"
-                || f == "bridge/run.rs"
-                || f == "demo.rs"
-                || f == "bench_bridge.rs"
-                || f == "bench_soak.rs";
+            let allowed = is_edge(&f);
             assert!(allowed, "{f} uses {needle}");
         }
     }
+}
+
+/// The edges: the binary, file formats, transports, the live map's HTTP server, the
+/// simulator's socket runner, the bridge's runner, and the harnesses that run them (the demo,
+/// the bridge benchmark and the soak).
+fn is_edge(f: &str) -> bool {
+    f == "main.rs"
+        || f.starts_with("cli/")
+        || f.starts_with("io/")
+        || f.starts_with("link/")
+        || f.starts_with("live/")
+        || f == "sim/run.rs"
+        || f == "bridge/run.rs"
+        || f == "bench/demo.rs"
+        || f == "bench/bridge.rs"
+        || f == "bench/soak.rs"
+}
+
+/// The code of a file before its first `#[cfg(test)]` (the rest is tests), comments dropped.
+fn non_test_code(f: &str) -> String {
+    let text = std::fs::read_to_string(src().join(f)).unwrap();
+    text.lines()
+        .take_while(|l| !l.trim_start().starts_with("#[cfg(test)]"))
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn no_clock_is_read_outside_the_edges() {
+    // The core is fed `now`. The planner reads the clock only to report its timings and end
+    // at its deadline (`plan/`, and `PlanJob::solve`, which the runner calls off the loop); the
+    // harnesses time what they measure.
+    for needle in ["Instant::now", "SystemTime"] {
+        for f in files_naming(needle) {
+            let test = f.ends_with("tests.rs") || f.contains("/tests/");
+            if test || !non_test_code(&f).contains(needle) {
+                continue;
+            }
+            let allowed = is_edge(&f)
+                || f.starts_with("bench/")
+                || f.starts_with("plan/")
+                || f == "bridge/core/planning.rs";
+            assert!(allowed, "{f} reads the clock ({needle})");
+        }
+    }
+}
+
+#[test]
+fn no_import_runs_back_up_a_layer() {
+    // The harnesses (bench/) and the command line (cli/, binary only) sit on top: the domain
+    // never names them.
+    for needle in ["crate::bench", "crate::cli", "mavfleet::"] {
+        for f in files_naming(needle) {
+            let top = f.starts_with("bench/") || f.starts_with("cli/") || f == "main.rs";
+            assert!(top, "{f} names {needle}");
+        }
+    }
+}
+
+#[test]
+fn the_source_root_holds_at_most_seven_files() {
+    let mut files: Vec<String> = std::fs::read_dir(src())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert!(files.len() <= 7, "{files:?}");
 }
 
 #[test]
@@ -134,7 +193,7 @@ fn no_cycle_through_the_file_format_and_no_transport_in_the_planning_problem() {
     }
     for f in files_naming("link::") {
         assert!(
-            f != "scenario.rs" && !f.starts_with("plan/") && !f.starts_with("geometry/"),
+            !f.starts_with("scenario/") && !f.starts_with("plan/") && !f.starts_with("geometry/"),
             "{f} names a transport type"
         );
     }

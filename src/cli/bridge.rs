@@ -147,7 +147,7 @@ fn bridge_taps(
     let taps = mavfleet::bridge::run::Taps {
         raw,
         view,
-        view_every: mavfleet::demo::LIVE_VIEW_EVERY,
+        view_every: mavfleet::bench::demo::LIVE_VIEW_EVERY,
     };
     Ok((taps, sink))
 }

@@ -13,14 +13,17 @@ use crate::{plan_or_input_error, terminal_progress, InputError, DEMO_SCENARIO};
 
 /// The shipped scenarios the benchmark tabulates (README's results table).
 const SHIPPED: [(&str, &str); 5] = [
-    ("basic_3x4", include_str!("../configs/basic_3x4.toml")),
+    ("basic_3x4", include_str!("../../configs/basic_3x4.toml")),
     (
         "heterogeneous_3x4",
-        include_str!("../configs/heterogeneous_3x4.toml"),
+        include_str!("../../configs/heterogeneous_3x4.toml"),
     ),
-    ("timing_3x4", include_str!("../configs/timing_3x4.toml")),
+    ("timing_3x4", include_str!("../../configs/timing_3x4.toml")),
     ("paper_6x12", DEMO_SCENARIO),
-    ("crossing_2x2", include_str!("../configs/crossing_2x2.toml")),
+    (
+        "crossing_2x2",
+        include_str!("../../configs/crossing_2x2.toml"),
+    ),
 ];
 
 // The arguments of `mavfleet bench` (a plain comment: a doc comment would replace the
@@ -81,7 +84,7 @@ pub(crate) fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
     if args.tiers {
         print!(
             "{}",
-            mavfleet::bench_tiers::run(if args.quick { 1 } else { 3 })
+            mavfleet::bench::tiers::run(if args.quick { 1 } else { 3 })
         );
         return Ok(());
     }
@@ -121,7 +124,7 @@ fn bench_tables(quick: bool, bridge: bool) -> anyhow::Result<()> {
     if bridge {
         let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
         section("bridge", &|| {
-            let table = rt.block_on(mavfleet::bench_bridge::run(&s, if quick { 1 } else { 3 }));
+            let table = rt.block_on(mavfleet::bench::bridge::run(&s, if quick { 1 } else { 3 }));
             format!("\n{table}")
         });
     }
@@ -140,7 +143,7 @@ fn soak_bench(minutes: f64) -> anyhow::Result<()> {
     }
     let dir = std::env::temp_dir().join(format!("mavfleet-soak-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let options = mavfleet::bench_soak::SoakOptions {
+    let options = mavfleet::bench::soak::SoakOptions {
         minutes,
         vehicles: 50,
         loss: 0.1,
@@ -154,7 +157,7 @@ fn soak_bench(minutes: f64) -> anyhow::Result<()> {
         dir: dir.clone(),
     };
     let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-    let report = rt.block_on(mavfleet::bench_soak::run(&options))?;
+    let report = rt.block_on(mavfleet::bench::soak::run(&options))?;
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -167,7 +170,7 @@ fn soak_bench(minutes: f64) -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     print!(
         "{}",
-        mavfleet::bench_soak::render(&options, &report, &format!("{cpu}, {cores} cores"))
+        mavfleet::bench::soak::render(&options, &report, &format!("{cpu}, {cores} cores"))
     );
     // The journal stays for inspection with the sqlite3 CLI.
     println!(
@@ -186,7 +189,7 @@ journal: {}",
 /// `mavfleet bench --fuzz`: every target in turn, with the peak resident memory (VmHWM)
 /// before and after it; exit 1 when anything panicked or broke an invariant.
 fn fuzz_bench(inputs: u64, seed: u64) -> anyhow::Result<()> {
-    use mavfleet::fuzz;
+    use mavfleet::bench::fuzz;
     println!("fuzzing, {inputs} inputs per target, seed {seed}");
     println!("| target | inputs | episodes | panics | violations | distinct outcomes | peak memory before → after | time |");
     println!("|---|---|---|---|---|---|---|---|");
@@ -241,7 +244,7 @@ fn mib(kib: Option<u64>) -> String {
 
 /// `mavfleet bench --scale`: the cases run in child processes, OR-Tools in its peer script.
 fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> anyhow::Result<()> {
-    use mavfleet::bench_scale::{Setup, MTSP_INSTANCES};
+    use mavfleet::bench::scale::{Setup, MTSP_INSTANCES};
     use mavfleet::io::tsplib;
     if seconds.is_empty() || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
         return Err(InputError("--seconds: give positive numbers, e.g. 1,10".into()).into());
@@ -289,7 +292,10 @@ fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> an
         random_seeds: &[1],
         only,
     };
-    print!("{}", mavfleet::bench_scale::run(&setup, &mut runner, quick));
+    print!(
+        "{}",
+        mavfleet::bench::scale::run(&setup, &mut runner, quick)
+    );
     Ok(())
 }
 
@@ -301,12 +307,12 @@ struct ProcessRunner {
     script: PathBuf,
 }
 
-impl mavfleet::bench_scale::Runner for ProcessRunner {
+impl mavfleet::bench::scale::Runner for ProcessRunner {
     fn mavfleet(
         &mut self,
-        case: &mavfleet::bench_scale::Case,
+        case: &mavfleet::bench::scale::Case,
         seconds: f64,
-    ) -> Result<mavfleet::bench_scale::MavfleetRun, String> {
+    ) -> Result<mavfleet::bench::scale::MavfleetRun, String> {
         let out = std::process::Command::new(&self.exe)
             .arg("bench-case")
             .args(["--case", &case.to_arg(), "--seconds", &seconds.to_string()])
@@ -322,8 +328,8 @@ impl mavfleet::bench_scale::Runner for ProcessRunner {
 
     fn ortools(
         &mut self,
-        problem: &mavfleet::bench_scale::PeerProblem,
-    ) -> Result<mavfleet::bench_scale::PeerRun, String> {
+        problem: &mavfleet::bench::scale::PeerProblem,
+    ) -> Result<mavfleet::bench::scale::PeerRun, String> {
         use std::io::Write;
         if !self.python.exists() {
             return Err("no .venv: run scripts/setup.sh".into());
@@ -366,7 +372,7 @@ pub(crate) fn bench_case(
     iterations: Option<u64>,
     seed: u64,
 ) -> anyhow::Result<()> {
-    use mavfleet::bench_scale::{self, Case};
+    use mavfleet::bench::scale::{self, Case};
     let case = Case::parse(case).ok_or_else(|| InputError(format!("--case {case}: unknown")))?;
     let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
         .map_err(|e| InputError(e.to_string()))?;
@@ -377,9 +383,9 @@ pub(crate) fn bench_case(
         ),
         _ => None,
     };
-    let mut s = bench_scale::scenario(&case, &paper, tsp.as_ref(), seconds).map_err(InputError)?;
+    let mut s = scale::scenario(&case, &paper, tsp.as_ref(), seconds).map_err(InputError)?;
     if default_settings {
-        let defaults = mavfleet::bench::open_config(s.planner.alpha);
+        let defaults = mavfleet::scenario::random::open_config(s.planner.alpha);
         s.planner.time_limit_s = defaults.time_limit_s;
         s.planner.search = defaults.search;
     }
@@ -394,7 +400,7 @@ pub(crate) fn bench_case(
     let mut p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
     if case == Case::Paper {
         let mut totals = vec![p.stats.total_ms];
-        for _ in 1..bench_scale::PAPER_RUNS {
+        for _ in 1..scale::PAPER_RUNS {
             p = plan_or_input_error(&s, &options, Path::new(&case.label()))?;
             totals.push(p.stats.total_ms);
         }
@@ -405,7 +411,7 @@ pub(crate) fn bench_case(
         .ok()
         .and_then(|t| mavfleet::io::peer::peak_kb(&t))
         .unwrap_or(0);
-    let run = bench_scale::MavfleetRun {
+    let run = scale::MavfleetRun {
         routes: p.vehicles.iter().map(|v| v.waypoints.clone()).collect(),
         objective: p.objective,
         engine: p.method.as_str().to_owned(),

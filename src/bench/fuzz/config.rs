@@ -21,16 +21,22 @@ use crate::io::scenario_file::{parse, parse_document, ScenarioError};
 
 /// The seeds: the shipped scenarios and two fleet files (local and wgs84, profiles, operators).
 const SEEDS: [(&str, &str); 7] = [
-    ("basic_3x4", include_str!("../../configs/basic_3x4.toml")),
+    ("basic_3x4", include_str!("../../../configs/basic_3x4.toml")),
     (
         "heterogeneous_3x4",
-        include_str!("../../configs/heterogeneous_3x4.toml"),
+        include_str!("../../../configs/heterogeneous_3x4.toml"),
     ),
-    ("timing_3x4", include_str!("../../configs/timing_3x4.toml")),
-    ("paper_6x12", include_str!("../../configs/paper_6x12.toml")),
+    (
+        "timing_3x4",
+        include_str!("../../../configs/timing_3x4.toml"),
+    ),
+    (
+        "paper_6x12",
+        include_str!("../../../configs/paper_6x12.toml"),
+    ),
     (
         "crossing_2x2",
-        include_str!("../../configs/crossing_2x2.toml"),
+        include_str!("../../../configs/crossing_2x2.toml"),
     ),
     ("fleet_local", FLEET_LOCAL),
     ("fleet_wgs84", FLEET_WGS84),

@@ -2,6 +2,8 @@
 //! planner's options, in a local metric frame. Built by `io::scenario_file` (or by the bridge
 //! from live positions); consumed by `plan`. No serde here: the file format lives in `io`.
 
+pub mod random;
+
 use crate::geometry::{Point, Polygon};
 
 /// Options of the allocation method. Every field is explicit; `io::scenario_file` documents

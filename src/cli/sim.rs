@@ -5,7 +5,7 @@ use anyhow::Context;
 
 use mavfleet::sim::{Flavour, GcsFailsafe, GcsFailsafeAction};
 
-use crate::cli_bridge::start_tlog;
+use crate::cli::bridge::start_tlog;
 use crate::{parse_home, InputError};
 
 #[derive(clap::Args)]

@@ -21,10 +21,10 @@ use rand_chacha::ChaCha8Rng;
 use tokio::net::UdpSocket;
 use tokio::sync::{mpsc, oneshot, watch};
 
+use crate::bench::demo::DEMO_ORIGIN;
 use crate::bridge::events::{Event, EventKind};
 use crate::bridge::journal::replay;
 use crate::bridge::run::{run_journaled, RunSummary, Start, Taps};
-use crate::demo::DEMO_ORIGIN;
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
 use crate::io::journal::{fingerprint, JournalError, SqliteJournal};
 use crate::link::{self, Identity, LinkAddress, LinkEvent};

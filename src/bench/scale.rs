@@ -12,10 +12,11 @@
 
 use std::fmt::Write;
 
-use crate::bench::{open_config, random_scenario, RandomShape};
 use crate::geometry::Point;
+pub use crate::io::peer::{MavfleetRun, PeerProblem, PeerRun};
 use crate::io::tsplib::{BestKnown, TspInstance};
 use crate::plan;
+use crate::scenario::random::{open_config, random_scenario, RandomShape};
 use crate::scenario::{Scenario, Vehicle, Waypoint};
 
 /// One benchmark case.
@@ -201,28 +202,6 @@ pub fn evaluate(s: &Scenario, routes: &[Vec<usize>]) -> Result<f64, String> {
     Ok(plan::objective(&finish, s.planner.alpha))
 }
 
-/// The routing problem handed to the OR-Tools peer: lengths between key points (vehicle
-/// starts, then waypoints), speeds, who may serve each waypoint, and the limits.
-#[derive(Debug, Clone)]
-pub struct PeerProblem {
-    pub length: Vec<Vec<f64>>,
-    pub speeds: Vec<f64>,
-    pub waypoints: usize,
-    /// Per waypoint, the vehicles that may serve it.
-    pub allowed: Vec<Vec<usize>>,
-    pub return_to_start: bool,
-    pub n_max: Option<usize>,
-    pub t_max: Option<f64>,
-    pub every_vehicle_used: bool,
-    /// Integer cost units per second of travel (OR-Tools' costs are integers).
-    pub scale: f64,
-    /// OR-Tools minimises span_coefficient * (longest route) + (sum of routes), which is
-    /// proportional to J = max + alpha / N_V * sum when span_coefficient = N_V / alpha; with
-    /// alpha = 0 it is 100 N_V, so the span dominates and the sum breaks ties.
-    pub span_coefficient: u64,
-    pub seconds: f64,
-}
-
 /// The peer's problem for scenario `s` with a time limit.
 pub fn peer_problem(s: &Scenario, seconds: f64) -> Result<PeerProblem, String> {
     let times = plan::cost_tables(s).map_err(|e| e.to_string())?;
@@ -264,28 +243,6 @@ pub fn peer_problem(s: &Scenario, seconds: f64) -> Result<PeerProblem, String> {
         },
         seconds,
     })
-}
-
-/// What a mavfleet child reported.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MavfleetRun {
-    pub routes: Vec<Vec<usize>>,
-    /// J as the planner reported it (the table re-evaluates the routes).
-    pub objective: f64,
-    pub engine: String,
-    pub status: String,
-    pub iterations: Option<u64>,
-    pub lower_bound: Option<f64>,
-    pub total_ms: f64,
-    pub peak_kb: u64,
-}
-
-/// What the OR-Tools peer reported (`routes` is `None` when it found no solution).
-#[derive(Debug, Clone, PartialEq)]
-pub struct PeerRun {
-    pub routes: Option<Vec<Vec<usize>>>,
-    pub solve_s: f64,
-    pub peak_kb: u64,
 }
 
 /// Runs the contestants (the caller's processes).

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
 
+use crate::bench::demo::{DemoOptions, DEMO_ORIGIN};
 use crate::bridge::events::{Event, EventKind, Trigger};
-use crate::demo::{DemoOptions, DEMO_ORIGIN};
 use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::Point;
@@ -48,7 +48,7 @@ fn replan_latency(events: &[Event]) -> Option<(f64, f64)> {
 }
 
 pub async fn run(scenario_6x12: &Scenario, runs: usize) -> String {
-    let mut out = crate::bench_tiers::run(runs);
+    let mut out = crate::bench::tiers::run(runs);
     out += &geometry_estimate();
     let _ = writeln!(
         out,
@@ -60,7 +60,7 @@ pub async fn run(scenario_6x12: &Scenario, runs: usize) -> String {
     );
     let _ = writeln!(out, "|---|---|---|");
     for r in 0..runs {
-        match crate::demo::run(scenario_6x12, DemoOptions::default()).await {
+        match crate::bench::demo::run(scenario_6x12, DemoOptions::default()).await {
             Ok(report) => match replan_latency(&report.events) {
                 Some((m, f)) => {
                     let _ = writeln!(out, "| {} | {:.0} | {:.0} |", r + 1, m * 1e3, f * 1e3);
@@ -92,7 +92,7 @@ pub async fn run(scenario_6x12: &Scenario, runs: usize) -> String {
 /// vehicle was declared lost (the heartbeat timeout, 1 s, is far shorter than the plan).
 async fn slow_plan() -> String {
     let n = 20;
-    let mut planner = crate::bench::open_config(0.1);
+    let mut planner = crate::scenario::random::open_config(0.1);
     planner.method = crate::scenario::Method::Lns;
     planner.time_limit_s = 5.0;
     planner.search.stall_iterations = None;
@@ -332,7 +332,7 @@ fn geometry_estimate() -> String {
             continue;
         };
         let keys = 80;
-        let mut planner = crate::bench::open_config(0.1);
+        let mut planner = crate::scenario::random::open_config(0.1);
         planner.margin = 1.0;
         let s = Scenario {
             planner,
@@ -371,7 +371,7 @@ fn geometry_estimate() -> String {
 
 /// Time and CPU until every one of `n` vehicles has its mission acknowledged.
 async fn fifty(n: usize) -> String {
-    let mut planner = crate::bench::open_config(0.1);
+    let mut planner = crate::scenario::random::open_config(0.1);
     planner.n_max = Some(1);
     let doc = loopback_doc(n, n, planner);
     // (missions acknowledged, plan time, last acknowledgement time)

@@ -13,10 +13,10 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::bench::{open_config, random_scenario, RandomShape};
 use crate::geometry::{Point, PointClass, Polygon};
 use crate::plan::replan::{self, Change, ReplanConfig, Tier, TierPolicy};
 use crate::plan::{self, CostMethod, GeometryCache, PlanOptions};
+use crate::scenario::random::{open_config, random_scenario, RandomShape};
 use crate::scenario::{Method, Scenario, Waypoint, Zone};
 
 /// One fleet shape of the benchmark.
