@@ -185,10 +185,6 @@ impl PathTable {
         self.nodes[key]
     }
 
-    pub fn key_count(&self) -> usize {
-        self.keys
-    }
-
     pub fn length(&self, from: usize, to: usize) -> f64 {
         self.dist[from * self.keys + to]
     }

@@ -29,9 +29,6 @@ pub use planner::parse_method;
 use planner::{planner_config, PlannerDoc};
 
 mod bridge;
-#[cfg(test)]
-#[path = "scenario_file/tests/fleet.rs"]
-mod fleet_tests;
 mod planner;
 
 /// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
@@ -240,18 +237,6 @@ pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
         source,
     })?;
     parse_document(&text, path)
-}
-
-/// Reads and validates a fleet file for the bridge, importing `qgc_plan` when given.
-pub fn load_document_importing(
-    path: &Path,
-    qgc_plan: Option<&Path>,
-) -> Result<Document, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
-    parse_document_importing(&text, path, qgc_plan)
 }
 
 /// Parses and validates a scenario or fleet document without placing it in a frame.
@@ -721,6 +706,8 @@ fn point([x, y]: [f64; 2]) -> Option<Point> {
 
 #[cfg(test)]
 mod tests {
+    mod fleet;
+
     use super::*;
 
     const GOOD: &str = r#"

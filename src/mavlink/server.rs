@@ -488,7 +488,4 @@ fn mission_addressing(msg: &Msg) -> Option<(dialect::MavMissionType, u8, u8)> {
 }
 
 #[cfg(test)]
-#[path = "server/tests/rules.rs"]
-mod rules_tests;
-#[cfg(test)]
 mod tests;

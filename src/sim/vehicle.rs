@@ -116,7 +116,6 @@ pub struct SimVehicle {
     cfg: SimConfig,
     me: Endpoint,
     frame: LocalFrame,
-    boot: Instant,
     last_update: Instant,
     /// Simulated seconds since boot.
     sim_time: f64,
@@ -191,7 +190,6 @@ impl SimVehicle {
         Self {
             frame: LocalFrame::new(cfg.home),
             me,
-            boot: now,
             last_update: now,
             sim_time: 0.0,
             pos: Vector3::zeros(),
@@ -527,11 +525,6 @@ impl SimVehicle {
     pub fn sim_time(&self) -> f64 {
         self.sim_time
     }
-
-    /// Real time since boot.
-    pub fn uptime(&self, now: Instant) -> Duration {
-        now - self.boot
-    }
 }
 
 /// MAV_CMD_NAV_LAST: commands up to this id are navigation commands (ArduPilot's `is_nav_cmd`).
@@ -547,12 +540,5 @@ mod fence;
 mod flight;
 mod protocol;
 
-#[cfg(test)]
-#[path = "vehicle/tests/failsafe.rs"]
-mod failsafe_tests;
-mod fence_tests;
-#[cfg(test)]
-#[path = "vehicle/tests/flavour.rs"]
-mod flavour_tests;
 #[cfg(test)]
 mod tests;

@@ -221,3 +221,159 @@ fn the_runner_commits_the_journal_before_it_sends_a_step_s_frames() {
         "bridge/run.rs sends frames before it commits the journal"
     );
 }
+
+#[test]
+fn one_test_layout_and_no_path_attributes() {
+    // Unit tests live in `foo/tests.rs` or `foo/tests/*.rs` (or an inline `mod tests`), found
+    // by the module tree itself.
+    assert_eq!(files_naming("#[path"), Vec::<String>::new());
+}
+
+/// Library functions over 100 lines, each with the reason it stays whole (the tidy test below
+/// keeps this list exact: a function that is split leaves it, a new long one must join it).
+const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
+    (
+        "bench/mod.rs",
+        "run",
+        "the quick benchmark's table, one case after another",
+    ),
+    (
+        "bridge/run.rs",
+        "run_inner",
+        "the runner's select loop over links, plans, journal and signals",
+    ),
+    (
+        "io/events.rs",
+        "summary_line",
+        "one arm per event kind (issue 25 item 5: one Display each)",
+    ),
+    (
+        "io/events.rs",
+        "to_json_line",
+        "one arm per event kind (issue 25 item 5: one serde form)",
+    ),
+    (
+        "io/scenario_file/planner.rs",
+        "planner_config",
+        "one line per [planner] key, each with its default",
+    ),
+    (
+        "io/svg.rs",
+        "render_tracks",
+        "the SVG of one picture, element by element",
+    ),
+    (
+        "plan/alloc.rs",
+        "solve",
+        "builds and solves one HiGHS model; to split with the planner request",
+    ),
+    (
+        "plan/alloc.rs",
+        "add",
+        "adds one model's rows; to split with the planner request",
+    ),
+    (
+        "plan/costs.rs",
+        "held_karp",
+        "the dynamic programme's loops over subsets, kept together",
+    ),
+    (
+        "plan/detail.rs",
+        "evaluate",
+        "loops B and A over one plan; to split with the planner request",
+    ),
+    (
+        "plan/lns/mod.rs",
+        "search",
+        "the search's main loop; to split with the planner request",
+    ),
+    (
+        "plan/mod.rs",
+        "run_in",
+        "the facade's pipeline; to go with the one planner entry point",
+    ),
+    (
+        "plan/replan.rs",
+        "replan",
+        "the tiers in order; to split with the planner request",
+    ),
+    (
+        "plan/timing.rs",
+        "schedule_bounded",
+        "longest paths with bounds, one pass",
+    ),
+    (
+        "plan/trajectory.rs",
+        "solve_at",
+        "builds one Clarabel problem's matrices",
+    ),
+];
+
+/// Every library function (outside tests) longer than `limit` lines of code and doc (plain
+/// comments not counted): (file, name, lines).
+/// rustfmt's layout makes this exact enough: a function ends at the first line that closes
+/// it at its own indentation.
+fn long_functions(limit: usize) -> Vec<(String, String, usize)> {
+    let root = src();
+    let mut out = Vec::new();
+    for f in rust_files(&root) {
+        let rel = f
+            .strip_prefix(&root)
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
+        if rel == "main.rs"
+            || rel.starts_with("cli/")
+            || rel.ends_with("tests.rs")
+            || rel.contains("/tests/")
+        {
+            continue;
+        }
+        let code = non_test_code(&rel);
+        let lines: Vec<&str> = code.lines().collect();
+        for (k, l) in lines.iter().enumerate() {
+            let t = l.trim_start();
+            let indent = &l[..l.len() - t.len()];
+            let t = t
+                .trim_start_matches("pub(crate) ")
+                .trim_start_matches("pub(super) ");
+            let t = t
+                .trim_start_matches("pub ")
+                .trim_start_matches("async ")
+                .trim_start_matches("const ");
+            let Some(rest) = t.strip_prefix("fn ") else {
+                continue;
+            };
+            let name: String = rest
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            let close = format!("{indent}}}");
+            let end = lines[k..].iter().position(|x| {
+                *x == close || x.ends_with(';') && x.starts_with(&format!("{indent}fn"))
+            });
+            if let Some(n) = end.map(|e| e + 1).filter(|&n| n > limit) {
+                out.push((rel.clone(), name, n));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn library_functions_stay_under_a_hundred_lines_or_are_listed_with_a_reason() {
+    let found: Vec<(String, String)> = long_functions(100)
+        .into_iter()
+        .map(|(f, n, _)| (f, n))
+        .collect();
+    let mut listed: Vec<(String, String)> = LONG_FUNCTIONS
+        .iter()
+        .map(|(f, n, _)| (f.to_string(), n.to_string()))
+        .collect();
+    listed.sort();
+    assert_eq!(
+        found, listed,
+        "split the function, or list it with a reason"
+    );
+}

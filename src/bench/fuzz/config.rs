@@ -316,10 +316,6 @@ pub struct ConfigEpisode {
     text: String,
 }
 
-/// Longest duration setting the bridge is started with while `KNOWN_DEFECTS` lists the
-/// unbounded durations (a billion seconds, 31 years).
-const LONGEST_DURATION_S: f64 = 1e9;
-
 impl super::Episode for ConfigEpisode {
     fn context(&self) -> String {
         format!(" in the document:\n{}", self.text)
@@ -361,18 +357,6 @@ impl super::Episode for ConfigEpisode {
                 return Ok(Step::Ended(format!("fleet refused: {why}")));
             }
         };
-        let b = &config.bridge;
-        let durations = [
-            b.heartbeat_timeout_s,
-            b.startup_timeout_s,
-            b.step_timeout_s,
-            b.backoff_s,
-            b.arm_timeout_s,
-            b.arm_retry_s,
-        ];
-        if super::AVOID_KNOWN_DEFECTS && durations.iter().any(|&d| d > LONGEST_DURATION_S) {
-            return Ok(Step::Ended("fleet ok, not started (known defect)".into()));
-        }
         let now = Instant::now();
         let mut bridge = Bridge::new(config, now);
         if let Some(t) = bridge.poll_timeout() {

@@ -391,12 +391,6 @@ pub fn mission_message(rng: &mut ChaCha8Rng, talk: MissionTalk) -> Msg {
             mission_type,
         }),
         _ => {
-            // Known defect (see `KNOWN_DEFECTS`): seq 65535 overflows in the mission server.
-            let seq = if super::AVOID_KNOWN_DEFECTS {
-                seq.min(u16::MAX - 1)
-            } else {
-                seq
-            };
             let it = item(rng, seq, talk.near);
             match it.to_msg(Endpoint::new(target_system, target_component), talk.kind) {
                 Some(Msg::MISSION_ITEM_INT(mut d)) => {

@@ -27,15 +27,10 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Defects the fuzzers found that are not fixed yet, one line each. While this list is not
-/// empty the generators steer clear of exactly these inputs (`AVOID_KNOWN_DEFECTS`), so the
-/// rest stays fuzzed and the suite green; whoever fixes one removes it here and the switch.
-pub const KNOWN_DEFECTS: &[&str] = &[];
-// Fixed, with regression tests in tests/it/hostile.rs: MissionServer's `item.seq + 1` overflow
+// A defect the fuzzers find is fixed with a regression test, never steered around. Fixed so
+// far, with regression tests in tests/it/hostile.rs: MissionServer's `item.seq + 1` overflow
 // at seq 65535, unbounded [bridge] durations panicking in Bridge::new, unbounded STATUSTEXT
 // reassembly, and an upload kept alive by a vehicle cycling through old requests.
-/// Whether the generators avoid the inputs of `KNOWN_DEFECTS`.
-pub const AVOID_KNOWN_DEFECTS: bool = false;
 
 /// A part of the system under fuzzing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

@@ -134,11 +134,6 @@ impl Rules {
         self.capacity[kind_index(kind)]
     }
 
-    /// One transfer per plan type (ArduPilot has a protocol object per type) or one in all.
-    pub fn per_kind(&self) -> bool {
-        self.protocol == Protocol::ArduPilot
-    }
-
     /// Missions are written item by item as they arrive (ArduPilot; fences are written whole).
     pub fn written_as_received(&self, kind: MissionKind) -> bool {
         self.protocol == Protocol::ArduPilot && kind == MissionKind::Mission

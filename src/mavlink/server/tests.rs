@@ -1,5 +1,8 @@
 //! The mission server against our own transfer engines, with explicit instants.
+
 #![cfg(test)]
+
+mod rules;
 
 use std::time::{Duration, Instant};
 

@@ -1,5 +1,9 @@
 //! The vehicle model against our own transfer engines and commands, with explicit instants.
 
+mod failsafe;
+mod fence;
+mod flavour;
+
 use super::*;
 use crate::mavlink::autopilot::ardupilot_mode;
 use crate::mavlink::items::{CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT};

@@ -2,7 +2,6 @@
 //! PX4's retry timing, wrong and busy transfers, downloads during uploads, MAVLink 1, capacity,
 //! non-atomic missions, plan ids.
 #![cfg(test)]
-#![cfg(test)]
 
 use std::time::Instant;
 

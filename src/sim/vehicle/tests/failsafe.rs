@@ -1,9 +1,8 @@
 //! The simulated vehicle's GCS failsafe and its active item across a mission replacement, with
 //! explicit instants.
-#![cfg(test)]
 
-use super::tests::{acks, command, exchange, mission, GCS, HOME};
 use super::*;
+use super::{acks, command, exchange, mission, GCS, HOME};
 use crate::mavlink::autopilot::ardupilot_mode;
 use crate::mavlink::heartbeat::gcs_heartbeat;
 use crate::mavlink::items::CMD_NAV_WAYPOINT;

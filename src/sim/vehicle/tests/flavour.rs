@@ -1,9 +1,8 @@
 //! Each behaviour of the real ArduCopter and PX4 that the research notes (9.1, 9.2) record,
 //! reproduced by the model: a ground station's view, with explicit instants.
-#![cfg(test)]
 
-use super::tests::{command, exchange, fly, mission, GCS, HOME};
 use super::*;
+use super::{command, exchange, fly, mission, GCS, HOME};
 use crate::mavlink::autopilot::{ardupilot_mode, px4_mode};
 use crate::mavlink::items::{fence_items, FenceRegion, CMD_DO_CHANGE_SPEED, CMD_NAV_LOITER_TIME};
 use crate::mavlink::transfer::{Download, Outcome, Transfer, Upload};

@@ -1,10 +1,9 @@
 //! The simulated ArduCopter's fence, with explicit instants: stored but not enforced until
 //! DO_FENCE_ENABLE, then a mission into an exclusion zone breaches it: FENCE_STATUS and RTL.
-#![cfg(test)]
 
-use super::flavour_tests::{send, upload};
-use super::tests::{fly, mission, HOME};
+use super::flavour::{send, upload};
 use super::*;
+use super::{fly, mission, HOME};
 use crate::mavlink::items::{fence_items, FenceRegion};
 
 /// An ArduCopter flying `mission` (home, takeoff, 100 m east, then 100 m north, RTL) with a
