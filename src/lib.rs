@@ -2,7 +2,19 @@
 //! Richards and How) with a MAVLink ground-control bridge.
 //!
 //! # Layout
+//! Lower layers never name higher ones (checked by `tests/it/tidy.rs`):
 //! - [`geometry`]: points, polygons, the no-fly region and shortest paths around it (pure).
+//! - [`geodesy`]: WGS84, ECEF and the local east-north-up frame (pure).
+//! - [`scenario`]: the planning problem as plain validated data, and seeded random scenarios.
+//! - [`fleet`]: what a fleet file holds: vehicles' system ids and the bridge's settings.
+//! - [`plan`]: cost estimation, allocation (MILP on HiGHS, search, greedy), trajectories, replans.
+//! - [`mavlink`]: our MAVLink vocabulary, the sans-IO codec and protocol engines.
+//! - [`link`]: transports (UDP, TCP, serial); the only library code on sockets.
+//! - [`bridge`]: the sans-IO bridge core, per-vehicle pipelines, missions, events, its runner.
+//! - [`sim`]: simulated ArduCopter/PX4 vehicles speaking real MAVLink, and their UDP runner.
+//! - [`io`]: files and formats (scenario TOML, plan JSON, QGC, GeoJSON, tlog, SVG, journal).
+//! - [`live`]: the live map's HTTP server.
+//! - [`bench`](mod@bench): the harnesses on top: benchmarks, the demo (`mavfleet demo`) and the fuzzer.
 pub mod bench;
 pub mod bridge;
 pub mod fleet;

@@ -6,7 +6,7 @@
 //! stay in real time.
 //!
 //! What differs between an ArduCopter, a PX4 and the generic vehicle is asked of
-//! [`Flavour`](super::flavour::Flavour), which holds every observed behaviour of the real
+//! [`Flavour`], which holds every observed behaviour of the real
 //! autopilots and says where it comes from.
 
 use std::collections::VecDeque;
