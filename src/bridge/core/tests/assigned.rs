@@ -173,21 +173,33 @@ fn flown_on(events: &[Event], vehicle: &str) -> Vec<String> {
         .collect()
 }
 
-#[test]
-fn a_plan_whose_path_lacks_an_assigned_target_is_refused_before_upload_and_planned_again() {
+/// Three vehicles fly to the end with `times` plan results changed by `tamper`.
+fn fly_tampered(tamper: PlanTamper, times: usize) -> Harness {
     let text = fleet(3, &spread_targets(), "", "");
     let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
-    let cut = |o: &mut super::super::PlanOutcome| o.cut_first_target_from_path(0).is_some();
-    h.plan_tamper = Some((cut, 1));
+    h.plan_tamper = Some((tamper, times));
     let done = h.run_until(300.0, |h| h.bridge.is_done());
     assert!(done, "{:#?}", h.names());
-    let refused = first(&h, |k| {
-        matches!(k, EventKind::MissionIncomplete { vehicle, at: IncompleteAt::Build, missing, .. }
-            if vehicle == "uav1" && missing.len() == 1)
+    h
+}
+
+/// Where uav1's mission was refused for one target at stage `at`, and where the replan it
+/// asked for came after it.
+fn refused_then_replanned(h: &Harness, at: IncompleteAt) -> (usize, usize) {
+    let refused = first(h, |k| {
+        matches!(k, EventKind::MissionIncomplete { vehicle, at: stage, missing, .. }
+            if vehicle == "uav1" && *stage == at && missing.len() == 1)
     });
     let refused = refused.unwrap_or_else(|| panic!("{:#?}", h.names()));
-    let replan = replan_for(&h, "uav1").unwrap_or_else(|| panic!("{:#?}", h.names()));
+    let replan = replan_for(h, "uav1").unwrap_or_else(|| panic!("{:#?}", h.names()));
     assert!(refused < replan, "{:#?}", h.names());
+    (refused, replan)
+}
+
+#[test]
+fn a_plan_whose_path_lacks_an_assigned_target_is_refused_before_upload_and_planned_again() {
+    let h = fly_tampered(|o| o.cut_first_target_from_path(0).is_some(), 1);
+    let (refused, _) = refused_then_replanned(&h, IncompleteAt::Build);
     // The refused mission never left the bridge; the replan's did (its uploads are logged
     // just before its plan event), and flew everything.
     assert_eq!(flown_on(&h.events[..refused], "uav1"), Vec::<String>::new());
@@ -201,19 +213,8 @@ fn a_plan_whose_path_lacks_an_assigned_target_is_refused_before_upload_and_plann
 
 #[test]
 fn an_upload_that_misses_an_assigned_target_is_not_started_and_the_target_is_flown() {
-    let text = fleet(3, &spread_targets(), "", "");
-    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
-    let shift = |o: &mut super::super::PlanOutcome| o.shift_first_target(0, 5.0).is_some();
-    h.plan_tamper = Some((shift, 1));
-    let done = h.run_until(300.0, |h| h.bridge.is_done());
-    assert!(done, "{:#?}", h.names());
-    let incomplete = first(&h, |k| {
-        matches!(k, EventKind::MissionIncomplete { vehicle, at: IncompleteAt::Upload, missing, .. }
-            if vehicle == "uav1" && missing.len() == 1)
-    });
-    let incomplete = incomplete.unwrap_or_else(|| panic!("{:#?}", h.names()));
-    let replan = replan_for(&h, "uav1").unwrap_or_else(|| panic!("{:#?}", h.names()));
-    assert!(incomplete < replan, "{:#?}", h.names());
+    let h = fly_tampered(|o| o.shift_first_target(0, 5.0).is_some(), 1);
+    let (_, replan) = refused_then_replanned(&h, IncompleteAt::Upload);
     // It was uploaded and verified, then not started: the upload, not the vehicle, was wrong.
     let before = flown_on(&h.events[..replan], "uav1");
     assert!(
@@ -231,12 +232,7 @@ fn an_upload_that_misses_an_assigned_target_is_not_started_and_the_target_is_flo
 
 #[test]
 fn a_vehicle_whose_missions_are_refused_twice_running_is_given_up_and_the_others_fly_its_work() {
-    let text = fleet(3, &spread_targets(), "", "");
-    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
-    let cut = |o: &mut super::super::PlanOutcome| o.cut_first_target_from_path(0).is_some();
-    h.plan_tamper = Some((cut, 2));
-    let done = h.run_until(300.0, |h| h.bridge.is_done());
-    assert!(done, "{:#?}", h.names());
+    let h = fly_tampered(|o| o.cut_first_target_from_path(0).is_some(), 2);
     let refusals = h
         .events
         .iter()
