@@ -13,6 +13,7 @@
 mod audit;
 mod credit;
 mod operator;
+mod outbox;
 mod planning;
 mod progress;
 mod resume;
@@ -21,7 +22,6 @@ mod tests;
 mod view;
 mod withhold;
 
-use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use super::events::{Event, EventKind, IncompleteAt, Trigger};
@@ -198,12 +198,8 @@ pub struct Bridge {
     /// The last plan applied (what a replan starts from).
     last_plan: Option<planning::AppliedPlan>,
     next_job: u64,
-    actions: VecDeque<Action>,
-    out: VecDeque<(u8, Msg)>,
-    events: VecDeque<Event>,
-    /// Decisions for the journal, queued only once a runner asked for them (`enable_journal`).
-    records: VecDeque<JournalRecord>,
-    journal_enabled: bool,
+    /// Records, frames, events and actions, in order (frames behind records).
+    outbox: outbox::Outbox,
     /// The frame's origin is in the journal.
     journaled_origin: bool,
     /// Vehicles a resumed bridge keeps on the missions they fly: the resume plan leaves them
@@ -281,11 +277,7 @@ impl Bridge {
             last_plan: None,
             planning: None,
             next_job: 0,
-            actions: VecDeque::new(),
-            out: VecDeque::new(),
-            events: VecDeque::new(),
-            records: VecDeque::new(),
-            journal_enabled: false,
+            outbox: outbox::Outbox::default(),
             journaled_origin: false,
             scope: None,
             settings,
@@ -301,35 +293,34 @@ impl Bridge {
     }
 
     /// Next message to send and the system it is for.
+    /// None while a journal record of the step is waiting for `poll_record`.
     pub fn poll_transmit(&mut self) -> Option<(u8, Msg)> {
-        self.out.pop_front()
+        self.outbox.poll_transmit()
     }
 
     pub fn poll_event(&mut self) -> Option<Event> {
-        self.events.pop_front()
+        self.outbox.poll_event()
     }
 
     /// Next decision to append to the journal. The runner commits every pending record before
     /// it sends the frames of the same step (ARCHITECTURE.md, "records before frames").
     pub fn poll_record(&mut self) -> Option<JournalRecord> {
-        self.records.pop_front()
+        self.outbox.poll_record()
     }
 
     /// From now on decisions are queued for `poll_record` (a bridge without a journal queues
     /// none, so nothing piles up).
     pub fn enable_journal(&mut self) {
-        self.journal_enabled = true;
+        self.outbox.enable_journal();
     }
 
     fn record(&mut self, r: JournalRecord) {
-        if self.journal_enabled {
-            self.records.push_back(r);
-        }
+        self.outbox.record(r);
     }
 
     /// Next piece of work for the runner (a plan to solve off the event loop).
     pub fn poll_action(&mut self) -> Option<Action> {
-        self.actions.pop_front()
+        self.outbox.poll_action()
     }
 
     /// Every zone in force: the configured ones and the operators'.
@@ -400,7 +391,7 @@ impl Bridge {
     }
 
     fn emit(&mut self, now: Instant, kind: EventKind) {
-        self.events.push_back(Event {
+        self.outbox.emit(Event {
             t: (now - self.started).as_secs_f64(),
             kind,
         });
@@ -620,11 +611,11 @@ impl Bridge {
         }
         let system = v.system;
         while let Some(m) = v.stream.as_mut().and_then(|c| c.poll_transmit()) {
-            self.out.push_back((system, m));
+            self.outbox.send(system, m);
         }
         while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
             self.on_sent(i, &m);
-            self.out.push_back((system, m));
+            self.outbox.send(system, m);
         }
         while let Some(ev) = self.vehicles[i].pipeline.poll_event() {
             self.on_pipeline_progress(i, &ev);
@@ -701,7 +692,7 @@ impl Bridge {
         // Holding commands go out at once.
         while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
             self.on_sent(i, &m);
-            self.out.push_back((system, m));
+            self.outbox.send(system, m);
         }
     }
 

@@ -71,7 +71,7 @@ impl Bridge {
         if self.settings.operators.contains(&from.system) {
             return true;
         }
-        self.out.push_back((
+        self.outbox.send(
             from.system,
             Msg::MISSION_ACK(dialect::MISSION_ACK_DATA {
                 target_system: from.system,
@@ -80,7 +80,7 @@ impl Bridge {
                 mission_type,
                 opaque_id: 0,
             }),
-        ));
+        );
         self.emit(
             now,
             EventKind::OperatorRefused {
@@ -100,7 +100,7 @@ impl Bridge {
         loop {
             while let Some(m) = self.server.poll_transmit() {
                 if let Some(to) = crate::mavlink::target_system(&m) {
-                    self.out.push_back((to, m));
+                    self.outbox.send(to, m);
                 }
             }
             let Some(ev) = self.server.poll_event() else {

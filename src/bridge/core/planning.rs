@@ -253,7 +253,7 @@ impl Bridge {
             (Trigger::Startup, _) | (_, None) => None,
             (_, Some(last)) => Some(self.replan_request(&problem, last)),
         };
-        self.actions.push_back(super::Action::Plan(PlanJob {
+        self.outbox.ask(super::Action::Plan(PlanJob {
             id,
             problem,
             replan,

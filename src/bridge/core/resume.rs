@@ -90,7 +90,7 @@ impl Bridge {
     ) -> Result<Self, ResumeError> {
         let mut b = Bridge::new(config, now);
         b.started = now.checked_sub(elapsed).unwrap_or(now);
-        b.journal_enabled = true;
+        b.outbox.enable_journal();
         if let Some((lat, lon, alt)) = recovered.origin {
             b.frame = Some(LocalFrame::new(LatLonAlt::new(lat, lon, alt)));
             b.journaled_origin = true;
@@ -264,7 +264,7 @@ impl Bridge {
         let Some(r) = v.recovery.as_mut() else { return };
         if let Some(d) = r.download.as_mut() {
             while let Some(m) = d.poll_transmit() {
-                self.out.push_back((system, m));
+                self.outbox.send(system, m);
             }
             match d.outcome() {
                 Some(Ok(Outcome::Items(items))) => r.read = Some(items.clone()),

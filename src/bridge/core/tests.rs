@@ -159,14 +159,16 @@ impl Harness {
         let me = self.bridge.identity();
         for _ in 0..10_000 {
             let mut moved = false;
-            // Records before frames, as the runner commits them; a bridge that is down sends
-            // nothing and commits nothing.
-            if !self.down {
-                self.journal
-                    .extend(std::iter::from_fn(|| self.bridge.poll_record()));
-            }
-            while let Some((system, msg)) =
-                (!self.down).then(|| self.bridge.poll_transmit()).flatten()
+            // Records before frames, as the runner commits them (the bridge holds its frames
+            // back until they are taken); a bridge that is down sends nothing and commits
+            // nothing.
+            while let Some((system, msg)) = (!self.down)
+                .then(|| {
+                    self.journal
+                        .extend(std::iter::from_fn(|| self.bridge.poll_record()));
+                    self.bridge.poll_transmit()
+                })
+                .flatten()
             {
                 moved = true;
                 if self.lost() {
