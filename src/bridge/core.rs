@@ -434,6 +434,7 @@ impl Bridge {
             }
             self.server.handle_message(from, msg, now);
             self.after_server(now);
+            self.settle(None, now);
             return;
         };
         self.on_vehicle_message(i, msg, now);
@@ -444,8 +445,21 @@ impl Bridge {
         }
         v.pipeline.handle_message(from, msg, now);
         self.after_pipeline(i, now);
+        self.settle(Some(i), now);
+    }
+
+    /// The tail every frame and timeout ends with, in this order: the start-up plan once every
+    /// vehicle is ready (`maybe_plan`); a vehicle just `heard` that no plan includes yet asks
+    /// for a replan (`check_join`, after the start-up plan so that it never replans a fleet
+    /// still unplanned); the resume ends once every journalled mission is judged
+    /// (`maybe_end_resume`, last: ending the resume plans what no adopted vehicle holds, with
+    /// what this call heard already counted). Each step is idempotent: running the tail twice
+    /// changes nothing.
+    fn settle(&mut self, heard: Option<usize>, now: Instant) {
         self.maybe_plan(now);
-        self.check_join(i, now);
+        if let Some(i) = heard {
+            self.check_join(i, now);
+        }
         self.maybe_end_resume(now);
     }
 
@@ -599,7 +613,7 @@ impl Bridge {
                 self.plan_now(trigger, now);
             }
         }
-        self.maybe_plan(now);
+        self.settle(None, now);
     }
 
     /// Sends what vehicle i's position request and pipeline want sent, and acts on what the
