@@ -704,32 +704,7 @@ fn run_in(
     };
 
     let cost_started = Instant::now();
-    let (choice, requested, given) = match request {
-        Request::Engine(options) => (
-            engine::choose_engine(times, scenario, options)?,
-            options.method,
-            None,
-        ),
-        Request::Repair(routes) => {
-            engine::check_routes(scenario, times, routes, false)?;
-            let why =
-                "repair: the given routes, open waypoints inserted by regret, then the search";
-            (
-                engine::EngineChoice::given(Engine::Lns, why),
-                Method::Lns,
-                Some(routes),
-            )
-        }
-        Request::Given(routes) => {
-            engine::check_routes(scenario, times, routes, true)?;
-            let why = "the given routes, evaluated";
-            (
-                engine::EngineChoice::given(Engine::Given, why),
-                p.method,
-                Some(routes),
-            )
-        }
-    };
+    let (choice, requested, given) = start_of(scenario, times, request)?;
     let cost_ms = ms(cost_started);
     progress(&Progress {
         engine: choice.engine,
@@ -786,6 +761,44 @@ fn run_in(
         search,
     };
     Ok(plan)
+}
+
+/// The engine a request runs, the method it reports as asked for, and the routes it starts
+/// from (checked against the scenario).
+type Start<'r> = (engine::EngineChoice, Method, Option<&'r [Vec<usize>]>);
+
+/// [`Start`] of a request.
+fn start_of<'r>(
+    scenario: &Scenario,
+    times: &Times,
+    request: Request<'r>,
+) -> Result<Start<'r>, PlanError> {
+    Ok(match request {
+        Request::Engine(options) => (
+            engine::choose_engine(times, scenario, options)?,
+            options.method,
+            None,
+        ),
+        Request::Repair(routes) => {
+            engine::check_routes(scenario, times, routes, false)?;
+            let why =
+                "repair: the given routes, open waypoints inserted by regret, then the search";
+            (
+                engine::EngineChoice::given(Engine::Lns, why),
+                Method::Lns,
+                Some(routes),
+            )
+        }
+        Request::Given(routes) => {
+            engine::check_routes(scenario, times, routes, true)?;
+            let why = "the given routes, evaluated";
+            (
+                engine::EngineChoice::given(Engine::Given, why),
+                scenario.planner.method,
+                Some(routes),
+            )
+        }
+    })
 }
 
 /// Every waypoint has a capable vehicle that can reach it.

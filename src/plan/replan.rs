@@ -168,19 +168,7 @@ pub fn replan(
             options,
             time_limit_s: left,
         };
-        let outcome = run_tier(tier, &input).and_then(|routes| {
-            let RouteScore {
-                objective,
-                complete,
-            } = table.score(&routes);
-            if complete {
-                Ok((routes, objective))
-            } else {
-                Err(PlanError::Infeasible {
-                    reason: format!("the {} tier left waypoints unplaced", tier.as_str()),
-                })
-            }
-        });
+        let outcome = run_tier(tier, &input).and_then(|routes| complete(&table, tier, routes));
         let ms = now.elapsed().as_secs_f64() * 1e3;
         match outcome {
             Ok((routes, j)) => {
@@ -227,6 +215,25 @@ pub fn replan(
         touched,
         attempts,
     })
+}
+
+/// A tier's routes with their J, or why they cannot be flown (a waypoint left unplaced).
+fn complete(
+    table: &RouteTable,
+    tier: Tier,
+    routes: Vec<Vec<usize>>,
+) -> Result<(Vec<Vec<usize>>, f64), PlanError> {
+    let RouteScore {
+        objective,
+        complete,
+    } = table.score(&routes);
+    if complete {
+        Ok((routes, objective))
+    } else {
+        Err(PlanError::Infeasible {
+            reason: format!("the {} tier left waypoints unplaced", tier.as_str()),
+        })
+    }
 }
 
 /// The current routes without what their vehicle may no longer serve (a waypoint a new zone

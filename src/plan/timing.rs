@@ -215,29 +215,7 @@ fn schedule_bounded(
         }
     }
 
-    let mut dist = vec![f64::NEG_INFINITY; nodes];
-    let mut pred: Vec<Option<usize>> = vec![None; nodes];
-    dist[0] = 0.0;
-    let mut changed_last = None;
-    for _ in 0..nodes {
-        changed_last = None;
-        for (e, &(u, v, w, _)) in edges.iter().enumerate() {
-            if dist[u] > f64::NEG_INFINITY && dist[u] + w > dist[v] + TOL {
-                dist[v] = dist[u] + w;
-                pred[v] = Some(e);
-                changed_last = Some(v);
-            }
-        }
-        if changed_last.is_none() || dist[0] > TOL {
-            break;
-        }
-    }
-    let cycle_from = if dist[0] > TOL { Some(0) } else { changed_last };
-    if let Some(start) = cycle_from {
-        return Err(Unschedulable {
-            constraints: cycle_labels(&edges, &pred, start, nodes),
-        });
-    }
+    let dist = longest_paths(nodes, &edges)?;
 
     let mut out = Schedule {
         start_delay: Vec::with_capacity(nv),
@@ -262,6 +240,38 @@ fn schedule_bounded(
         out.finish.push(finish);
     }
     Ok(out)
+}
+
+/// Longest times from node 0 over `edges` (from, to, least gap, timing row), by Bellman-Ford;
+/// a positive cycle (the constraints contradict each other) is the error, with its rows.
+fn longest_paths(
+    nodes: usize,
+    edges: &[(usize, usize, f64, Option<usize>)],
+) -> Result<Vec<f64>, Unschedulable> {
+    let mut dist = vec![f64::NEG_INFINITY; nodes];
+    let mut pred: Vec<Option<usize>> = vec![None; nodes];
+    dist[0] = 0.0;
+    let mut changed_last = None;
+    for _ in 0..nodes {
+        changed_last = None;
+        for (e, &(u, v, w, _)) in edges.iter().enumerate() {
+            if dist[u] > f64::NEG_INFINITY && dist[u] + w > dist[v] + TOL {
+                dist[v] = dist[u] + w;
+                pred[v] = Some(e);
+                changed_last = Some(v);
+            }
+        }
+        if changed_last.is_none() || dist[0] > TOL {
+            break;
+        }
+    }
+    let cycle_from = if dist[0] > TOL { Some(0) } else { changed_last };
+    match cycle_from {
+        Some(start) => Err(Unschedulable {
+            constraints: cycle_labels(edges, &pred, start, nodes),
+        }),
+        None => Ok(dist),
+    }
 }
 
 /// The constraint labels on the positive cycle reached by walking predecessors from `start`.

@@ -288,21 +288,6 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
         "the search's main loop; to split with the planner request",
     ),
     (
-        "plan/mod.rs",
-        "run_in",
-        "the facade's pipeline; to go with the one planner entry point",
-    ),
-    (
-        "plan/replan.rs",
-        "replan",
-        "the tiers in order; to split with the planner request",
-    ),
-    (
-        "plan/timing.rs",
-        "schedule_bounded",
-        "longest paths with bounds, one pass",
-    ),
-    (
         "plan/trajectory.rs",
         "solve_at",
         "builds one Clarabel problem's matrices",
