@@ -165,6 +165,38 @@ struct Target {
 /// The longest STATUSTEXT kept: 256 chunks of 50 bytes.
 const STATUS_TEXT_MAX: usize = 256 * 50;
 
+/// The bridge as a sans-IO state machine: feed it frames ([`Bridge::handle_frame`]) and
+/// deadlines ([`Bridge::handle_timeout`] at [`Bridge::poll_timeout`]), then take what it puts
+/// out: frames ([`Bridge::poll_transmit`]), events, journal records and plan jobs
+/// ([`Bridge::poll_action`], solved anywhere and fed back with [`Bridge::on_plan_result`]).
+///
+/// ```
+/// use std::path::Path;
+/// use std::time::{Duration, Instant};
+/// use mavfleet::bridge::core::Bridge;
+/// use mavfleet::fleet::FleetConfig;
+/// use mavfleet::io::scenario_file::parse_document;
+/// use mavfleet::mavlink::{dialect, Msg};
+///
+/// let fleet = "coordinates = \"local\"\n[bridge]\nlinks = [\"udpin:127.0.0.1:0\"]\n\
+///     [planner]\nalpha = 0.1\n[[vehicle]]\nid = \"uav1\"\nsystem_id = 1\nspeed = 10.0\n\
+///     [[waypoint]]\nid = \"t1\"\npos = [50.0, 0.0]\n";
+/// let doc = parse_document(fleet, Path::new("fleet.toml")).unwrap();
+/// let t0 = Instant::now();
+/// let mut bridge = Bridge::new(FleetConfig::new(doc).unwrap(), t0);
+/// // An ArduCopter's heartbeat: the bridge discovers it and asks for its position stream.
+/// let beat = Msg::HEARTBEAT(dialect::HEARTBEAT_DATA {
+///     mavtype: dialect::MavType::MAV_TYPE_QUADROTOR,
+///     autopilot: dialect::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+///     ..Default::default()
+/// });
+/// bridge.handle_frame(1, 1, 0, &beat, t0 + Duration::from_millis(10));
+/// let out: Vec<_> = std::iter::from_fn(|| bridge.poll_transmit()).collect();
+/// assert!(!out.is_empty() && out.iter().all(|(to, _)| *to == 1), "to the vehicle heard");
+/// let names: Vec<&str> = std::iter::from_fn(|| bridge.poll_event()).map(|e| e.kind.name()).collect();
+/// assert_eq!(names, ["operators", "vehicle_discovered"]);
+/// assert!(bridge.poll_timeout().is_some(), "its next deadline");
+/// ```
 pub struct Bridge {
     me: Endpoint,
     doc: Document,

@@ -570,6 +570,39 @@ pub fn geometry_reusing<'a>(
 /// Plans a scenario: shortest paths, the engine (exact columns + MILP, the large-scale search
 /// or greedy), timing, polylines, and (when `[planner]` asks for them) detailed trajectories,
 /// deconfliction and loop A.
+///
+/// ```
+/// use std::path::Path;
+/// use mavfleet::io::scenario_file;
+/// use mavfleet::plan::{plan, CostMethod, Method, PlanOptions};
+///
+/// let text = r#"
+/// [planner]
+/// alpha = 0.1
+/// trajectories = false
+/// [[vehicle]]
+/// id = "uav1"
+/// start = [0.0, 0.0]
+/// speed = 10.0
+/// [[vehicle]]
+/// id = "uav2"
+/// start = [0.0, 100.0]
+/// speed = 10.0
+/// [[waypoint]]
+/// id = "a"
+/// pos = [100.0, 0.0]
+/// [[waypoint]]
+/// id = "b"
+/// pos = [100.0, 100.0]
+/// "#;
+/// let scenario = scenario_file::parse(text, Path::new("two.toml")).unwrap();
+/// let options = PlanOptions { method: Method::Exact, costs: CostMethod::Dp };
+/// let p = plan(&scenario, &options).unwrap();
+/// // Each vehicle flies the target in front of it: 100 m at 10 m/s.
+/// assert_eq!(p.vehicles[0].waypoints, vec![0]);
+/// assert_eq!(p.vehicles[1].waypoints, vec![1]);
+/// assert!((p.mission_time - 10.0).abs() < 1e-6);
+/// ```
 pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanError> {
     plan_with_progress(scenario, options, &mut |_| {})
 }
