@@ -7,7 +7,7 @@ use std::path::Path;
 
 use mavfleet::bench::demo::{self, DemoOptions};
 use mavfleet::bridge::events::EventKind;
-use mavfleet::io::{events::summary_line, scenario_file};
+use mavfleet::io::scenario_file;
 
 const SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
 
@@ -27,7 +27,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             _ => {}
         }
-        println!("{}", summary_line(e));
+        println!("{}", e);
     }
     assert!(report.all_visited);
     println!("{plans} plans, {reached} targets reached");

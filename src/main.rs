@@ -370,7 +370,7 @@ fn print_and_write_events(
     file: Option<&Path>,
 ) -> anyhow::Result<()> {
     for e in events {
-        println!("{}", mavfleet::io::events::summary_line(e));
+        println!("{}", e);
     }
     if let Some(file) = file {
         let lines: Vec<String> = events

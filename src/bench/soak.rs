@@ -727,7 +727,7 @@ async fn kill_and_resume(
                             EventKind::Resuming { .. } | EventKind::Resumed { .. }
                         )
                     })
-                    .map(crate::io::events::summary_line),
+                    .map(ToString::to_string),
             );
             let kept = events
                 .iter()

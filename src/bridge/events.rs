@@ -343,3 +343,237 @@ impl EventKind {
         }
     }
 }
+
+/// The summary line's text of an event (what `mavfleet bridge` prints), after its time and
+/// name: the one description of each event for people (the JSON line is `io::events`).
+impl std::fmt::Display for EventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self {
+            Self::VehicleDiscovered {
+                vehicle,
+                system,
+                autopilot,
+            } => format!("{vehicle} (system {system}, {autopilot})"),
+            Self::VehicleIgnored { system } => format!("system {system} is not in the fleet file"),
+            Self::VehicleMissing { vehicle } => {
+                format!("{vehicle} did not report a position in time; planning without it")
+            }
+            Self::Plan {
+                trigger,
+                vehicles,
+                mission_time,
+                latency_ms,
+                ..
+            } => {
+                let a: Vec<String> = vehicles
+                    .iter()
+                    .map(|(v, t)| {
+                        format!(
+                            "{v}: {}",
+                            if t.is_empty() {
+                                "-".into()
+                            } else {
+                                t.join(",")
+                            }
+                        )
+                    })
+                    .collect();
+                format!("[{trigger}] est. mission time {mission_time:.1} s, planned in {latency_ms:.1} ms; {}", a.join("  "))
+            }
+            Self::PlanFailed { trigger, reason } => format!("[{trigger}] {reason}"),
+            Self::PlanSuperseded { trigger, by } => {
+                format!("[{trigger}] overtaken by {by}; its result will be dropped")
+            }
+            Self::UploadStarted {
+                vehicle,
+                kind,
+                items,
+            } => format!("{vehicle}: {kind} of {items} items"),
+            Self::UploadDone {
+                vehicle,
+                kind,
+                latency_ms,
+                verified,
+            } => format!(
+                "{vehicle}: {kind} accepted{} after {latency_ms:.0} ms",
+                if *verified {
+                    " and read back identical"
+                } else {
+                    " (not read back)"
+                }
+            ),
+            Self::UploadFailed {
+                vehicle,
+                kind,
+                reason,
+                attempt,
+                final_attempt,
+            } => {
+                format!(
+                    "{vehicle}: {kind} attempt {attempt} failed: {reason}{}",
+                    if *final_attempt { " (giving up)" } else { "" }
+                )
+            }
+            Self::CommandFailed {
+                vehicle,
+                result,
+                attempt,
+                final_attempt,
+                ..
+            } => {
+                format!(
+                    "{vehicle}: attempt {attempt}: {result}{}",
+                    if *final_attempt { " (giving up)" } else { "" }
+                )
+            }
+            Self::MissionStarted { vehicle, first_seq } => {
+                format!("{vehicle} from item {first_seq}")
+            }
+            Self::TargetReached { vehicle, target } => format!("{target} by {vehicle}"),
+            Self::VehicleLost {
+                vehicle,
+                unvisited,
+                withheld,
+            } => {
+                let mut s = format!("{vehicle}; unvisited: {}", unvisited.join(","));
+                if !withheld.is_empty() {
+                    s += &format!("; withheld: {}", withheld.join(","));
+                }
+                s
+            }
+            Self::MissionIncomplete {
+                vehicle,
+                missing,
+                at,
+                reason,
+            } => format!(
+                "{vehicle}: not flown, lacks {} ({}: {reason}); replanning",
+                missing.join(","),
+                at.as_str()
+            ),
+            Self::WithheldReleased {
+                vehicle,
+                targets,
+                reason,
+            } => format!("{vehicle} ({}): {}", reason.as_str(), targets.join(",")),
+            Self::VehicleReturned { vehicle } => vehicle.clone(),
+            Self::VehicleLeftMission { vehicle, unvisited } => {
+                format!("{vehicle}; unvisited: {}", unvisited.join(","))
+            }
+            Self::Replan {
+                trigger,
+                tier,
+                latency_ms,
+                objective_before,
+                objective_after,
+                touched,
+                ..
+            } => {
+                let before = objective_before.map_or("-".into(), |j| format!("{j:.1}"));
+                let who = if touched.is_empty() {
+                    "no mission changed".to_string()
+                } else {
+                    format!("missions changed: {}", touched.join(","))
+                };
+                format!(
+                    "{trigger}: {} in {latency_ms:.1} ms, J {before} -> {objective_after:.1}, {who}",
+                    tier.as_str()
+                )
+            }
+            Self::AllTargetsVisited { mission_time } => format!("after {mission_time:.1} s"),
+            Self::Resuming { records, visited } => {
+                format!("{records} journal records, {visited} targets visited")
+            }
+            Self::VehicleResumed {
+                vehicle,
+                adopted: true,
+                current_seq,
+                counted,
+                ..
+            } => format!(
+                "{vehicle} kept on its mission at item {}{}",
+                current_seq.map_or("?".into(), |s| s.to_string()),
+                if counted.is_empty() {
+                    String::new()
+                } else {
+                    format!("; passed meanwhile: {}", counted.join(","))
+                }
+            ),
+            Self::VehicleResumed {
+                vehicle, reason, ..
+            } => format!("{vehicle} replanned: {reason}"),
+            Self::Resumed { adopted, open } => format!(
+                "kept {}; planning {}",
+                if adopted.is_empty() { "none".into() } else { adopted.join(",") },
+                if open.is_empty() { "nothing".into() } else { open.join(",") }
+            ),
+            Self::LinkError { link, error } => format!("link {link}: {error} (reopening)"),
+            Self::FenceReceived { from_system, zones } => format!(
+                "from system {from_system}: {} zone(s) {}",
+                zones.len(),
+                zones.join(",")
+            ),
+            Self::TargetsReceived {
+                from_system,
+                targets,
+            } => format!("from system {from_system}: {}", targets.join(",")),
+            Self::TargetBlocked { target, reason } => {
+                format!("{target}: {reason} (kept for later)")
+            }
+            Self::VehicleBlocked { vehicle, reason } => {
+                format!("{vehicle}: {reason} (left out of this plan)")
+            }
+            Self::VehicleStatus {
+                vehicle,
+                severity,
+                text,
+            } => format!("{vehicle} [{severity}] {text}"),
+            Self::VehicleHeld {
+                vehicle,
+                hold,
+                result,
+            } => format!("{vehicle} told to {hold} instead of its old mission: {result}"),
+            Self::Operators { systems } if systems.is_empty() => {
+                "none configured: fence and target uploads are refused".into()
+            }
+            Self::Operators { systems } => {
+                let list: Vec<String> = systems.iter().map(|s| s.to_string()).collect();
+                format!("systems {} may upload fences and targets", list.join(", "))
+            }
+            Self::OperatorRefused {
+                system,
+                what,
+                result,
+                reason,
+                ..
+            } => format!("system {system}: {what} refused ({result}): {reason}"),
+            Self::SpoofSuspected {
+                vehicle,
+                from,
+                known,
+                count,
+                ..
+            } => format!("{vehicle}: frame {count} from {from}, the vehicle is at {known}; ignored"),
+            Self::LinkStats {
+                link,
+                frames,
+                signed_ok,
+                unsigned_dropped,
+                bad_signature,
+                replayed,
+                ..
+            } => format!(
+                "link {link}: {frames} frames, {signed_ok} signed; dropped {unsigned_dropped} unsigned, \
+                 {bad_signature} badly signed, {replayed} replayed"
+            ),
+        };
+        f.write_str(&what)
+    }
+}
+
+/// A short line for people: time, name, then what happened.
+impl std::fmt::Display for Event {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:8.2}s  {:<20} {}", self.t, self.kind.name(), self.kind)
+    }
+}

@@ -68,7 +68,7 @@ pub(crate) fn bridge_command(args: BridgeArgs) -> anyhow::Result<()> {
         if let Some(s) = &sink {
             s.push(e);
         }
-        println!("{}", mavfleet::io::events::summary_line(e));
+        println!("{}", e);
         if let Some(f) = log.as_mut() {
             use std::io::Write;
             // A full disk must not stop the fleet: the event still went to stdout.

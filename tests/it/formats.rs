@@ -538,11 +538,7 @@ async fn the_qgc_plan_flies_in_the_demo_with_a_loss_and_its_tlog_reads_back_in_p
     let report = mavfleet::bench::demo::run(&placed.scenario, opts)
         .await
         .unwrap();
-    let kinds: Vec<String> = report
-        .events
-        .iter()
-        .map(mavfleet::io::events::summary_line)
-        .collect();
+    let kinds: Vec<String> = report.events.iter().map(ToString::to_string).collect();
     assert!(report.all_visited, "{kinds:#?}");
     assert!(report.lost.is_some(), "quad2 was silenced");
     let area = placed.scenario.area.as_ref().unwrap();

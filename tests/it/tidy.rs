@@ -243,9 +243,9 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
         "the runner's select loop over links, plans, journal and signals",
     ),
     (
-        "io/events.rs",
-        "summary_line",
-        "one arm per event kind (issue 25 item 5: one Display each)",
+        "bridge/events.rs",
+        "fmt",
+        "the summary text: one arm per event kind, the one description of each for people",
     ),
     (
         "io/events.rs",

@@ -329,10 +329,7 @@ impl Harness {
     }
 
     fn names(&self) -> Vec<String> {
-        self.events
-            .iter()
-            .map(crate::io::events::summary_line)
-            .collect()
+        self.events.iter().map(ToString::to_string).collect()
     }
 
     /// Targets per vehicle in the latest plan event.

@@ -169,7 +169,7 @@ fn flown_on(events: &[Event], vehicle: &str) -> Vec<String> {
             | EventKind::MissionStarted { vehicle: v, .. } => v == vehicle,
             _ => false,
         })
-        .map(crate::io::events::summary_line)
+        .map(ToString::to_string)
         .collect()
 }
 

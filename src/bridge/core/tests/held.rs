@@ -370,7 +370,7 @@ impl Harness {
     fn after_mark(&self, mark: usize, name: &str, vehicle: &str) -> bool {
         self.events[mark..]
             .iter()
-            .any(|e| e.kind.name() == name && crate::io::events::summary_line(e).contains(vehicle))
+            .any(|e| e.kind.name() == name && e.to_string().contains(vehicle))
     }
 }
 
