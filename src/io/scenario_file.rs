@@ -156,6 +156,14 @@ struct ZoneDoc {
     geojson: Option<String>,
 }
 
+/// The text of a scenario or fleet file.
+fn read_text(path: &Path) -> Result<String, ScenarioError> {
+    std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        path: path.to_owned(),
+        source,
+    })
+}
+
 /// Reads and validates a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     load_placed(path, None).map(|p| p.scenario)
@@ -173,10 +181,7 @@ pub struct Placed {
 /// Reads a scenario file for `mavfleet plan`, importing `qgc_plan` (the `--qgc-plan` flag,
 /// which replaces the file's `[import] qgc_plan`) when given.
 pub fn load_placed(path: &Path, qgc_plan: Option<&Path>) -> Result<Placed, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
+    let text = read_text(path)?;
     parse_placed(&text, path, qgc_plan)
 }
 
@@ -232,10 +237,7 @@ pub fn parse_placed(
 
 /// Reads and validates a scenario or fleet file.
 pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
+    let text = read_text(path)?;
     parse_document(&text, path)
 }
 
