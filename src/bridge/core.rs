@@ -16,6 +16,7 @@ mod operator;
 mod outbox;
 mod planning;
 mod progress;
+mod replan_due;
 mod resume;
 #[cfg(test)]
 mod tests;
@@ -224,7 +225,7 @@ pub struct Bridge {
     server: MissionServer,
     /// Operator targets received so far (to number new ones).
     received_targets: usize,
-    replan_due: Option<(Trigger, Instant)>,
+    replan_due: replan_due::ReplanDue,
     /// The plan being solved by the runner, if any.
     planning: Option<planning::InFlight>,
     /// The last plan applied (what a replan starts from).
@@ -305,7 +306,7 @@ impl Bridge {
                 max_items: u16::try_from(settings.max_fence_vertices).unwrap_or(u16::MAX),
             }),
             received_targets: 0,
-            replan_due: None,
+            replan_due: replan_due::ReplanDue::default(),
             last_plan: None,
             planning: None,
             next_job: 0,
@@ -435,7 +436,7 @@ impl Bridge {
             t.push(until);
         }
         t.extend(self.fleet.poll_timeout());
-        t.extend(self.replan_due.as_ref().map(|(_, at)| *at));
+        t.extend(self.replan_due.deadline());
         t.extend(self.server.poll_timeout());
         for v in &self.vehicles {
             t.extend(v.stream.as_ref().and_then(|c| c.poll_timeout()));
@@ -638,10 +639,9 @@ impl Bridge {
                 self.plan_now(Trigger::Startup, now);
             }
         }
-        if let Some((trigger, at)) = self.replan_due.clone() {
-            // A resumed bridge plans once it knows what the vehicles fly (`end_resume`).
-            if now >= at && !matches!(self.phase, Phase::Resuming { .. }) {
-                self.replan_due = None;
+        // A resumed bridge plans once it knows what the vehicles fly (`end_resume`).
+        if !matches!(self.phase, Phase::Resuming { .. }) {
+            if let Some(trigger) = self.replan_due.take_due(now) {
                 self.plan_now(trigger, now);
             }
         }
@@ -758,7 +758,7 @@ impl Bridge {
             v.pipeline.hold(v.family, hold, now);
         }
         if self.replanning_pays() {
-            self.replan_due = Some((trigger, now));
+            self.replan_due.ask(trigger, now);
         }
     }
 
@@ -836,10 +836,11 @@ impl Bridge {
     /// heard again after it was given up) makes the bridge replan at once, so it gets work.
     fn check_join(&mut self, i: usize, now: Instant) {
         let v = &self.vehicles[i];
-        if !self.replanning_pays() || v.in_plans || self.replan_due.is_some() || !self.ready(i) {
+        if !self.replanning_pays() || v.in_plans || self.replan_due.is_pending() || !self.ready(i) {
             return;
         }
-        self.replan_due = Some((Trigger::VehicleJoined(v.id.clone()), now));
+        self.replan_due
+            .ask(Trigger::VehicleJoined(v.id.clone()), now);
     }
 }
 

@@ -68,7 +68,7 @@ impl Bridge {
                 });
             }
         }
-        let pending = self.replan_due.is_some() || self.planning.is_some();
+        let pending = self.replan_due.is_pending() || self.planning.is_some();
         if after_plan && !pending {
             let flown = |t: usize| {
                 (0..self.vehicles.len())

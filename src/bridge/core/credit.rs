@@ -121,12 +121,12 @@ impl Bridge {
             return;
         }
         // A plan being solved leaves visited targets out of the missions it builds.
-        if !self.replanning_pays() || self.replan_due.is_some() || self.planning.is_some() {
+        if !self.replanning_pays() || self.replan_due.is_pending() || self.planning.is_some() {
             return;
         }
         if let Some(&j) = stale.first() {
             let trigger = Trigger::StaleMission(self.vehicles[j].id.clone());
-            self.replan_due = Some((trigger, now));
+            self.replan_due.ask(trigger, now);
         }
     }
 
@@ -220,7 +220,7 @@ impl Bridge {
             // What it passed unheard is credited now: the rest of what it withheld is planned.
             self.release_withheld(i, Release::Heard, now);
         }
-        if !self.replanning_pays() || self.replan_due.is_some() {
+        if !self.replanning_pays() || self.replan_due.is_pending() {
             return;
         }
         let due = match trigger {
@@ -230,7 +230,7 @@ impl Bridge {
             _ => self.orphaned(),
         };
         if due {
-            self.replan_due = Some((trigger, now));
+            self.replan_due.ask(trigger, now);
         }
     }
 
@@ -265,7 +265,7 @@ impl Bridge {
             },
         );
         if self.replanning_pays() {
-            self.replan_due = Some((Trigger::VehicleLost(vehicle), now));
+            self.replan_due.ask(Trigger::VehicleLost(vehicle), now);
         }
     }
 

@@ -225,7 +225,7 @@ impl Bridge {
             },
         );
         if self.replanning_pays() {
-            self.replan_due = Some((Trigger::FenceReceived, now));
+            self.replan_due.ask(Trigger::FenceReceived, now);
         }
         Ok(())
     }
@@ -441,7 +441,7 @@ impl Bridge {
             },
         );
         if self.planned() {
-            self.replan_due = Some((Trigger::TargetsReceived, now));
+            self.replan_due.ask(Trigger::TargetsReceived, now);
         }
         Ok(())
     }

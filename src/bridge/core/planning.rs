@@ -314,7 +314,7 @@ impl Bridge {
                 if let Some(last) = self.last_plan.as_mut() {
                     last.geometry = None;
                 }
-                self.replan_due.get_or_insert((trigger, now));
+                self.replan_due.ask_unless_due(trigger, now);
                 return;
             }
             Err(e) => {
@@ -739,7 +739,8 @@ impl Bridge {
         if again {
             self.give_up(i, now);
         } else {
-            self.replan_due = Some((Trigger::MissionIncomplete(vehicle), now));
+            self.replan_due
+                .ask(Trigger::MissionIncomplete(vehicle), now);
         }
     }
 

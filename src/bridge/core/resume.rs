@@ -461,7 +461,7 @@ impl Bridge {
 
     fn end_resume(&mut self, now: Instant) {
         self.phase = super::Phase::Flying;
-        self.replan_due = None;
+        self.replan_due.clear();
         let kept: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.vehicles[i].pipeline.is_flying())
             .collect();

@@ -584,7 +584,7 @@ fn a_vehicle_given_up_in_flight_is_told_to_hold_and_its_targets_go_to_others() {
         visited: None,
     });
     h.bridge.phase = super::Phase::Flying;
-    h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
+    h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
     assert!(
         h.run_until(200.0, |h| h.bridge.is_done()),
         "{:#?}",
@@ -732,7 +732,7 @@ fn a_trigger_during_a_slow_plan_supersedes_it_and_the_bridge_keeps_answering() {
         },
         visited: None,
     });
-    h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
+    h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
     assert!(
         h.run_until(120.0, |h| h.bridge.is_done()),
         "{:#?}",

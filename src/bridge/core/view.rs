@@ -174,7 +174,7 @@ impl Bridge {
                 .or(self.doc.area.as_ref())
                 .map(|a| a.vertices().iter().map(|&p| self.geodetic(p)).collect()),
             settled: self.planning.is_none()
-                && self.replan_due.is_none()
+                && !self.replan_due.is_pending()
                 && (0..self.vehicles.len()).all(|i| {
                     let p = &self.vehicles[i].pipeline;
                     !(self.alive(i) && p.is_active() && !p.mission_uploaded())

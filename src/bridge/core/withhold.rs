@@ -116,9 +116,9 @@ impl Bridge {
             }
             self.release_withheld(i, Release::Expired, now);
             let resuming = matches!(self.phase, Phase::Resuming { .. });
-            if self.replanning_pays() && self.replan_due.is_none() && !resuming {
+            if self.replanning_pays() && !self.replan_due.is_pending() && !resuming {
                 let trigger = Trigger::WithholdExpired(self.vehicles[i].id.clone());
-                self.replan_due = Some((trigger, now));
+                self.replan_due.ask(trigger, now);
             }
         }
     }

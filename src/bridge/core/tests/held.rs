@@ -53,7 +53,7 @@ fn add_target_beside(h: &mut Harness, t: usize) {
         },
         visited: None,
     });
-    h.bridge.replan_due = Some((Trigger::TargetsReceived, h.now));
+    h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
 }
 
 fn replanned_by(h: &Harness, by: impl Fn(&Trigger) -> bool) -> bool {
