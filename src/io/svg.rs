@@ -419,6 +419,42 @@ fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// Each target as a cross, labelled with who reached it (or "not reached").
+fn draw_reached_targets(
+    s: &mut String,
+    canvas: &Canvas,
+    scenario: &Scenario,
+    visited: &[(String, String)],
+) {
+    for w in &scenario.waypoints {
+        let (x, y) = canvas.tx(w.pos);
+        let by = visited
+            .iter()
+            .find(|(t, _)| t == &w.id)
+            .map_or("not reached", |(_, v)| v.as_str());
+        let _ = writeln!(
+            s,
+            r#"<path d="M{:.1},{:.1}L{:.1},{:.1}M{:.1},{:.1}L{:.1},{:.1}" stroke="black" stroke-width="2.5"/>"#,
+            x - 6.0,
+            y - 6.0,
+            x + 6.0,
+            y + 6.0,
+            x - 6.0,
+            y + 6.0,
+            x + 6.0,
+            y - 6.0
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}">{} ({})</text>"#,
+            x + 8.0,
+            y - 6.0,
+            esc(&w.id),
+            esc(by)
+        );
+    }
+}
+
 /// The demo's picture: zones, each vehicle's flown track in its colour, targets (with the
 /// vehicle that reached them), and where the lost vehicle went silent.
 pub fn render_tracks(
@@ -474,33 +510,7 @@ pub fn render_tracks(
             PALETTE[i % PALETTE.len()]
         );
     }
-    for w in &scenario.waypoints {
-        let (x, y) = tx(w.pos);
-        let by = visited
-            .iter()
-            .find(|(t, _)| t == &w.id)
-            .map_or("not reached", |(_, v)| v.as_str());
-        let _ = writeln!(
-            s,
-            r#"<path d="M{:.1},{:.1}L{:.1},{:.1}M{:.1},{:.1}L{:.1},{:.1}" stroke="black" stroke-width="2.5"/>"#,
-            x - 6.0,
-            y - 6.0,
-            x + 6.0,
-            y + 6.0,
-            x - 6.0,
-            y + 6.0,
-            x + 6.0,
-            y - 6.0
-        );
-        let _ = writeln!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}">{} ({})</text>"#,
-            x + 8.0,
-            y - 6.0,
-            esc(&w.id),
-            esc(by)
-        );
-    }
+    draw_reached_targets(&mut s, &canvas, scenario, visited);
     for (i, v) in scenario.vehicles.iter().enumerate() {
         let (x, y) = tx(v.start);
         let _ = writeln!(

@@ -258,11 +258,6 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
         "one line per [planner] key, each with its default",
     ),
     (
-        "io/svg.rs",
-        "render_tracks",
-        "the SVG of one picture, element by element",
-    ),
-    (
         "plan/alloc.rs",
         "solve",
         "builds and solves one HiGHS model; to split with the planner request",
