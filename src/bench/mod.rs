@@ -42,23 +42,35 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
         costs: CostMethod::Dp,
     };
 
+    whole_plan(&mut out, paper_6x12, runs, &milp, &greedy);
+    cost_estimation(&mut out, paper_6x12, runs, quick);
+    milp_against_greedy(&mut out, quick, &milp, &greedy);
+    out
+}
+
+/// The whole plan of the paper's scenario, with and without the detailed stage, and its J
+/// against greedy's.
+fn whole_plan(
+    out: &mut String,
+    paper_6x12: &Scenario,
+    runs: usize,
+    milp: &PlanOptions,
+    greedy: &PlanOptions,
+) {
     let _ = writeln!(out, "## whole plan, paper_6x12 (median of {runs})");
     let total = median_ms(runs, || {
-        let _ = plan::plan(paper_6x12, &milp);
+        let _ = plan::plan(paper_6x12, milp);
     });
     let mut allocation_only = paper_6x12.clone();
     allocation_only.planner.detail = None;
     let alloc_ms = median_ms(runs, || {
-        let _ = plan::plan(&allocation_only, &milp);
+        let _ = plan::plan(&allocation_only, milp);
     });
     let _ = writeln!(
         out,
         "milp plan: {total:.2} ms with the detailed stage, {alloc_ms:.2} ms without (trajectories = false)"
     );
-    match (
-        plan::plan(paper_6x12, &milp),
-        plan::plan(paper_6x12, &greedy),
-    ) {
+    match (plan::plan(paper_6x12, milp), plan::plan(paper_6x12, greedy)) {
         (Ok(m), Ok(g)) => {
             let _ = writeln!(
                 out,
@@ -79,7 +91,10 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
             );
         }
     }
+}
 
+/// Cost estimation by DP against brute force, on the paper's scenario and a random one.
+fn cost_estimation(out: &mut String, paper_6x12: &Scenario, runs: usize, quick: bool) {
     let _ = writeln!(
         out,
         "\n## cost estimation, DP vs brute force (median of {runs})"
@@ -126,7 +141,10 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
             );
         }
     }
+}
 
+/// The MILP's J against greedy's on random scenarios of growing size.
+fn milp_against_greedy(out: &mut String, quick: bool, milp: &PlanOptions, greedy: &PlanOptions) {
     let _ = writeln!(
         out,
         "\n## MILP vs greedy on random scenarios (objective J, alpha 0.1)"
@@ -158,8 +176,8 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
                 },
                 cfg,
             );
-            let (m, ms) = time_ms(|| plan::plan(&s, &milp));
-            let g = plan::plan(&s, &greedy);
+            let (m, ms) = time_ms(|| plan::plan(&s, milp));
+            let g = plan::plan(&s, greedy);
             if let (Ok(m), Ok(g)) = (m, g) {
                 worse.push(100.0 * (g.objective - m.objective) / m.objective);
                 rows.push((m.objective, g.objective, ms));
@@ -173,7 +191,6 @@ pub fn run(paper_6x12: &Scenario, quick: bool) -> String {
             );
         }
     }
-    out
 }
 
 /// The README's results table: per shipped scenario, MILP against greedy (J and the

@@ -233,11 +233,6 @@ fn one_test_layout_and_no_path_attributes() {
 /// keeps this list exact: a function that is split leaves it, a new long one must join it).
 const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
     (
-        "bench/mod.rs",
-        "run",
-        "the quick benchmark's table, one case after another",
-    ),
-    (
         "bridge/run.rs",
         "run_inner",
         "the runner's select loop over links, plans, journal and signals",
