@@ -12,6 +12,7 @@
 
 mod audit;
 mod credit;
+mod ledger;
 mod operator;
 mod outbox;
 mod planning;
@@ -39,7 +40,7 @@ use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
 use crate::mavlink::items::MissionItem;
 use crate::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
 use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
-use crate::scenario::{Waypoint, Zone};
+use crate::scenario::Zone;
 pub use audit::AssignmentGap;
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
@@ -157,12 +158,6 @@ enum Phase {
     Resuming { until: Instant },
 }
 
-#[derive(Debug, Clone)]
-struct Target {
-    waypoint: Waypoint,
-    visited: Option<(String, f64)>,
-}
-
 /// The longest STATUSTEXT kept: 256 chunks of 50 bytes.
 const STATUS_TEXT_MAX: usize = 256 * 50;
 
@@ -211,7 +206,8 @@ pub struct Bridge {
     frame: Option<LocalFrame>,
     fleet: FleetMonitor,
     vehicles: Vec<VehicleState>,
-    targets: Vec<Target>,
+    /// The targets and their visits (added to, never shrunk; a visit is never undone).
+    targets: ledger::Ledger,
     /// The configured zones.
     zones: Vec<Zone>,
     /// The zones of the operators' last fence.
@@ -268,14 +264,7 @@ impl Bridge {
             // FleetConfig checked that every vehicle has a system id.
             .map(|v| VehicleState::new(v.clone(), v.system_id.unwrap_or(0), pipeline))
             .collect();
-        let targets = doc
-            .waypoints
-            .iter()
-            .map(|w| Target {
-                waypoint: w.clone(),
-                visited: None,
-            })
-            .collect();
+        let targets = ledger::Ledger::new(&doc.waypoints);
         let mut bridge = Self {
             me,
             accept_unknown,

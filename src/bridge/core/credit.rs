@@ -86,12 +86,11 @@ impl Bridge {
 
     /// Target t counts as reached by vehicle i; a mission that still holds it is re-planned.
     pub(super) fn credit(&mut self, i: usize, t: usize, now: Instant) {
-        if self.targets[t].visited.is_some() {
-            return;
-        }
         let vehicle = self.vehicles[i].id.clone();
         let at = (now - self.started).as_secs_f64();
-        self.targets[t].visited = Some((vehicle.clone(), at));
+        if !self.targets.visit(t, &vehicle, at) {
+            return;
+        }
         let target = self.targets[t].waypoint.id.clone();
         self.record(JournalRecord::TargetReached {
             target: target.clone(),

@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use super::{Bridge, Phase, Target};
+use super::{Bridge, Phase};
 use crate::bridge::events::{EventKind, Trigger};
 use crate::bridge::journal::JournalRecord;
 use crate::fleet::Coordinates;
@@ -412,21 +412,20 @@ impl Bridge {
             self.received_targets += 1;
             let id = format!("op{}", self.received_targets);
             let pos = self.raw_point(it.x, it.y);
-            self.targets.push(Target {
-                waypoint: Waypoint {
-                    id: id.clone(),
-                    pos,
-                    kind: self.settings.target_type.clone(),
-                },
-                visited: None,
+            self.targets.add(Waypoint {
+                id: id.clone(),
+                pos,
+                kind: self.settings.target_type.clone(),
             });
             ids.push(id);
         }
         if ids.is_empty() {
             return Ok(());
         }
-        let added = self.targets[self.targets.len() - ids.len()..]
+        let added = self
+            .targets
             .iter()
+            .skip(self.targets.len() - ids.len())
             .map(|t| t.waypoint.clone())
             .collect();
         self.record(JournalRecord::TargetsAdded { targets: added });

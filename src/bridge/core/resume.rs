@@ -18,7 +18,7 @@
 use std::time::{Duration, Instant};
 
 use super::progress::Held;
-use super::{Bridge, Phase, Target, VehicleState};
+use super::{Bridge, Phase, VehicleState};
 use crate::bridge::events::{EventKind, Trigger};
 use crate::bridge::journal::{JournalRecord, PlanRecord, Recovered};
 use crate::bridge::mission::BuiltMission;
@@ -102,14 +102,11 @@ impl Bridge {
         b.area = recovered.area;
         b.received_targets = recovered.added_targets.len();
         for waypoint in recovered.added_targets {
-            b.targets.push(Target {
-                waypoint,
-                visited: None,
-            });
+            b.targets.add(waypoint);
         }
         for (target, vehicle, at) in &recovered.visited {
             let t = b.target_index(target)?;
-            b.targets[t].visited = Some((vehicle.clone(), *at));
+            b.targets.visit(t, vehicle, *at);
         }
         for rv in &recovered.vehicles {
             let known = b.vehicles.iter().position(|v| v.id == rv.id);

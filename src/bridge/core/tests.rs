@@ -575,13 +575,10 @@ fn a_vehicle_given_up_in_flight_is_told_to_hold_and_its_targets_go_to_others() {
         .as_mut()
         .unwrap()
         .refuse_uploads_until(forever);
-    h.bridge.targets.push(super::Target {
-        waypoint: crate::scenario::Waypoint {
-            id: "t7".into(),
-            pos: crate::geometry::Point::new(60.0, 60.0),
-            kind: None,
-        },
-        visited: None,
+    h.bridge.targets.add(crate::scenario::Waypoint {
+        id: "t7".into(),
+        pos: crate::geometry::Point::new(60.0, 60.0),
+        kind: None,
     });
     h.bridge.phase = super::Phase::Flying;
     h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
@@ -724,13 +721,10 @@ fn a_trigger_during_a_slow_plan_supersedes_it_and_the_bridge_keeps_answering() {
         "the startup plan is being solved"
     );
     // A new target arrives while it is solved.
-    h.bridge.targets.push(super::Target {
-        waypoint: crate::scenario::Waypoint {
-            id: "t9".into(),
-            pos: crate::geometry::Point::new(90.0, 100.0),
-            kind: None,
-        },
-        visited: None,
+    h.bridge.targets.add(crate::scenario::Waypoint {
+        id: "t9".into(),
+        pos: crate::geometry::Point::new(90.0, 100.0),
+        kind: None,
     });
     h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
     assert!(

@@ -45,13 +45,10 @@ fn approaching(h: &mut Harness, v: usize, m: f64) -> usize {
 /// A new target 15 m from target t, and a replan for it (local repair puts it next to t).
 fn add_target_beside(h: &mut Harness, t: usize) {
     let p = h.bridge.targets[t].waypoint.pos;
-    h.bridge.targets.push(super::super::Target {
-        waypoint: crate::scenario::Waypoint {
-            id: "t9".into(),
-            pos: Point::new(p.x + 15.0, p.y + 15.0),
-            kind: None,
-        },
-        visited: None,
+    h.bridge.targets.add(crate::scenario::Waypoint {
+        id: "t9".into(),
+        pos: Point::new(p.x + 15.0, p.y + 15.0),
+        kind: None,
     });
     h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
 }

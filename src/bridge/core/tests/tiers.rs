@@ -61,7 +61,7 @@ fn a_new_target_by_local_repair_goes_to_one_vehicle_and_no_other_is_re_uploaded(
     assert_eq!(tier, Tier::Local);
     assert_eq!(touched.len(), 1, "{:#?}", h.names());
     let host = &touched[0];
-    let new_target = h.bridge.targets.last().unwrap().waypoint.id.clone();
+    let new_target = h.bridge.targets.iter().last().unwrap().waypoint.id.clone();
     assert!(
         h.last_plan()
             .iter()
