@@ -12,6 +12,7 @@
 
 mod audit;
 mod credit;
+mod incomplete;
 mod ledger;
 mod operator;
 mod outbox;

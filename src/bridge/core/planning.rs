@@ -262,6 +262,14 @@ impl Bridge {
 
     /// The routes being flown by the vehicles of `problem` (those the last applied plan gave
     /// work), and what changed since that plan: its zones if they differ, its newcomers.
+    /// The next replan builds its geometry afresh instead of reusing the last plan's (after a
+    /// defect of the reused geometry showed, or might have).
+    pub(super) fn forget_geometry(&mut self) {
+        if let Some(last) = self.last_plan.as_mut() {
+            last.geometry = None;
+        }
+    }
+
     fn replan_request(&self, problem: &Problem, last: &AppliedPlan) -> ReplanRequest {
         let current = problem
             .vehicles
@@ -311,9 +319,7 @@ impl Bridge {
                         reason,
                     },
                 );
-                if let Some(last) = self.last_plan.as_mut() {
-                    last.geometry = None;
-                }
+                self.forget_geometry();
                 self.replan_due.ask_unless_due(trigger, now);
                 return;
             }
@@ -674,74 +680,6 @@ impl Bridge {
             self.journal_plan(i);
         }
         (summary, refused)
-    }
-
-    /// Where the bridge's own target list puts targets `assigned` (not the plan's copy of
-    /// them): what an upload is checked against once read back.
-    pub(super) fn required(
-        &self,
-        frame: &LocalFrame,
-        assigned: &[usize],
-    ) -> Vec<mission::Required> {
-        let coords = self.doc.coordinates;
-        assigned
-            .iter()
-            .map(|&t| {
-                let raw = self.targets[t].waypoint.pos;
-                mission::Required::at(frame, t, coords.to_local(Some(frame), raw))
-            })
-            .collect()
-    }
-
-    /// Vehicle i's mission would not fly targets `missing` of its assignment, caught at `at`:
-    /// it is not flown. An airborne vehicle holds (a refused build: told here; an incomplete
-    /// upload: by its pipeline), it keeps no targets, and the open work is planned again on
-    /// geometry built afresh (a reused table was the cause once: issue 20). A vehicle whose
-    /// mission is incomplete twice running is given up, so the fleet never loops on it.
-    pub(super) fn mission_incomplete(
-        &mut self,
-        i: usize,
-        at: IncompleteAt,
-        missing: &[usize],
-        reason: String,
-        now: Instant,
-    ) {
-        let v = &mut self.vehicles[i];
-        let again = std::mem::replace(&mut v.incomplete, true);
-        if at == IncompleteAt::Build {
-            if v.airborne {
-                v.pipeline.hold(v.family, Hold::Loiter, now);
-            } else {
-                v.pipeline.stop();
-            }
-            self.after_pipeline(i, now);
-        }
-        let v = &mut self.vehicles[i];
-        v.assigned.clear();
-        v.mission = None;
-        let vehicle = v.id.clone();
-        if let Some(last) = self.last_plan.as_mut() {
-            last.geometry = None;
-        }
-        let missing = missing
-            .iter()
-            .map(|&t| self.targets[t].waypoint.id.clone())
-            .collect();
-        self.emit(
-            now,
-            EventKind::MissionIncomplete {
-                vehicle: vehicle.clone(),
-                missing,
-                at,
-                reason,
-            },
-        );
-        if again {
-            self.give_up(i, now);
-        } else {
-            self.replan_due
-                .ask(Trigger::MissionIncomplete(vehicle), now);
-        }
     }
 
     /// Vehicle i flies a mission it was started on with unvisited targets ahead of it, and

@@ -196,18 +196,8 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
         retries,
         target_type: b.target_type,
         accept_unknown: b.accept_unknown,
-        operators: b
-            .operators
-            .unwrap_or_default()
-            .into_iter()
-            .map(|id| match id {
-                1..=255 => Ok(id as u8),
-                _ => Err(invalid(
-                    "operators",
-                    format!("system ids are 1..255, got {id}"),
-                )),
-            })
-            .collect::<Result<Vec<u8>, _>>()?,
+        operators: operators(b.operators.unwrap_or_default())
+            .map_err(|reason| invalid("operators", reason))?,
         operator_may_clear: b.operator_may_clear.unwrap_or(false),
         link_stats_s: positive("link_stats_s", b.link_stats_s, 10.0)?,
         max_fence_vertices: match b.max_fence_vertices.unwrap_or(DEFAULT_MAX_FENCE_VERTICES) {
@@ -230,6 +220,16 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
         tlog: b.tlog.map(|f| crate::io::import::relative_to(path, &f)),
         state: b.state.map(|f| crate::io::import::relative_to(path, &f)),
     })
+}
+
+/// `[bridge] operators`: system ids 1..255.
+fn operators(ids: Vec<i64>) -> Result<Vec<u8>, String> {
+    ids.into_iter()
+        .map(|id| match id {
+            1..=255 => Ok(id as u8),
+            _ => Err(format!("system ids are 1..255, got {id}")),
+        })
+        .collect()
 }
 
 /// Reads a positive bounded number of `[bridge]` with its default (`bridge_settings`).

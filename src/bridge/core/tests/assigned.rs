@@ -14,6 +14,8 @@ use crate::mavlink::items::CMD_NAV_WAYPOINT;
 
 /// Watches a run: after every plan event, what it gave each vehicle that was still open; after
 /// every verified mission upload, whether the vehicle's stored mission holds each of those.
+/// Its coverage check is written here on purpose, apart from `mission::uncovered`: the test's
+/// oracle does not share the code it checks.
 #[derive(Default)]
 struct Watch {
     seen: usize,
