@@ -49,7 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         method: Method::Exact,
         costs: CostMethod::Dp,
     };
-    let plan = plan::plan(&scenario, &options)?;
+    let plan = plan::plan(&scenario, plan::Request::new(options))?;
     assert!(
         plan.vehicles
             .iter()

@@ -423,7 +423,7 @@ fn plan_or_input_error(
     options: &PlanOptions,
     path: &Path,
 ) -> anyhow::Result<plan::Plan> {
-    input_or_plan_error(plan::plan(s, options), path)
+    input_or_plan_error(plan::plan(s, plan::Request::new(*options)), path)
 }
 
 /// A progress line on stderr for long work (`plan`, `bench`), drawn only when stderr is a
@@ -464,7 +464,7 @@ fn plan_with_spinner(
         return plan_or_input_error(s, options, path);
     }
     bar.set_message("planning (preparing)");
-    let result = plan::plan_with_progress(s, options, &mut |p| {
+    let mut show = |p: &plan::Progress| {
         let what = match p.best {
             Some(j) => format!(
                 "{}: best J {j:.3}, {} iterations",
@@ -474,7 +474,8 @@ fn plan_with_spinner(
             None => p.engine.as_str().to_owned(),
         };
         bar.set_message(format!("planning ({what})"));
-    });
+    };
+    let result = plan::plan(s, plan::Request::new(*options).progress(&mut show));
     bar.finish_and_clear();
     input_or_plan_error(result, path)
 }

@@ -313,7 +313,7 @@ fn spawn_sims(n: usize, bridge: std::net::SocketAddr, stop: &watch::Receiver<boo
 }
 
 /// The estimate that refuses operator fences too big for the replan budget
-/// (`plan::estimate::geometry_seconds`) against the geometry really built: a star-shaped
+/// (`plan::exact::estimate::geometry_seconds`) against the geometry really built: a star-shaped
 /// (non-convex) zone of 50 to 200 vertices and 80 key points around it, margin 1 m.
 fn geometry_estimate() -> String {
     let mut out = String::from(
@@ -355,13 +355,13 @@ fn geometry_estimate() -> String {
             area: None,
         };
         let started = Instant::now();
-        let built = crate::plan::geometry(&s).is_ok();
+        let built = crate::plan::geometry(&s, None).is_ok();
         let measured = started.elapsed().as_secs_f64();
-        let steps = crate::plan::estimate::geometry_steps(keys, vertices);
+        let steps = crate::plan::exact::estimate::geometry_steps(keys, vertices);
         let _ = writeln!(
             out,
             "| {vertices} | {keys} | {:.3} | {measured:.3}{} | {:.2e} |",
-            crate::plan::estimate::geometry_seconds(keys, vertices),
+            crate::plan::exact::estimate::geometry_seconds(keys, vertices),
             if built { "" } else { " (failed)" },
             steps / measured
         );

@@ -59,18 +59,21 @@ fn whole_plan(
 ) {
     let _ = writeln!(out, "## whole plan, paper_6x12 (median of {runs})");
     let total = median_ms(runs, || {
-        let _ = plan::plan(paper_6x12, milp);
+        let _ = plan::plan(paper_6x12, plan::Request::new(*milp));
     });
     let mut allocation_only = paper_6x12.clone();
     allocation_only.planner.detail = None;
     let alloc_ms = median_ms(runs, || {
-        let _ = plan::plan(&allocation_only, milp);
+        let _ = plan::plan(&allocation_only, plan::Request::new(*milp));
     });
     let _ = writeln!(
         out,
         "milp plan: {total:.2} ms with the detailed stage, {alloc_ms:.2} ms without (trajectories = false)"
     );
-    match (plan::plan(paper_6x12, milp), plan::plan(paper_6x12, greedy)) {
+    match (
+        plan::plan(paper_6x12, plan::Request::new(*milp)),
+        plan::plan(paper_6x12, plan::Request::new(*greedy)),
+    ) {
         (Ok(m), Ok(g)) => {
             let _ = writeln!(
                 out,
@@ -122,17 +125,18 @@ fn cost_estimation(out: &mut String, paper_6x12: &Scenario, runs: usize, quick: 
         for n_max in 3..=max_n {
             let mut s = base.clone();
             s.planner.n_max = Some(n_max);
-            let Ok(times) = plan::cost_tables(&s) else {
+            let Ok(times) = plan::geometry(&s, None).map(|g| g.times) else {
                 continue;
             };
-            let (cols, _) = time_ms(|| plan::estimate_costs(&times, &s, CostMethod::Dp));
+            let (cols, _) =
+                time_ms(|| plan::exact::columns(&times, &s, CostMethod::Dp, usize::MAX));
             let columns = cols.map(|c| c.len()).unwrap_or(0);
             let dp = median_ms(runs, || {
-                let _ = plan::estimate_costs(&times, &s, CostMethod::Dp);
+                let _ = plan::exact::columns(&times, &s, CostMethod::Dp, usize::MAX);
             });
             let brute_runs = if n_max >= 7 { 1 } else { runs.min(3) };
             let brute = median_ms(brute_runs, || {
-                let _ = plan::estimate_costs(&times, &s, CostMethod::Brute);
+                let _ = plan::exact::columns(&times, &s, CostMethod::Brute, usize::MAX);
             });
             let _ = writeln!(
                 out,
@@ -176,8 +180,8 @@ fn milp_against_greedy(out: &mut String, quick: bool, milp: &PlanOptions, greedy
                 },
                 cfg,
             );
-            let (m, ms) = time_ms(|| plan::plan(&s, milp));
-            let g = plan::plan(&s, greedy);
+            let (m, ms) = time_ms(|| plan::plan(&s, plan::Request::new(*milp)));
+            let g = plan::plan(&s, plan::Request::new(*greedy));
             if let (Ok(m), Ok(g)) = (m, g) {
                 worse.push(100.0 * (g.objective - m.objective) / m.objective);
                 rows.push((m.objective, g.objective, ms));
@@ -209,8 +213,8 @@ pub fn scenarios_table(scenarios: &[(String, Scenario)]) -> String {
             costs: CostMethod::Dp,
         };
         match (
-            plan::plan(s, &opts(Method::Exact)),
-            plan::plan(s, &opts(Method::Greedy)),
+            plan::plan(s, plan::Request::new(opts(Method::Exact))),
+            plan::plan(s, plan::Request::new(opts(Method::Greedy))),
         ) {
             (Ok(m), Ok(g)) => {
                 let detailed = |p: &plan::Plan| {
@@ -286,7 +290,7 @@ pub fn detail_bench(scenarios: &[(String, Scenario)], quick: bool) -> String {
     for (name, s) in &cases {
         let mut samples = Vec::new();
         for _ in 0..runs {
-            if let Ok(p) = plan::plan(s, &milp) {
+            if let Ok(p) = plan::plan(s, plan::Request::new(milp)) {
                 if let Some(d) = p.detail {
                     samples.push(d);
                 }

@@ -167,7 +167,9 @@ pub fn scenario(
 /// J of routes (waypoint indices per vehicle) by the planner's own travel times, after checking
 /// that they form a valid allocation; the same function scores mavfleet and OR-Tools.
 pub fn evaluate(s: &Scenario, routes: &[Vec<usize>]) -> Result<f64, String> {
-    let times = plan::cost_tables(s).map_err(|e| e.to_string())?;
+    let times = plan::geometry(s, None)
+        .map(|g| g.times)
+        .map_err(|e| e.to_string())?;
     if routes.len() != s.vehicles.len() {
         return Err(format!(
             "{} routes for {} vehicles",
@@ -204,7 +206,9 @@ pub fn evaluate(s: &Scenario, routes: &[Vec<usize>]) -> Result<f64, String> {
 
 /// The peer's problem for scenario `s` with a time limit.
 pub fn peer_problem(s: &Scenario, seconds: f64) -> Result<PeerProblem, String> {
-    let times = plan::cost_tables(s).map_err(|e| e.to_string())?;
+    let times = plan::geometry(s, None)
+        .map(|g| g.times)
+        .map_err(|e| e.to_string())?;
     let (nv, nw) = (s.vehicles.len(), s.waypoints.len());
     let keys = nv + nw;
     let length: Vec<Vec<f64>> = (0..keys)

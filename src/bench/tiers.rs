@@ -116,8 +116,8 @@ fn changes(case: &Case, seed: u64) -> Result<Vec<Changed>, plan::PlanError> {
     };
     let initial = random_scenario(seed, shape, planner);
     let options = options(case);
-    let geometry = plan::geometry(&initial)?;
-    let flown: Vec<Vec<usize>> = plan::plan_in(&initial, &geometry, &options, Instant::now())?
+    let geometry = plan::geometry(&initial, None)?;
+    let flown: Vec<Vec<usize>> = plan::plan(&initial, plan::Request::new(options).on(&geometry))?
         .vehicles
         .into_iter()
         .map(|v| v.waypoints)
@@ -209,7 +209,7 @@ fn zone_across_a_route(s: &Scenario, flown: &[Vec<usize>]) -> Option<Scenario> {
             id: "new".into(),
             polygon: Polygon::rect(m.x - 10.0, m.y - 10.0, m.x + 10.0, m.y + 10.0).ok()?,
         });
-        plan::cost_tables(&fenced).ok()?;
+        plan::geometry(&fenced, None).map(|g| g.times).ok()?;
         Some(fenced)
     })
 }
@@ -227,11 +227,11 @@ fn replans(case: &Case, c: &Changed, notes: &mut Vec<String>) -> Vec<Sample> {
             let started = Instant::now();
             let s = &c.scenario;
             let mut marks = [started; 3];
-            let result = plan::geometry_reusing(s, Some(&c.cache)).and_then(|g| {
+            let result = plan::geometry(s, Some(&c.cache)).and_then(|g| {
                 marks[0] = Instant::now();
                 let r = replan::replan(s, &g, &c.current, &c.change, &config, &options)?;
                 marks[1] = Instant::now();
-                let p = plan::from_routes_in(s, &g, &r.routes)?;
+                let p = plan::plan(s, plan::Request::given(&r.routes).on(&g))?;
                 marks[2] = Instant::now();
                 Ok((r, p))
             });

@@ -1,80 +1,17 @@
 //! The allocation stage shared by the engines: the exact engine's MILP solves (with the
 //! explanation of infeasibility in the user's terms), the greedy baseline, an allocation of
-//! given routes (the large-scale search), their earliest schedules, the plan they make, and
-//! loop A around the detailed stage.
+//! given routes (the large-scale search), their earliest schedules and the plan they make.
+//! Loop A re-solves through it (`loop_a`).
 
-use super::budget::Budget;
-use super::costs::Column;
-use super::{
-    alloc, detail, diagnose, greedy, objective, timing, Engine, Plan, PlanError, PlanStats,
-    PlanStatus, SolveStatus, Times, VehiclePlan,
+use crate::plan::exact::costs::Column;
+use crate::plan::exact::milp;
+use crate::plan::schedule::budget::Budget;
+use crate::plan::schedule::timing;
+use crate::plan::{
+    diagnose, greedy, objective, Engine, Plan, PlanError, PlanStats, PlanStatus, SolveStatus,
+    Times, VehiclePlan,
 };
 use crate::scenario::{Method, Scenario};
-
-/// The detailed stage on the allocation, and loop A: when a detailed time is off by more than
-/// the tolerance, or when the allocation's detailed times cannot meet the timing constraints,
-/// the next best allocations by estimate are judged by their detailed J and the best is kept.
-pub(super) fn loop_a(
-    ctx: &Context,
-    input: &detail::DetailInput,
-    engine: Engine,
-    allocated: &Allocated,
-    plan: Plan,
-) -> Result<Plan, PlanError> {
-    let config = input.config;
-    let first = detail::evaluate(input, &plan_routes(allocated, &plan));
-    let first_objective = first.as_ref().map_or(f64::INFINITY, |d| d.objective);
-    let needed = match &first {
-        Ok(d) => d.deviation > config.replan_tolerance,
-        Err(_) => true,
-    };
-    let mut failure = None;
-    let mut best = match first {
-        Ok(d) => Some((d.objective, plan, d, 0usize)),
-        Err(e) => {
-            failure = Some(detail_error(e));
-            None
-        }
-    };
-    let mut candidates = 1;
-    if needed && engine == Engine::Exact {
-        let mut excluded = vec![allocated.choice.clone()];
-        while candidates
-            < config
-                .replan_candidates
-                .max(if best.is_none() { 2 } else { 1 })
-        {
-            let Ok(next) = ctx.allocate(Engine::Exact, &excluded) else {
-                break;
-            };
-            excluded.push(next.choice.clone());
-            candidates += 1;
-            let next_plan = ctx.to_plan(Engine::Exact, &next)?;
-            let Ok(d) = detail::evaluate(input, &plan_routes(&next, &next_plan)) else {
-                continue;
-            };
-            if best.as_ref().is_none_or(|b| d.objective < b.0 - 1e-9) {
-                best = Some((d.objective, next_plan, d, candidates - 1));
-            }
-        }
-    }
-    let Some((kept_objective, mut chosen, mut report, rank)) = best else {
-        return Err(failure.unwrap_or_else(|| PlanError::Infeasible {
-            reason: "no allocation has a detailed plan".into(),
-        }));
-    };
-    if candidates > 1 {
-        report.loop_a = Some(detail::LoopA {
-            candidates,
-            chosen: rank,
-            improvement: first_objective
-                .is_finite()
-                .then_some(first_objective - kept_objective),
-        });
-    }
-    chosen.detail = Some(report);
-    Ok(chosen)
-}
 
 /// What one allocation stage needs, shared by the first solve and the re-solves of loop A.
 pub(super) struct Context<'a> {
@@ -214,9 +151,9 @@ impl Context<'_> {
         &self,
         rows: &[timing::TimingRow],
         exclude: &[Vec<Option<usize>>],
-    ) -> Result<alloc::Allocation, PlanError> {
+    ) -> Result<milp::Allocation, PlanError> {
         let p = &self.scenario.planner;
-        let model = alloc::AllocationModel {
+        let model = milp::AllocationModel {
             columns: self.columns,
             vehicles: self.scenario.vehicles.len(),
             waypoints: self.scenario.waypoints.len(),
@@ -237,18 +174,18 @@ impl Context<'_> {
             tbar_floor: 0.0,
             max_nodes: None,
         };
-        match alloc::solve(&model) {
+        match milp::solve(&model) {
             Ok(a) => Ok(a),
-            Err(alloc::AllocError::Solver(s)) => Err(PlanError::Solver(s)),
-            Err(alloc::AllocError::Infeasible) if !exclude.is_empty() => {
+            Err(milp::AllocError::Solver(s)) => Err(PlanError::Solver(s)),
+            Err(milp::AllocError::Infeasible) if !exclude.is_empty() => {
                 Err(PlanError::Infeasible {
                     reason: "no further allocation exists".into(),
                 })
             }
-            Err(alloc::AllocError::Infeasible) if rows.is_empty() => Err(PlanError::Infeasible {
+            Err(milp::AllocError::Infeasible) if rows.is_empty() => Err(PlanError::Infeasible {
                 reason: diagnose::why_infeasible(self.scenario, self.times, self.columns),
             }),
-            Err(alloc::AllocError::Infeasible) => Err(self.explain_timing(rows)),
+            Err(milp::AllocError::Infeasible) => Err(self.explain_timing(rows)),
         }
     }
 
@@ -303,12 +240,12 @@ impl Context<'_> {
     }
 
     /// The greedy allocation as a MILP start, when it meets every constraint.
-    fn greedy_incumbent(&self, rows: &[timing::TimingRow]) -> Option<alloc::Incumbent> {
+    fn greedy_incumbent(&self, rows: &[timing::TimingRow]) -> Option<milp::Incumbent> {
         let p = &self.scenario.planner;
         let choice = greedy_incumbent(self.times, self.scenario, self.columns)?;
         let routes = self.routes_of(&choice);
         let schedule = timing::schedule(&routes, rows, p.wait, &[]).ok()?;
-        Some(alloc::Incumbent {
+        Some(milp::Incumbent {
             objective: objective(&schedule.finish, p.alpha),
             choice,
             schedule,
@@ -350,27 +287,6 @@ impl Context<'_> {
                 ..PlanStats::default()
             },
         })
-    }
-}
-
-/// The allocation's routes with their flown polylines, for the detailed stage.
-pub(super) fn plan_routes<'a>(a: &'a Allocated, plan: &'a Plan) -> Vec<detail::Route<'a>> {
-    a.routes
-        .iter()
-        .zip(&plan.vehicles)
-        .map(|(column, vp)| detail::Route {
-            column,
-            path: &vp.path,
-        })
-        .collect()
-}
-
-fn detail_error(e: detail::DetailError) -> PlanError {
-    match e {
-        detail::DetailError::Timing { constraints } => PlanError::TimingInfeasible {
-            constraints,
-            reason: "the detailed trajectories' arrival times cannot meet them by waiting".into(),
-        },
     }
 }
 

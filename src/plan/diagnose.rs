@@ -1,8 +1,8 @@
 //! Explains an infeasible allocation in the user's terms (n_max, t_max, every_vehicle_used,
 //! capabilities) instead of "the MILP is infeasible".
 
-use super::costs::Column;
-use super::Times;
+use crate::plan::exact::costs::Column;
+use crate::plan::Times;
 use crate::scenario::{PlannerConfig, Scenario};
 
 /// The first reason found, from the most specific check to the most general.

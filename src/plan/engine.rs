@@ -1,10 +1,10 @@
 //! Which engine allocates a plan (`auto`'s choice by the column estimate and the bitmask
 //! limit), and the large-scale search run as an allocation.
 
-use super::allocate::{Allocated, Context};
-use super::{
-    costs, estimate, estimate_costs_within, fmt_count, lns, objective, Column, Engine, Method,
-    PlanError, PlanOptions, PlanStatus, Progress, SearchStats, Times,
+use crate::plan::allocate::{Allocated, Context};
+use crate::plan::{
+    costs, estimate, fmt_count, lns, objective, Column, Engine, Method, PlanError, PlanOptions,
+    PlanStatus, Progress, SearchStats, Times,
 };
 use crate::scenario::Scenario;
 
@@ -80,7 +80,7 @@ pub(super) fn choose_engine(
             p.max_columns
         )));
     }
-    match estimate_costs_within(times, scenario, options.costs, p.max_columns) {
+    match crate::plan::exact::columns(times, scenario, options.costs, p.max_columns) {
         Ok(columns) => Ok(EngineChoice {
             engine: Engine::Exact,
             reason: auto.then(|| {
@@ -144,7 +144,8 @@ pub(super) fn run_search(
     Ok((allocated, Some(stats)))
 }
 
-/// Checks routes given to [`super::repair`] or [`super::from_routes`]: one per vehicle, each
+/// Checks routes given to [`Start::Repair`](crate::plan::Start::Repair) or
+/// [`Start::Given`](crate::plan::Start::Given): one per vehicle, each
 /// waypoint at most once and only on a vehicle that can serve and reach it, within n_max and
 /// t_max; `complete` (an evaluation) also asks for every waypoint and, with
 /// every_vehicle_used, every vehicle.

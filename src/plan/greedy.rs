@@ -9,9 +9,9 @@
 //! t_max on the later, longer routes can still make greedy fail; the exact and large-scale
 //! engines do not have that limit).
 
-use super::costs::Column;
-use super::matching;
-use super::Times;
+use crate::plan::exact::costs::Column;
+use crate::plan::matching;
+use crate::plan::Times;
 
 /// The greedy allocation: one order per vehicle (empty when unused), or the waypoints it
 /// could not place.

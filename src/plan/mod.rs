@@ -1,38 +1,50 @@
-//! The planning pipeline: obstacles and shortest paths, then one of three engines (the exact
-//! subset columns + MILP, the large-scale search, or the greedy baseline; `auto` picks exact
-//! when its columns fit the budget), and the flown polylines; then the detailed stage.
-//! Pure and synchronous: `plan(&Scenario, &PlanOptions) -> Result<Plan, PlanError>`, bounded
-//! by `[planner] time_limit_s` as a whole.
+//! The planning pipeline, in the order its folders are drawn in ARCHITECTURE.md:
+//! [`travel`] (obstacles and shortest-path times), one of three engines ([`exact`]: subset
+//! columns and the MILP; [`lns`]: the large-scale search with its pooled MILP; [`greedy`]: the
+//! baseline; `auto` picks exact when its columns fit the budget), [`schedule`] (timing
+//! constraints, the time budget, the lower bound), the flown polylines, then [`detail`]
+//! (trajectories, deconfliction and loop A). [`replan`] holds the replanning tiers.
+//!
+//! One entry point, [`plan`]: pure and synchronous, bounded by `[planner] time_limit_s` (or the
+//! request's own limit) as a whole. The [`Request`] says what the plan starts from (a method,
+//! given routes to repair, or given routes to evaluate), the geometry it may reuse, when it was
+//! asked for and who hears its progress. What has already started (vehicles in flight, targets
+//! already visited) is in the scenario: its vehicles start where they are, with the targets
+//! left.
+//!
+//! This module owns the plan's types and the order of its stages. It may not touch sockets,
+//! files, MAVLink or the bridge; its only clock readings are the plan's own timings and
+//! budget.
 
-pub mod alloc;
 mod allocate;
-pub mod bound;
-pub mod budget;
-pub mod corridor;
-pub mod costs;
 pub mod detail;
 mod diagnose;
 mod engine;
-pub mod estimate;
+pub mod exact;
 pub mod greedy;
 pub mod lns;
+mod loop_a;
 pub mod matching;
 pub mod replan;
-pub mod timing;
-pub mod trajectory;
+pub mod schedule;
 
+use exact::{costs, estimate, milp};
+use schedule::{bound, budget, timing};
+
+pub mod travel;
+
+use crate::geometry::Point;
 use std::time::Instant;
 
-use rayon::prelude::*;
-
-use crate::geometry::{ObstacleSet, PathTable, Point, PointClass};
 pub use crate::scenario::Method;
 use crate::scenario::Scenario;
-pub use alloc::SolveStatus;
 use allocate::Context;
 use budget::Budget;
 pub use costs::{Column, CostLimits, CostMethod, VehicleTimes};
 pub use estimate::ColumnEstimate;
+pub use milp::SolveStatus;
+pub use travel::{geometry, obstacles, obstacles_of, path_through, shortest_path};
+pub use travel::{Geometry, GeometryCache, Times};
 
 /// The engine that allocated a plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,7 +52,7 @@ pub enum Engine {
     Exact,
     Lns,
     Greedy,
-    /// Routes given by the caller, only evaluated ([`from_routes`]).
+    /// Routes given by the caller, only evaluated ([`Start::Given`]).
     Given,
 }
 
@@ -229,155 +241,6 @@ impl PlanError {
     }
 }
 
-/// Travel times between the scenario's key points for every vehicle, with capabilities.
-pub struct Times<'a> {
-    scenario: &'a Scenario,
-    table: PathTable,
-    pub return_to_start: bool,
-}
-
-impl<'a> Times<'a> {
-    /// Keys are vehicle starts (0..N_V) then waypoints; `previous` (a table and the obstacles
-    /// it was built over) is reused where the keys and the obstacles are the same.
-    fn new(
-        scenario: &'a Scenario,
-        obstacles: &ObstacleSet,
-        previous: Option<(&PathTable, &ObstacleSet)>,
-    ) -> Self {
-        let keys: Vec<Point> = scenario
-            .vehicles
-            .iter()
-            .map(|v| v.start)
-            .chain(scenario.waypoints.iter().map(|w| w.pos))
-            .collect();
-        let table = match previous {
-            Some((table, was)) => PathTable::build_reusing(obstacles, &keys, table, was),
-            None => PathTable::build(obstacles, &keys),
-        };
-        Self {
-            scenario,
-            table,
-            return_to_start: scenario.planner.return_to_start,
-        }
-    }
-
-    pub fn vehicles(&self) -> usize {
-        self.scenario.vehicles.len()
-    }
-
-    pub fn waypoints(&self) -> usize {
-        self.scenario.waypoints.len()
-    }
-
-    fn wkey(&self, w: usize) -> usize {
-        self.vehicles() + w
-    }
-
-    fn speed(&self, v: usize) -> f64 {
-        self.scenario.vehicles[v].speed
-    }
-
-    pub fn can_serve(&self, v: usize, w: usize) -> bool {
-        self.scenario.vehicles[v].can_serve(&self.scenario.waypoints[w])
-    }
-
-    pub fn from_start(&self, v: usize, w: usize) -> f64 {
-        self.table.length(v, self.wkey(w)) / self.speed(v)
-    }
-
-    pub fn between(&self, v: usize, a: usize, b: usize) -> f64 {
-        self.table.length(self.wkey(a), self.wkey(b)) / self.speed(v)
-    }
-
-    pub fn back(&self, v: usize, w: usize) -> f64 {
-        self.table.length(self.wkey(w), v) / self.speed(v)
-    }
-
-    /// The fastest capable vehicle's time from its start to waypoint w (and back with
-    /// return_to_start); infinite when no capable vehicle reaches it.
-    pub fn fastest_trip(&self, w: usize) -> f64 {
-        (0..self.vehicles())
-            .filter(|&v| self.can_serve(v, w))
-            .map(|v| {
-                let go = self.from_start(v, w);
-                if self.return_to_start {
-                    go + self.back(v, w)
-                } else {
-                    go
-                }
-            })
-            .fold(f64::INFINITY, f64::min)
-    }
-
-    /// Shortest path length between key points: vehicle starts 0..N_V, then waypoints.
-    pub fn key_length(&self, a: usize, b: usize) -> f64 {
-        self.table.length(a, b)
-    }
-
-    /// Waypoints vehicle v can serve and reach.
-    fn candidates(&self, v: usize) -> Vec<usize> {
-        (0..self.waypoints())
-            .filter(|&w| self.can_serve(v, w) && self.from_start(v, w).is_finite())
-            .collect()
-    }
-
-    /// The travel-time tables for vehicle v over `candidates`.
-    pub fn vehicle_times<'c>(&self, v: usize, candidates: &'c [usize]) -> VehicleTimes<'c> {
-        let m = candidates.len();
-        let mut between = vec![0.0; m * m];
-        for i in 0..m {
-            for j in 0..m {
-                between[i * m + j] = self.between(v, candidates[i], candidates[j]);
-            }
-        }
-        VehicleTimes {
-            vehicle: v,
-            candidates,
-            from_start: candidates.iter().map(|&w| self.from_start(v, w)).collect(),
-            between,
-            to_start: self
-                .return_to_start
-                .then(|| candidates.iter().map(|&w| self.back(v, w)).collect()),
-        }
-    }
-
-    /// The column for vehicle v flying `order` (waypoint indices).
-    pub fn column(&self, v: usize, order: &[usize]) -> Column {
-        let positions: Vec<usize> = (0..order.len()).collect();
-        self.vehicle_times(v, order).column(&positions)
-    }
-
-    /// The flown polyline for vehicle v visiting `order`: every leg's shortest path, or
-    /// [`PlanError::NoPath`] for a leg whose table has a length but no polyline (a defect of
-    /// the table: a leg is never left out, or its target would be missing from the mission).
-    fn polyline(&self, v: usize, order: &[usize]) -> Result<Vec<Point>, PlanError> {
-        if order.is_empty() {
-            return Ok(Vec::new());
-        }
-        let mut keys = vec![v];
-        keys.extend(order.iter().map(|&w| self.wkey(w)));
-        if self.return_to_start {
-            keys.push(v);
-        }
-        let mut points = vec![self.table.nodes_point(v)];
-        for leg in keys.windows(2) {
-            let p = self.table.path(leg[0], leg[1]).ok_or_else(|| {
-                let name = |key: usize| match key.checked_sub(self.vehicles()) {
-                    Some(w) => self.scenario.waypoints[w].id.clone(),
-                    None => format!("the start of {}", self.scenario.vehicles[key].id),
-                };
-                PlanError::NoPath {
-                    vehicle: self.scenario.vehicles[v].id.clone(),
-                    from: name(leg[0]),
-                    to: name(leg[1]),
-                }
-            })?;
-            points.extend_from_slice(&p.points[1..]);
-        }
-        Ok(points)
-    }
-}
-
 /// J = max_p t_p + alpha / N_V * sum_p t_p.
 pub fn objective(finish_times: &[f64], alpha: f64) -> f64 {
     if finish_times.is_empty() {
@@ -387,194 +250,104 @@ pub fn objective(finish_times: &[f64], alpha: f64) -> f64 {
     max + alpha / finish_times.len() as f64 * finish_times.iter().sum::<f64>()
 }
 
-/// Checks that every start and waypoint is outside the no-fly region.
-fn check_positions(scenario: &Scenario, obstacles: &ObstacleSet) -> Result<(), PlanError> {
-    let zone = |i: usize| scenario.zones[i].id.clone();
-    let margin = scenario.planner.margin;
-    for v in &scenario.vehicles {
-        match obstacles.classify(v.start) {
-            PointClass::Free => {}
-            PointClass::InZone(z) => {
-                return Err(PlanError::StartInZone {
-                    vehicle: v.id.clone(),
-                    zone: zone(z),
-                })
-            }
-            PointClass::InMargin(z) => {
-                return Err(PlanError::StartInMargin {
-                    vehicle: v.id.clone(),
-                    zone: zone(z),
-                    margin,
-                })
-            }
+/// Share of `time_limit_s` the engines may use when the detailed stage follows (it gets the
+/// rest; its trajectory solves are not interrupted).
+pub const ENGINE_SHARE_WITH_DETAIL: f64 = 0.8;
+
+/// What a plan starts from.
+#[derive(Debug, Clone, Copy)]
+pub enum Start<'r> {
+    /// The engine the options' method picks (`auto`: exact when its columns fit the budget).
+    Method(PlanOptions),
+    /// Repairs an existing allocation (for replanning): starts from the routes (waypoint
+    /// indices in visiting order, one route per scenario vehicle; waypoints in no route are
+    /// the open ones), inserts the open waypoints by regret-2 insertion, then runs the
+    /// large-scale search and its pooled set-partitioning polish (`[planner] seed`,
+    /// `iterations`, `stall_iterations`, `pool_size` and `polish` apply; with
+    /// `iterations = Some(0)` and `polish = false` it only inserts and improves each route
+    /// locally). The result may move any waypoint: the given routes are the start, not a
+    /// constraint. They must be valid for the scenario (see [`PlanError::GivenRoutes`]).
+    Repair(&'r [Vec<usize>]),
+    /// Given routes (one per scenario vehicle, every waypoint exactly once, within the
+    /// capabilities, n_max, t_max and every_vehicle_used), only evaluated: their earliest
+    /// schedule under the timing constraints, polylines, statistics and (when `[planner]`
+    /// asks) the detailed stage. The plan's engine is [`Engine::Given`], its status
+    /// `heuristic`.
+    Given(&'r [Vec<usize>]),
+}
+
+/// A request for [`plan`]: what it starts from and, when the caller has them, the geometry
+/// already built for the scenario, when the plan was asked for (its time limit counts from
+/// then; default: when [`plan`] is called), its own time limit (default `[planner]
+/// time_limit_s`) and a listener for its progress.
+pub struct Request<'r> {
+    start: Start<'r>,
+    geometry: Option<&'r Geometry<'r>>,
+    asked_at: Option<Instant>,
+    time_limit_s: Option<f64>,
+    progress: Option<&'r mut dyn FnMut(&Progress)>,
+}
+
+impl<'r> Request<'r> {
+    /// A plan by the engine `options.method` picks.
+    pub fn new(options: PlanOptions) -> Self {
+        Self::from_start(Start::Method(options))
+    }
+
+    /// A repair of `routes` ([`Start::Repair`]).
+    pub fn repair(routes: &'r [Vec<usize>]) -> Self {
+        Self::from_start(Start::Repair(routes))
+    }
+
+    /// The plan of `routes` as given ([`Start::Given`]).
+    pub fn given(routes: &'r [Vec<usize>]) -> Self {
+        Self::from_start(Start::Given(routes))
+    }
+
+    fn from_start(start: Start<'r>) -> Self {
+        Request {
+            start,
+            geometry: None,
+            asked_at: None,
+            time_limit_s: None,
+            progress: None,
         }
     }
-    for w in &scenario.waypoints {
-        match obstacles.classify(w.pos) {
-            PointClass::Free => {}
-            PointClass::InZone(z) => {
-                return Err(PlanError::WaypointInZone {
-                    waypoint: w.id.clone(),
-                    zone: zone(z),
-                })
-            }
-            PointClass::InMargin(z) => {
-                return Err(PlanError::WaypointInMargin {
-                    waypoint: w.id.clone(),
-                    zone: zone(z),
-                    margin,
-                })
-            }
-        }
+
+    /// Plans on `geometry`, already built for the same scenario ([`geometry`]).
+    pub fn on(mut self, geometry: &'r Geometry<'r>) -> Self {
+        self.geometry = Some(geometry);
+        self
     }
-    Ok(())
-}
 
-/// The shortest legal polyline from `a` to `b` around the scenario's zones (with its margin),
-/// or `None` when one of them is enclosed.
-pub fn shortest_path(scenario: &Scenario, a: Point, b: Point) -> Option<Vec<Point>> {
-    let table = PathTable::build(&obstacles(scenario), &[a, b]);
-    table.path(0, 1).map(|p| p.points)
-}
-
-/// The shortest path visiting `points` in order (the first point once, each leg around the
-/// zones), or `None` when a leg has no path.
-pub fn path_through(scenario: &Scenario, points: &[Point]) -> Option<Vec<Point>> {
-    let table = PathTable::build(&obstacles(scenario), points);
-    let mut path = points.first().copied().into_iter().collect::<Vec<_>>();
-    for k in 1..points.len() {
-        let leg = table.path(k - 1, k)?.points;
-        path.extend(leg.into_iter().skip(1));
+    /// The plan was asked for at `at`: its time limit counts from then.
+    pub fn asked_at(mut self, at: Instant) -> Self {
+        self.asked_at = Some(at);
+        self
     }
-    Some(path)
-}
 
-/// The obstacle set a scenario's paths avoid (its zones inflated by the margin).
-pub fn obstacles(scenario: &Scenario) -> ObstacleSet {
-    obstacles_of(scenario, &scenario.zones)
-}
-
-/// The obstacle set of `zones` with the scenario's margin, arc step and operating area.
-pub fn obstacles_of(scenario: &Scenario, zones: &[crate::scenario::Zone]) -> ObstacleSet {
-    ObstacleSet::new(
-        zones.iter().map(|z| z.polygon.clone()).collect(),
-        scenario.planner.margin,
-        scenario.planner.arc_step_deg.to_radians(),
-    )
-    .with_area(scenario.area.clone())
-}
-
-/// Every feasible column of every vehicle.
-pub fn estimate_costs(
-    times: &Times,
-    scenario: &Scenario,
-    method: CostMethod,
-) -> Result<Vec<Column>, PlanError> {
-    estimate_costs_within(times, scenario, method, usize::MAX)
-}
-
-/// Every feasible column of every vehicle, or [`PlanError::TooManyColumns`] as soon as the
-/// enumeration passes `max_columns` subsets (so its memory stays bounded by the budget).
-pub fn estimate_costs_within(
-    times: &Times,
-    scenario: &Scenario,
-    method: CostMethod,
-    max_columns: usize,
-) -> Result<Vec<Column>, PlanError> {
-    let nv = scenario.vehicles.len();
-    let candidates: Vec<Vec<usize>> = (0..nv).map(|v| times.candidates(v)).collect();
-    for (v, c) in candidates.iter().enumerate() {
-        if c.len() > costs::MAX_CANDIDATES {
-            return Err(PlanError::TooManyCandidates {
-                vehicle: scenario.vehicles[v].id.clone(),
-                count: c.len(),
-                max: costs::MAX_CANDIDATES,
-            });
-        }
+    /// The plan's time limit in seconds, instead of `[planner] time_limit_s` (must be
+    /// positive: [`PlanError::BadTimeLimit`]).
+    pub fn within(mut self, time_limit_s: f64) -> Self {
+        self.time_limit_s = Some(time_limit_s);
+        self
     }
-    let limits = CostLimits {
-        n_max: scenario.planner.n_max.unwrap_or(scenario.waypoints.len()),
-        t_max: scenario.planner.t_max,
-    };
-    let budget = costs::StateBudget::new(max_columns);
-    let per_vehicle: Result<Vec<Vec<Column>>, costs::BudgetExceeded> = (0..nv)
-        .into_par_iter()
-        .map(|v| {
-            costs::estimate_within(
-                &times.vehicle_times(v, &candidates[v]),
-                limits,
-                method,
-                &budget,
-            )
-        })
-        .collect();
-    match per_vehicle {
-        Ok(columns) => Ok(columns.into_iter().flatten().collect()),
-        Err(costs::BudgetExceeded) => Err(PlanError::TooManyColumns {
-            estimate: estimate::estimate(times, limits.n_max, limits.t_max).total,
-            max: max_columns,
-        }),
+
+    /// `progress` hears what the engine is doing now and then.
+    pub fn progress(mut self, progress: &'r mut dyn FnMut(&Progress)) -> Self {
+        self.progress = Some(progress);
+        self
     }
 }
 
-/// Obstacles, position checks and the travel-time tables of a scenario (for benchmarks that
-/// time the cost estimation alone).
-pub fn cost_tables(scenario: &Scenario) -> Result<Times<'_>, PlanError> {
-    geometry(scenario).map(|g| g.times)
-}
-
-/// What every plan of a scenario starts from: its obstacles (the zones inflated by the margin)
-/// and the shortest-path tables between its key points, with the positions checked. Built once
-/// and shared by a replan's tiers and the plan of the routes they choose.
-pub struct Geometry<'a> {
-    pub obstacles: ObstacleSet,
-    pub times: Times<'a>,
-}
-
-pub fn geometry(scenario: &Scenario) -> Result<Geometry<'_>, PlanError> {
-    geometry_reusing(scenario, None)
-}
-
-/// What a later plan may reuse of a geometry: its obstacles and shortest-path table, owned
-/// (a replan keeps the last plan's; [`geometry_reusing`]).
-#[derive(Debug, Clone)]
-pub struct GeometryCache {
-    obstacles: ObstacleSet,
-    table: PathTable,
-}
-
-impl Geometry<'_> {
-    pub fn into_cache(self) -> GeometryCache {
-        GeometryCache {
-            obstacles: self.obstacles,
-            table: self.times.table,
-        }
-    }
-}
-
-/// [`geometry`], reusing `cache` (`PathTable::build_reusing`): the visibility between points
-/// both problems hold, away from any zone that changed, and with the same zones the paths
-/// between them, are not searched again (a replan where the vehicles moved, a few targets
-/// came or went or a zone changed costs what changed, not the whole table).
-pub fn geometry_reusing<'a>(
-    scenario: &'a Scenario,
-    cache: Option<&GeometryCache>,
-) -> Result<Geometry<'a>, PlanError> {
-    let obstacles = obstacles(scenario);
-    check_positions(scenario, &obstacles)?;
-    let previous = cache.map(|c| (&c.table, &c.obstacles));
-    let times = Times::new(scenario, &obstacles, previous);
-    Ok(Geometry { obstacles, times })
-}
-
-/// Plans a scenario: shortest paths, the engine (exact columns + MILP, the large-scale search
-/// or greedy), timing, polylines, and (when `[planner]` asks for them) detailed trajectories,
-/// deconfliction and loop A.
+/// Plans a scenario: shortest paths (or the request's geometry), the engine the request
+/// starts from, timing, polylines, and (when `[planner]` asks for them) detailed
+/// trajectories, deconfliction and loop A.
 ///
 /// ```
 /// use std::path::Path;
 /// use mavfleet::io::scenario_file;
-/// use mavfleet::plan::{plan, CostMethod, Method, PlanOptions};
+/// use mavfleet::plan::{plan, CostMethod, Method, PlanOptions, Request};
 ///
 /// let text = r#"
 /// [planner]
@@ -597,125 +370,37 @@ pub fn geometry_reusing<'a>(
 /// "#;
 /// let scenario = scenario_file::parse(text, Path::new("two.toml")).unwrap();
 /// let options = PlanOptions { method: Method::Exact, costs: CostMethod::Dp };
-/// let p = plan(&scenario, &options).unwrap();
+/// let p = plan(&scenario, Request::new(options)).unwrap();
 /// // Each vehicle flies the target in front of it: 100 m at 10 m/s.
 /// assert_eq!(p.vehicles[0].waypoints, vec![0]);
 /// assert_eq!(p.vehicles[1].waypoints, vec![1]);
 /// assert!((p.mission_time - 10.0).abs() < 1e-6);
 /// ```
-pub fn plan(scenario: &Scenario, options: &PlanOptions) -> Result<Plan, PlanError> {
-    plan_with_progress(scenario, options, &mut |_| {})
-}
-
-/// [`plan`] on geometry already built for `scenario` (by [`geometry`] or
-/// [`geometry_reusing`]); `started` is when the plan was asked for (its time limit counts
-/// from then).
-pub fn plan_in(
-    scenario: &Scenario,
-    geometry: &Geometry,
-    options: &PlanOptions,
-    started: Instant,
-) -> Result<Plan, PlanError> {
-    let limit = scenario.planner.time_limit_s;
-    run_in(
-        scenario,
-        geometry,
-        started,
-        Request::Engine(options),
-        limit,
-        &mut |_| {},
-    )
-}
-
-/// Share of `time_limit_s` the engines may use when the detailed stage follows (it gets the
-/// rest; its trajectory solves are not interrupted).
-pub const ENGINE_SHARE_WITH_DETAIL: f64 = 0.8;
-
-/// [`plan`], telling `progress` what the engine is doing now and then.
-pub fn plan_with_progress(
-    scenario: &Scenario,
-    options: &PlanOptions,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Plan, PlanError> {
-    let limit = scenario.planner.time_limit_s;
-    run(scenario, Request::Engine(options), limit, progress)
-}
-
-/// Repairs an existing allocation within `time_limit_s` (for replanning): starts from
-/// `routes` (waypoint indices in visiting order, one route per scenario vehicle; waypoints
-/// in no route are the open ones), inserts the open waypoints by regret-2 insertion, then
-/// runs the large-scale search and its pooled set-partitioning polish as `plan` does
-/// (`[planner] seed`, `iterations`, `stall_iterations`, `pool_size` and `polish` apply; with
-/// `iterations = Some(0)` and `polish = false` it only inserts and improves each route
-/// locally). The result may move any waypoint: the given routes are the start, not a
-/// constraint. Given routes must be valid for the scenario (see [`PlanError::GivenRoutes`]).
-pub fn repair(
-    scenario: &Scenario,
-    routes: &[Vec<usize>],
-    time_limit_s: f64,
-) -> Result<Plan, PlanError> {
-    if time_limit_s.is_nan() || time_limit_s <= 0.0 {
-        return Err(PlanError::BadTimeLimit(time_limit_s));
+pub fn plan(scenario: &Scenario, request: Request) -> Result<Plan, PlanError> {
+    let asked_at = request.asked_at.unwrap_or_else(Instant::now);
+    let limit_s = request
+        .time_limit_s
+        .unwrap_or(scenario.planner.time_limit_s);
+    if limit_s.is_nan() || limit_s <= 0.0 {
+        return Err(PlanError::BadTimeLimit(limit_s));
     }
-    run(scenario, Request::Repair(routes), time_limit_s, &mut |_| {})
+    let mut quiet = |_: &Progress| {};
+    let progress = request.progress.unwrap_or(&mut quiet);
+    match request.geometry {
+        Some(g) => run(scenario, g, asked_at, request.start, limit_s, progress),
+        None => {
+            let g = geometry(scenario, None)?;
+            run(scenario, &g, asked_at, request.start, limit_s, progress)
+        }
+    }
 }
 
-/// The plan of given routes (one per scenario vehicle, every waypoint exactly once, within
-/// the capabilities, n_max, t_max and every_vehicle_used): their earliest schedule under the
-/// timing constraints, polylines, statistics and (when `[planner]` asks) the detailed stage.
-/// Its engine is [`Engine::Given`] and its status `heuristic`.
-pub fn from_routes(scenario: &Scenario, routes: &[Vec<usize>]) -> Result<Plan, PlanError> {
-    let limit = scenario.planner.time_limit_s;
-    run(scenario, Request::Given(routes), limit, &mut |_| {})
-}
-
-/// [`from_routes`] on geometry already built for `scenario` (by [`geometry`]).
-pub fn from_routes_in(
-    scenario: &Scenario,
-    geometry: &Geometry,
-    routes: &[Vec<usize>],
-) -> Result<Plan, PlanError> {
-    let limit = scenario.planner.time_limit_s;
-    let started = Instant::now();
-    run_in(
-        scenario,
-        geometry,
-        started,
-        Request::Given(routes),
-        limit,
-        &mut |_| {},
-    )
-}
-
-/// What a plan starts from.
-#[derive(Clone, Copy)]
-enum Request<'r> {
-    /// The engine the options' method picks.
-    Engine(&'r PlanOptions),
-    /// Given routes, repaired and improved by the search.
-    Repair(&'r [Vec<usize>]),
-    /// Given routes, only evaluated.
-    Given(&'r [Vec<usize>]),
-}
-
-/// The pipeline behind [`plan_with_progress`], [`repair`] and [`from_routes`].
+/// The stages of [`plan`] on built geometry; `started` is when the plan was asked for.
 fn run(
-    scenario: &Scenario,
-    request: Request,
-    limit_s: f64,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Plan, PlanError> {
-    let started = Instant::now();
-    let g = geometry(scenario)?;
-    run_in(scenario, &g, started, request, limit_s, progress)
-}
-
-/// [`run`] on built geometry; `started` is when the plan was asked for.
-fn run_in(
     scenario: &Scenario,
     g: &Geometry,
     started: Instant,
-    request: Request,
+    request: Start,
     limit_s: f64,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Plan, PlanError> {
@@ -773,7 +458,7 @@ fn run_in(
         };
         // Loop A's re-solves may use what is left of the whole budget.
         ctx.budget = budget;
-        plan = allocate::loop_a(&ctx, &input, choice.engine, &allocated, plan)?;
+        plan = loop_a::run(&ctx, &input, choice.engine, &allocated, plan)?;
     }
     plan.engine_reason = choice.reason;
     let proven = match (allocated.gap, allocated.milp_objective) {
@@ -798,21 +483,21 @@ fn run_in(
 
 /// The engine a request runs, the method it reports as asked for, and the routes it starts
 /// from (checked against the scenario).
-type Start<'r> = (engine::EngineChoice, Method, Option<&'r [Vec<usize>]>);
+type Chosen<'r> = (engine::EngineChoice, Method, Option<&'r [Vec<usize>]>);
 
-/// [`Start`] of a request.
+/// [`Chosen`] of a request's start.
 fn start_of<'r>(
     scenario: &Scenario,
     times: &Times,
-    request: Request<'r>,
-) -> Result<Start<'r>, PlanError> {
+    request: Start<'r>,
+) -> Result<Chosen<'r>, PlanError> {
     Ok(match request {
-        Request::Engine(options) => (
-            engine::choose_engine(times, scenario, options)?,
+        Start::Method(options) => (
+            engine::choose_engine(times, scenario, &options)?,
             options.method,
             None,
         ),
-        Request::Repair(routes) => {
+        Start::Repair(routes) => {
             engine::check_routes(scenario, times, routes, false)?;
             let why =
                 "repair: the given routes, open waypoints inserted by regret, then the search";
@@ -822,7 +507,7 @@ fn start_of<'r>(
                 Some(routes),
             )
         }
-        Request::Given(routes) => {
+        Start::Given(routes) => {
             engine::check_routes(scenario, times, routes, true)?;
             let why = "the given routes, evaluated";
             (
@@ -854,7 +539,7 @@ fn check_servable(scenario: &Scenario, times: &Times) -> Result<(), PlanError> {
 }
 
 /// A count for messages: exact below a million, else in scientific notation.
-pub fn fmt_count(x: f64) -> String {
+pub(crate) fn fmt_count(x: f64) -> String {
     if !x.is_finite() {
         "more than 1e308".to_owned()
     } else if x < 1e6 {

@@ -20,9 +20,9 @@
 
 use std::time::Instant;
 
-use super::lns::{RouteScore, RouteTable};
-use super::{timing, Geometry, PlanError, PlanOptions};
 use crate::geometry::leg_lengths;
+use crate::plan::lns::{RouteScore, RouteTable};
+use crate::plan::{timing, Geometry, PlanError, PlanOptions};
 use crate::scenario::{Method, Scenario, TimingFirst, Zone};
 
 /// One of the method's replanning levels.
@@ -118,7 +118,7 @@ pub struct Replanned {
 /// Replans `scenario` (the live vehicles at their positions, the unvisited waypoints) from
 /// `current` (one route per scenario vehicle; waypoints a vehicle may no longer serve are
 /// dropped from it and become open), on `geometry` built for it (`plan::geometry`). Returns
-/// routes, not a plan: `plan::from_routes_in` on the same geometry times them and draws their
+/// routes, not a plan: `plan::plan` with `Request::given(..).on(geometry)` times them and draws their
 /// paths.
 pub fn replan(
     scenario: &Scenario,
@@ -296,9 +296,12 @@ fn full(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
         // The search starts from the routes being flown with the open waypoints inserted.
         Method::Lns => {
             let start = input.table.insert_open(input.current.to_vec()).0;
-            super::repair(&s, &start, input.time_limit_s)?
+            crate::plan::plan(
+                &s,
+                crate::plan::Request::repair(&start).within(input.time_limit_s),
+            )?
         }
-        _ => super::plan(&s, input.options)?,
+        _ => crate::plan::plan(&s, crate::plan::Request::new(*input.options))?,
     };
     Ok(plan.vehicles.into_iter().map(|v| v.waypoints).collect())
 }
@@ -370,7 +373,7 @@ fn rerouted(
         legs.extend(points.windows(2).map(|p| (p[0], p[1])));
         ends.push(legs.len());
     }
-    let old = leg_lengths(&super::obstacles_of(scenario, previous), &legs);
+    let old = leg_lengths(&crate::plan::obstacles_of(scenario, previous), &legs);
     let mut from = 0;
     routed
         .into_iter()
@@ -409,12 +412,12 @@ fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
     sub.planner.max_columns = sub
         .planner
         .max_columns
-        .min((input.time_limit_s * super::estimate::EXACT_COLUMNS_PER_S) as usize);
+        .min((input.time_limit_s * crate::plan::exact::estimate::EXACT_COLUMNS_PER_S) as usize);
     sub.vehicles = team.iter().map(|&v| s.vehicles[v].clone()).collect();
     sub.waypoints = waypoints.iter().map(|&w| s.waypoints[w].clone()).collect();
     let ids: Vec<&str> = sub.waypoints.iter().map(|w| w.id.as_str()).collect();
     // Constraints between the sub-team's waypoints; those reaching outside it are met by the
-    // earliest schedule of all routes together (waits), which `from_routes` computes.
+    // earliest schedule of all routes together (waits), which `Request::given` computes.
     sub.timing.retain(|c| {
         ids.contains(&c.then.as_str())
             && match &c.first {
@@ -431,7 +434,7 @@ fn subteam(input: &TierInput) -> Result<Vec<Vec<usize>>, PlanError> {
         },
         ..*input.options
     };
-    let plan = super::plan(&sub, &options)?;
+    let plan = crate::plan::plan(&sub, crate::plan::Request::new(options))?;
     for (k, &v) in team.iter().enumerate() {
         routes[v] = plan.vehicles[k]
             .waypoints
@@ -486,7 +489,7 @@ mod tests {
     }
 
     fn routes_of(s: &Scenario) -> Vec<Vec<usize>> {
-        let p = crate::plan::plan(s, &exact()).unwrap();
+        let p = crate::plan::plan(s, crate::plan::Request::new(exact())).unwrap();
         p.vehicles.into_iter().map(|v| v.waypoints).collect()
     }
 
@@ -544,7 +547,7 @@ mod tests {
         }
         let r = replan(
             &s,
-            &geometry(&s).unwrap(),
+            &geometry(&s, None).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::Local),
@@ -578,7 +581,7 @@ mod tests {
         current.remove(0);
         let r = replan(
             &s,
-            &geometry(&s).unwrap(),
+            &geometry(&s, None).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::Local),
@@ -602,14 +605,14 @@ mod tests {
             previous_zones: Some(Vec::new()),
             joined: Vec::new(),
         };
-        let table_times = crate::plan::cost_tables(&s).unwrap();
+        let table_times = crate::plan::geometry(&s, None).map(|g| g.times).unwrap();
         let rows = timing::rows(&s).unwrap();
         let table = RouteTable::new(&table_times, &rows, &s.planner);
         assert_eq!(influenced(&s, &table, &current, &change, 3), vec![0]);
         for tier in [Tier::SubTeam, Tier::Local] {
             let r = replan(
                 &s,
-                &geometry(&s).unwrap(),
+                &geometry(&s, None).unwrap(),
                 &current,
                 &change,
                 &only(tier),
@@ -623,7 +626,7 @@ mod tests {
         // Without the zone change nothing is touched.
         let r = replan(
             &s,
-            &geometry(&s).unwrap(),
+            &geometry(&s, None).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::SubTeam),
@@ -637,7 +640,7 @@ mod tests {
             joined: Vec::new(),
         };
         s.zones.clear();
-        let times = crate::plan::cost_tables(&s).unwrap();
+        let times = crate::plan::geometry(&s, None).map(|g| g.times).unwrap();
         let table = RouteTable::new(&times, &rows, &s.planner);
         assert_eq!(influenced(&s, &table, &current, &removed, 3), vec![0]);
     }
@@ -653,7 +656,7 @@ mod tests {
         let current = vec![vec![0, 1, 2], vec![3]];
         let r = replan(
             &s,
-            &geometry(&s).unwrap(),
+            &geometry(&s, None).unwrap(),
             &current,
             &Change::default(),
             &only(Tier::Local),
@@ -678,7 +681,7 @@ mod tests {
         };
         let r = replan(
             &s,
-            &geometry(&s).unwrap(),
+            &geometry(&s, None).unwrap(),
             &current,
             &Change::default(),
             &auto(0.01),
@@ -691,7 +694,7 @@ mod tests {
         // Asking for a 99.99% gain keeps local repair, though every tier ran.
         let r = replan(
             &s,
-            &geometry(&s).unwrap(),
+            &geometry(&s, None).unwrap(),
             &current,
             &Change::default(),
             &auto(0.9999),

@@ -25,20 +25,20 @@ fn every_shipped_scenario_plans_with_milp_and_greedy() {
         let s = scenario_file::load(&f).unwrap_or_else(|e| panic!("{e}"));
         let m = plan::plan(
             &s,
-            &PlanOptions {
+            plan::Request::new(PlanOptions {
                 method: Method::Exact,
                 costs: CostMethod::Dp,
-            },
+            }),
         )
         .unwrap();
         assert_eq!(m.status, PlanStatus::Optimal, "{}", f.display());
         check_plan(&s, &m);
         let g = plan::plan(
             &s,
-            &PlanOptions {
+            plan::Request::new(PlanOptions {
                 method: Method::Greedy,
                 costs: CostMethod::Dp,
-            },
+            }),
         )
         .unwrap();
         check_plan(&s, &g);
@@ -55,10 +55,10 @@ fn small_paper_cases_are_globally_optimal() {
         let s = scenario_file::load(&path).unwrap();
         let m = plan::plan(
             &s,
-            &PlanOptions {
+            plan::Request::new(PlanOptions {
                 method: Method::Exact,
                 costs: CostMethod::Dp,
-            },
+            }),
         )
         .unwrap();
         let best = exhaustive_optimum(&s).unwrap();
@@ -72,10 +72,10 @@ fn heterogeneous_case_respects_the_capability_table() {
     let s = scenario_file::load(&path).unwrap();
     let m = plan::plan(
         &s,
-        &PlanOptions {
+        plan::Request::new(PlanOptions {
             method: Method::Exact,
             costs: CostMethod::Dp,
-        },
+        }),
     )
     .unwrap();
     // Vehicle 1 serves waypoints 1, 2, 4; vehicle 3 serves 2, 3 (0-based indices below).

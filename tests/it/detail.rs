@@ -90,10 +90,10 @@ fn check_detail(s: &Scenario, p: &Plan) {
             })
             .unwrap()
     };
-    for r in plan::timing::rows(s).unwrap() {
+    for r in plan::schedule::timing::rows(s).unwrap() {
         let a = match r.first {
-            plan::timing::First::Waypoint(w) => arrival(w),
-            plan::timing::First::At(t) => t,
+            plan::schedule::timing::First::Waypoint(w) => arrival(w),
+            plan::schedule::timing::First::At(t) => t,
         };
         let gap = arrival(r.then) - a;
         assert!(gap >= r.gap - 1e-6, "{}: {gap}", r.label);
@@ -144,7 +144,7 @@ fn every_shipped_scenario_gets_dynamically_feasible_trajectories() {
         "crossing_2x2.toml",
     ] {
         let s = config(name);
-        let p = plan::plan(&s, &MILP).unwrap();
+        let p = plan::plan(&s, plan::Request::new(MILP)).unwrap();
         check_detail(&s, &p);
         let d = p.detail.as_ref().unwrap();
         assert!(d.conflicts.is_empty(), "{name}: {:?}", d.conflicts);
@@ -161,7 +161,7 @@ fn crossing_paths_are_found_and_separated_by_a_delay_or_by_altitude() {
     let sep = s.planner.detail.as_ref().unwrap().separation.unwrap();
 
     s.planner.detail.as_mut().unwrap().deconfliction = Deconfliction::None;
-    let raw = plan::plan(&s, &MILP).unwrap();
+    let raw = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     let d = raw.detail.as_ref().unwrap();
     assert_eq!(d.conflicts_found.len(), 1, "{:?}", d.conflicts_found);
     assert_eq!(d.conflicts, d.conflicts_found, "reported, not resolved");
@@ -173,7 +173,7 @@ fn crossing_paths_are_found_and_separated_by_a_delay_or_by_altitude() {
     );
 
     s.planner.detail.as_mut().unwrap().deconfliction = Deconfliction::Delay;
-    let delayed = plan::plan(&s, &MILP).unwrap();
+    let delayed = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     check_detail(&s, &delayed);
     let d = delayed.detail.as_ref().unwrap();
     assert!(d.conflicts.is_empty());
@@ -188,7 +188,7 @@ fn crossing_paths_are_found_and_separated_by_a_delay_or_by_altitude() {
 
     // Redesigned: one vehicle re-plans its trajectory to yield; nobody's start moves.
     s.planner.detail.as_mut().unwrap().deconfliction = Deconfliction::Redesign;
-    let redesigned = plan::plan(&s, &MILP).unwrap();
+    let redesigned = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     check_detail(&s, &redesigned);
     let d = redesigned.detail.as_ref().unwrap();
     assert!(d.conflicts.is_empty() && d.conflicts_found.len() == 1);
@@ -202,7 +202,7 @@ fn crossing_paths_are_found_and_separated_by_a_delay_or_by_altitude() {
     assert_eq!(slower, 1, "exactly one vehicle yields");
 
     s.planner.detail.as_mut().unwrap().deconfliction = Deconfliction::Altitude;
-    let layered = plan::plan(&s, &MILP).unwrap();
+    let layered = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     let d = layered.detail.as_ref().unwrap();
     assert!(d.conflicts.is_empty());
     let z: Vec<f64> = d
@@ -239,7 +239,7 @@ id = "z1"
 rect = [15.0, -10.0, 25.0, 10.0]
 "#,
     );
-    let p = plan::plan(&s, &MILP).unwrap();
+    let p = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     check_detail(&s, &p);
     let t = &p.detail.as_ref().unwrap().vehicles[0]
         .as_ref()
@@ -284,7 +284,7 @@ id = "w2"
 pos = [10.0, 2.0]
 "#;
     let s = parse(text);
-    let p = plan::plan(&s, &MILP).unwrap();
+    let p = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     check_detail(&s, &p);
     let d = p.detail.as_ref().unwrap();
     let a = d.loop_a.as_ref().expect("loop A ran");
@@ -298,7 +298,7 @@ pos = [10.0, 2.0]
         "replan_candidates = 3",
         "replan_candidates = 3\nreplan_tolerance = 100.0",
     ));
-    let q = plan::plan(&s, &MILP).unwrap();
+    let q = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     assert!(q.detail.as_ref().unwrap().loop_a.is_none());
     assert_eq!(q.vehicles[0].waypoints.len(), 2);
     assert!(q.detail.as_ref().unwrap().objective > d.objective);
@@ -334,7 +334,7 @@ gap = 5.0
 max_gap = 5.2
 "#;
     let s = parse(text);
-    let p = plan::plan(&s, &MILP).unwrap();
+    let p = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     check_detail(&s, &p);
     let d = p.detail.as_ref().unwrap();
     let a = d.loop_a.as_ref().expect("loop A ran");
@@ -345,7 +345,7 @@ max_gap = 5.2
         "[[vehicle]]\nid = \"uav2\"\nstart = [10.0, 20.0]\nspeed = 1.0\n",
         "",
     );
-    match plan::plan(&parse(&single), &MILP) {
+    match plan::plan(&parse(&single), plan::Request::new(MILP)) {
         Err(plan::PlanError::TimingInfeasible { constraints, .. }) => {
             assert_eq!(constraints, vec!["timing 1 (a -> b)".to_owned()])
         }

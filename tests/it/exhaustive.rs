@@ -39,7 +39,7 @@ fn against_exhaustive(
     s: &mavfleet::scenario::Scenario,
 ) -> Result<plan::Plan, PlanError> {
     let reference = exhaustive_optimum(s);
-    match plan::plan(s, &MILP) {
+    match plan::plan(s, plan::Request::new(MILP)) {
         Ok(p) => {
             let best = reference.unwrap_or_else(|| {
                 panic!("seed {seed}: MILP found a plan the enumeration did not")
@@ -86,13 +86,13 @@ fn brute_force_costs_give_the_same_optimum() {
     for seed in 0..15 {
         let s = instance(seed);
         let (Ok(dp), Ok(brute)) = (
-            plan::plan(&s, &MILP),
+            plan::plan(&s, plan::Request::new(MILP)),
             plan::plan(
                 &s,
-                &PlanOptions {
+                plan::Request::new(PlanOptions {
                     method: Method::Exact,
                     costs: CostMethod::Brute,
-                },
+                }),
             ),
         ) else {
             continue;
@@ -107,7 +107,10 @@ fn greedy_is_feasible_and_never_better_than_the_milp() {
     let mut strictly_worse = 0;
     for seed in 0..40 {
         let s = instance(seed);
-        let (Ok(m), Ok(g)) = (plan::plan(&s, &MILP), plan::plan(&s, &GREEDY)) else {
+        let (Ok(m), Ok(g)) = (
+            plan::plan(&s, plan::Request::new(MILP)),
+            plan::plan(&s, plan::Request::new(GREEDY)),
+        ) else {
             continue;
         };
         check_plan(&s, &g);
@@ -134,7 +137,7 @@ fn n_max_and_t_max_limits_are_respected_and_optimal_within_them() {
         s.planner.n_max = Some(2);
         s.planner.t_max = Some(60.0);
         let reference = exhaustive_optimum(&s);
-        match plan::plan(&s, &MILP) {
+        match plan::plan(&s, plan::Request::new(MILP)) {
             Ok(p) => {
                 check_plan(&s, &p);
                 assert!(p.vehicles.iter().all(|v| v.finish_time <= 60.0 + 1e-9));
@@ -180,7 +183,7 @@ id = "w3"
 pos = [9.0, 0.0]
 "#;
     let s = mavfleet::io::scenario_file::parse(text, std::path::Path::new("line.toml")).unwrap();
-    let g = plan::plan(&s, &GREEDY).unwrap();
+    let g = plan::plan(&s, plan::Request::new(GREEDY)).unwrap();
     assert_eq!(g.vehicles[0].waypoints, vec![0, 1]);
     assert_eq!(g.vehicles[1].waypoints, vec![2]);
     assert_eq!(g.vehicles[0].arrivals, vec![1.0, 2.0]);
@@ -304,7 +307,8 @@ type = "x"
     let mut s =
         mavfleet::io::scenario_file::parse(text, std::path::Path::new("special.toml")).unwrap();
     s.planner.detail = None;
-    let g = plan::plan(&s, &GREEDY).expect("a feasible allocation exists: C takes y1");
+    let g = plan::plan(&s, plan::Request::new(GREEDY))
+        .expect("a feasible allocation exists: C takes y1");
     check_plan(&s, &g);
     assert_eq!(
         g.vehicles[2].waypoints,
@@ -312,6 +316,6 @@ type = "x"
         "C serves the only y waypoint"
     );
     assert!(g.vehicles.iter().all(|v| !v.waypoints.is_empty()));
-    let m = plan::plan(&s, &MILP).unwrap();
+    let m = plan::plan(&s, plan::Request::new(MILP)).unwrap();
     assert!(g.objective >= m.objective - 1e-9);
 }

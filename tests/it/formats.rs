@@ -83,7 +83,7 @@ fn the_hand_drawn_qgc_plan_plans_inside_its_operating_area() {
         );
     }
 
-    let p = plan::plan(s, &MILP).unwrap();
+    let p = plan::plan(s, plan::Request::new(MILP)).unwrap();
     check_plan(s, &p);
     assert!(p.vehicles.iter().map(|v| v.waypoints.len()).sum::<usize>() == 10);
     // Every leg stays inside the area, at least the margin from its edge, checked by dense
@@ -186,7 +186,7 @@ fn exported_plans_reimport_to_the_same_targets() {
     let placed = scenario_file::load_placed(&config("area.toml"), None).unwrap();
     let s = &placed.scenario;
     let frame: &LocalFrame = placed.frame.as_ref().unwrap();
-    let p = plan::plan(s, &MILP).unwrap();
+    let p = plan::plan(s, plan::Request::new(MILP)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out = mavfleet(&[
         "plan",

@@ -44,7 +44,7 @@ fn small(seed: u64) -> Scenario {
 /// held to validity only.
 fn search_against_exhaustive(seed: u64, s: &Scenario) -> Option<bool> {
     if !s.timing.is_empty() {
-        return match plan::plan(s, &options(Method::Lns)) {
+        return match plan::plan(s, plan::Request::new(options(Method::Lns))) {
             Ok(p) => {
                 check_plan(s, &p);
                 Some(true)
@@ -59,7 +59,7 @@ fn search_against_exhaustive(seed: u64, s: &Scenario) -> Option<bool> {
         };
     }
     let reference = exhaustive_optimum(s);
-    match plan::plan(s, &options(Method::Lns)) {
+    match plan::plan(s, plan::Request::new(options(Method::Lns))) {
         Ok(p) => {
             assert_eq!(p.method, Engine::Lns);
             check_plan(s, &p);
@@ -144,8 +144,8 @@ fn auto_picks_exact_where_it_fits_with_the_same_optimum() {
     for seed in 0..12 {
         let s = small(seed);
         let (Ok(auto), Ok(exact)) = (
-            plan::plan(&s, &options(Method::Auto)),
-            plan::plan(&s, &options(Method::Exact)),
+            plan::plan(&s, plan::Request::new(options(Method::Auto))),
+            plan::plan(&s, plan::Request::new(options(Method::Exact))),
         ) else {
             continue;
         };
@@ -164,7 +164,7 @@ fn auto_picks_exact_where_it_fits_with_the_same_optimum() {
     .unwrap();
     let mut s = mavfleet::io::scenario_file::parse(&text, Path::new("paper_6x12.toml")).unwrap();
     s.planner.detail = None;
-    let p = plan::plan(&s, &options(Method::Auto)).unwrap();
+    let p = plan::plan(&s, plan::Request::new(options(Method::Auto))).unwrap();
     assert_eq!(p.method, Engine::Exact);
     assert_eq!(p.status, PlanStatus::Optimal);
     assert!((p.objective - 39.896).abs() < 1e-3, "{}", p.objective);
@@ -189,7 +189,7 @@ fn a_scenario_needing_billions_of_columns_is_switched_not_enumerated() {
     let mut cfg = open_config(0.1);
     cfg.search.iterations = Some(50);
     let s = random_scenario(3, shape, cfg);
-    let p = plan::plan(&s, &options(Method::Auto)).unwrap();
+    let p = plan::plan(&s, plan::Request::new(options(Method::Auto))).unwrap();
     check_plan(&s, &p);
     assert_eq!(p.method, Engine::Lns);
     assert_eq!(p.stats.columns, 0, "nothing was enumerated");
@@ -200,7 +200,7 @@ fn a_scenario_needing_billions_of_columns_is_switched_not_enumerated() {
     );
     let reason = p.engine_reason.unwrap();
     assert!(reason.contains("max_columns"), "{reason}");
-    match plan::plan(&s, &options(Method::Exact)) {
+    match plan::plan(&s, plan::Request::new(options(Method::Exact))) {
         Err(PlanError::TooManyColumns { estimate, max }) => {
             assert!(estimate > 1e10 && max == s.planner.max_columns);
         }
@@ -224,16 +224,16 @@ fn the_enumeration_stops_at_the_column_budget_under_t_max() {
     cfg.max_columns = 2000;
     cfg.search.iterations = Some(50);
     let s = random_scenario(4, shape, cfg);
-    let p = plan::plan(&s, &options(Method::Auto)).unwrap();
+    let p = plan::plan(&s, plan::Request::new(options(Method::Auto))).unwrap();
     assert_eq!(p.method, Engine::Lns);
     assert!(p.engine_reason.unwrap().contains("within t_max"));
     assert!(matches!(
-        plan::plan(&s, &options(Method::Exact)),
+        plan::plan(&s, plan::Request::new(options(Method::Exact))),
         Err(PlanError::TooManyColumns { max: 2000, .. })
     ));
     let mut roomy = s.clone();
     roomy.planner.max_columns = 10_000;
-    let exact = plan::plan(&roomy, &options(Method::Auto)).unwrap();
+    let exact = plan::plan(&roomy, plan::Request::new(options(Method::Auto))).unwrap();
     assert_eq!(exact.method, Engine::Exact);
     assert_eq!(exact.stats.columns, 3 * ((1 << 11) - 1));
 }
@@ -252,7 +252,7 @@ fn a_hundred_targets_under_a_two_second_limit_get_a_valid_plan() {
     let mut cfg = open_config(0.1);
     cfg.time_limit_s = 2.0;
     let s = random_scenario(9, shape, cfg);
-    let p = plan::plan(&s, &options(Method::Auto)).unwrap();
+    let p = plan::plan(&s, plan::Request::new(options(Method::Auto))).unwrap();
     check_plan(&s, &p);
     assert_eq!(p.method, Engine::Lns);
     let reason = p.engine_reason.unwrap();
@@ -269,7 +269,7 @@ fn the_search_is_deterministic_for_a_seed() {
         let mut s = small(11);
         s.planner.seed = seed;
         s.planner.search.polish = seed.is_multiple_of(2);
-        plan::plan(&s, &options(Method::Lns)).unwrap()
+        plan::plan(&s, plan::Request::new(options(Method::Lns))).unwrap()
     };
     for seed in [1, 2] {
         let (a, b) = (run(seed), run(seed));
@@ -360,7 +360,7 @@ fn the_search_meets_timing_constraints_where_a_plan_exists() {
                 max_gap: rng.gen_bool(0.3).then(|| gap + rng.gen_range(0.0..10.0)),
             });
         }
-        match plan::plan(&s, &options(Method::Lns)) {
+        match plan::plan(&s, plan::Request::new(options(Method::Lns))) {
             Ok(p) => {
                 check_plan(&s, &p);
                 planned += 1;
@@ -403,9 +403,10 @@ fn routes_of(p: &plan::Plan) -> Vec<Vec<usize>> {
 #[test]
 fn given_routes_are_evaluated_and_checked() {
     let s = replanning_case();
-    let searched = plan::plan(&s, &options(Method::Lns)).expect("the search plans it");
+    let searched =
+        plan::plan(&s, plan::Request::new(options(Method::Lns))).expect("the search plans it");
     let routes = routes_of(&searched);
-    let given = plan::from_routes(&s, &routes).expect("its own routes are valid");
+    let given = plan::plan(&s, plan::Request::given(&routes)).expect("its own routes are valid");
     assert_eq!(given.method, Engine::Given);
     assert_eq!(given.status, PlanStatus::Heuristic);
     assert!((given.objective - searched.objective).abs() <= 1e-9 * searched.objective);
@@ -425,7 +426,7 @@ fn given_routes_are_evaluated_and_checked() {
         (out_of_range, "out of range"),
         (routes[..3].to_vec(), "3 routes for 4 vehicles"),
     ] {
-        match plan::from_routes(&s, &bad) {
+        match plan::plan(&s, plan::Request::given(&bad)) {
             Err(PlanError::GivenRoutes { reason }) => {
                 assert!(reason.contains(needle), "{reason}")
             }
@@ -433,7 +434,7 @@ fn given_routes_are_evaluated_and_checked() {
         }
     }
     assert!(matches!(
-        plan::repair(&s, &routes, 0.0),
+        plan::plan(&s, plan::Request::repair(&routes).within(0.0)),
         Err(PlanError::BadTimeLimit(_))
     ));
 }
@@ -441,7 +442,8 @@ fn given_routes_are_evaluated_and_checked() {
 #[test]
 fn repair_inserts_open_waypoints_and_the_search_only_improves_it() {
     let s = replanning_case();
-    let searched = plan::plan(&s, &options(Method::Lns)).expect("the search plans it");
+    let searched =
+        plan::plan(&s, plan::Request::new(options(Method::Lns))).expect("the search plans it");
     // Half the waypoints open again (every other one of each route), as after a loss.
     let kept: Vec<Vec<usize>> = routes_of(&searched)
         .iter()
@@ -450,19 +452,26 @@ fn repair_inserts_open_waypoints_and_the_search_only_improves_it() {
     let mut insert_only = s.clone();
     insert_only.planner.search.iterations = Some(0);
     insert_only.planner.search.polish = false;
-    let inserted = plan::repair(&insert_only, &kept, 60.0).expect("insertion places them all");
+    let inserted = plan::plan(&insert_only, plan::Request::repair(&kept).within(60.0))
+        .expect("insertion places them all");
     check_plan(&s, &inserted);
     assert_eq!(inserted.method, Engine::Lns);
     assert_eq!(
         inserted.stats.search.as_ref().map(|x| x.iterations),
         Some(0)
     );
-    let repaired = plan::repair(&s, &kept, 60.0).expect("the repair plans it");
+    let repaired =
+        plan::plan(&s, plan::Request::repair(&kept).within(60.0)).expect("the repair plans it");
     check_plan(&s, &repaired);
     assert!(repaired.objective <= inserted.objective + 1e-9);
     // A plan the exact engine proved optimal comes back unchanged in J.
     let small = small(4);
-    let exact = plan::plan(&small, &options(Method::Exact)).expect("exact plans it");
-    let again = plan::repair(&small, &routes_of(&exact), 60.0).expect("repair keeps it");
+    let exact =
+        plan::plan(&small, plan::Request::new(options(Method::Exact))).expect("exact plans it");
+    let again = plan::plan(
+        &small,
+        plan::Request::repair(&routes_of(&exact)).within(60.0),
+    )
+    .expect("repair keeps it");
     assert!((again.objective - exact.objective).abs() <= 1e-6 * exact.objective.max(1.0));
 }

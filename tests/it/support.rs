@@ -10,8 +10,8 @@ use mavfleet::scenario::{Scenario, WaitMode};
 /// The optimum of J over every assignment of waypoints to capable vehicles and every order,
 /// by plain enumeration (no DP, no MILP). `None` when no assignment is feasible.
 pub fn exhaustive_optimum(s: &Scenario) -> Option<f64> {
-    let times = plan::cost_tables(s).ok()?;
-    let rows = plan::timing::rows(s).ok()?;
+    let times = plan::geometry(s, None).map(|g| g.times).ok()?;
+    let rows = plan::schedule::timing::rows(s).ok()?;
     let nv = s.vehicles.len();
     let nw = s.waypoints.len();
     let n_max = s.planner.n_max.unwrap_or(nw);
@@ -103,10 +103,10 @@ fn best_order(times: &plan::Times, s: &Scenario, v: usize, set: u64) -> Route {
 /// waiting cannot satisfy them.
 pub fn earliest_finish(
     routes: &[Route],
-    rows: &[plan::timing::TimingRow],
+    rows: &[plan::schedule::timing::TimingRow],
     mode: WaitMode,
 ) -> Option<Vec<f64>> {
-    use plan::timing::First;
+    use plan::schedule::timing::First;
     let mut arr: Vec<Vec<f64>> = routes.iter().map(|r| r.1.clone()).collect();
     let find = |w: usize| {
         routes
@@ -276,7 +276,7 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
         }
     }
     // Every timing constraint holds on the reported arrival times.
-    let rows = plan::timing::rows(s).unwrap();
+    let rows = plan::schedule::timing::rows(s).unwrap();
     let arrival = |w: usize| {
         p.vehicles
             .iter()
@@ -290,8 +290,8 @@ pub fn check_plan(s: &Scenario, p: &Plan) {
     };
     for r in &rows {
         let a = match r.first {
-            plan::timing::First::Waypoint(w) => arrival(w),
-            plan::timing::First::At(t) => t,
+            plan::schedule::timing::First::Waypoint(w) => arrival(w),
+            plan::schedule::timing::First::At(t) => t,
         };
         let d = arrival(r.then) - a;
         assert!(

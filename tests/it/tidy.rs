@@ -46,12 +46,15 @@ fn files_naming(needle: &str) -> Vec<String> {
 
 #[test]
 fn only_the_allocation_model_names_highs() {
-    assert_eq!(files_naming("highs::"), vec!["plan/alloc.rs"]);
+    assert_eq!(files_naming("highs::"), vec!["plan/exact/milp.rs"]);
 }
 
 #[test]
 fn only_the_trajectory_model_names_clarabel() {
-    assert_eq!(files_naming("clarabel::"), vec!["plan/trajectory.rs"]);
+    assert_eq!(
+        files_naming("clarabel::"),
+        vec!["plan/detail/trajectory.rs"]
+    );
 }
 
 #[test]
@@ -253,32 +256,12 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
         "one line per [planner] key, each with its default",
     ),
     (
-        "plan/alloc.rs",
-        "solve",
-        "builds and solves one HiGHS model; to split with the planner request",
-    ),
-    (
-        "plan/alloc.rs",
-        "add",
-        "adds one model's rows; to split with the planner request",
-    ),
-    (
-        "plan/costs.rs",
+        "plan/exact/costs.rs",
         "held_karp",
         "the dynamic programme's loops over subsets, kept together",
     ),
     (
-        "plan/detail.rs",
-        "evaluate",
-        "loops B and A over one plan; to split with the planner request",
-    ),
-    (
-        "plan/lns/mod.rs",
-        "search",
-        "the search's main loop; to split with the planner request",
-    ),
-    (
-        "plan/trajectory.rs",
+        "plan/detail/trajectory.rs",
         "solve_at",
         "builds one Clarabel problem's matrices",
     ),

@@ -310,12 +310,13 @@ impl Bridge {
 
     /// A fence whose zones would make the geometry of the next replan alone take longer than
     /// `replan_budget_s` (estimated from the vertices and the live vehicles and open targets,
-    /// `plan::estimate::geometry_seconds`) is refused before it is run.
+    /// `plan::exact::estimate::geometry_seconds`) is refused before it is run.
     fn check_geometry_budget(&self, new_vertices: usize) -> Result<(), Refusal> {
         let configured: usize = self.zones.iter().map(|z| z.polygon.vertices().len()).sum();
         let keys =
             self.vehicles.len() + self.targets.iter().filter(|t| t.visited.is_none()).count();
-        let seconds = crate::plan::estimate::geometry_seconds(keys, configured + new_vertices);
+        let seconds =
+            crate::plan::exact::estimate::geometry_seconds(keys, configured + new_vertices);
         let budget = self.settings.replan.budget_s;
         if seconds > budget {
             return Err(Refusal::new(

@@ -22,7 +22,8 @@ use crate::geometry::{Point, PointClass, Polygon};
 use crate::mavlink::autopilot::{Hold, Replacement};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem};
 use crate::plan::replan::{self, Change, ReplanConfig, Replanned, Tier};
-use crate::plan::{self, timing, Column, CostMethod, GeometryCache, Plan, PlanOptions};
+use crate::plan::schedule::timing;
+use crate::plan::{self, Column, CostMethod, GeometryCache, Plan, PlanOptions};
 use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint, Zone};
 
 /// A plan's problem: the scenario and which fleet vehicle and target each entry is.
@@ -153,15 +154,15 @@ impl PlanJob {
         let s = &self.problem.scenario;
         let started = Instant::now();
         let cache = self.replan.as_ref().and_then(|r| r.geometry.as_deref());
-        let (result, geometry) = match plan::geometry_reusing(s, cache) {
+        let (result, geometry) = match plan::geometry(s, cache) {
             Err(e) => (Err(e), None),
             Ok(g) => {
                 let result = match &self.replan {
-                    None => plan::plan_in(s, &g, &options, started)
+                    None => plan::plan(s, plan::Request::new(options).on(&g).asked_at(started))
                         .map(|plan| Solved { plan, replan: None }),
                     Some(r) => replan::replan(s, &g, &r.current, &r.change, &r.config, &options)
                         .and_then(|chosen| {
-                            let plan = plan::from_routes_in(s, &g, &chosen.routes)?;
+                            let plan = plan::plan(s, plan::Request::given(&chosen.routes).on(&g))?;
                             Ok(Solved {
                                 plan,
                                 replan: Some(chosen),

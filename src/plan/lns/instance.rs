@@ -3,8 +3,8 @@
 //! lengths over the vehicle's speed, so route lengths can be reasoned about in metres and scaled
 //! once per vehicle.
 
-use super::super::timing::TimingRow;
-use super::super::Times;
+use crate::plan::schedule::timing::TimingRow;
+use crate::plan::Times;
 use crate::scenario::{PlannerConfig, WaitMode};
 
 /// "No next key": the end of an open path (the vehicle stays at its last waypoint).
@@ -208,6 +208,6 @@ impl<'a> Instance<'a> {
 
     /// J = max + alpha / N_V * sum of `finish`.
     pub fn objective(&self, finish: &[f64]) -> f64 {
-        super::super::objective(finish, self.alpha)
+        crate::plan::objective(finish, self.alpha)
     }
 }

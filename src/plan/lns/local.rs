@@ -7,9 +7,9 @@
 //! by the exact change of the score. Moves between routes are used without timing constraints
 //! (with them, waits couple the routes and the ruin-and-recreate step alone moves waypoints).
 
-use super::super::timing::First;
 use super::instance::Instance;
 use super::solution::{power_mean, Solution, TIE_WEIGHT};
+use crate::plan::schedule::timing::First;
 
 /// Smallest length change counted as an improvement (metres; round-off guard).
 const EPS: f64 = 1e-9;

@@ -29,10 +29,10 @@ mod solution;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::budget::Budget;
-use super::matching;
-use super::timing::TimingRow;
-use super::Times;
+use crate::plan::matching;
+use crate::plan::schedule::budget::Budget;
+use crate::plan::schedule::timing::TimingRow;
+use crate::plan::Times;
 use crate::scenario::PlannerConfig;
 use adaptive::{Annealing, Outcome, Wheel};
 use instance::Instance;
@@ -176,119 +176,22 @@ pub fn search(
             input.planner.t_max.unwrap_or(f64::INFINITY)
         )));
     }
+    let mut walk = Walk::start(&inst, input)?;
+    let main = walk.main;
     let cfg = &input.planner.search;
     let set = &input.settings;
-    let restart_after = set
-        .restart_after
-        .max(set.restart_per_waypoint * inst.nw as u64);
-    let mut rng = ChaCha8Rng::seed_from_u64(input.planner.seed);
-    let names: Vec<&str> = input
-        .times
-        .scenario
-        .vehicles
-        .iter()
-        .map(|v| v.id.as_str())
-        .collect();
-    let mut current = match input.start {
-        Some(routes) => start_from(&inst, routes, &mut rng),
-        None => construct(&inst, &names, &mut rng)?,
-    };
-    let mut best = current.clone();
-    let mut pool = Pool::new(&inst, cfg.pool_size);
-    pool.add_solution(&inst, &best, true, f64::INFINITY, &best);
-    let main = if cfg.polish {
-        input.budget.share(1.0 - set.final_polish_share)
-    } else {
-        input.budget
-    };
-    let annealing = Annealing::new(
-        current.objective.max(input.lower_bound),
-        set.start_temperature,
-        set.end_temperature_ratio,
-    );
-    let (mut destroys, mut repairs) = (Wheel::new(destroy::ALL.len()), Wheel::new(REPAIRS.len()));
-    let mut state = Loop {
-        iterations: 0,
-        last_best: 0,
-        last_restart: 0,
-        restarts: 0,
-        polishes: 0,
-        polish_gain: 0.0,
-    };
     let stop = loop {
-        if let Some(stop) = state.stop(input, &main, &best) {
+        if let Some(stop) = walk.state.stop(input, &main, &walk.best) {
             break stop;
         }
-        state.iterations += 1;
-        let (d, r) = (destroys.pick(&mut rng), repairs.pick(&mut rng));
-        let mut cand = current.clone();
-        cand.touched.fill(false);
-        let q = removal_size(&inst, set, &mut rng);
-        destroy::destroy(&inst, &mut cand, destroy::ALL[d], q, &mut rng);
-        repair::repair(&inst, &mut cand, REPAIRS[r], &mut rng);
-        improve(&inst, &mut cand, current.score * (1.0 + set.descent_window));
-        let outcome = if cand.better_than(&best) && cand.feasible {
-            Outcome::NewBest
-        } else if cand.better_than(&current) {
-            Outcome::Better
-        } else if annealing.accept(
-            cand.score - current.score,
-            state.progress(input, &main),
-            &mut rng,
-        ) {
-            Outcome::Accepted
-        } else {
-            Outcome::Rejected
-        };
-        destroys.reward(d, outcome);
-        repairs.reward(r, outcome);
-        // Any route no longer than the best plan's J may be part of a better allocation.
-        if cand.unassigned.is_empty() {
-            let longest = best.objective.min(if cand.feasible {
-                cand.objective
-            } else {
-                f64::INFINITY
-            });
-            pool.add_solution(&inst, &cand, false, longest.max(best.objective), &best);
-        }
-        if outcome != Outcome::Rejected {
-            current = cand;
-        }
-        if outcome == Outcome::NewBest {
-            best = current.clone();
-            state.last_best = state.iterations;
-            progress(best.objective, state.iterations);
-        }
-        if state.iterations.is_multiple_of(set.segment) {
-            destroys.update();
-            repairs.update();
-            progress(best.objective, state.iterations);
-        }
-        if cfg.polish && pool.fresh >= set.polish_batch {
-            let limit = main.remaining_s() * set.polish_share * SOLVER_ROOM;
-            let focus = Focus::Around(best.critical());
-            if state.polish(
-                &inst,
-                &mut pool,
-                &mut best,
-                focus,
-                limit,
-                input.planner.mip_gap,
-            ) {
-                current = best.clone();
-                progress(best.objective, state.iterations);
-            }
-        }
-        if state.iterations - state.last_best.max(state.last_restart) > restart_after {
-            state.last_restart = state.iterations;
-            state.restarts += 1;
-            current = if state.restarts % 2 == 1 {
-                fresh_start(&inst, &mut rng)
-            } else {
-                best.clone()
-            };
-        }
+        walk.iterate(progress);
     };
+    let Walk {
+        mut pool,
+        mut best,
+        mut state,
+        ..
+    } = walk;
     if cfg.polish && stop != Stop::LowerBound {
         // HiGHS checks its clock between phases: leave it room to overrun a little. The share
         // also bounds it when iterations, not time, bound the search.
@@ -316,6 +219,166 @@ pub fn search(
         polish_gain: state.polish_gain,
         stop,
     })
+}
+
+/// The search's main loop between two iterations: the incumbent and best solutions, the
+/// pool, the operator wheels, the annealing and the loop's counters.
+struct Walk<'i> {
+    inst: &'i Instance<'i>,
+    input: &'i SearchInput<'i>,
+    /// The budget of the main loop (the final polish has the rest).
+    main: Budget,
+    restart_after: u64,
+    annealing: Annealing,
+    rng: ChaCha8Rng,
+    current: Solution,
+    best: Solution,
+    pool: Pool,
+    destroys: Wheel,
+    repairs: Wheel,
+    state: Loop,
+}
+
+impl<'i> Walk<'i> {
+    /// The search's start: the given routes repaired, or the construction.
+    fn start(inst: &'i Instance<'i>, input: &'i SearchInput<'i>) -> Result<Self, SearchError> {
+        let cfg = &input.planner.search;
+        let set = &input.settings;
+        let restart_after = set
+            .restart_after
+            .max(set.restart_per_waypoint * inst.nw as u64);
+        let mut rng = ChaCha8Rng::seed_from_u64(input.planner.seed);
+        let names: Vec<&str> = input
+            .times
+            .scenario
+            .vehicles
+            .iter()
+            .map(|v| v.id.as_str())
+            .collect();
+        let current = match input.start {
+            Some(routes) => start_from(inst, routes, &mut rng),
+            None => construct(inst, &names, &mut rng)?,
+        };
+        let best = current.clone();
+        let mut pool = Pool::new(inst, cfg.pool_size);
+        pool.add_solution(inst, &best, true, f64::INFINITY, &best);
+        let main = if cfg.polish {
+            input.budget.share(1.0 - set.final_polish_share)
+        } else {
+            input.budget
+        };
+        let annealing = Annealing::new(
+            current.objective.max(input.lower_bound),
+            set.start_temperature,
+            set.end_temperature_ratio,
+        );
+        let (destroys, repairs) = (Wheel::new(destroy::ALL.len()), Wheel::new(REPAIRS.len()));
+        let state = Loop {
+            iterations: 0,
+            last_best: 0,
+            last_restart: 0,
+            restarts: 0,
+            polishes: 0,
+            polish_gain: 0.0,
+        };
+        Ok(Walk {
+            inst,
+            input,
+            main,
+            restart_after,
+            annealing,
+            rng,
+            current,
+            best,
+            pool,
+            destroys,
+            repairs,
+            state,
+        })
+    }
+}
+
+impl Walk<'_> {
+    /// One iteration: destroy and repair a copy of the incumbent, improve it, accept or reject
+    /// it, pool its routes, and polish or restart when it is time.
+    fn iterate(&mut self, progress: &mut dyn FnMut(f64, u64)) {
+        let (inst, input, set) = (self.inst, self.input, &self.input.settings);
+        let rng = &mut self.rng;
+        self.state.iterations += 1;
+        let (d, r) = (self.destroys.pick(rng), self.repairs.pick(rng));
+        let mut cand = self.current.clone();
+        cand.touched.fill(false);
+        let q = removal_size(inst, set, rng);
+        destroy::destroy(inst, &mut cand, destroy::ALL[d], q, rng);
+        repair::repair(inst, &mut cand, REPAIRS[r], rng);
+        improve(
+            inst,
+            &mut cand,
+            self.current.score * (1.0 + set.descent_window),
+        );
+        let outcome = if cand.better_than(&self.best) && cand.feasible {
+            Outcome::NewBest
+        } else if cand.better_than(&self.current) {
+            Outcome::Better
+        } else if self.annealing.accept(
+            cand.score - self.current.score,
+            self.state.progress(input, &self.main),
+            rng,
+        ) {
+            Outcome::Accepted
+        } else {
+            Outcome::Rejected
+        };
+        self.destroys.reward(d, outcome);
+        self.repairs.reward(r, outcome);
+        // Any route no longer than the best plan's J may be part of a better allocation.
+        if cand.unassigned.is_empty() {
+            let longest = self.best.objective.min(if cand.feasible {
+                cand.objective
+            } else {
+                f64::INFINITY
+            });
+            let floor = longest.max(self.best.objective);
+            self.pool
+                .add_solution(inst, &cand, false, floor, &self.best);
+        }
+        if outcome != Outcome::Rejected {
+            self.current = cand;
+        }
+        let iterations = self.state.iterations;
+        if outcome == Outcome::NewBest {
+            self.best = self.current.clone();
+            self.state.last_best = iterations;
+            progress(self.best.objective, iterations);
+        }
+        if iterations.is_multiple_of(set.segment) {
+            self.destroys.update();
+            self.repairs.update();
+            progress(self.best.objective, iterations);
+        }
+        if input.planner.search.polish && self.pool.fresh >= set.polish_batch {
+            let limit = self.main.remaining_s() * set.polish_share * SOLVER_ROOM;
+            let focus = Focus::Around(self.best.critical());
+            let gap = input.planner.mip_gap;
+            if self
+                .state
+                .polish(inst, &mut self.pool, &mut self.best, focus, limit, gap)
+            {
+                self.current = self.best.clone();
+                progress(self.best.objective, iterations);
+            }
+        }
+        let since = self.state.last_best.max(self.state.last_restart);
+        if iterations - since > self.restart_after {
+            self.state.last_restart = iterations;
+            self.state.restarts += 1;
+            self.current = if self.state.restarts % 2 == 1 {
+                fresh_start(inst, rng)
+            } else {
+                self.best.clone()
+            };
+        }
+    }
 }
 
 /// Counters of the main loop.
@@ -365,7 +428,7 @@ impl Loop {
         mip_gap: f64,
     ) -> bool {
         self.polishes += 1;
-        let limit = limit_s.max(super::budget::MIN_SOLVER_S);
+        let limit = limit_s.max(crate::plan::schedule::budget::MIN_SOLVER_S);
         let Some(routes) = pool.polish(inst, best, focus, limit, mip_gap) else {
             return false;
         };
@@ -500,7 +563,7 @@ fn unplaced_reason(inst: &Instance, input: &SearchInput, best: &Solution) -> Str
     };
     format!(
         "the large-scale search found no allocation: {what} under {}",
-        super::diagnose::limits(input.planner, !input.rows.is_empty())
+        crate::plan::diagnose::limits(input.planner, !input.rows.is_empty())
     )
 }
 

@@ -8,11 +8,11 @@
 
 use std::collections::HashMap;
 
-use super::super::alloc::{self, AllocationModel, Incumbent};
-use super::super::costs::Column;
-use super::super::timing;
 use super::instance::Instance;
 use super::solution::{column, Solution};
+use crate::plan::exact::costs::Column;
+use crate::plan::exact::milp::{self, AllocationModel, Incumbent};
+use crate::plan::schedule::timing;
 
 pub struct Pool {
     pub columns: Vec<Column>,
@@ -328,7 +328,7 @@ impl SubProblem {
             tbar_floor: self.rest_max,
             max_nodes: Some(POLISH_NODES),
         };
-        let allocation = alloc::solve(&model).ok()?;
+        let allocation = milp::solve(&model).ok()?;
         let mut out = best.routes.clone();
         for (k, c) in allocation.chosen.iter().enumerate() {
             out[self.vehicles[k]] = c.map_or_else(Vec::new, |j| {

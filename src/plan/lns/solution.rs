@@ -9,9 +9,9 @@
 //! Finish times are the travel times, or with timing constraints the earliest schedule of
 //! `timing::schedule` (the same function that times the final plan).
 
-use super::super::costs::Column;
-use super::super::timing;
 use super::instance::Instance;
+use crate::plan::exact::costs::Column;
+use crate::plan::schedule::timing;
 
 /// Weight of the tie-breaking term in the score: breaks J's ties without trading J away.
 pub const TIE_WEIGHT: f64 = 1e-3;

@@ -16,8 +16,8 @@
 
 use crate::scenario::{Scenario, TimingFirst, WaitMode};
 
-use super::costs::Column;
-use super::PlanError;
+use crate::plan::exact::costs::Column;
+use crate::plan::PlanError;
 
 /// A timing constraint with waypoint indices.
 #[derive(Debug, Clone, PartialEq)]

@@ -13,7 +13,7 @@
 //! Waiting (timing), n_max, t_max and every_vehicle_used only raise the optimum. The pooled
 //! MMKP's LP is not a bound (its columns are a sample), so it is never reported as one.
 
-use super::Times;
+use crate::plan::Times;
 
 /// The bound above for `times`' scenario with weight `alpha`.
 pub fn lower_bound(times: &Times, alpha: f64) -> f64 {

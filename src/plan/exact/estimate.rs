@@ -5,7 +5,7 @@
 //! bound of what the enumeration produces; the enumeration itself is also capped
 //! (`costs::StateBudget`), so a bound that is loose under t_max costs time, never memory.
 
-use super::Times;
+use crate::plan::Times;
 
 /// Bytes one column costs on the exact path, from its enumeration to the solved MILP (the DP
 /// states, the `Column`, HiGHS's copy of its matrix entries and presolve). Measured with

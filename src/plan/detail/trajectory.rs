@@ -21,8 +21,8 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::corridor::Corridor;
 use crate::geometry::Point;
+use crate::plan::detail::corridor::Corridor;
 use crate::scenario::Dynamics;
 
 /// One vehicle's trajectory problem.
@@ -417,7 +417,7 @@ fn reference_heading(input: &TrajectoryInput, vsteps: &[usize], k: usize) -> Poi
 mod tests {
     use super::*;
     use crate::geometry::{ObstacleSet, Polygon};
-    use crate::plan::corridor::corridors;
+    use crate::plan::detail::corridor::corridors;
 
     fn input<'a>(
         path: &'a [Point],

@@ -35,8 +35,8 @@ use std::time::Instant;
 
 use highs::{HighsModelStatus, RowProblem, Sense};
 
-use super::costs::Column;
-use super::timing::{First, Schedule, TimingRow};
+use crate::plan::exact::costs::Column;
+use crate::plan::schedule::timing::{First, Schedule, TimingRow};
 use crate::scenario::WaitMode;
 
 /// Inputs of one solve: the columns and the sizes they index into.
@@ -112,84 +112,41 @@ pub const POLISH_HEURISTIC_EFFORT: f64 = 0.3;
 /// Builds the MILP and solves it with HiGHS.
 pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     let started = Instant::now();
-    let nv = model.vehicles as f64;
-    let weight = model.alpha / nv;
-    let upper = model.incumbent.as_ref().map(|inc| inc.objective);
-    // Relative slack so rounding never prunes a column of an optimal allocation.
-    let keep = |c: &Column| upper.is_none_or(|u| c.cost * (1.0 + weight) <= u * (1.0 + 1e-9));
-    let kept: Vec<usize> = (0..model.columns.len())
-        .filter(|&j| keep(&model.columns[j]))
-        .collect();
+    let mut built = Built::new(model);
+    let n_cols = built.pb.num_cols();
+    let mut m = std::mem::take(&mut built.pb).optimise(Sense::Minimise);
+    configure(&mut m, model);
+    if let Some(inc) = &model.incumbent {
+        // A rejected start only costs the head start; the solve itself is unaffected.
+        let _ = m.try_set_solution(Some(&built.start_of(inc, n_cols, model)), None, None, None);
+    }
+    let solved = m
+        .try_solve()
+        .map_err(|s| AllocError::Solver(format!("{s:?}")))?;
+    let status = match solved.status() {
+        HighsModelStatus::Optimal => SolveStatus::Optimal,
+        HighsModelStatus::Infeasible => return Err(AllocError::Infeasible),
+        HighsModelStatus::ReachedTimeLimit => SolveStatus::TimeLimit,
+        // Only the polish sets a node limit (HiGHS reports it as a solution limit); its result
+        // is a feasible allocation like a time-limited one.
+        HighsModelStatus::ReachedSolutionLimit | HighsModelStatus::ReachedIterationLimit => {
+            SolveStatus::TimeLimit
+        }
+        other => return Err(AllocError::Solver(format!("{other:?}"))),
+    };
+    let chosen = built.chosen(solved.get_solution().columns(), model)?;
+    Ok(Allocation {
+        objective: solved.objective_value(),
+        chosen,
+        status,
+        gap: solved.mip_gap(),
+        columns_in_model: built.kept.len(),
+        solve_ms: started.elapsed().as_secs_f64() * 1e3,
+    })
+}
 
-    let mut pb = RowProblem::default();
-    let tbar = pb.add_column(1.0, model.tbar_floor.max(0.0)..);
-    let xs: Vec<_> = kept
-        .iter()
-        .map(|&j| pb.add_integer_column(weight * model.columns[j].cost, 0.0..=1.0))
-        .collect();
-    let empties: Vec<_> = (0..model.vehicles)
-        .map(|_| (!model.every_vehicle_used).then(|| pb.add_integer_column(0.0, 0.0..=1.0)))
-        .collect();
-
-    let mut per_vehicle: Vec<Vec<(highs::Col, f64)>> = vec![Vec::new(); model.vehicles];
-    let mut per_waypoint: Vec<Vec<(highs::Col, f64)>> = vec![Vec::new(); model.waypoints];
-    for (&j, &x) in kept.iter().zip(&xs) {
-        let c = &model.columns[j];
-        per_vehicle[c.vehicle].push((x, c.cost));
-        for &w in &c.waypoints {
-            per_waypoint[w].push((x, c.cost));
-        }
-    }
-    for (v, row) in per_vehicle.iter().enumerate() {
-        let mut choose_one: Vec<(highs::Col, f64)> = row.iter().map(|&(x, _)| (x, 1.0)).collect();
-        if let Some(e) = empties[v] {
-            choose_one.push((e, 1.0));
-        }
-        pb.add_row(1.0..=1.0, choose_one);
-    }
-    for row in &per_waypoint {
-        let times = if model.covering {
-            1.0..=f64::INFINITY
-        } else {
-            1.0..=1.0
-        };
-        pb.add_row(times, row.iter().map(|&(x, _)| (x, 1.0)));
-    }
-    let timed = TimedVars::add(&mut pb, model, &kept, &xs, weight);
-    for (v, row) in per_vehicle.iter().enumerate() {
-        let bound = std::iter::once((tbar, 1.0))
-            .chain(row.iter().map(|&(x, cost)| (x, -cost)))
-            .chain(timed.waits_of(v).map(|c| (c, -1.0)));
-        pb.add_row(0.0.., bound);
-    }
-    for row in per_waypoint.iter().filter(|_| !model.covering) {
-        let bound = std::iter::once((tbar, 1.0)).chain(row.iter().map(|&(x, cost)| (x, -cost)));
-        pb.add_row(0.0.., bound);
-    }
-    for choice in model.exclude {
-        let mut vars = Vec::new();
-        for (v, c) in choice.iter().enumerate() {
-            let var = match c {
-                Some(j) => kept.binary_search(j).ok().map(|k| xs[k]),
-                None => empties[v],
-            };
-            match var {
-                Some(x) => vars.push((x, 1.0)),
-                // A choice the model cannot express is excluded already.
-                None => {
-                    vars.clear();
-                    break;
-                }
-            }
-        }
-        if !vars.is_empty() {
-            let most = vars.len() as f64 - 1.0;
-            pb.add_row(..=most, vars);
-        }
-    }
-
-    let n_cols = pb.num_cols();
-    let mut m = pb.optimise(Sense::Minimise);
+/// The HiGHS options of one solve.
+fn configure(m: &mut highs::Model, model: &AllocationModel) {
     m.make_quiet();
     m.set_option("mip_rel_gap", model.mip_gap);
     m.set_option("time_limit", model.time_limit_s);
@@ -209,68 +166,152 @@ pub fn solve(model: &AllocationModel) -> Result<Allocation, AllocError> {
     if let Some(n) = model.max_nodes {
         m.set_option("mip_max_nodes", i32::try_from(n).unwrap_or(i32::MAX));
     }
-    if let Some(inc) = &model.incumbent {
-        let mut start = vec![0.0; n_cols];
-        for (v, choice) in inc.choice.iter().enumerate() {
-            match choice {
-                Some(j) => {
-                    if let Ok(k) = kept.binary_search(j) {
-                        start[xs[k].index()] = 1.0;
-                    }
-                }
-                None => {
-                    if let Some(e) = empties[v] {
-                        start[e.index()] = 1.0;
-                    }
-                }
+}
+
+/// The model as handed to HiGHS, with the variables its solution is read back through.
+struct Built {
+    pb: RowProblem,
+    tbar: highs::Col,
+    /// The columns left after pruning (indices into the model's columns), ascending.
+    kept: Vec<usize>,
+    /// x_j per kept column.
+    xs: Vec<highs::Col>,
+    /// Each vehicle's empty option (none when every vehicle must be used).
+    empties: Vec<Option<highs::Col>>,
+    timed: TimedVars,
+}
+
+impl Built {
+    fn new(model: &AllocationModel) -> Self {
+        let nv = model.vehicles as f64;
+        let weight = model.alpha / nv;
+        let upper = model.incumbent.as_ref().map(|inc| inc.objective);
+        // Relative slack so rounding never prunes a column of an optimal allocation.
+        let keep = |c: &Column| upper.is_none_or(|u| c.cost * (1.0 + weight) <= u * (1.0 + 1e-9));
+        let kept: Vec<usize> = (0..model.columns.len())
+            .filter(|&j| keep(&model.columns[j]))
+            .collect();
+
+        let mut pb = RowProblem::default();
+        let tbar = pb.add_column(1.0, model.tbar_floor.max(0.0)..);
+        let xs: Vec<_> = kept
+            .iter()
+            .map(|&j| pb.add_integer_column(weight * model.columns[j].cost, 0.0..=1.0))
+            .collect();
+        let empties: Vec<_> = (0..model.vehicles)
+            .map(|_| (!model.every_vehicle_used).then(|| pb.add_integer_column(0.0, 0.0..=1.0)))
+            .collect();
+
+        let mut per_vehicle: Vec<Vec<(highs::Col, f64)>> = vec![Vec::new(); model.vehicles];
+        let mut per_waypoint: Vec<Vec<(highs::Col, f64)>> = vec![Vec::new(); model.waypoints];
+        for (&j, &x) in kept.iter().zip(&xs) {
+            let c = &model.columns[j];
+            per_vehicle[c.vehicle].push((x, c.cost));
+            for &w in &c.waypoints {
+                per_waypoint[w].push((x, c.cost));
             }
         }
-        start[tbar.index()] = inc.schedule.finish.iter().copied().fold(0.0, f64::max);
-        timed.fill_start(&mut start, model, inc);
-        // A rejected start only costs the head start; the solve itself is unaffected.
-        let _ = m.try_set_solution(Some(&start), None, None, None);
-    }
-    let solved = m
-        .try_solve()
-        .map_err(|s| AllocError::Solver(format!("{s:?}")))?;
-    let status = match solved.status() {
-        HighsModelStatus::Optimal => SolveStatus::Optimal,
-        HighsModelStatus::Infeasible => return Err(AllocError::Infeasible),
-        HighsModelStatus::ReachedTimeLimit => SolveStatus::TimeLimit,
-        // Only the polish sets a node limit (HiGHS reports it as a solution limit); its result
-        // is a feasible allocation like a time-limited one.
-        HighsModelStatus::ReachedSolutionLimit | HighsModelStatus::ReachedIterationLimit => {
-            SolveStatus::TimeLimit
+        for (v, row) in per_vehicle.iter().enumerate() {
+            let mut choose_one: Vec<(highs::Col, f64)> =
+                row.iter().map(|&(x, _)| (x, 1.0)).collect();
+            if let Some(e) = empties[v] {
+                choose_one.push((e, 1.0));
+            }
+            pb.add_row(1.0..=1.0, choose_one);
         }
-        other => return Err(AllocError::Solver(format!("{other:?}"))),
-    };
-    let solution = solved.get_solution();
-    let values = solution.columns();
-    let mut chosen = vec![None; model.vehicles];
-    for (&j, x) in kept.iter().zip(&xs) {
-        if values[x.index()] > 0.5 {
-            chosen[model.columns[j].vehicle] = Some(j);
+        for row in &per_waypoint {
+            let times = if model.covering {
+                1.0..=f64::INFINITY
+            } else {
+                1.0..=1.0
+            };
+            pb.add_row(times, row.iter().map(|&(x, _)| (x, 1.0)));
+        }
+        let timed = TimedVars::add(&mut pb, model, &kept, &xs, weight);
+        for (v, row) in per_vehicle.iter().enumerate() {
+            let bound = std::iter::once((tbar, 1.0))
+                .chain(row.iter().map(|&(x, cost)| (x, -cost)))
+                .chain(timed.waits_of(v).map(|c| (c, -1.0)));
+            pb.add_row(0.0.., bound);
+        }
+        for row in per_waypoint.iter().filter(|_| !model.covering) {
+            let bound = std::iter::once((tbar, 1.0)).chain(row.iter().map(|&(x, cost)| (x, -cost)));
+            pb.add_row(0.0.., bound);
+        }
+        let mut built = Built {
+            pb,
+            tbar,
+            kept,
+            xs,
+            empties,
+            timed,
+        };
+        for choice in model.exclude {
+            built.exclude(choice);
+        }
+        built
+    }
+
+    /// The variable of a vehicle's choice (column index or empty), when the model has it.
+    fn var_of(&self, v: usize, choice: Option<usize>) -> Option<highs::Col> {
+        match choice {
+            Some(j) => self.kept.binary_search(&j).ok().map(|k| self.xs[k]),
+            None => self.empties[v],
         }
     }
-    // A time-limited solve without an incumbent has no integral solution to read.
-    let covered = chosen
-        .iter()
-        .flatten()
-        .map(|&j| model.columns[j].waypoints.len())
-        .sum::<usize>();
-    if covered < model.waypoints {
-        return Err(AllocError::Solver(
-            "time limit reached before any allocation was found".into(),
-        ));
+
+    /// A row that forbids `choice` (one choice per vehicle) as a whole.
+    fn exclude(&mut self, choice: &[Option<usize>]) {
+        let vars: Option<Vec<(highs::Col, f64)>> = choice
+            .iter()
+            .enumerate()
+            .map(|(v, &c)| self.var_of(v, c).map(|x| (x, 1.0)))
+            .collect();
+        // A choice the model cannot express is excluded already.
+        if let Some(vars) = vars.filter(|v| !v.is_empty()) {
+            let most = vars.len() as f64 - 1.0;
+            self.pb.add_row(..=most, vars);
+        }
     }
-    Ok(Allocation {
-        objective: solved.objective_value(),
-        chosen,
-        status,
-        gap: solved.mip_gap(),
-        columns_in_model: kept.len(),
-        solve_ms: started.elapsed().as_secs_f64() * 1e3,
-    })
+
+    /// The incumbent as a starting solution of `n_cols` values.
+    fn start_of(&self, inc: &Incumbent, n_cols: usize, model: &AllocationModel) -> Vec<f64> {
+        let mut start = vec![0.0; n_cols];
+        for (v, &choice) in inc.choice.iter().enumerate() {
+            if let Some(x) = self.var_of(v, choice) {
+                start[x.index()] = 1.0;
+            }
+        }
+        start[self.tbar.index()] = inc.schedule.finish.iter().copied().fold(0.0, f64::max);
+        self.timed.fill_start(&mut start, model, inc);
+        start
+    }
+
+    /// The chosen column per vehicle in a solution, or an error when it covers too little
+    /// (a time-limited solve without an incumbent has no integral solution to read).
+    fn chosen(
+        &self,
+        values: &[f64],
+        model: &AllocationModel,
+    ) -> Result<Vec<Option<usize>>, AllocError> {
+        let mut chosen = vec![None; model.vehicles];
+        for (&j, x) in self.kept.iter().zip(&self.xs) {
+            if values[x.index()] > 0.5 {
+                chosen[model.columns[j].vehicle] = Some(j);
+            }
+        }
+        let covered = chosen
+            .iter()
+            .flatten()
+            .map(|&j| model.columns[j].waypoints.len())
+            .sum::<usize>();
+        if covered < model.waypoints {
+            return Err(AllocError::Solver(
+                "time limit reached before any allocation was found".into(),
+            ));
+        }
+        Ok(chosen)
+    }
 }
 
 /// The timing variables of the model (none without constraints).
@@ -283,6 +324,93 @@ struct TimedVars {
     loiter: Vec<Option<highs::Col>>,
     /// LP_pi: vehicle p's share of L_i, per vehicle.
     share: Vec<Vec<(usize, highs::Col)>>,
+}
+
+/// What the rows tying a waypoint's arrival time to the chosen column need: the model, its
+/// kept columns and their variables, the horizon D, the longest kept column and J's weight.
+struct Ties<'m> {
+    model: &'m AllocationModel<'m>,
+    kept: &'m [usize],
+    xs: &'m [highs::Col],
+    d: f64,
+    c_max: f64,
+    weight: f64,
+}
+
+impl Ties<'_> {
+    /// Where `w` lies in kept column `k`.
+    fn position(&self, k: usize, w: usize) -> (&Column, usize) {
+        let c = &self.model.columns[self.kept[k]];
+        (c, c.waypoints.iter().position(|&x| x == w).unwrap_or(0))
+    }
+
+    /// The paper's pair: TOA_w - VT_p - sum t_wj x_j within M (1 - y_pw), for the columns
+    /// `ks` of vehicle p that visit `w`.
+    fn start_delay(
+        &self,
+        pb: &mut RowProblem,
+        w: usize,
+        toa: highs::Col,
+        vt: highs::Col,
+        ks: &[usize],
+    ) {
+        let m = self.d + self.c_max;
+        let arrival = |k: &usize| {
+            let (c, pos) = self.position(*k, w);
+            c.arrivals[pos]
+        };
+        let base = [(toa, 1.0), (vt, -1.0)];
+        let up = base
+            .iter()
+            .copied()
+            .chain(ks.iter().map(|k| (self.xs[*k], m - arrival(k))));
+        pb.add_row(..=m, up);
+        let down = base
+            .iter()
+            .copied()
+            .chain(ks.iter().map(|k| (self.xs[*k], -m - arrival(k))));
+        pb.add_row(-m.., down);
+    }
+
+    /// Per column: |TOA_w - VT_p - sum_{m before w in j} L_m - t_wj| <= M (1 - x_j).
+    fn loiter(
+        &self,
+        pb: &mut RowProblem,
+        w: usize,
+        toa: highs::Col,
+        vt: highs::Col,
+        ks: &[usize],
+        loiters: &[Option<highs::Col>],
+    ) {
+        for &k in ks {
+            let (c, pos) = self.position(k, w);
+            let earlier: Vec<highs::Col> = c.waypoints[..pos]
+                .iter()
+                .filter_map(|&e| loiters[e])
+                .collect();
+            let m = (earlier.len() as f64 + 1.0) * self.d + self.c_max;
+            let t = c.arrivals[pos];
+            let terms = |sign: f64| {
+                [(toa, 1.0), (vt, -1.0)]
+                    .into_iter()
+                    .chain(earlier.iter().map(|&l| (l, -1.0)))
+                    .chain(std::iter::once((self.xs[k], sign * m)))
+            };
+            pb.add_row(..=t + m, terms(1.0));
+            pb.add_row(t - m.., terms(-1.0));
+        }
+    }
+
+    /// Vehicle p's share of loiter `l`: LP_pw >= L_w - D (1 - y_pw), for its columns `ks`.
+    fn share(&self, pb: &mut RowProblem, l: highs::Col, ks: &[usize]) -> highs::Col {
+        let d = self.d;
+        let lp = pb.add_column(self.weight, 0.0..=d);
+        let row = [(lp, 1.0), (l, -1.0)]
+            .into_iter()
+            .chain(ks.iter().map(|k| (self.xs[*k], -d)));
+        pb.add_row(-d.., row);
+        lp
+    }
 }
 
 impl TimedVars {
@@ -333,6 +461,14 @@ impl TimedVars {
                 visiting[c.vehicle][w].push(k);
             }
         }
+        let ties = Ties {
+            model,
+            kept,
+            xs,
+            d,
+            c_max,
+            weight,
+        };
         for (p, columns_of_p) in visiting.iter().enumerate() {
             let Some(vt) = vars.delay[p] else { continue };
             for (w, ks) in columns_of_p.iter().enumerate() {
@@ -343,71 +479,34 @@ impl TimedVars {
                     continue;
                 }
                 match model.wait {
-                    WaitMode::StartDelay => {
-                        // The paper's pair: TOA_w - VT_p - sum t_wj x_j within M (1 - y_pw).
-                        let m = d + c_max;
-                        let arrival = |k: &usize| {
-                            let c = &model.columns[kept[*k]];
-                            let pos = c.waypoints.iter().position(|&x| x == w).unwrap_or(0);
-                            c.arrivals[pos]
-                        };
-                        let base = [(toa, 1.0), (vt, -1.0)];
-                        let up = base
-                            .iter()
-                            .copied()
-                            .chain(ks.iter().map(|k| (xs[*k], m - arrival(k))));
-                        pb.add_row(..=m, up);
-                        let down = base
-                            .iter()
-                            .copied()
-                            .chain(ks.iter().map(|k| (xs[*k], -m - arrival(k))));
-                        pb.add_row(-m.., down);
-                    }
+                    WaitMode::StartDelay => ties.start_delay(pb, w, toa, vt, ks),
                     WaitMode::Loiter => {
-                        for &k in ks {
-                            let c = &model.columns[kept[k]];
-                            let pos = c.waypoints.iter().position(|&x| x == w).unwrap_or(0);
-                            let earlier: Vec<highs::Col> = c.waypoints[..pos]
-                                .iter()
-                                .filter_map(|&e| vars.loiter[e])
-                                .collect();
-                            let m = (earlier.len() as f64 + 1.0) * d + c_max;
-                            let t = c.arrivals[pos];
-                            let terms = |sign: f64| {
-                                [(toa, 1.0), (vt, -1.0)]
-                                    .into_iter()
-                                    .chain(earlier.iter().map(|&l| (l, -1.0)))
-                                    .chain(std::iter::once((xs[k], sign * m)))
-                            };
-                            pb.add_row(..=t + m, terms(1.0));
-                            pb.add_row(t - m.., terms(-1.0));
-                        }
+                        ties.loiter(pb, w, toa, vt, ks, &vars.loiter);
                         if let Some(l) = vars.loiter[w] {
-                            // LP_pw >= L_w - D (1 - y_pw).
-                            let lp = pb.add_column(weight, 0.0..=d);
-                            let row = [(lp, 1.0), (l, -1.0)]
-                                .into_iter()
-                                .chain(ks.iter().map(|k| (xs[*k], -d)));
-                            pb.add_row(-d.., row);
-                            vars.share[p].push((w, lp));
+                            vars.share[p].push((w, ties.share(pb, l, ks)));
                         }
                     }
                 }
             }
         }
-        for r in model.timing {
-            let Some(b) = vars.toa[r.then] else { continue };
+        vars.add_gaps(pb, model.timing);
+        vars
+    }
+
+    /// The timing constraints' gaps between arrival times (and fixed times).
+    fn add_gaps(&self, pb: &mut RowProblem, timing: &[TimingRow]) {
+        for r in timing {
+            let Some(b) = self.toa[r.then] else { continue };
             let max = r.max_gap.unwrap_or(f64::INFINITY);
             match r.first {
                 First::Waypoint(a) => {
-                    if let Some(a) = vars.toa[a] {
+                    if let Some(a) = self.toa[a] {
                         pb.add_row(r.gap..=max, [(b, 1.0), (a, -1.0)]);
                     }
                 }
                 First::At(t) => pb.add_row(t + r.gap..=t + max, [(b, 1.0)]),
             }
         }
-        vars
     }
 
     /// The delay and loiter variables that add to vehicle p's completion time.
