@@ -12,7 +12,7 @@ use mavfleet::bridge::events::{EventKind, Trigger};
 use mavfleet::bridge::run::run;
 use mavfleet::fleet::FleetConfig;
 use mavfleet::geodesy::{LatLonAlt, LocalFrame};
-use mavfleet::io::scenario_file::parse_document;
+use mavfleet::io::scenario_file::{place, Source};
 use mavfleet::sim::{spawn_udp, Flavour, SimConfig, SimControl, SimLink};
 use nalgebra::Vector3;
 use tokio::sync::{mpsc, oneshot, watch};
@@ -46,7 +46,7 @@ fn fleet() -> String {
 
 #[tokio::main]
 async fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let config = FleetConfig::new(parse_document(&fleet(), Path::new("fleet.toml"))?)?;
+    let config = place::<FleetConfig>(Source::text(&fleet(), Path::new("fleet.toml")))?;
     // Every event as a typed value, on a channel the test awaits.
     let (tx, mut events) = mpsc::unbounded_channel();
     let on_event = move |e: &mavfleet::bridge::events::Event| {

@@ -7,13 +7,15 @@ use std::path::Path;
 
 use mavfleet::bench::demo::{self, DemoOptions};
 use mavfleet::bridge::events::EventKind;
-use mavfleet::io::scenario_file;
+use mavfleet::io::scenario_file::{self, Placed, Source};
 
 const SCENARIO: &str = include_str!("../configs/paper_6x12.toml");
 
 #[tokio::main]
 async fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let scenario = scenario_file::parse(SCENARIO, Path::new("paper_6x12.toml"))?;
+    let scenario =
+        scenario_file::place::<Placed>(Source::text(SCENARIO, Path::new("paper_6x12.toml")))
+            .map(|p| p.scenario)?;
     let report = demo::run(&scenario, DemoOptions::default()).await?;
     let (mut plans, mut reached) = (0, 0);
     for e in &report.events {

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use mavfleet::io::scenario_file;
+use mavfleet::io::scenario_file::{self, Placed, Source};
 use mavfleet::plan::{self, CostMethod, Method, PlanOptions};
 
 const SCENARIO: &str = r#"
@@ -44,7 +44,9 @@ rect = [60.0, 20.0, 100.0, 70.0]
 "#;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let scenario = scenario_file::parse(SCENARIO, Path::new("example.toml"))?;
+    let scenario =
+        scenario_file::place::<Placed>(Source::text(SCENARIO, Path::new("example.toml")))
+            .map(|p| p.scenario)?;
     let options = PlanOptions {
         method: Method::Exact,
         costs: CostMethod::Dp,

@@ -9,7 +9,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use mavfleet::io::report;
-use mavfleet::io::{geojson, plan_json, scenario_file, svg};
+use mavfleet::io::scenario_file::{self, Placed, Source};
+use mavfleet::io::{geojson, plan_json, svg};
 use mavfleet::plan::{self, CostMethod, Method, PlanOptions};
 use mavfleet::scenario::Scenario;
 
@@ -207,8 +208,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 /// `mavfleet plan`: plans the file (with the flags' overrides), prints the summary and writes
 /// the requested outputs.
 fn plan_command(args: PlanArgs) -> anyhow::Result<()> {
-    let placed = scenario_file::load_placed(&args.scenario, args.qgc_plan.as_deref())
-        .map_err(|e| InputError(e.to_string()))?;
+    let source = Source::file(&args.scenario).with_qgc_plan(args.qgc_plan.as_deref());
+    let placed = scenario_file::place::<Placed>(source).map_err(|e| InputError(e.to_string()))?;
     print_notes(&placed.document);
     if args.qgc.is_some() && placed.frame.is_none() {
         return Err(InputError(format!(
@@ -254,7 +255,7 @@ fn with_planner_flags(mut s: Scenario, args: &PlanArgs) -> anyhow::Result<Scenar
 /// `plan --json`, `--svg`, `--geojson` and `--qgc`, in that order.
 fn write_plan_outputs(
     args: &PlanArgs,
-    placed: &scenario_file::Placed,
+    placed: &Placed,
     s: &Scenario,
     p: &plan::Plan,
 ) -> anyhow::Result<()> {
@@ -526,12 +527,13 @@ fn demo_scenario(
     let mut opts = mavfleet::bench::demo::DemoOptions::default();
     let Some(file) = file else {
         let name = "configs/paper_6x12.toml (embedded)";
-        let s = scenario_file::parse(DEMO_SCENARIO, Path::new(name))
+        let s = scenario_file::place::<Placed>(Source::text(DEMO_SCENARIO, Path::new(name)))
+            .map(|p| p.scenario)
             .map_err(|e| InputError(e.to_string()))?;
         return Ok((s, opts, name.to_owned()));
     };
-    let placed =
-        scenario_file::load_placed(file, qgc_plan).map_err(|e| InputError(e.to_string()))?;
+    let placed = scenario_file::place::<Placed>(Source::file(file).with_qgc_plan(qgc_plan))
+        .map_err(|e| InputError(e.to_string()))?;
     print_notes(&placed.document);
     opts.scale = 1.0;
     if let Some(f) = &placed.frame {

@@ -27,6 +27,7 @@ use crate::bridge::journal::replay;
 use crate::bridge::run::{run_journaled, RunSummary, Start, Taps};
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
 use crate::io::journal::{fingerprint, JournalError, SqliteJournal};
+use crate::io::scenario_file::{self, Source};
 use crate::link::{self, Identity, LinkAddress, LinkEvent};
 use crate::mavlink::items::{fence_items, FenceRegion, MissionItem, CMD_NAV_WAYPOINT};
 use crate::mavlink::transfer::Upload;
@@ -531,7 +532,7 @@ pub async fn run(o: &SoakOptions) -> Result<SoakReport, SoakError> {
     let wall = std::time::Instant::now();
     let text = fleet_text(o);
     let fleet_path = o.dir.join("soak-fleet.toml");
-    let doc = crate::io::scenario_file::parse_document(&text, &fleet_path)
+    let doc = scenario_file::read(Source::text(&text, &fleet_path))
         .map_err(|e| SoakError::Fleet(e.to_string()))?;
     let fp = fingerprint(&doc);
     let config =
@@ -832,8 +833,7 @@ mod tests {
             dir: PathBuf::from("/tmp"),
         };
         let doc =
-            crate::io::scenario_file::parse_document(&fleet_text(&o), Path::new("/x/soak.toml"))
-                .unwrap();
+            scenario_file::read(Source::text(&fleet_text(&o), Path::new("/x/soak.toml"))).unwrap();
         let b = doc.bridge.unwrap();
         assert_eq!(b.state.as_deref(), Some(Path::new("/x/soak-state.db")));
         assert_eq!(doc.vehicles.len(), 50);

@@ -172,13 +172,13 @@ const STATUS_TEXT_MAX: usize = 256 * 50;
 /// use std::time::{Duration, Instant};
 /// use mavfleet::bridge::core::Bridge;
 /// use mavfleet::fleet::FleetConfig;
-/// use mavfleet::io::scenario_file::parse_document;
+/// use mavfleet::io::scenario_file::{read, Source};
 /// use mavfleet::mavlink::{dialect, Msg};
 ///
 /// let fleet = "coordinates = \"local\"\n[bridge]\nlinks = [\"udpin:127.0.0.1:0\"]\n\
 ///     [planner]\nalpha = 0.1\n[[vehicle]]\nid = \"uav1\"\nsystem_id = 1\nspeed = 10.0\n\
 ///     [[waypoint]]\nid = \"t1\"\npos = [50.0, 0.0]\n";
-/// let doc = parse_document(fleet, Path::new("fleet.toml")).unwrap();
+/// let doc = read(Source::text(fleet, Path::new("fleet.toml"))).unwrap();
 /// let t0 = Instant::now();
 /// let mut bridge = Bridge::new(FleetConfig::new(doc).unwrap(), t0);
 /// // An ArduCopter's heartbeat: the bridge discovers it and asks for its position stream.

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use mavfleet::io::scenario_file;
+use mavfleet::io::scenario_file::{self, Placed, Source};
 use mavfleet::plan::{CostMethod, PlanOptions};
 
 use crate::{plan_or_input_error, terminal_progress, InputError, DEMO_SCENARIO};
@@ -94,16 +94,24 @@ pub(crate) fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
     bench_tables(args.quick, args.bridge)
 }
 
+/// The embedded paper_6x12 scenario, the benchmarks' reference.
+fn paper_scenario() -> Result<mavfleet::scenario::Scenario, InputError> {
+    let path = Path::new("configs/paper_6x12.toml");
+    scenario_file::place::<Placed>(Source::text(DEMO_SCENARIO, path))
+        .map(|p| p.scenario)
+        .map_err(|e| InputError(e.to_string()))
+}
+
 /// The default `mavfleet bench`: the shipped scenarios, planner and detailed-stage tables, and
 /// with `--bridge` the bridge over loopback, each printed above a progress line.
 fn bench_tables(quick: bool, bridge: bool) -> anyhow::Result<()> {
-    let s = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
-        .map_err(|e| InputError(e.to_string()))?;
+    let s = paper_scenario()?;
     let mut shipped = Vec::new();
     for (name, text) in SHIPPED {
         let path = format!("configs/{name}.toml");
-        let scenario =
-            scenario_file::parse(text, Path::new(&path)).map_err(|e| InputError(e.to_string()))?;
+        let scenario = scenario_file::place::<Placed>(Source::text(text, Path::new(&path)))
+            .map(|p| p.scenario)
+            .map_err(|e| InputError(e.to_string()))?;
         shipped.push((name.to_owned(), scenario));
     }
     let bar = terminal_progress(3 + u64::from(bridge));
@@ -249,8 +257,7 @@ fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> an
     if seconds.is_empty() || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
         return Err(InputError("--seconds: give positive numbers, e.g. 1,10".into()).into());
     }
-    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
-        .map_err(|e| InputError(e.to_string()))?;
+    let paper = paper_scenario()?;
     let mut instances = Vec::new();
     for name in MTSP_INSTANCES {
         match tsplib::load(&data.join("mtsp/tsplib").join(format!("{name}.tsp"))) {
@@ -374,8 +381,7 @@ pub(crate) fn bench_case(
 ) -> anyhow::Result<()> {
     use mavfleet::bench::scale::{self, Case};
     let case = Case::parse(case).ok_or_else(|| InputError(format!("--case {case}: unknown")))?;
-    let paper = scenario_file::parse(DEMO_SCENARIO, Path::new("configs/paper_6x12.toml"))
-        .map_err(|e| InputError(e.to_string()))?;
+    let paper = paper_scenario()?;
     let tsp = match &case {
         Case::Mtsp { instance, .. } => Some(
             mavfleet::io::tsplib::load(&data.join("mtsp/tsplib").join(format!("{instance}.tsp")))

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use mavfleet::bridge::mission::MissionError;
-use mavfleet::io::{qgc, scenario_file};
+use mavfleet::fleet::FleetConfig;
+use mavfleet::io::qgc;
+use mavfleet::io::scenario_file::{self, Source};
 use mavfleet::plan;
 use mavfleet::scenario::Scenario;
 
@@ -44,7 +46,8 @@ pub(crate) struct BridgeArgs {
 /// with `--events`), journalled when the file names a `[bridge] state`.
 pub(crate) fn bridge_command(args: BridgeArgs) -> anyhow::Result<()> {
     let config = &args.config;
-    let fleet = scenario_file::load_fleet(config).map_err(|e| InputError(e.to_string()))?;
+    let fleet: FleetConfig =
+        scenario_file::place(Source::file(config)).map_err(|e| InputError(e.to_string()))?;
     let state = open_state(&fleet, config, args.resume, args.fresh)?;
     let mut log = match &args.events {
         Some(p) => {

@@ -7,16 +7,17 @@
 //! geodetic; otherwise they are local metres `[east, north]`, which RFC 7946 has no `crs`
 //! member for: every feature says so in its `frame` property (`"wgs84"` or `"local_m"`).
 //!
-//! Read (`[[nfz]] geojson = "zones.geojson"`): a FeatureCollection, a Feature or a bare
-//! geometry; each Polygon, and each polygon of a MultiPolygon, is one zone (its `id` or `name`
-//! property names it). Holes and any other geometry type are errors naming them.
+//! Read (`[[nfz]] geojson = "zones.geojson"`, whose text `io::config_files` reads): a
+//! FeatureCollection, a Feature or a bare geometry; each Polygon, and each polygon of a
+//! MultiPolygon, is one zone (its `id` or `name` property names it). Holes and any other
+//! geometry type are errors naming them.
 
 use std::path::Path;
 
 use nalgebra::Vector3;
 use serde_json::{json, Map, Value};
 
-use super::json_walk::{invalid, parse_value, read_text, JsonFileError, Node, WalkError};
+use super::json_walk::{invalid, parse_value, JsonFileError, Node, WalkError};
 use crate::geodesy::LocalFrame;
 use crate::geometry::{Point, Polygon};
 use crate::plan::Plan;
@@ -34,11 +35,6 @@ pub struct GeoZone {
     pub entry: String,
     /// `(lon, lat)` degrees, the ring without its closing point.
     pub ring: Vec<(f64, f64)>,
-}
-
-/// Reads the polygons of a GeoJSON file as zones.
-pub fn read_zones(path: &Path) -> Result<Vec<GeoZone>, GeojsonError> {
-    parse_zones(&read_text(path)?, path)
 }
 
 /// Parses GeoJSON text into zones; `path` names the file in errors.

@@ -1,7 +1,8 @@
 //! Targets, zones and an operating area from other tools' files, merged into a scenario or
 //! fleet document: `[import] qgc_plan = "area.plan"` (or `mavfleet plan --qgc-plan`) and
-//! `[[nfz]] geojson = "zones.geojson"`. Paths are relative to the TOML file. The foreign files
-//! are geodetic; a `coordinates = "local"` document needs an `[origin]` to place them.
+//! `[[nfz]] geojson = "zones.geojson"`. Paths are relative to the TOML file, which is where
+//! `io::config_files` reads them. The foreign files are geodetic; a `coordinates = "local"`
+//! document needs an `[origin]` to place them.
 //!
 //! Imported ids: a plan written by mavfleet carries its target ids; otherwise targets are
 //! `<plan file stem>-wp<k>` (k counts the plan's waypoints from 1), zones
@@ -12,13 +13,14 @@
 //! never reaches past the circle).
 
 use std::collections::HashSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use super::geojson::{self, GeoZone};
-use super::qgc::{self, FenceShape, QgcPlan};
+use super::config_files;
+use super::geojson::GeoZone;
+use super::qgc::{FenceShape, QgcPlan};
 use crate::fleet::{Coordinates, Document};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::{AreaClass, Location, Point, Polygon};
@@ -136,7 +138,7 @@ pub(crate) fn apply_qgc(
     target_type: Option<&str>,
     entry: &str,
 ) -> Result<Vec<String>, ImportError> {
-    let plan = qgc::read(plan_path).map_err(|e| (entry.to_owned(), e.to_string()))?;
+    let plan = config_files::qgc_plan(plan_path).map_err(|r| (entry.to_owned(), r))?;
     let place = Placement::new(doc.coordinates, doc.origin, entry)?;
     let stem = plan_path
         .file_stem()
@@ -284,7 +286,7 @@ pub(crate) fn geojson_zones(
     entry: &str,
 ) -> Result<Vec<Zone>, ImportError> {
     let place = Placement::new(coordinates, origin, entry)?;
-    let zones = geojson::read_zones(file).map_err(|e| (entry.to_owned(), e.to_string()))?;
+    let zones = config_files::geojson_zones(file).map_err(|r| (entry.to_owned(), r))?;
     let many = zones.len() > 1;
     zones
         .into_iter()
@@ -313,16 +315,6 @@ pub(crate) fn geojson_zones(
             },
         )
         .collect()
-}
-
-/// A path in a TOML file, relative to that file's directory.
-pub(crate) fn relative_to(toml: &Path, file: &str) -> PathBuf {
-    let f = Path::new(file);
-    if f.is_absolute() {
-        return f.to_owned();
-    }
-    toml.parent()
-        .map_or_else(|| f.to_owned(), |dir| dir.join(f))
 }
 
 /// Every start and waypoint of a placed scenario lies inside its operating area, at least the

@@ -3,6 +3,7 @@
 //! QGroundControl plans, GeoJSON, telemetry logs and the bridge's live view as JSON. The only
 //! module that uses serde.
 
+mod config_files;
 pub mod events;
 pub mod geojson;
 mod import;

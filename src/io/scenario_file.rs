@@ -1,21 +1,24 @@
-//! The scenario TOML format (a contract other tools rely on) and its validation into a
-//! [`Scenario`]. Every error names the file, the entry and the reason.
+//! The scenario TOML format (a contract other tools rely on) and its validation. Every error
+//! names the file, the entry and the reason.
 //!
-//! Defaults: `n_max` = all waypoints, no `t_max`, `margin` = 0, `every_vehicle_used` = false,
-//! `return_to_start` = false, `mip_gap` = 1e-6, `time_limit_s` = 30 (the whole plan),
-//! `method` = "auto", `max_columns` = [`DEFAULT_MAX_COLUMNS`], `seed` = 0, no `iterations`
-//! limit, `stall_iterations` = [`DEFAULT_STALL_ITERATIONS`] (0 = never stop on a stall),
-//! `pool_size` = [`DEFAULT_POOL_SIZE`], `polish` = true, `arc_step_deg` = 15,
-//! `wait` = "loiter", `trajectories` = true, `dt` = longest estimate / 100, no `separation`,
-//! `deconflict` = "delay", `altitude_step` = `separation`, `replan_tolerance` = 0.05,
-//! `replan_candidates` = 3; per vehicle `max_accel` = 2.5 m/s² (ArduCopter's WPNAV_ACCEL) and
-//! no `min_turn_radius` (a multirotor).
+//! Two entry points. [`read`] turns a [`Source`] (a file, or text with the path its messages
+//! name, with an optional `--qgc-plan` override) into a validated [`Document`] in the file's
+//! own coordinates: what a scenario and a fleet file share. [`place`] reads a source the same
+//! way and places its document for use, as the caller's type says ([`Place`]): a [`Placed`]
+//! scenario for planning (every vehicle with a `start`, in a local frame) or a [`FleetConfig`]
+//! for the bridge (a `[bridge]` table, a system id per vehicle). The files a configuration
+//! names are read by `io::config_files`, relative to it.
+//!
+//! Defaults: the `DEFAULT_*` constants (`defaults.rs`), each naming its key, are the only copy
+//! the code applies; README's scenario and fleet file examples show them to users, and a unit
+//! test checks README against the constants.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::config_files;
 use crate::fleet::{BridgeSettings, FleetConfig, FleetVehicle, Profile};
 pub use crate::fleet::{Coordinates, Document};
 use crate::geodesy::{LatLonAlt, LocalFrame};
@@ -25,40 +28,12 @@ use crate::scenario::{
     DEFAULT_MAX_ACCEL,
 };
 use bridge::{bridge_settings, BridgeDoc};
-pub use planner::parse_method;
+pub use defaults::*;
 use planner::{planner_config, PlannerDoc};
 
 mod bridge;
+mod defaults;
 mod planner;
-
-/// Default relative MIP gap: small enough that "optimal" means optimal for our sizes.
-pub const DEFAULT_MIP_GAP: f64 = 1e-6;
-/// `[bridge] startup_timeout_s`: long enough for freshly booted PX4s, which report no position
-/// for about 30 s (research notes 9.2); vehicles heard later join at a replan.
-pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 60.0;
-/// `[bridge] arm_timeout_s`: how long a vehicle that refuses arming is asked again (ArduCopter
-/// refuses for seconds after boot, longer on a loaded machine: research notes 9.1).
-pub const DEFAULT_ARM_TIMEOUT_S: f64 = 60.0;
-/// Largest `[bridge]` duration (s) or distance (m): a million (over eleven days, 1000 km).
-pub const MAX_BRIDGE_VALUE: f64 = 1e6;
-/// `[bridge] max_fence_vertices`: a fence of 1,000 vertices kept the bridge planning for over a
-/// minute; 500 leaves room for detailed zones and bounds the work of one upload.
-pub const DEFAULT_MAX_FENCE_VERTICES: i64 = 500;
-/// `[bridge] arm_retry_s`: the pause between arming attempts while the vehicle refuses.
-pub const DEFAULT_ARM_RETRY_S: f64 = 1.0;
-/// Default wall-clock limit of a whole plan.
-pub const DEFAULT_TIME_LIMIT_S: f64 = 30.0;
-/// Default column budget of the exact engine (see ARCHITECTURE.md "Column budget": about
-/// 1 KB per column from enumeration to the solved MILP, so the exact path peaks near 300 MB).
-pub const DEFAULT_MAX_COLUMNS: usize = 300_000;
-/// Default number of search iterations without a better plan after which the search stops.
-pub const DEFAULT_STALL_ITERATIONS: u64 = 20_000;
-/// Default number of distinct routes the search keeps for the set-partitioning polish.
-pub const DEFAULT_POOL_SIZE: usize = 20_000;
-/// Default chord angle for rounded corners of inflated zones.
-pub const DEFAULT_ARC_STEP_DEG: f64 = 15.0;
-/// Default relative difference between detailed and estimated times that triggers loop A.
-pub const DEFAULT_REPLAN_TOLERANCE: f64 = 0.05;
 
 /// A scenario file that cannot be used, with where and why.
 #[derive(Debug, thiserror::Error)]
@@ -156,17 +131,75 @@ struct ZoneDoc {
     geojson: Option<String>,
 }
 
-/// The text of a scenario or fleet file.
-fn read_text(path: &Path) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-        path: path.to_owned(),
-        source,
-    })
+/// Where a configuration comes from: a file, or text as if read from one. Its path names it in
+/// every message and anchors the files it names.
+#[derive(Debug, Clone, Copy)]
+pub struct Source<'a> {
+    path: &'a Path,
+    text: Option<&'a str>,
+    qgc_plan: Option<&'a Path>,
 }
 
-/// Reads and validates a scenario file.
-pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    load_placed(path, None).map(|p| p.scenario)
+impl<'a> Source<'a> {
+    /// The file at `path`, read when the source is.
+    pub fn file(path: &'a Path) -> Self {
+        Self {
+            path,
+            text: None,
+            qgc_plan: None,
+        }
+    }
+
+    /// `text` as if read from `path` (tests, embedded configurations): `path` is only named in
+    /// messages and anchors the files the text names.
+    pub fn text(text: &'a str, path: &'a Path) -> Self {
+        Self {
+            path,
+            text: Some(text),
+            qgc_plan: None,
+        }
+    }
+
+    /// With `mavfleet plan --qgc-plan`: when given, `qgc_plan` is imported instead of the
+    /// file's `[import] qgc_plan`.
+    pub fn with_qgc_plan(self, qgc_plan: Option<&'a Path>) -> Self {
+        Self { qgc_plan, ..self }
+    }
+}
+
+/// Reads and validates a scenario or fleet file into a document, without placing it in a
+/// frame. The sections are checked in a fixed order (`coordinates`, `[origin]`, `[bridge]`,
+/// `[planner]`, vehicles, profiles, waypoints, zones, timing, then the import); the first
+/// invalid entry is the error.
+pub fn read(source: Source<'_>) -> Result<Document, ScenarioError> {
+    match source.text {
+        Some(text) => document(text, source.path, source.qgc_plan),
+        None => {
+            let text = config_files::read_text(source.path)?;
+            document(&text, source.path, source.qgc_plan)
+        }
+    }
+}
+
+/// Reads `source` as [`read`] does and places its document as `T`: `place::<Placed>` for
+/// `mavfleet plan`, `place::<FleetConfig>` for the bridge.
+pub fn place<T: Place>(source: Source<'_>) -> Result<T, ScenarioError> {
+    T::from_document(read(source)?, source.path)
+}
+
+/// What [`place`] makes of a document: a [`Placed`] scenario or a [`FleetConfig`].
+pub trait Place: sealed::FromDocument {}
+
+impl Place for Placed {}
+impl Place for FleetConfig {}
+
+mod sealed {
+    use super::{Document, Path, ScenarioError};
+
+    /// A document placed for use; `path` names the file in errors.
+    pub trait FromDocument: Sized {
+        fn from_document(document: Document, path: &Path) -> Result<Self, ScenarioError>;
+    }
 }
 
 /// A scenario with where it lies on the earth and what its imports held that is not used.
@@ -178,81 +211,63 @@ pub struct Placed {
     pub document: Document,
 }
 
-/// Reads a scenario file for `mavfleet plan`, importing `qgc_plan` (the `--qgc-plan` flag,
-/// which replaces the file's `[import] qgc_plan`) when given.
-pub fn load_placed(path: &Path, qgc_plan: Option<&Path>) -> Result<Placed, ScenarioError> {
-    let text = read_text(path)?;
-    parse_placed(&text, path, qgc_plan)
-}
-
-/// Parses and validates scenario text for `mavfleet plan`; `path` is only used in error
-/// messages. Every vehicle needs a `start`; geodetic files are placed in a local frame around
-/// `[origin]` or, without one, around the first vehicle's start.
-pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-    parse_placed(text, path, None).map(|p| p.scenario)
-}
-
-/// [`parse`] with the scenario's frame and document, importing `qgc_plan` when given.
-pub fn parse_placed(
-    text: &str,
-    path: &Path,
-    qgc_plan: Option<&Path>,
-) -> Result<Placed, ScenarioError> {
-    let doc = parse_document_importing(text, path, qgc_plan)?;
-    let invalid = |entry: String, reason: String| ScenarioError::Invalid {
-        path: path.to_owned(),
-        entry,
-        reason,
-    };
-    let mut starts = Vec::new();
-    for (i, v) in doc.vehicles.iter().enumerate() {
-        let s = v.start.ok_or_else(|| {
-            invalid(
-                format!("vehicle '{}' (entry {})", v.id, i + 1),
-                "start is required for planning".into(),
-            )
-        })?;
-        starts.push(s);
+/// A scenario for `mavfleet plan`: every vehicle needs a `start`; geodetic files are placed in
+/// a local frame around `[origin]` or, without one, around the first vehicle's start.
+impl sealed::FromDocument for Placed {
+    fn from_document(doc: Document, path: &Path) -> Result<Self, ScenarioError> {
+        let invalid = |entry: String, reason: String| ScenarioError::Invalid {
+            path: path.to_owned(),
+            entry,
+            reason,
+        };
+        let mut starts = Vec::new();
+        for (i, v) in doc.vehicles.iter().enumerate() {
+            let s = v.start.ok_or_else(|| {
+                invalid(
+                    format!("vehicle '{}' (entry {})", v.id, i + 1),
+                    "start is required for planning".into(),
+                )
+            })?;
+            starts.push(s);
+        }
+        let frame = match doc.coordinates {
+            Coordinates::Local => None,
+            Coordinates::Wgs84 => Some(LocalFrame::new(doc.origin.unwrap_or_else(|| {
+                // A wgs84 document stores raw points as (x = lon, y = lat).
+                LatLonAlt::new(starts[0].y, starts[0].x, 0.0)
+            }))),
+        };
+        let starts: Vec<Point> = starts
+            .iter()
+            .map(|&p| doc.coordinates.to_local(frame.as_ref(), p))
+            .collect();
+        let frame = frame.or(doc.origin.map(LocalFrame::new));
+        let scenario = doc.scenario(frame.as_ref(), &starts);
+        super::import::check_margins(&scenario)
+            .map_err(|(entry, reason)| invalid(entry, reason))?;
+        Ok(Placed {
+            scenario,
+            frame,
+            document: doc,
+        })
     }
-    let frame = match doc.coordinates {
-        Coordinates::Local => None,
-        Coordinates::Wgs84 => Some(LocalFrame::new(doc.origin.unwrap_or_else(|| {
-            // A wgs84 document stores raw points as (x = lon, y = lat).
-            LatLonAlt::new(starts[0].y, starts[0].x, 0.0)
-        }))),
-    };
-    let starts: Vec<Point> = starts
-        .iter()
-        .map(|&p| doc.coordinates.to_local(frame.as_ref(), p))
-        .collect();
-    let frame = frame.or(doc.origin.map(LocalFrame::new));
-    let scenario = doc.scenario(frame.as_ref(), &starts);
-    super::import::check_margins(&scenario).map_err(|(entry, reason)| invalid(entry, reason))?;
-    Ok(Placed {
-        scenario,
-        frame,
-        document: doc,
-    })
 }
 
-/// Reads and validates a scenario or fleet file.
-pub fn load_document(path: &Path) -> Result<Document, ScenarioError> {
-    let text = read_text(path)?;
-    parse_document(&text, path)
+/// A fleet for the bridge: a document with a `[bridge]` table whose every vehicle has a
+/// system id.
+impl sealed::FromDocument for FleetConfig {
+    fn from_document(doc: Document, path: &Path) -> Result<Self, ScenarioError> {
+        FleetConfig::new(doc).map_err(|e| ScenarioError::Invalid {
+            path: path.to_owned(),
+            entry: "[bridge]".into(),
+            reason: e.to_string(),
+        })
+    }
 }
 
-/// Parses and validates a scenario or fleet document without placing it in a frame.
-pub fn parse_document(text: &str, path: &Path) -> Result<Document, ScenarioError> {
-    parse_document_importing(text, path, None)
-}
-
-/// [`parse_document`], importing `qgc_plan` (which replaces the file's `[import] qgc_plan`).
-/// The sections are validated in the order below; the first invalid entry is the error.
-pub fn parse_document_importing(
-    text: &str,
-    path: &Path,
-    qgc_plan: Option<&Path>,
-) -> Result<Document, ScenarioError> {
+/// The document of scenario or fleet text, importing `qgc_plan` (which replaces the file's
+/// `[import] qgc_plan`) when given. The sections are validated in the order below.
+fn document(text: &str, path: &Path, qgc_plan: Option<&Path>) -> Result<Document, ScenarioError> {
     let doc: ScenarioDoc = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
         path: path.to_owned(),
         message: e.to_string().trim_end().to_owned(),
@@ -519,7 +534,7 @@ fn zones(
     for (i, z) in docs.into_iter().enumerate() {
         let entry = format!("nfz '{}' (entry {})", z.id, i + 1);
         if let (None, None, Some(file)) = (&z.rect, &z.polygon, &z.geojson) {
-            let file = super::import::relative_to(cx.path, file);
+            let file = config_files::relative_to(cx.path, file);
             let read = super::import::geojson_zones(&z.id, &file, cx.coordinates, origin, &entry)
                 .map_err(|(e, r)| invalid(e, r))?;
             for zone in read {
@@ -643,7 +658,7 @@ fn import_qgc_plan(
         (None, Some(i)) => (
             i.qgc_plan
                 .as_ref()
-                .map(|f| super::import::relative_to(cx.path, f)),
+                .map(|f| config_files::relative_to(cx.path, f)),
             "[import] qgc_plan",
             i.target_type.clone(),
         ),
@@ -655,17 +670,6 @@ fn import_qgc_plan(
         document.notes.extend(notes);
     }
     Ok(())
-}
-
-/// Reads and validates a fleet file for the bridge: a document with a `[bridge]` table whose
-/// every vehicle has a system id.
-pub fn load_fleet(path: &Path) -> Result<FleetConfig, ScenarioError> {
-    let doc = load_document(path)?;
-    FleetConfig::new(doc).map_err(|e| ScenarioError::Invalid {
-        path: path.to_owned(),
-        entry: "[bridge]".into(),
-        reason: e.to_string(),
-    })
 }
 
 /// A vehicle's dynamics with their defaults.
@@ -708,6 +712,7 @@ fn point([x, y]: [f64; 2]) -> Option<Point> {
 
 #[cfg(test)]
 mod tests {
+    mod defaults;
     mod fleet;
 
     use super::*;
@@ -729,13 +734,18 @@ id = "z1"
 rect = [2.0, 2.0, 4.0, 4.0]
 "#;
 
+    /// The scenario of `text` for planning.
+    fn scenario(text: &str) -> Result<Scenario, ScenarioError> {
+        place::<Placed>(Source::text(text, Path::new("s.toml"))).map(|p| p.scenario)
+    }
+
     fn err(text: &str) -> String {
-        parse(text, Path::new("s.toml")).unwrap_err().to_string()
+        scenario(text).unwrap_err().to_string()
     }
 
     #[test]
     fn good_file_parses_with_documented_defaults() {
-        let s = parse(GOOD, Path::new("s.toml")).unwrap();
+        let s = scenario(GOOD).unwrap();
         assert_eq!(s.vehicles.len(), 1);
         assert_eq!(s.planner.n_max, None);
         assert_eq!(s.planner.margin, 0.0);

@@ -36,11 +36,16 @@ pub enum TsplibError {
     },
 }
 
-pub fn load(path: &Path) -> Result<TspInstance, TsplibError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TsplibError::Read {
+/// The text of an instance or of the best-known values.
+fn read_text(path: &Path) -> Result<String, TsplibError> {
+    std::fs::read_to_string(path).map_err(|source| TsplibError::Read {
         path: path.to_owned(),
         source,
-    })?;
+    })
+}
+
+pub fn load(path: &Path) -> Result<TspInstance, TsplibError> {
+    let text = read_text(path)?;
     parse(&text, path)
 }
 
@@ -120,10 +125,7 @@ pub fn parse(text: &str, path: &Path) -> Result<TspInstance, TsplibError> {
 /// Reads `mtsplib_minmax_summary.csv` (columns named in its header; `instance`, `m`,
 /// `best_upper_bound` and `status` are used).
 pub fn load_best_known(path: &Path) -> Result<Vec<BestKnown>, TsplibError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TsplibError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
+    let text = read_text(path)?;
     parse_best_known(&text, path)
 }
 

@@ -595,7 +595,7 @@ pub fn geometry_reusing<'a>(
 /// id = "b"
 /// pos = [100.0, 100.0]
 /// "#;
-/// let scenario = scenario_file::parse(text, Path::new("two.toml")).unwrap();
+/// let scenario = scenario_file::place::<scenario_file::Placed>(scenario_file::Source::text(text, Path::new("two.toml"))).unwrap().scenario;
 /// let options = PlanOptions { method: Method::Exact, costs: CostMethod::Dp };
 /// let p = plan(&scenario, &options).unwrap();
 /// // Each vehicle flies the target in front of it: 100 m at 10 m/s.

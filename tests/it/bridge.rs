@@ -8,7 +8,7 @@ use std::time::Duration;
 use mavfleet::bridge::events::{Event, EventKind, Trigger};
 use mavfleet::bridge::run::run;
 use mavfleet::geodesy::LocalFrame;
-use mavfleet::io::scenario_file::parse_document;
+use mavfleet::io::scenario_file::{place, read, Placed, Source};
 use mavfleet::sim::Flavour;
 
 use crate::bridge_support::*;
@@ -25,10 +25,10 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         (120.0, -40.0),
     ];
     let zone = "[[nfz]]\nid = \"z1\"\nrect = [80.0, 10.0, 110.0, 70.0]\n";
-    let doc = parse_document(
+    let doc = read(Source::text(
         &fleet_file(3, &targets, zone),
         std::path::Path::new("fleet.toml"),
-    )
+    ))
     .unwrap();
     for flavour in [Flavour::Generic, Flavour::ArduPilot, Flavour::Px4] {
         let (ready_tx, ready_rx) = oneshot::channel();
@@ -218,8 +218,9 @@ async fn the_demo_visits_every_target_despite_the_lost_vehicle() {
         "/configs/paper_6x12.toml"
     ))
     .unwrap();
-    let s =
-        mavfleet::io::scenario_file::parse(&text, std::path::Path::new("paper_6x12.toml")).unwrap();
+    let s = place::<Placed>(Source::text(&text, std::path::Path::new("paper_6x12.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     let report = mavfleet::bench::demo::run(&s, mavfleet::bench::demo::DemoOptions::default())
         .await
         .unwrap();

@@ -7,7 +7,7 @@ use std::time::Duration;
 use mavfleet::bridge::events::Event;
 use mavfleet::bridge::run::run;
 use mavfleet::geodesy::{LatLonAlt, LocalFrame};
-use mavfleet::io::scenario_file::parse_document;
+use mavfleet::io::scenario_file::{read, Source};
 use mavfleet::sim::{spawn_udp, Flavour, SimConfig, SimControl, SimLink, SimSnapshot};
 use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
@@ -147,7 +147,7 @@ pub(crate) struct Running {
 }
 
 pub(crate) async fn start_bridge(text: &str) -> Running {
-    let doc = parse_document(text, std::path::Path::new("fleet.toml")).unwrap();
+    let doc = read(Source::text(text, std::path::Path::new("fleet.toml"))).unwrap();
     let (ready_tx, ready_rx) = oneshot::channel();
     let log: Arc<Mutex<Vec<Event>>> = Arc::default();
     let sink = log.clone();

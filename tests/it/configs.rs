@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mavfleet::io::scenario_file;
+use mavfleet::io::scenario_file::{self, Placed, Source};
 use mavfleet::plan::{self, CostMethod, Method, PlanOptions, PlanStatus};
 
 use crate::support::{check_plan, exhaustive_optimum};
@@ -22,7 +22,9 @@ fn every_shipped_scenario_plans_with_milp_and_greedy() {
     let files = configs();
     assert!(files.len() >= 3);
     for f in files {
-        let s = scenario_file::load(&f).unwrap_or_else(|e| panic!("{e}"));
+        let s = scenario_file::place::<Placed>(Source::file(&f))
+            .map(|p| p.scenario)
+            .unwrap_or_else(|e| panic!("{e}"));
         let m = plan::plan(
             &s,
             &PlanOptions {
@@ -52,7 +54,9 @@ fn small_paper_cases_are_globally_optimal() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("configs")
             .join(name);
-        let s = scenario_file::load(&path).unwrap();
+        let s = scenario_file::place::<Placed>(Source::file(&path))
+            .map(|p| p.scenario)
+            .unwrap();
         let m = plan::plan(
             &s,
             &PlanOptions {
@@ -69,7 +73,9 @@ fn small_paper_cases_are_globally_optimal() {
 #[test]
 fn heterogeneous_case_respects_the_capability_table() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/heterogeneous_3x4.toml");
-    let s = scenario_file::load(&path).unwrap();
+    let s = scenario_file::place::<Placed>(Source::file(&path))
+        .map(|p| p.scenario)
+        .unwrap();
     let m = plan::plan(
         &s,
         &PlanOptions {

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use mavfleet::geometry::Point;
-use mavfleet::io::scenario_file;
+use mavfleet::io::scenario_file::{self, Placed, Source};
 use mavfleet::plan::{self, CostMethod, Method, Plan, PlanOptions};
 use mavfleet::scenario::{Deconfliction, Scenario};
 
@@ -20,11 +20,15 @@ fn config(name: &str) -> Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("configs")
         .join(name);
-    scenario_file::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    scenario_file::place::<Placed>(Source::file(&path))
+        .map(|p| p.scenario)
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn parse(text: &str) -> Scenario {
-    scenario_file::parse(text, Path::new("test.toml")).unwrap_or_else(|e| panic!("{e}"))
+    scenario_file::place::<Placed>(Source::text(text, Path::new("test.toml")))
+        .map(|p| p.scenario)
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Distance from `p` to the polygon (0 when strictly inside).

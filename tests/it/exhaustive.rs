@@ -2,6 +2,7 @@
 //! at least the number of waypoints and no t_max), checked against plain enumeration on seeded
 //! random instances with zones, capabilities, clearance margins and the optional constraints.
 
+use mavfleet::io::scenario_file::{place, Placed, Source};
 use mavfleet::plan::{self, CostMethod, Method, PlanError, PlanOptions};
 use mavfleet::scenario::random::{open_config, random_scenario, RandomShape};
 use mavfleet::scenario::{TimingConstraint, TimingFirst, WaitMode};
@@ -179,7 +180,9 @@ pos = [2.0, 0.0]
 id = "w3"
 pos = [9.0, 0.0]
 "#;
-    let s = mavfleet::io::scenario_file::parse(text, std::path::Path::new("line.toml")).unwrap();
+    let s = place::<Placed>(Source::text(text, std::path::Path::new("line.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     let g = plan::plan(&s, &GREEDY).unwrap();
     assert_eq!(g.vehicles[0].waypoints, vec![0, 1]);
     assert_eq!(g.vehicles[1].waypoints, vec![2]);
@@ -301,8 +304,9 @@ id = "x5"
 pos = [50.0, 50.0]
 type = "x"
 "#;
-    let mut s =
-        mavfleet::io::scenario_file::parse(text, std::path::Path::new("special.toml")).unwrap();
+    let mut s = place::<Placed>(Source::text(text, std::path::Path::new("special.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     s.planner.detail = None;
     let g = plan::plan(&s, &GREEDY).expect("a feasible allocation exists: C takes y1");
     check_plan(&s, &g);

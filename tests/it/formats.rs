@@ -8,7 +8,8 @@ use std::process::{Command, Output};
 
 use mavfleet::geodesy::LocalFrame;
 use mavfleet::geometry::{Location, ObstacleSet, Point, Polygon};
-use mavfleet::io::{qgc, scenario_file};
+use mavfleet::io::qgc;
+use mavfleet::io::scenario_file::{self, Placed, Source};
 use mavfleet::plan::{self, PlanOptions};
 use rand::{Rng, SeedableRng};
 
@@ -45,7 +46,7 @@ fn boundary_distance(poly: &[Point], p: Point) -> f64 {
 
 #[test]
 fn the_hand_drawn_qgc_plan_plans_inside_its_operating_area() {
-    let placed = scenario_file::load_placed(&config("area.toml"), None).unwrap();
+    let placed = scenario_file::place::<Placed>(Source::file(&config("area.toml"))).unwrap();
     let s = &placed.scenario;
     assert_eq!(
         s.waypoints.len(),
@@ -183,7 +184,7 @@ fn boundary_distance_of_leg(ring: &[Point], a: Point, b: Point) -> f64 {
 
 #[test]
 fn exported_plans_reimport_to_the_same_targets() {
-    let placed = scenario_file::load_placed(&config("area.toml"), None).unwrap();
+    let placed = scenario_file::place::<Placed>(Source::file(&config("area.toml"))).unwrap();
     let s = &placed.scenario;
     let frame: &LocalFrame = placed.frame.as_ref().unwrap();
     let p = plan::plan(s, &MILP).unwrap();
@@ -254,7 +255,9 @@ fn exported_plans_reimport_to_the_same_targets() {
         first.file_name().unwrap().to_str().unwrap()
     );
     std::fs::write(dir.path().join("again.toml"), toml).unwrap();
-    let again = scenario_file::load(&dir.path().join("again.toml")).unwrap();
+    let again = scenario_file::place::<Placed>(Source::file(&dir.path().join("again.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     let again_ids: Vec<&str> = again.waypoints.iter().map(|w| w.id.as_str()).collect();
     assert_eq!(
         again_ids,
@@ -359,7 +362,9 @@ fn zones_are_read_from_geojson_and_holes_are_refused() {
         "{FLEET_HEAD}[[waypoint]]\nid = \"t\"\npos = [50.0, 50.0]\n[[nfz]]\nid = \"imported\"\ngeojson = \"zones.geojson\"\n"
     );
     std::fs::write(dir.path().join("fleet.toml"), &toml).unwrap();
-    let s = scenario_file::load(&dir.path().join("fleet.toml")).unwrap();
+    let s = scenario_file::place::<Placed>(Source::file(&dir.path().join("fleet.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     let ids: Vec<&str> = s.zones.iter().map(|z| z.id.as_str()).collect();
     assert_eq!(ids, ["field", "imported-2", "imported-3"]);
     // The square is about 45 m east-west by 44 m north-south.
@@ -524,7 +529,7 @@ pub(crate) fn unix_now() -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_qgc_plan_flies_in_the_demo_with_a_loss_and_its_tlog_reads_back_in_pymavlink() {
-    let placed = scenario_file::load_placed(&config("area.toml"), None).unwrap();
+    let placed = scenario_file::place::<Placed>(Source::file(&config("area.toml"))).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("demo.tlog");
     let t0 = unix_now() - 1.0;

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use mavfleet::bridge::core::Bridge;
 use mavfleet::fleet::FleetConfig;
-use mavfleet::io::scenario_file::parse_document;
+use mavfleet::io::scenario_file::{read, Source};
 use mavfleet::mavlink::dialect::{self, MavMissionType};
 use mavfleet::mavlink::items::MissionItem;
 use mavfleet::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
@@ -56,9 +56,12 @@ fn fleet(extra: &str) -> String {
 #[test]
 fn huge_bridge_durations_are_refused_by_the_parser_not_a_panic_later() {
     for (key, value) in [("step_timeout_s", "1e300"), ("startup_timeout_s", "1e18")] {
-        let err = parse_document(&fleet(&format!("{key} = {value}")), Path::new("f.toml"))
-            .expect_err(key)
-            .to_string();
+        let err = read(Source::text(
+            &fleet(&format!("{key} = {value}")),
+            Path::new("f.toml"),
+        ))
+        .expect_err(key)
+        .to_string();
         assert!(
             err.contains(&format!("[bridge] {key}")) && err.contains("f.toml"),
             "{err}"
@@ -68,7 +71,7 @@ fn huge_bridge_durations_are_refused_by_the_parser_not_a_panic_later() {
 
 #[test]
 fn status_text_chunks_without_an_end_are_cut_at_256_chunks() {
-    let doc = parse_document(&fleet(""), Path::new("f.toml")).unwrap();
+    let doc = read(Source::text(&fleet(""), Path::new("f.toml"))).unwrap();
     let t0 = Instant::now();
     let mut b = Bridge::new(FleetConfig::new(doc).unwrap(), t0);
     let hb = Msg::HEARTBEAT(dialect::HEARTBEAT_DATA {

@@ -10,6 +10,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use mavfleet::io::scenario_file::{place, Placed, Source};
 use serde_json::{json, Value};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
@@ -243,7 +244,9 @@ fn the_live_map_shows_the_demo_and_its_vehicle_loss_in_headless_chromium() {
         "/configs/paper_6x12.toml"
     ))
     .unwrap();
-    let s = mavfleet::io::scenario_file::parse(&text, Path::new("paper_6x12.toml")).unwrap();
+    let s = place::<Placed>(Source::text(&text, Path::new("paper_6x12.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     let zones = s.zones.len();
     let browser = Browser::start();
     let opts = mavfleet::bench::demo::DemoOptions {

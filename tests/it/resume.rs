@@ -14,6 +14,7 @@ use mavfleet::bench::soak::Relay;
 use mavfleet::bridge::journal::{JournalRecord, JournalSink};
 use mavfleet::geodesy::{deg_to_e7, LocalFrame};
 use mavfleet::io::journal::{fingerprint, SqliteJournal};
+use mavfleet::io::scenario_file::{read, Source};
 use mavfleet::mavlink::items::CMD_NAV_WAYPOINT;
 use mavfleet::sim::Flavour;
 use nalgebra::Vector3;
@@ -282,10 +283,10 @@ fn another_fleets_journal_is_refused_and_an_unfinished_one_needs_resume_or_fresh
     let p = write_fleet(dir.path(), 2);
     let state = dir.path().join("mavfleet-state.db");
     // A journal of a three-vehicle fleet.
-    let three = mavfleet::io::scenario_file::parse_document(
+    let three = read(Source::text(
         &fleet_file(3, &targets(), ""),
         Path::new("other.toml"),
-    )
+    ))
     .unwrap();
     drop(SqliteJournal::create(&state, &fingerprint(&three)).unwrap());
     assert_exit_2(
@@ -295,9 +296,7 @@ fn another_fleets_journal_is_refused_and_an_unfinished_one_needs_resume_or_fresh
     );
     std::fs::remove_file(&state).unwrap();
     // This fleet's journal with a run under way.
-    let doc =
-        mavfleet::io::scenario_file::parse_document(&std::fs::read_to_string(&p).unwrap(), &p)
-            .unwrap();
+    let doc = read(Source::file(&p)).unwrap();
     let mut j = SqliteJournal::create(&state, &fingerprint(&doc)).unwrap();
     j.append(&[JournalRecord::VehicleLost {
         vehicle: "uav1".into(),

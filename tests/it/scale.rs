@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+use mavfleet::io::scenario_file::{place, Placed, Source};
 use mavfleet::plan::{self, CostMethod, Engine, Method, PlanError, PlanOptions, PlanStatus};
 use mavfleet::scenario::random::{open_config, random_scenario, RandomShape};
 use mavfleet::scenario::{Scenario, TimingConstraint, TimingFirst};
@@ -162,7 +163,9 @@ fn auto_picks_exact_where_it_fits_with_the_same_optimum() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper_6x12.toml"),
     )
     .unwrap();
-    let mut s = mavfleet::io::scenario_file::parse(&text, Path::new("paper_6x12.toml")).unwrap();
+    let mut s = place::<Placed>(Source::text(&text, Path::new("paper_6x12.toml")))
+        .map(|p| p.scenario)
+        .unwrap();
     s.planner.detail = None;
     let p = plan::plan(&s, &options(Method::Auto)).unwrap();
     assert_eq!(p.method, Engine::Exact);

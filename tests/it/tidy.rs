@@ -248,11 +248,6 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
         "one arm per event kind (issue 25 item 5: one serde form)",
     ),
     (
-        "io/scenario_file/planner.rs",
-        "planner_config",
-        "one line per [planner] key, each with its default",
-    ),
-    (
         "plan/alloc.rs",
         "solve",
         "builds and solves one HiGHS model; to split with the planner request",

@@ -29,7 +29,7 @@ use crate::bridge::core::{Action, Bridge, FleetView};
 use crate::bridge::events::EventKind;
 use crate::fleet::FleetConfig;
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
-use crate::io::scenario_file::parse_document;
+use crate::io::scenario_file::{read, Source};
 use crate::mavlink::dialect;
 use crate::mavlink::{MissionKind, Msg, COMP_AUTOPILOT};
 use crate::sim::{SimConfig, SimVehicle};
@@ -115,7 +115,7 @@ impl BridgeEpisode {
         let text = fleet_text(rng.gen_bool(0.5));
         let now = Instant::now();
         let path = Path::new("fuzz-fleet.toml");
-        let doc = parse_document(&text, path).map_err(|e| format!("the fuzz fleet: {e}"))?;
+        let doc = read(Source::text(&text, path)).map_err(|e| format!("the fuzz fleet: {e}"))?;
         let config = FleetConfig::new(doc).map_err(|e| format!("the fuzz fleet: {e}"))?;
         let bridge = Bridge::new(config, now);
         let sims = (1..=2u8)

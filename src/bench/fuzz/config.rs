@@ -3,7 +3,7 @@
 //! for empty, unknown, huge or non-ASCII ones; lines deleted, duplicated, swapped, inserted
 //! with known keys; truncation; junk) and on random text.
 //!
-//! Invariants: no panic in `parse_document`, `parse` (the scenario and its local frame),
+//! Invariants: no panic in `read`, `place::<Placed>` (the scenario and its local frame),
 //! `FleetConfig::new` or, for a fleet file that passes, `Bridge::new` and its first timeout;
 //! every error is typed and names the file, and an invalid entry names the entry and a reason.
 
@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use super::{check, Step};
 use crate::bridge::core::Bridge;
 use crate::fleet::{FleetConfig, FleetError};
-use crate::io::scenario_file::{parse, parse_document, ScenarioError};
+use crate::io::scenario_file::{place, read, Placed, ScenarioError, Source};
 
 /// The seeds: the shipped scenarios and two fleet files (local and wgs84, profiles, operators).
 const SEEDS: [(&str, &str); 7] = [
@@ -336,10 +336,10 @@ impl super::Episode for ConfigEpisode {
         self.text = text.clone();
         let file = format!("fuzz/{name}.toml");
         let path = Path::new(&file);
-        if let Err(e) = parse(&text, path) {
+        if let Err(e) = place::<Placed>(Source::text(&text, path)) {
             judge(&e, path)?;
         }
-        let doc = match parse_document(&text, path) {
+        let doc = match read(Source::text(&text, path)) {
             Ok(doc) => doc,
             Err(e) => return judge(&e, path).map(Step::Ended),
         };

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use super::Bridge;
 use crate::bridge::events::{Event, EventKind, Trigger};
 use crate::geodesy::{LatLonAlt, LocalFrame};
-use crate::io::scenario_file::parse_document;
+use crate::io::scenario_file::{read, Source};
 use crate::mavlink::items::{CMD_DO_CHANGE_SPEED, CMD_NAV_LOITER_TIME, CMD_NAV_TAKEOFF};
 use crate::mavlink::{MissionKind, Msg, COMP_AUTOPILOT};
 use crate::sim::{Flavour, SimConfig, SimVehicle};
@@ -108,7 +108,7 @@ fn home(v: usize) -> LatLonAlt {
 
 impl Harness {
     fn new(text: &str, flavour: Flavour, n: usize) -> Self {
-        let doc = parse_document(text, std::path::Path::new("fleet.toml")).unwrap();
+        let doc = read(Source::text(text, std::path::Path::new("fleet.toml"))).unwrap();
         let t0 = Instant::now();
         let slots = (0..n)
             .map(|v| {

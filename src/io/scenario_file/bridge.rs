@@ -1,18 +1,23 @@
 //! The `[bridge]` table of a fleet file: links with their signing, the bridge's settings with
-//! their documented defaults, and the replanning tiers; every error names the file, the
+//! the defaults of `defaults.rs`, and the replanning tiers; every error names the file, the
 //! `[bridge]` entry and the reason.
 
 use std::path::Path;
 
 use serde::Deserialize;
 
-use super::{
-    ScenarioError, DEFAULT_ARM_RETRY_S, DEFAULT_ARM_TIMEOUT_S, DEFAULT_MAX_FENCE_VERTICES,
-    DEFAULT_STARTUP_TIMEOUT_S, MAX_BRIDGE_VALUE,
+use super::defaults::{
+    DEFAULT_ALTITUDE_M, DEFAULT_ARM_RETRY_S, DEFAULT_ARM_TIMEOUT_S, DEFAULT_ATTEMPTS,
+    DEFAULT_BACKOFF_S, DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_LINK_STATS_S,
+    DEFAULT_MAX_FENCE_VERTICES, DEFAULT_ON_FINISH, DEFAULT_OPERATOR_MAY_CLEAR, DEFAULT_REPLAN,
+    DEFAULT_RETRIES, DEFAULT_SIGNING, DEFAULT_START, DEFAULT_STARTUP_TIMEOUT_S,
+    DEFAULT_STEP_TIMEOUT_S, DEFAULT_UNHEARD_FLIGHT_S, DEFAULT_UPLOAD_FENCE, DEFAULT_WITHHOLD_S,
+    MAX_BRIDGE_VALUE,
 };
+use super::ScenarioError;
 use crate::fleet::{BridgeSettings, LinkConfig, OnFinish, DEFAULT_BRIDGE_SYSTEM_ID};
+use crate::io::config_files;
 use crate::link::LinkAddress;
-use crate::mavlink::signing::SigningKey;
 use crate::plan::replan::{ReplanConfig, Tier, TierPolicy};
 
 /// A `[bridge] links` entry: an address, or a table with its own signing.
@@ -101,7 +106,7 @@ fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioE
             ),
         };
         let address = LinkAddress::parse(address).map_err(|e| invalid(e.to_string()))?;
-        let required = match signing.as_deref().unwrap_or("off") {
+        let required = match signing.as_deref().unwrap_or(DEFAULT_SIGNING) {
             "off" => {
                 links.push(LinkConfig::plain(address));
                 continue;
@@ -117,11 +122,8 @@ fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioE
         let Some(file) = key_file else {
             return Err(invalid("signing needs signing_key_file".into()));
         };
-        let key_path = path.parent().unwrap_or(Path::new("")).join(file);
-        let text = std::fs::read_to_string(&key_path)
-            .map_err(|e| invalid(format!("signing_key_file {}: {e}", key_path.display())))?;
-        let key = SigningKey::parse(&text)
-            .map_err(|e| invalid(format!("signing_key_file {}: {e}", key_path.display())))?;
+        let key =
+            config_files::signing_key(&config_files::relative_to(path, file)).map_err(invalid)?;
         links.push(LinkConfig {
             address,
             signing: Some(crate::link::LinkSigning { key, required }),
@@ -130,95 +132,124 @@ fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioE
     Ok(links)
 }
 
-pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, ScenarioError> {
-    let invalid = |key: &str, reason: String| ScenarioError::Invalid {
-        path: path.to_owned(),
-        entry: format!("[bridge] {key}"),
-        reason,
-    };
-    let positive = |key: &str, x: Option<f64>, default: f64| -> Result<f64, ScenarioError> {
-        // Bounded too: these become durations and distances, and a `1e300` must be refused
-        // here rather than overflow a `Duration` later.
+/// The checks of `[bridge]` values with their defaults; every error names the file and the key.
+struct Keys<'a> {
+    path: &'a Path,
+}
+
+impl Keys<'_> {
+    fn invalid(&self, key: &str, reason: String) -> ScenarioError {
+        ScenarioError::Invalid {
+            path: self.path.to_owned(),
+            entry: format!("[bridge] {key}"),
+            reason,
+        }
+    }
+
+    /// A number in (0, [`MAX_BRIDGE_VALUE`]]. Bounded too: these become durations and
+    /// distances, and a `1e300` must be refused here rather than overflow a `Duration` later.
+    fn positive(&self, key: &str, x: Option<f64>, default: f64) -> Result<f64, ScenarioError> {
         match x.unwrap_or(default) {
             v if v.is_finite() && v > 0.0 && v <= MAX_BRIDGE_VALUE => Ok(v),
-            v => Err(invalid(
+            v => Err(self.invalid(
                 key,
                 format!("must be a number in (0, {MAX_BRIDGE_VALUE}], got {v}"),
             )),
         }
-    };
-    let non_negative = |key: &str, x: Option<f64>, default: f64| -> Result<f64, ScenarioError> {
+    }
+
+    /// A number in [0, [`MAX_BRIDGE_VALUE`]] (0 turns the behaviour off).
+    fn non_negative(&self, key: &str, x: Option<f64>, default: f64) -> Result<f64, ScenarioError> {
         match x.unwrap_or(default) {
             v if v.is_finite() && (0.0..=MAX_BRIDGE_VALUE).contains(&v) => Ok(v),
-            v => Err(invalid(
+            v => Err(self.invalid(
                 key,
                 format!("must be a number in [0, {MAX_BRIDGE_VALUE}], got {v}"),
             )),
         }
-    };
+    }
+
+    /// An integer in `lo..=hi`.
+    fn within(
+        &self,
+        key: &str,
+        x: Option<i64>,
+        default: i64,
+        (lo, hi): (i64, i64),
+    ) -> Result<i64, ScenarioError> {
+        match x.unwrap_or(default) {
+            n if (lo..=hi).contains(&n) => Ok(n),
+            n => Err(self.invalid(key, format!("must be {lo}..{hi}, got {n}"))),
+        }
+    }
+}
+
+pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSettings, ScenarioError> {
+    let keys = Keys { path };
     let links = link_configs(&b, path)?;
-    let replan = replan_config(&b, &invalid, &positive)?;
-    let system_id = match b.system_id.unwrap_or(i64::from(DEFAULT_BRIDGE_SYSTEM_ID)) {
-        id if (1..=255).contains(&id) => id as u8,
-        id => return Err(invalid("system_id", format!("must be 1..255, got {id}"))),
-    };
-    let on_finish = match b.on_finish.as_deref().unwrap_or("rtl") {
+    let replan = replan_config(&b, &keys)?;
+    let default_id = i64::from(DEFAULT_BRIDGE_SYSTEM_ID);
+    let system_id = keys.within("system_id", b.system_id, default_id, (1, 255))? as u8;
+    let on_finish = match b.on_finish.as_deref().unwrap_or(DEFAULT_ON_FINISH) {
         "rtl" => OnFinish::Rtl,
         "loiter" => OnFinish::Loiter,
         "land" => OnFinish::Land,
         other => {
-            return Err(invalid(
+            return Err(keys.invalid(
                 "on_finish",
                 format!("must be rtl, loiter or land, got \"{other}\""),
             ))
         }
     };
-    let retries = match b.retries.unwrap_or(5) {
-        r if (0..=100).contains(&r) => r as u32,
-        r => return Err(invalid("retries", format!("must be 0..100, got {r}"))),
-    };
+    let retries = keys.within("retries", b.retries, DEFAULT_RETRIES.into(), (0, 100))? as u32;
     Ok(BridgeSettings {
         links,
         system_id,
-        heartbeat_timeout_s: positive("heartbeat_timeout_s", b.heartbeat_timeout_s, 3.0)?,
-        unheard_flight_s: non_negative("unheard_flight_s", b.unheard_flight_s, 5.0)?,
-        withhold_s: non_negative("withhold_s", b.withhold_s, 30.0)?,
-        startup_timeout_s: positive(
+        heartbeat_timeout_s: keys.positive(
+            "heartbeat_timeout_s",
+            b.heartbeat_timeout_s,
+            DEFAULT_HEARTBEAT_TIMEOUT_S,
+        )?,
+        unheard_flight_s: keys.non_negative(
+            "unheard_flight_s",
+            b.unheard_flight_s,
+            DEFAULT_UNHEARD_FLIGHT_S,
+        )?,
+        withhold_s: keys.non_negative("withhold_s", b.withhold_s, DEFAULT_WITHHOLD_S)?,
+        startup_timeout_s: keys.positive(
             "startup_timeout_s",
             b.startup_timeout_s,
             DEFAULT_STARTUP_TIMEOUT_S,
         )?,
-        altitude_m: positive("altitude_m", b.altitude_m, 30.0)?,
+        altitude_m: keys.positive("altitude_m", b.altitude_m, DEFAULT_ALTITUDE_M)?,
         on_finish,
-        start: b.start.unwrap_or(true),
-        upload_fence: b.upload_fence.unwrap_or(true),
-        step_timeout_s: positive("step_timeout_s", b.step_timeout_s, 1.5)?,
+        start: b.start.unwrap_or(DEFAULT_START),
+        upload_fence: b.upload_fence.unwrap_or(DEFAULT_UPLOAD_FENCE),
+        step_timeout_s: keys.positive(
+            "step_timeout_s",
+            b.step_timeout_s,
+            DEFAULT_STEP_TIMEOUT_S,
+        )?,
         retries,
         target_type: b.target_type,
         accept_unknown: b.accept_unknown,
         operators: operators(b.operators.unwrap_or_default())
-            .map_err(|reason| invalid("operators", reason))?,
-        operator_may_clear: b.operator_may_clear.unwrap_or(false),
-        link_stats_s: positive("link_stats_s", b.link_stats_s, 10.0)?,
-        max_fence_vertices: match b.max_fence_vertices.unwrap_or(DEFAULT_MAX_FENCE_VERTICES) {
-            n if (3..=u16::MAX as i64).contains(&n) => n as usize,
-            n => {
-                return Err(invalid(
-                    "max_fence_vertices",
-                    format!("must be 3..65535, got {n}"),
-                ))
-            }
-        },
-        attempts: match b.attempts.unwrap_or(8) {
-            a if (1..=1000).contains(&a) => a as u32,
-            a => return Err(invalid("attempts", format!("must be 1..1000, got {a}"))),
-        },
-        backoff_s: positive("backoff_s", b.backoff_s, 0.5)?,
-        arm_timeout_s: positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
-        arm_retry_s: positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
+            .map_err(|reason| keys.invalid("operators", reason))?,
+        operator_may_clear: b.operator_may_clear.unwrap_or(DEFAULT_OPERATOR_MAY_CLEAR),
+        link_stats_s: keys.positive("link_stats_s", b.link_stats_s, DEFAULT_LINK_STATS_S)?,
+        max_fence_vertices: keys.within(
+            "max_fence_vertices",
+            b.max_fence_vertices,
+            DEFAULT_MAX_FENCE_VERTICES,
+            (3, u16::MAX.into()),
+        )? as usize,
+        attempts: keys.within("attempts", b.attempts, DEFAULT_ATTEMPTS.into(), (1, 1000))? as u32,
+        backoff_s: keys.positive("backoff_s", b.backoff_s, DEFAULT_BACKOFF_S)?,
+        arm_timeout_s: keys.positive("arm_timeout_s", b.arm_timeout_s, DEFAULT_ARM_TIMEOUT_S)?,
+        arm_retry_s: keys.positive("arm_retry_s", b.arm_retry_s, DEFAULT_ARM_RETRY_S)?,
         replan,
-        tlog: b.tlog.map(|f| crate::io::import::relative_to(path, &f)),
-        state: b.state.map(|f| crate::io::import::relative_to(path, &f)),
+        tlog: b.tlog.map(|f| config_files::relative_to(path, &f)),
+        state: b.state.map(|f| config_files::relative_to(path, &f)),
     })
 }
 
@@ -232,18 +263,12 @@ fn operators(ids: Vec<i64>) -> Result<Vec<u8>, String> {
         .collect()
 }
 
-/// Reads a positive bounded number of `[bridge]` with its default (`bridge_settings`).
-type PositiveCheck<'a> = dyn Fn(&str, Option<f64>, f64) -> Result<f64, ScenarioError> + 'a;
-
 /// `[bridge] replan`, `replan_budget_s`, `replan_min_gain`, `replan_subteam`,
 /// `replan_subteam_share`.
-fn replan_config(
-    b: &BridgeDoc,
-    invalid: &dyn Fn(&str, String) -> ScenarioError,
-    positive: &PositiveCheck<'_>,
-) -> Result<ReplanConfig, ScenarioError> {
+fn replan_config(b: &BridgeDoc, keys: &Keys<'_>) -> Result<ReplanConfig, ScenarioError> {
+    let invalid = |key: &str, reason: String| keys.invalid(key, reason);
     let defaults = ReplanConfig::default();
-    let policy = match b.replan.as_deref().unwrap_or("auto") {
+    let policy = match b.replan.as_deref().unwrap_or(DEFAULT_REPLAN) {
         "auto" => TierPolicy::Auto,
         "local" => TierPolicy::Only(Tier::Local),
         "subteam" => TierPolicy::Only(Tier::SubTeam),
@@ -284,7 +309,7 @@ fn replan_config(
     };
     Ok(ReplanConfig {
         policy,
-        budget_s: positive("replan_budget_s", b.replan_budget_s, defaults.budget_s)?,
+        budget_s: keys.positive("replan_budget_s", b.replan_budget_s, defaults.budget_s)?,
         min_gain,
         subteam_size,
         subteam_share,

@@ -1,11 +1,13 @@
-//! The `[planner]` table: its document type and its validation into [`PlannerConfig`]
-//! (defaults in the parent module's doc and constants).
+//! The `[planner]` table: its document type and its validation into [`PlannerConfig`], with
+//! the defaults of `defaults.rs`.
 
 use serde::Deserialize;
 
-use super::{
-    DEFAULT_ARC_STEP_DEG, DEFAULT_MAX_COLUMNS, DEFAULT_MIP_GAP, DEFAULT_POOL_SIZE,
-    DEFAULT_REPLAN_TOLERANCE, DEFAULT_STALL_ITERATIONS, DEFAULT_TIME_LIMIT_S,
+use super::defaults::{
+    DEFAULT_ARC_STEP_DEG, DEFAULT_DECONFLICT, DEFAULT_EVERY_VEHICLE_USED, DEFAULT_MARGIN,
+    DEFAULT_MAX_COLUMNS, DEFAULT_METHOD, DEFAULT_MIP_GAP, DEFAULT_POLISH, DEFAULT_POOL_SIZE,
+    DEFAULT_REPLAN_CANDIDATES, DEFAULT_REPLAN_TOLERANCE, DEFAULT_RETURN_TO_START, DEFAULT_SEED,
+    DEFAULT_STALL_ITERATIONS, DEFAULT_TIME_LIMIT_S, DEFAULT_TRAJECTORIES, DEFAULT_WAIT,
 };
 use crate::scenario::{Deconfliction, DetailConfig, Method, PlannerConfig, SearchConfig, WaitMode};
 
@@ -38,21 +40,9 @@ pub(super) struct PlannerDoc {
     polish: Option<bool>,
 }
 
+/// The `[planner]` table with its defaults; the first invalid key (in the order below) is the
+/// error.
 pub(super) fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static str, String)> {
-    let finite_nonneg = |key: &'static str, x: f64| {
-        if x.is_finite() && x >= 0.0 {
-            Ok(x)
-        } else {
-            Err((key, format!("must be a finite number >= 0, got {x}")))
-        }
-    };
-    let positive = |key: &'static str, x: f64| {
-        if x.is_finite() && x > 0.0 {
-            Ok(x)
-        } else {
-            Err((key, format!("must be a finite number > 0, got {x}")))
-        }
-    };
     let n_max = match p.n_max {
         None => None,
         Some(n) if n >= 1 => Some(n as usize),
@@ -62,9 +52,9 @@ pub(super) fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static s
         alpha: finite_nonneg("alpha", p.alpha)?,
         n_max,
         t_max: p.t_max.map(|t| positive("t_max", t)).transpose()?,
-        margin: finite_nonneg("margin", p.margin.unwrap_or(0.0))?,
-        every_vehicle_used: p.every_vehicle_used.unwrap_or(false),
-        return_to_start: p.return_to_start.unwrap_or(false),
+        margin: finite_nonneg("margin", p.margin.unwrap_or(DEFAULT_MARGIN))?,
+        every_vehicle_used: p.every_vehicle_used.unwrap_or(DEFAULT_EVERY_VEHICLE_USED),
+        return_to_start: p.return_to_start.unwrap_or(DEFAULT_RETURN_TO_START),
         mip_gap: finite_nonneg("mip_gap", p.mip_gap.unwrap_or(DEFAULT_MIP_GAP))?,
         time_limit_s: positive(
             "time_limit_s",
@@ -74,7 +64,7 @@ pub(super) fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static s
             a if a.is_finite() && a > 0.0 && a <= 90.0 => a,
             a => return Err(("arc_step_deg", format!("must be in (0, 90], got {a}"))),
         },
-        wait: match p.wait.as_deref().unwrap_or("loiter") {
+        wait: match p.wait.as_deref().unwrap_or(DEFAULT_WAIT) {
             "loiter" => WaitMode::Loiter,
             "start_delay" => WaitMode::StartDelay,
             other => {
@@ -84,76 +74,107 @@ pub(super) fn planner_config(p: PlannerDoc) -> Result<PlannerConfig, (&'static s
                 ))
             }
         },
-        detail: if p.trajectories.unwrap_or(true) {
-            Some(DetailConfig {
-                dt: p.dt.map(|d| positive("dt", d)).transpose()?,
-                separation: p
-                    .separation
-                    .map(|d| positive("separation", d))
-                    .transpose()?,
-                deconfliction: match p.deconflict.as_deref().unwrap_or("delay") {
-                    "delay" => Deconfliction::Delay,
-                    "redesign" => Deconfliction::Redesign,
-                    "altitude" => Deconfliction::Altitude,
-                    "none" => Deconfliction::None,
-                    other => {
-                        return Err((
-                            "deconflict",
-                            format!("must be delay, redesign, altitude or none, got \"{other}\""),
-                        ))
-                    }
-                },
-                altitude_step: p
-                    .altitude_step
-                    .map(|d| positive("altitude_step", d))
-                    .transpose()?,
-                replan_tolerance: finite_nonneg(
-                    "replan_tolerance",
-                    p.replan_tolerance.unwrap_or(DEFAULT_REPLAN_TOLERANCE),
-                )?,
-                replan_candidates: match p.replan_candidates.unwrap_or(3) {
-                    n if (1..=50).contains(&n) => n as usize,
-                    n => return Err(("replan_candidates", format!("must be 1..50, got {n}"))),
-                },
-            })
-        } else {
-            None
-        },
-        method: match p.method.as_deref() {
-            None => Method::Auto,
-            Some(name) => parse_method(name).ok_or_else(|| {
+        detail: detail_config(&p)?,
+        method: {
+            let name = p.method.as_deref().unwrap_or(DEFAULT_METHOD);
+            parse_method(name).ok_or_else(|| {
                 (
                     "method",
                     format!("must be auto, exact, lns or greedy, got \"{name}\""),
                 )
-            })?,
+            })?
         },
         max_columns: count("max_columns", p.max_columns, DEFAULT_MAX_COLUMNS as i64, 1)? as usize,
-        seed: count("seed", p.seed, 0, 0)? as u64,
-        search: SearchConfig {
-            iterations: p
-                .iterations
-                .map(|n| count("iterations", Some(n), 1, 1))
-                .transpose()?
-                .map(|n| n as u64),
-            stall_iterations: match count(
-                "stall_iterations",
-                p.stall_iterations,
-                DEFAULT_STALL_ITERATIONS as i64,
-                0,
-            )? {
-                0 => None,
-                n => Some(n as u64),
-            },
-            pool_size: count("pool_size", p.pool_size, DEFAULT_POOL_SIZE as i64, 1)? as usize,
-            polish: p.polish.unwrap_or(true),
-        },
+        seed: count("seed", p.seed, DEFAULT_SEED as i64, 0)? as u64,
+        search: search_config(&p)?,
     })
+}
+
+/// The detailed stage's keys (`trajectories`, `dt`, `separation`, `deconflict`,
+/// `altitude_step`, `replan_tolerance`, `replan_candidates`): none when it is off.
+fn detail_config(p: &PlannerDoc) -> Result<Option<DetailConfig>, (&'static str, String)> {
+    if !p.trajectories.unwrap_or(DEFAULT_TRAJECTORIES) {
+        return Ok(None);
+    }
+    Ok(Some(DetailConfig {
+        dt: p.dt.map(|d| positive("dt", d)).transpose()?,
+        separation: p
+            .separation
+            .map(|d| positive("separation", d))
+            .transpose()?,
+        deconfliction: match p.deconflict.as_deref().unwrap_or(DEFAULT_DECONFLICT) {
+            "delay" => Deconfliction::Delay,
+            "redesign" => Deconfliction::Redesign,
+            "altitude" => Deconfliction::Altitude,
+            "none" => Deconfliction::None,
+            other => {
+                return Err((
+                    "deconflict",
+                    format!("must be delay, redesign, altitude or none, got \"{other}\""),
+                ))
+            }
+        },
+        altitude_step: p
+            .altitude_step
+            .map(|d| positive("altitude_step", d))
+            .transpose()?,
+        replan_tolerance: finite_nonneg(
+            "replan_tolerance",
+            p.replan_tolerance.unwrap_or(DEFAULT_REPLAN_TOLERANCE),
+        )?,
+        replan_candidates: match p
+            .replan_candidates
+            .unwrap_or(DEFAULT_REPLAN_CANDIDATES as i64)
+        {
+            n if (1..=50).contains(&n) => n as usize,
+            n => return Err(("replan_candidates", format!("must be 1..50, got {n}"))),
+        },
+    }))
+}
+
+/// The large-scale search's keys (`iterations`, `stall_iterations`, `pool_size`, `polish`).
+fn search_config(p: &PlannerDoc) -> Result<SearchConfig, (&'static str, String)> {
+    Ok(SearchConfig {
+        iterations: p
+            .iterations
+            .map(|n| count("iterations", Some(n), 1, 1))
+            .transpose()?
+            .map(|n| n as u64),
+        stall_iterations: match count(
+            "stall_iterations",
+            p.stall_iterations,
+            DEFAULT_STALL_ITERATIONS as i64,
+            0,
+        )? {
+            0 => None,
+            n => Some(n as u64),
+        },
+        pool_size: count("pool_size", p.pool_size, DEFAULT_POOL_SIZE as i64, 1)? as usize,
+        polish: p.polish.unwrap_or(DEFAULT_POLISH),
+    })
+}
+
+/// A number that is finite and at least 0.
+fn finite_nonneg(key: &'static str, x: f64) -> Result<f64, (&'static str, String)> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err((key, format!("must be a finite number >= 0, got {x}")))
+    }
+}
+
+/// A number that is finite and above 0.
+fn positive(key: &'static str, x: f64) -> Result<f64, (&'static str, String)> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err((key, format!("must be a finite number > 0, got {x}")))
+    }
 }
 
 /// A method name as the file and the command line write it (`milp` is the old name of
 /// `exact`, still accepted).
-pub fn parse_method(name: &str) -> Option<Method> {
+fn parse_method(name: &str) -> Option<Method> {
     match name {
         "auto" => Some(Method::Auto),
         "exact" | "milp" => Some(Method::Exact),

@@ -9,7 +9,7 @@ use crate::bridge::journal::{replay, JournalRecord};
 use crate::fleet::FleetConfig;
 
 fn config(text: &str) -> FleetConfig {
-    FleetConfig::new(parse_document(text, std::path::Path::new("fleet.toml")).unwrap()).unwrap()
+    FleetConfig::new(read(Source::text(text, std::path::Path::new("fleet.toml"))).unwrap()).unwrap()
 }
 
 impl Harness {

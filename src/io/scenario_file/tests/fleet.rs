@@ -44,7 +44,7 @@ polygon = [[-35.3620, 149.1660], [-35.3620, 149.1675], [-35.3630, 149.1675], [-3
 
 #[test]
 fn the_issues_fleet_file_parses_and_places_in_the_local_frame() {
-    let d = parse_document(FLEET, Path::new("fleet.toml")).unwrap();
+    let d = read(Source::text(FLEET, Path::new("fleet.toml"))).unwrap();
     let b = d.bridge.clone().unwrap();
     assert_eq!(b.system_id, 245);
     assert_eq!(b.on_finish, OnFinish::Rtl);
@@ -80,7 +80,7 @@ fn link_signing_is_read_per_link_with_bridge_defaults_and_bad_entries_named() {
         r#"["udpin:0.0.0.0:14550", { address = "tcpin:0.0.0.0:5760", signing = "sign" }]"#,
         "signing = \"required\"\nsigning_key_file = \"fleet.key\"",
     );
-    let b = parse_document(&text, &path).unwrap().bridge.unwrap();
+    let b = read(Source::text(&text, &path)).unwrap().bridge.unwrap();
     let key = SigningKey::parse("a passphrase").unwrap();
     let modes: Vec<Option<(bool, bool)>> = b
         .links
@@ -88,12 +88,12 @@ fn link_signing_is_read_per_link_with_bridge_defaults_and_bad_entries_named() {
         .map(|l| l.signing.as_ref().map(|s| (s.required, s.key == key)))
         .collect();
     assert_eq!(modes, [Some((true, true)), Some((false, true))]);
-    let plain = parse_document(FLEET, &path).unwrap().bridge.unwrap();
+    let plain = read(Source::text(FLEET, &path)).unwrap().bridge.unwrap();
     assert!(
         plain.links.iter().all(|l| l.signing.is_none()),
         "off by default"
     );
-    let e = |t: String| parse_document(&t, &path).unwrap_err().to_string();
+    let e = |t: String| read(Source::text(&t, &path)).unwrap_err().to_string();
     let no_key = e(with(r#"["udpin:0.0.0.0:1"]"#, "signing = \"required\""));
     assert!(
         no_key.contains("[bridge] links[0]") && no_key.contains("signing_key_file"),
@@ -111,7 +111,7 @@ fn link_signing_is_read_per_link_with_bridge_defaults_and_bad_entries_named() {
 #[test]
 fn bad_fleet_files_are_rejected_before_any_link_opens() {
     let e = |t: &str| {
-        parse_document(t, Path::new("fleet.toml"))
+        read(Source::text(t, Path::new("fleet.toml")))
             .unwrap_err()
             .to_string()
     };
@@ -132,10 +132,10 @@ fn bad_fleet_files_are_rejected_before_any_link_opens() {
         "{}",
         e(&zero_window)
     );
-    let d = parse_document(
+    let d = read(Source::text(
         &FLEET.replace("startup_timeout_s = 20.0\n", ""),
         Path::new("f"),
-    );
+    ));
     let b = d.unwrap().bridge.unwrap();
     assert_eq!(
         (b.startup_timeout_s, b.arm_timeout_s, b.arm_retry_s),
@@ -147,7 +147,7 @@ fn bad_fleet_files_are_rejected_before_any_link_opens() {
         "start = true",
         "start = true\nwithhold_s = 0\nunheard_flight_s = 0",
     );
-    let b = parse_document(&off, Path::new("f"))
+    let b = read(Source::text(&off, Path::new("f")))
         .unwrap()
         .bridge
         .unwrap();
@@ -187,10 +187,10 @@ fn bad_fleet_files_are_rejected_before_any_link_opens() {
 #[test]
 fn replan_tiers_are_read_with_documented_defaults_and_bad_values_named() {
     let with = |extra: &str| {
-        parse_document(
+        read(Source::text(
             &FLEET.replace("start = true", &format!("start = true\n{extra}")),
             Path::new("fleet.toml"),
-        )
+        ))
     };
     let r = with("").unwrap().bridge.unwrap().replan;
     assert_eq!(r, ReplanConfig::default());
@@ -241,7 +241,9 @@ fn plan_accepts_a_geodetic_file_with_starts() {
         "system_id = 1\n",
         "system_id = 1\nstart = [-35.3632, 149.1652]\n",
     );
-    let s = parse(&text, Path::new("fleet.toml")).unwrap();
+    let s = place::<Placed>(Source::text(&text, Path::new("fleet.toml")))
+        .unwrap()
+        .scenario;
     assert!(
         s.vehicles[0].start.norm() < 1e-6,
         "the first start is at the origin"
