@@ -251,11 +251,6 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
         "one arm per event kind (issue 25 item 5: one serde form)",
     ),
     (
-        "io/scenario_file/planner.rs",
-        "planner_config",
-        "one line per [planner] key, each with its default",
-    ),
-    (
         "plan/exact/costs.rs",
         "held_karp",
         "the dynamic programme's loops over subsets, kept together",
