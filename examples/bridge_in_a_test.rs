@@ -8,7 +8,7 @@ use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 
-use mavfleet::bridge::events::{EventKind, Trigger};
+use mavfleet::bridge::events::{EventKind, MissionKind, PipelineEvent, Trigger};
 use mavfleet::bridge::run::run;
 use mavfleet::fleet::FleetConfig;
 use mavfleet::geodesy::{LatLonAlt, LocalFrame};
@@ -104,10 +104,13 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 println!("replanned after losing {v}: new missions for {touched:?}");
                 replanned = true;
             }
-            EventKind::UploadDone {
+            EventKind::Pipeline {
                 vehicle,
-                kind: "mission",
-                ..
+                event:
+                    PipelineEvent::UploadDone {
+                        kind: MissionKind::Mission,
+                        ..
+                    },
             } if replanned => {
                 println!("{vehicle} accepted its new mission");
             }

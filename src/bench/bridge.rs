@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 use tokio::sync::{oneshot, watch};
 
 use crate::bench::demo::{DemoOptions, DEMO_ORIGIN};
-use crate::bridge::events::{Event, EventKind, Trigger};
+use crate::bridge::events::{Event, EventKind, MissionKind, PipelineEvent, Trigger};
 use crate::fleet::{BridgeSettings, Coordinates, Document, FleetVehicle, OnFinish};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::geometry::Point;
@@ -39,7 +39,9 @@ fn replan_latency(events: &[Event]) -> Option<(f64, f64)> {
             .iter()
             .filter(|e| {
                 e.t >= lost
-                    && matches!(&e.kind, EventKind::UploadDone { kind: k, .. } if *k == kind)
+                    && matches!(&e.kind, EventKind::Pipeline {
+                        event: PipelineEvent::UploadDone { kind: k, .. }, ..
+                    } if k.as_str() == kind)
             })
             .map(|e| e.t)
             .fold(f64::NAN, f64::max)
@@ -384,8 +386,13 @@ async fn fifty(n: usize) -> String {
         if let Ok(mut a) = sink.lock() {
             match &e.kind {
                 EventKind::Plan { .. } => a.1 = Some(e.t),
-                EventKind::UploadDone {
-                    kind: "mission", ..
+                EventKind::Pipeline {
+                    event:
+                        PipelineEvent::UploadDone {
+                            kind: MissionKind::Mission,
+                            ..
+                        },
+                    ..
                 } => {
                     a.0 += 1;
                     if a.0 == n {

@@ -656,74 +656,31 @@ impl Bridge {
         while let Some(ev) = self.vehicles[i].pipeline.poll_event() {
             self.on_pipeline_progress(i, &ev);
             let vehicle = self.vehicles[i].id.clone();
-            let kind = match ev {
+            match &ev {
                 PipelineEvent::Accepted { .. } | PipelineEvent::Pointed { .. } => continue,
-                PipelineEvent::UploadStarted { kind, items } => EventKind::UploadStarted {
-                    vehicle,
-                    kind: kind.as_str(),
-                    items,
-                },
-                PipelineEvent::UploadDone {
-                    kind,
-                    latency,
-                    verified,
-                } => {
-                    if kind == crate::mavlink::MissionKind::Mission {
-                        let vehicle = vehicle.clone();
-                        self.record(JournalRecord::UploadDone { vehicle });
-                    }
-                    EventKind::UploadDone {
-                        vehicle,
-                        kind: kind.as_str(),
-                        latency_ms: latency.as_secs_f64() * 1e3,
-                        verified,
-                    }
-                }
-                PipelineEvent::UploadFailed {
-                    kind,
-                    reason,
-                    attempt,
-                    final_attempt,
-                } => EventKind::UploadFailed {
-                    vehicle,
-                    kind: kind.as_str(),
-                    reason,
-                    attempt,
-                    final_attempt,
-                },
-                PipelineEvent::CommandFailed {
-                    command,
-                    reason,
-                    attempt,
-                    final_attempt,
-                } => EventKind::CommandFailed {
-                    vehicle,
-                    command,
-                    result: reason,
-                    attempt,
-                    final_attempt,
-                },
-                PipelineEvent::MissionStarted { first_seq } => {
-                    let v = vehicle.clone();
-                    self.record(JournalRecord::MissionStarted { vehicle: v });
-                    EventKind::MissionStarted { vehicle, first_seq }
-                }
-                PipelineEvent::Held { hold, result } => EventKind::VehicleHeld {
-                    vehicle,
-                    hold: hold.as_str(),
-                    result,
-                },
                 PipelineEvent::GaveUp => {
                     self.give_up(i, now);
                     continue;
                 }
                 PipelineEvent::Incomplete { missing } => {
                     let reason = "the upload read back has no waypoint at them".to_string();
-                    self.mission_incomplete(i, IncompleteAt::Upload, &missing, reason, now);
+                    self.mission_incomplete(i, IncompleteAt::Upload, missing, reason, now);
                     continue;
                 }
-            };
-            self.emit(now, kind);
+                PipelineEvent::UploadDone {
+                    kind: crate::mavlink::MissionKind::Mission,
+                    ..
+                } => {
+                    let vehicle = vehicle.clone();
+                    self.record(JournalRecord::UploadDone { vehicle });
+                }
+                PipelineEvent::MissionStarted { .. } => {
+                    let vehicle = vehicle.clone();
+                    self.record(JournalRecord::MissionStarted { vehicle });
+                }
+                _ => {}
+            }
+            self.emit(now, EventKind::Pipeline { vehicle, event: ev });
         }
         // Holding commands go out at once.
         while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {

@@ -1,6 +1,20 @@
-//! Every decision the bridge takes, as plain data. `io::events` writes them as JSON lines.
+//! Every decision the bridge takes, as plain data. Each kind is described twice, here and
+//! nowhere else: as data (`EventKind::describe`: its name and typed fields, which
+//! `io::events` writes as the JSON line without naming any kind) and for people (`Display`,
+//! the summary line). A pipeline's event is logged as it is (`EventKind::Pipeline`).
 
+use std::time::Duration;
+
+use value::{described, fields, list};
+pub use value::{Description, Field, Value};
+
+pub use super::pipeline::PipelineEvent;
+pub use crate::mavlink::autopilot::Hold;
+pub use crate::mavlink::MissionKind;
 pub use crate::plan::replan::Tier;
+
+mod value;
+
 /// Why the bridge planned. Written `startup`, `vehicle_lost:<id>`, `vehicle_returned:<id>`,
 /// `vehicle_joined:<id>`, `gave_up:<id>`, `left_mission:<id>`, `stale_mission:<id>`,
 /// `fence_received`, `targets_received`, `resumed`.
@@ -124,35 +138,13 @@ pub enum EventKind {
         trigger: Trigger,
         by: Trigger,
     },
-    UploadStarted {
+    /// What a vehicle's pipeline reports, as it reports it: `upload_started`, `upload_done`
+    /// (`verified` when the plan read back equals the upload), `upload_failed`,
+    /// `command_failed`, `mission_started`, `vehicle_held`. The bridge acts on the others
+    /// instead of logging them (`PipelineEvent::describe`).
+    Pipeline {
         vehicle: String,
-        kind: &'static str,
-        items: usize,
-    },
-    /// Accepted; `verified` when the plan read back equals the upload.
-    UploadDone {
-        vehicle: String,
-        kind: &'static str,
-        latency_ms: f64,
-        verified: bool,
-    },
-    UploadFailed {
-        vehicle: String,
-        kind: &'static str,
-        reason: String,
-        attempt: u32,
-        final_attempt: bool,
-    },
-    CommandFailed {
-        vehicle: String,
-        command: String,
-        result: String,
-        attempt: u32,
-        final_attempt: bool,
-    },
-    MissionStarted {
-        vehicle: String,
-        first_seq: u16,
+        event: PipelineEvent,
     },
     TargetReached {
         vehicle: String,
@@ -251,14 +243,6 @@ pub enum EventKind {
         severity: &'static str,
         text: String,
     },
-    /// A vehicle that was given up while flying is told to stop its old mission.
-    VehicleHeld {
-        vehicle: String,
-        /// "loiter", "rtl" or "land" (after `[bridge] on_finish`).
-        hold: &'static str,
-        /// The COMMAND_ACK result, or why none came.
-        result: String,
-    },
     /// Who may change the plan (logged at start-up: none means operator uploads are refused).
     Operators {
         systems: Vec<u8>,
@@ -304,48 +288,290 @@ pub enum EventKind {
     },
 }
 
+/// A duration as the events write it, in milliseconds.
+fn millis(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
 impl EventKind {
+    /// The event's name (`vehicle_lost`: the JSON line's `event`, the summary line's second
+    /// column).
     pub fn name(&self) -> &'static str {
+        self.describe().name
+    }
+
+    /// The event as data, its one description besides `Display`: `io::events` writes it as
+    /// the JSON line (keys sorted there, with `t` and `event`).
+    pub fn describe(&self) -> Description<'_> {
         match self {
-            EventKind::VehicleDiscovered { .. } => "vehicle_discovered",
-            EventKind::VehicleIgnored { .. } => "vehicle_ignored",
-            EventKind::VehicleMissing { .. } => "vehicle_missing",
-            EventKind::Plan { .. } => "plan",
-            EventKind::PlanFailed { .. } => "plan_failed",
-            EventKind::PlanSuperseded { .. } => "plan_superseded",
-            EventKind::UploadStarted { .. } => "upload_started",
-            EventKind::UploadDone { .. } => "upload_done",
-            EventKind::UploadFailed { .. } => "upload_failed",
-            EventKind::CommandFailed { .. } => "command_failed",
-            EventKind::MissionStarted { .. } => "mission_started",
-            EventKind::TargetReached { .. } => "target_reached",
-            EventKind::VehicleLost { .. } => "vehicle_lost",
-            EventKind::VehicleReturned { .. } => "vehicle_returned",
-            EventKind::WithheldReleased { .. } => "withheld_released",
-            EventKind::MissionIncomplete { .. } => "mission_incomplete",
-            EventKind::VehicleLeftMission { .. } => "vehicle_left_mission",
-            EventKind::Replan { .. } => "replan",
-            EventKind::AllTargetsVisited { .. } => "all_targets_visited",
-            EventKind::Resuming { .. } => "resuming",
-            EventKind::VehicleResumed { .. } => "vehicle_resumed",
-            EventKind::Resumed { .. } => "resumed",
-            EventKind::LinkError { .. } => "link_error",
-            EventKind::VehicleBlocked { .. } => "vehicle_blocked",
-            EventKind::FenceReceived { .. } => "fence_received",
-            EventKind::TargetsReceived { .. } => "targets_received",
-            EventKind::TargetBlocked { .. } => "target_blocked",
-            EventKind::VehicleStatus { .. } => "vehicle_status",
-            EventKind::VehicleHeld { .. } => "vehicle_held",
-            EventKind::Operators { .. } => "operators",
-            EventKind::OperatorRefused { .. } => "operator_refused",
-            EventKind::SpoofSuspected { .. } => "spoof_suspected",
-            EventKind::LinkStats { .. } => "link_stats",
+            Self::VehicleDiscovered {
+                vehicle,
+                system,
+                autopilot,
+            } => described!("vehicle_discovered";
+                "vehicle" => vehicle, "system_id" => *system, "autopilot" => autopilot),
+            Self::VehicleIgnored { system } => {
+                described!("vehicle_ignored"; "system_id" => *system)
+            }
+            Self::VehicleMissing { vehicle } => described!("vehicle_missing"; "vehicle" => vehicle),
+            Self::Plan {
+                trigger,
+                vehicles,
+                mission_time,
+                objective,
+                solve_ms,
+                latency_ms,
+            } => described!("plan";
+                "trigger" => trigger.to_string(),
+                "assignments" => list(vehicles.iter().map(|(v, t)| Value::Record(
+                    fields!["vehicle" => v, "targets" => t]))),
+                "mission_time" => *mission_time, "objective" => *objective,
+                "solve_ms" => *solve_ms, "latency_ms" => *latency_ms),
+            Self::PlanFailed { trigger, reason } => {
+                described!("plan_failed"; "trigger" => trigger.to_string(), "reason" => reason)
+            }
+            Self::PlanSuperseded { trigger, by } => described!("plan_superseded";
+                "trigger" => trigger.to_string(), "by" => by.to_string()),
+            Self::Pipeline { vehicle, event } => {
+                let mut d = event.describe();
+                d.fields.insert(0, ("vehicle", vehicle.into()));
+                d
+            }
+            Self::TargetReached { vehicle, target } => {
+                described!("target_reached"; "vehicle" => vehicle, "target" => target)
+            }
+            Self::VehicleLost {
+                vehicle,
+                unvisited,
+                withheld,
+            } => described!("vehicle_lost";
+                "vehicle" => vehicle, "unvisited" => unvisited, "withheld" => withheld),
+            Self::WithheldReleased {
+                vehicle,
+                targets,
+                reason,
+            } => described!("withheld_released";
+                "vehicle" => vehicle, "targets" => targets, "reason" => reason.as_str()),
+            Self::VehicleReturned { vehicle } => {
+                described!("vehicle_returned"; "vehicle" => vehicle)
+            }
+            Self::MissionIncomplete {
+                vehicle,
+                missing,
+                at,
+                reason,
+            } => described!("mission_incomplete";
+                "vehicle" => vehicle, "missing" => missing, "at" => at.as_str(),
+                "reason" => reason),
+            Self::VehicleLeftMission { vehicle, unvisited } => described!("vehicle_left_mission";
+                "vehicle" => vehicle, "unvisited" => unvisited),
+            Self::Replan {
+                trigger,
+                tier,
+                latency_ms,
+                objective_before,
+                objective_after,
+                touched,
+                tried,
+            } => described!("replan";
+                "trigger" => trigger.to_string(), "tier" => tier.as_str(),
+                "latency_ms" => *latency_ms, "j_before" => *objective_before,
+                "j_after" => *objective_after, "vehicles_touched" => touched,
+                "tiers_tried" => list(tried.iter().map(|(t, j, ms)| Value::Record(
+                    fields!["tier" => t.as_str(), "j" => *j, "ms" => *ms])))),
+            Self::AllTargetsVisited { mission_time } => {
+                described!("all_targets_visited"; "mission_time" => *mission_time)
+            }
+            Self::Resuming { records, visited } => {
+                described!("resuming"; "records" => *records, "visited" => *visited)
+            }
+            Self::VehicleResumed {
+                vehicle,
+                adopted,
+                current_seq,
+                counted,
+                reason,
+            } => described!("vehicle_resumed";
+                "vehicle" => vehicle, "adopted" => *adopted, "current_seq" => *current_seq,
+                "counted" => counted, "reason" => reason),
+            Self::Resumed { adopted, open } => {
+                described!("resumed"; "adopted" => adopted, "open" => open)
+            }
+            Self::FenceReceived { from_system, zones } => described!("fence_received";
+                "from_system" => *from_system, "zones" => zones),
+            Self::TargetsReceived {
+                from_system,
+                targets,
+            } => described!("targets_received";
+                "from_system" => *from_system, "targets" => targets),
+            Self::TargetBlocked { target, reason } => {
+                described!("target_blocked"; "target" => target, "reason" => reason)
+            }
+            Self::VehicleBlocked { vehicle, reason } => {
+                described!("vehicle_blocked"; "vehicle" => vehicle, "reason" => reason)
+            }
+            Self::VehicleStatus {
+                vehicle,
+                severity,
+                text,
+            } => described!("vehicle_status";
+                "vehicle" => vehicle, "severity" => *severity, "text" => text),
+            Self::Operators { systems } => {
+                described!("operators"; "systems" => list(systems.iter().copied()))
+            }
+            Self::OperatorRefused {
+                system,
+                component,
+                link,
+                what,
+                result,
+                reason,
+            } => described!("operator_refused";
+                "system_id" => *system, "component" => *component, "link" => *link,
+                "what" => what, "result" => *result, "reason" => reason),
+            Self::SpoofSuspected {
+                vehicle,
+                system,
+                link,
+                from,
+                known,
+                count,
+            } => described!("spoof_suspected";
+                "vehicle" => vehicle, "system_id" => *system, "link" => *link, "from" => from,
+                "known" => known, "count" => *count),
+            Self::LinkStats {
+                link,
+                frames,
+                bad_crc,
+                signed_ok,
+                unsigned_accepted,
+                unsigned_dropped,
+                bad_signature,
+                replayed,
+            } => described!("link_stats";
+                "link" => *link, "frames" => *frames, "bad_crc" => *bad_crc,
+                "signed_ok" => *signed_ok, "unsigned_accepted" => *unsigned_accepted,
+                "unsigned_dropped" => *unsigned_dropped, "bad_signature" => *bad_signature,
+                "replayed" => *replayed),
+            Self::LinkError { link, error } => {
+                described!("link_error"; "link" => *link, "error" => error)
+            }
         }
     }
 }
 
+impl PipelineEvent {
+    /// The event as data, without the vehicle (`EventKind::Pipeline` adds it). The bridge logs
+    /// `upload_started`, `upload_done`, `upload_failed`, `command_failed`, `mission_started` and
+    /// `vehicle_held`; it acts on the others instead: `Accepted` and `Pointed` tell which
+    /// mission the vehicle holds, `GaveUp` gives it up, `Incomplete` is `mission_incomplete`
+    /// with the targets' names (here their indices).
+    pub fn describe(&self) -> Description<'_> {
+        match self {
+            Self::UploadStarted { kind, items } => {
+                described!("upload_started"; "mission_type" => kind.as_str(), "items" => *items)
+            }
+            Self::Accepted { kind } => {
+                described!("upload_accepted"; "mission_type" => kind.as_str())
+            }
+            Self::Pointed { first_seq } => described!("mission_pointed"; "first_seq" => *first_seq),
+            Self::UploadDone {
+                kind,
+                latency,
+                verified,
+            } => described!("upload_done";
+                "mission_type" => kind.as_str(), "latency_ms" => millis(*latency),
+                "verified" => *verified),
+            Self::UploadFailed {
+                kind,
+                reason,
+                attempt,
+                final_attempt,
+            } => described!("upload_failed";
+                "mission_type" => kind.as_str(), "reason" => reason, "attempt" => *attempt,
+                "final" => *final_attempt),
+            Self::CommandFailed {
+                command,
+                reason,
+                attempt,
+                final_attempt,
+            } => described!("command_failed";
+                "command" => command, "result" => reason, "attempt" => *attempt,
+                "final" => *final_attempt),
+            Self::MissionStarted { first_seq } => {
+                described!("mission_started"; "first_seq" => *first_seq)
+            }
+            Self::GaveUp => described!("gave_up";),
+            Self::Incomplete { missing } => {
+                described!("upload_incomplete"; "missing" => list(missing.iter().copied()))
+            }
+            Self::Held { hold, result } => {
+                described!("vehicle_held"; "hold" => hold.as_str(), "result" => result)
+            }
+        }
+    }
+}
+
+/// The summary of a pipeline's event for vehicle `vehicle` (its part of `EventKind`'s
+/// `Display`).
+fn pipeline_summary(vehicle: &str, event: &PipelineEvent) -> String {
+    let giving_up = |last: bool| if last { " (giving up)" } else { "" };
+    match event {
+        PipelineEvent::UploadStarted { kind, items } => {
+            format!("{vehicle}: {} of {items} items", kind.as_str())
+        }
+        PipelineEvent::Accepted { kind } => {
+            format!("{vehicle}: {} accepted, reading it back", kind.as_str())
+        }
+        PipelineEvent::Pointed { first_seq } => format!("{vehicle} pointed at item {first_seq}"),
+        PipelineEvent::UploadDone {
+            kind,
+            latency,
+            verified,
+        } => format!(
+            "{vehicle}: {} accepted{} after {:.0} ms",
+            kind.as_str(),
+            if *verified {
+                " and read back identical"
+            } else {
+                " (not read back)"
+            },
+            millis(*latency)
+        ),
+        PipelineEvent::UploadFailed {
+            kind,
+            reason,
+            attempt,
+            final_attempt,
+        } => format!(
+            "{vehicle}: {} attempt {attempt} failed: {reason}{}",
+            kind.as_str(),
+            giving_up(*final_attempt)
+        ),
+        PipelineEvent::CommandFailed {
+            reason,
+            attempt,
+            final_attempt,
+            ..
+        } => format!(
+            "{vehicle}: attempt {attempt}: {reason}{}",
+            giving_up(*final_attempt)
+        ),
+        PipelineEvent::MissionStarted { first_seq } => format!("{vehicle} from item {first_seq}"),
+        PipelineEvent::GaveUp => format!("{vehicle}: its mission never got flying; giving up"),
+        PipelineEvent::Incomplete { missing } => format!(
+            "{vehicle}: the mission read back lacks {} assigned target(s); not started",
+            missing.len()
+        ),
+        PipelineEvent::Held { hold, result } => format!(
+            "{vehicle} told to {} instead of its old mission: {result}",
+            hold.as_str()
+        ),
+    }
+}
+
 /// The summary line's text of an event (what `mavfleet bridge` prints), after its time and
-/// name: the one description of each event for people (the JSON line is `io::events`).
+/// name: the one description of each event for people (`describe` is the one as data).
 impl std::fmt::Display for EventKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let what = match self {
@@ -384,51 +610,7 @@ impl std::fmt::Display for EventKind {
             Self::PlanSuperseded { trigger, by } => {
                 format!("[{trigger}] overtaken by {by}; its result will be dropped")
             }
-            Self::UploadStarted {
-                vehicle,
-                kind,
-                items,
-            } => format!("{vehicle}: {kind} of {items} items"),
-            Self::UploadDone {
-                vehicle,
-                kind,
-                latency_ms,
-                verified,
-            } => format!(
-                "{vehicle}: {kind} accepted{} after {latency_ms:.0} ms",
-                if *verified {
-                    " and read back identical"
-                } else {
-                    " (not read back)"
-                }
-            ),
-            Self::UploadFailed {
-                vehicle,
-                kind,
-                reason,
-                attempt,
-                final_attempt,
-            } => {
-                format!(
-                    "{vehicle}: {kind} attempt {attempt} failed: {reason}{}",
-                    if *final_attempt { " (giving up)" } else { "" }
-                )
-            }
-            Self::CommandFailed {
-                vehicle,
-                result,
-                attempt,
-                final_attempt,
-                ..
-            } => {
-                format!(
-                    "{vehicle}: attempt {attempt}: {result}{}",
-                    if *final_attempt { " (giving up)" } else { "" }
-                )
-            }
-            Self::MissionStarted { vehicle, first_seq } => {
-                format!("{vehicle} from item {first_seq}")
-            }
+            Self::Pipeline { vehicle, event } => pipeline_summary(vehicle, event),
             Self::TargetReached { vehicle, target } => format!("{target} by {vehicle}"),
             Self::VehicleLost {
                 vehicle,
@@ -528,11 +710,6 @@ impl std::fmt::Display for EventKind {
                 severity,
                 text,
             } => format!("{vehicle} [{severity}] {text}"),
-            Self::VehicleHeld {
-                vehicle,
-                hold,
-                result,
-            } => format!("{vehicle} told to {hold} instead of its old mission: {result}"),
             Self::Operators { systems } if systems.is_empty() => {
                 "none configured: fence and target uploads are refused".into()
             }

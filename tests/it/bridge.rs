@@ -5,7 +5,7 @@ use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use mavfleet::bridge::events::{Event, EventKind, Trigger};
+use mavfleet::bridge::events::{Event, EventKind, MissionKind, PipelineEvent, Trigger};
 use mavfleet::bridge::run::run;
 use mavfleet::geodesy::LocalFrame;
 use mavfleet::io::scenario_file::parse_document;
@@ -68,7 +68,10 @@ async fn three_vehicles_fly_every_target_once_around_a_zone() {
         let done: Vec<bool> = events
             .iter()
             .filter_map(|e| match &e.kind {
-                EventKind::UploadDone { verified, .. } => Some(*verified),
+                EventKind::Pipeline {
+                    event: PipelineEvent::UploadDone { verified, .. },
+                    ..
+                } => Some(*verified),
                 _ => None,
             })
             .collect();
@@ -189,8 +192,11 @@ async fn lost_vehicle_s_targets_reallocated(flavour: Flavour, arm_after: Option<
         .filter(|e| {
             matches!(
                 &e.kind,
-                EventKind::UploadDone {
-                    kind: "mission",
+                EventKind::Pipeline {
+                    event: PipelineEvent::UploadDone {
+                        kind: MissionKind::Mission,
+                        ..
+                    },
                     ..
                 }
             )
@@ -384,12 +390,17 @@ async fn a_vehicle_that_refuses_every_upload_is_given_up_and_its_targets_realloc
     let failures: Vec<&EventKind> = events
         .iter()
         .map(|e| &e.kind)
-        .filter(|k| matches!(k, EventKind::UploadFailed { vehicle, .. } if vehicle == "uav2"))
+        .filter(|k| {
+            matches!(k, EventKind::Pipeline {
+                vehicle,
+                event: PipelineEvent::UploadFailed { .. },
+            } if vehicle == "uav2")
+        })
         .collect();
     assert_eq!(failures.len(), 3, "three attempts: {failures:?}");
-    assert!(
-        matches!(failures[2], EventKind::UploadFailed { final_attempt: true, reason, .. } if reason.contains("NO_SPACE"))
-    );
+    assert!(matches!(failures[2], EventKind::Pipeline {
+            event: PipelineEvent::UploadFailed { final_attempt: true, reason, .. }, ..
+        } if reason.contains("NO_SPACE")));
     assert!(events.iter().any(
         |e| matches!(&e.kind, EventKind::Replan { trigger, .. } if *trigger == Trigger::GaveUp("uav2".into()))
     ));

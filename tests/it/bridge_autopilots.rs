@@ -5,7 +5,7 @@
 
 use std::sync::atomic::Ordering;
 
-use mavfleet::bridge::events::{EventKind, Trigger};
+use mavfleet::bridge::events::{EventKind, PipelineEvent, Trigger};
 use mavfleet::geodesy::{LatLonAlt, LocalFrame};
 use nalgebra::Vector3;
 
@@ -81,16 +81,23 @@ async fn pymavlink_fleet_loses_a_vehicle(flags: &[&str]) {
     );
     // Every upload read back equal in meaning; nobody was given up.
     assert!(
-        !events
-            .iter()
-            .any(|e| matches!(e.kind, EventKind::UploadFailed { .. })),
+        !events.iter().any(|e| matches!(
+            e.kind,
+            EventKind::Pipeline {
+                event: PipelineEvent::UploadFailed { .. },
+                ..
+            }
+        )),
         "{flags:?}: {:?}",
         names(&events)
     );
     assert!(events
         .iter()
         .filter_map(|e| match &e.kind {
-            EventKind::UploadDone { verified, .. } => Some(*verified),
+            EventKind::Pipeline {
+                event: PipelineEvent::UploadDone { verified, .. },
+                ..
+            } => Some(*verified),
             _ => None,
         })
         .all(|v| v));

@@ -239,13 +239,13 @@ const LONG_FUNCTIONS: &[(&str, &str, &str)] = &[
     ),
     (
         "bridge/events.rs",
-        "fmt",
-        "the summary text: one arm per event kind, the one description of each for people",
+        "describe",
+        "one arm per event kind: its name and fields, the one description of each as data",
     ),
     (
-        "io/events.rs",
-        "to_json_line",
-        "one arm per event kind (issue 25 item 5: one serde form)",
+        "bridge/events.rs",
+        "fmt",
+        "the summary text: one arm per event kind, the one description of each for people",
     ),
     (
         "io/scenario_file/planner.rs",

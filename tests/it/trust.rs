@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use mavfleet::bridge::events::EventKind;
+use mavfleet::bridge::events::{EventKind, PipelineEvent};
 use mavfleet::link::{self, Identity, LinkAddress, LinkEvent};
 use mavfleet::mavlink::dialect;
 use mavfleet::mavlink::Msg;
@@ -117,7 +117,10 @@ async fn a_spoofer_claiming_a_vehicle_from_another_address_hijacks_nothing() {
     let started = events
         .iter()
         .find_map(|e| match &e.kind {
-            EventKind::MissionStarted { vehicle, .. } if vehicle == "uav1" => Some(e.t),
+            EventKind::Pipeline {
+                vehicle,
+                event: PipelineEvent::MissionStarted { .. },
+            } if vehicle == "uav1" => Some(e.t),
             _ => None,
         })
         .expect("uav1 started");

@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::Bridge;
-use crate::bridge::events::{Event, EventKind, Trigger};
+use crate::bridge::events::{Event, EventKind, Hold, PipelineEvent, Trigger};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::io::scenario_file::parse_document;
 use crate::mavlink::items::{CMD_DO_CHANGE_SPEED, CMD_NAV_LOITER_TIME, CMD_NAV_TAKEOFF};
@@ -418,20 +418,33 @@ fn ardupilot_vehicles_refusing_arming_for_nine_seconds_fly_and_lose_one() {
         assert!(reasons.iter().any(|t| *t == r), "{r}: {reasons:?}");
     }
     assert!(h.events.iter().any(|e| matches!(&e.kind,
-        EventKind::CommandFailed { result, final_attempt: false, .. }
-            if result.contains("MAV_RESULT_FAILED (Arm: "))));
+        EventKind::Pipeline {
+            event: PipelineEvent::CommandFailed { reason: result, final_attempt: false, .. }, ..
+        } if result.contains("MAV_RESULT_FAILED (Arm: "))));
     // Read back in ArduPilot's own form, verified; started with MISSION_START(0, 0).
     assert!(
-        h.events
-            .iter()
-            .all(|e| !matches!(e.kind, EventKind::UploadFailed { .. })),
+        h.events.iter().all(|e| !matches!(
+            e.kind,
+            EventKind::Pipeline {
+                event: PipelineEvent::UploadFailed { .. },
+                ..
+            }
+        )),
         "{:#?}",
         h.names()
     );
     let verified = h
         .events
         .iter()
-        .filter(|e| matches!(e.kind, EventKind::UploadDone { verified: true, .. }))
+        .filter(|e| {
+            matches!(
+                e.kind,
+                EventKind::Pipeline {
+                    event: PipelineEvent::UploadDone { verified: true, .. },
+                    ..
+                }
+            )
+        })
         .count();
     assert_eq!(verified, 6, "mission and fence of each vehicle");
     // The missions carry the plan's speed after a takeoff at the vehicle's position.
@@ -470,9 +483,13 @@ fn px4_vehicles_with_default_start_up_settings_fly_their_planned_speed_and_lose_
         h.names()
     );
     assert_eq!(h.last_plan().len(), 3);
-    assert!(h.events.iter().any(|e| matches!(&e.kind,
-        EventKind::CommandFailed { result, .. } if result.contains("TEMPORARILY_REJECTED (Arming denied"))),
-        "{:#?}", h.names());
+    assert!(
+        h.events.iter().any(|e| matches!(&e.kind,
+        EventKind::Pipeline { event: PipelineEvent::CommandFailed { reason: result, .. }, .. }
+            if result.contains("TEMPORARILY_REJECTED (Arming denied"))),
+        "{:#?}",
+        h.names()
+    );
     for v in 0..3 {
         assert_eq!(
             h.sim(v).mission()[0].command,
@@ -497,7 +514,8 @@ fn px4_vehicles_with_default_start_up_settings_fly_their_planned_speed_and_lose_
     assert_all_visited_once(&h, Some("uav1"));
     // The survivors were re-pointed in flight without DO_SET_MISSION_CURRENT (unsupported).
     assert!(!h.events.iter().any(|e| matches!(&e.kind,
-        EventKind::CommandFailed { command, .. } if command.contains("SET_MISSION_CURRENT"))));
+        EventKind::Pipeline { event: PipelineEvent::CommandFailed { command, .. }, .. }
+            if command.contains("SET_MISSION_CURRENT"))));
 }
 
 #[test]
@@ -588,11 +606,10 @@ fn a_vehicle_given_up_in_flight_is_told_to_hold_and_its_targets_go_to_others() {
         h.names()
     );
     let held = h.events.iter().find_map(|e| match &e.kind {
-        EventKind::VehicleHeld {
+        EventKind::Pipeline {
             vehicle,
-            hold,
-            result,
-        } if vehicle == "uav1" => Some((*hold, result.clone())),
+            event: PipelineEvent::Held { hold, result },
+        } if vehicle == "uav1" => Some((hold.as_str(), result.clone())),
         _ => None,
     });
     assert_eq!(
@@ -634,8 +651,9 @@ fn a_real_read_back_difference_is_retried_and_names_the_item_and_field() {
         h.names()
     );
     let reason = h.events.iter().find_map(|e| match &e.kind {
-        EventKind::UploadFailed {
-            vehicle, reason, ..
+        EventKind::Pipeline {
+            vehicle,
+            event: PipelineEvent::UploadFailed { reason, .. },
         } if vehicle == "uav2" => Some(reason.clone()),
         _ => None,
     });

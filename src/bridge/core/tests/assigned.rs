@@ -54,11 +54,14 @@ impl Watch {
                         self.open.insert(v.clone(), open.collect());
                     }
                 }
-                EventKind::UploadDone {
+                EventKind::Pipeline {
                     vehicle,
-                    kind: "mission",
-                    verified: true,
-                    ..
+                    event:
+                        PipelineEvent::UploadDone {
+                            kind: MissionKind::Mission,
+                            verified: true,
+                            ..
+                        },
                 } => {
                     let k = h
                         .slots
@@ -167,8 +170,10 @@ fn flown_on(events: &[Event], vehicle: &str) -> Vec<String> {
     events
         .iter()
         .filter(|e| match &e.kind {
-            EventKind::UploadStarted { vehicle: v, .. }
-            | EventKind::MissionStarted { vehicle: v, .. } => v == vehicle,
+            EventKind::Pipeline {
+                vehicle: v,
+                event: PipelineEvent::UploadStarted { .. } | PipelineEvent::MissionStarted { .. },
+            } => v == vehicle,
             _ => false,
         })
         .map(ToString::to_string)

@@ -326,13 +326,17 @@ fn a_vehicle_whose_new_mission_drops_the_target_it_flies_to_holds_until_it_is_st
         h.names()
     );
     assert!(h.events[mark..].iter().any(|e| matches!(&e.kind,
-        EventKind::VehicleHeld { vehicle, hold: "loiter", .. } if vehicle == "uav1")));
+        EventKind::Pipeline { vehicle, event: PipelineEvent::Held { hold: Hold::Loiter, .. } }
+            if vehicle == "uav1")));
 }
 
 /// Whether `vehicle` was told to hold after event `mark`.
 fn held_since(h: &Harness, mark: usize, vehicle: &str) -> bool {
     h.events[mark..].iter().any(|e| {
-        matches!(&e.kind, EventKind::VehicleHeld { vehicle: v, hold: "loiter", .. } if v == vehicle)
+        matches!(&e.kind, EventKind::Pipeline {
+            vehicle: v,
+            event: PipelineEvent::Held { hold: Hold::Loiter, .. },
+        } if v == vehicle)
     })
 }
 
@@ -478,9 +482,10 @@ fn a_vehicle_that_reached_its_new_missions_first_target_during_the_upload_starts
     h.slots[0].deaf = false;
     let started = |h: &Harness| {
         h.events[from..].iter().find_map(|e| match &e.kind {
-            EventKind::MissionStarted { vehicle, first_seq } if vehicle == "uav1" => {
-                Some(*first_seq)
-            }
+            EventKind::Pipeline {
+                vehicle,
+                event: PipelineEvent::MissionStarted { first_seq },
+            } if vehicle == "uav1" => Some(*first_seq),
             _ => None,
         })
     };

@@ -24,9 +24,10 @@ fn uploads_since(h: &Harness, since: usize, kind: &str) -> Vec<String> {
     h.events[since..]
         .iter()
         .filter_map(|e| match &e.kind {
-            EventKind::UploadStarted {
-                vehicle, kind: k, ..
-            } if *k == kind => Some(vehicle.clone()),
+            EventKind::Pipeline {
+                vehicle,
+                event: PipelineEvent::UploadStarted { kind: k, .. },
+            } if k.as_str() == kind => Some(vehicle.clone()),
             _ => None,
         })
         .collect()
