@@ -10,9 +10,11 @@
 //! alone. `planning` turns the live fleet into a planning problem (solved off the loop) and the
 //! plan into missions; `operator` takes fences and targets uploaded by a ground station.
 
+mod airspace;
 mod audit;
 mod credit;
 mod incomplete;
+mod jobs;
 mod ledger;
 mod operator;
 mod outbox;
@@ -209,25 +211,16 @@ pub struct Bridge {
     vehicles: Vec<VehicleState>,
     /// The targets and their visits (added to, never shrunk; a visit is never undone).
     targets: ledger::Ledger,
-    /// The configured zones.
-    zones: Vec<Zone>,
-    /// The zones of the operators' last fence.
-    operator_zones: Vec<Zone>,
-    /// The operating area of the operators' last fence (its inclusion region), if any.
-    area: Option<crate::geometry::Polygon>,
-    /// The zones as exclusion fence items, uploaded after each mission when configured.
-    fence: Vec<MissionItem>,
+    /// The zones in force and the fence built from them.
+    airspace: airspace::Airspace,
     ignored: Vec<u8>,
     /// Answers operators' fence and mission uploads addressed to the bridge.
     server: MissionServer,
     /// Operator targets received so far (to number new ones).
     received_targets: usize,
     replan_due: replan_due::ReplanDue,
-    /// The plan being solved by the runner, if any.
-    planning: Option<planning::InFlight>,
-    /// The last plan applied (what a replan starts from).
-    last_plan: Option<planning::AppliedPlan>,
-    next_job: u64,
+    /// The plan being solved by the runner and the last one applied.
+    jobs: jobs::Jobs,
     /// Records, frames, events and actions, in order (frames behind records).
     outbox: outbox::Outbox,
     /// The frame's origin is in the journal.
@@ -279,10 +272,7 @@ impl Bridge {
             fleet: FleetMonitor::new(Duration::from_secs_f64(settings.heartbeat_timeout_s)),
             vehicles,
             targets,
-            zones: doc.zones.clone(),
-            operator_zones: Vec::new(),
-            area: None,
-            fence: Vec::new(),
+            airspace: airspace::Airspace::new(doc.zones.clone()),
             ignored: Vec::new(),
             server: MissionServer::new(ServerConfig {
                 me,
@@ -297,9 +287,7 @@ impl Bridge {
             }),
             received_targets: 0,
             replan_due: replan_due::ReplanDue::default(),
-            last_plan: None,
-            planning: None,
-            next_job: 0,
+            jobs: jobs::Jobs::default(),
             outbox: outbox::Outbox::default(),
             journaled_origin: false,
             scope: None,
@@ -348,11 +336,7 @@ impl Bridge {
 
     /// Every zone in force: the configured ones and the operators'.
     fn all_zones(&self) -> Vec<Zone> {
-        self.zones
-            .iter()
-            .chain(&self.operator_zones)
-            .cloned()
-            .collect()
+        self.airspace.zones()
     }
 
     /// True once every target has been visited.

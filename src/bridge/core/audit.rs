@@ -68,15 +68,16 @@ impl Bridge {
                 });
             }
         }
-        let pending = self.replan_due.is_pending() || self.planning.is_some();
+        let pending = self.replan_due.is_pending() || self.jobs.solving();
         if after_plan && !pending {
             let flown = |t: usize| {
                 (0..self.vehicles.len())
                     .any(|i| self.ready(i) && self.vehicles[i].assigned.contains(&t))
             };
             let covered = self
-                .last_plan
-                .iter()
+                .jobs
+                .last()
+                .into_iter()
                 .flat_map(|p| p.targets.iter().copied());
             gaps.extend(
                 covered

@@ -120,7 +120,7 @@ impl Bridge {
             return;
         }
         // A plan being solved leaves visited targets out of the missions it builds.
-        if !self.replanning_pays() || self.replan_due.is_pending() || self.planning.is_some() {
+        if !self.replanning_pays() || self.replan_due.is_pending() || self.jobs.solving() {
             return;
         }
         if let Some(&j) = stale.first() {

@@ -198,10 +198,8 @@ impl Bridge {
         items: &[MissionItem],
         now: Instant,
     ) -> Result<(), Refusal> {
+        let clear_configured = items.is_empty() && self.settings.operator_may_clear;
         let upload = if items.is_empty() {
-            if self.settings.operator_may_clear {
-                self.zones.clear();
-            }
             FenceUpload {
                 zones: Vec::new(),
                 area: None,
@@ -213,10 +211,10 @@ impl Bridge {
         self.record(JournalRecord::Fence {
             zones: upload.zones.clone(),
             area: upload.area.clone(),
-            cleared_configured: items.is_empty() && self.settings.operator_may_clear,
+            cleared_configured: clear_configured,
         });
-        self.operator_zones = upload.zones;
-        self.area = upload.area;
+        self.airspace
+            .set_operator_fence(upload.zones, upload.area, clear_configured);
         self.emit(
             now,
             EventKind::FenceReceived {
@@ -312,7 +310,7 @@ impl Bridge {
     /// `replan_budget_s` (estimated from the vertices and the live vehicles and open targets,
     /// `plan::exact::estimate::geometry_seconds`) is refused before it is run.
     fn check_geometry_budget(&self, new_vertices: usize) -> Result<(), Refusal> {
-        let configured: usize = self.zones.iter().map(|z| z.polygon.vertices().len()).sum();
+        let configured = self.airspace.configured_vertices();
         let keys =
             self.vehicles.len() + self.targets.iter().filter(|t| t.visited.is_none()).count();
         let seconds =

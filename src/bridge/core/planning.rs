@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
+use super::jobs::AppliedPlan;
 use super::Phase;
 use super::{Bridge, MIN_CLEARANCE_M};
 use crate::bridge::events::{EventKind, IncompleteAt, Trigger};
@@ -182,25 +183,6 @@ impl PlanJob {
     }
 }
 
-/// What the last plan flown was made for: its vehicles (fleet indices) and zones (local
-/// frame). A replan starts from it.
-#[derive(Debug, Clone)]
-pub(super) struct AppliedPlan {
-    vehicles: Vec<usize>,
-    /// The targets it was asked to cover (bridge indices; blocked ones were left out).
-    pub(super) targets: Vec<usize>,
-    zones: Vec<Zone>,
-    geometry: Option<Arc<GeometryCache>>,
-}
-
-/// The job being solved: its id, why, and when it was asked for.
-#[derive(Debug, Clone)]
-pub(super) struct InFlight {
-    id: u64,
-    trigger: Trigger,
-    requested: Instant,
-}
-
 /// What each vehicle flies of a plan: its start delay, its waits (whole seconds), its layer.
 struct Flown {
     start_delay: f64,
@@ -234,9 +216,8 @@ impl Bridge {
         for &i in &problem.vehicles {
             self.vehicles[i].in_plans = true;
         }
-        self.next_job += 1;
-        let id = self.next_job;
-        if let Some(old) = self.planning.take() {
+        let (id, superseded) = self.jobs.start(trigger.clone(), now);
+        if let Some(old) = superseded {
             self.emit(
                 now,
                 EventKind::PlanSuperseded {
@@ -245,12 +226,7 @@ impl Bridge {
                 },
             );
         }
-        self.planning = Some(InFlight {
-            id,
-            trigger: trigger.clone(),
-            requested: now,
-        });
-        let replan = match (&trigger, &self.last_plan) {
+        let replan = match (&trigger, self.jobs.last()) {
             (Trigger::Startup, _) | (_, None) => None,
             (_, Some(last)) => Some(self.replan_request(&problem, last)),
         };
@@ -266,9 +242,7 @@ impl Bridge {
     /// The next replan builds its geometry afresh instead of reusing the last plan's (after a
     /// defect of the reused geometry showed, or might have).
     pub(super) fn forget_geometry(&mut self) {
-        if let Some(last) = self.last_plan.as_mut() {
-            last.geometry = None;
-        }
+        self.jobs.forget_geometry();
     }
 
     fn replan_request(&self, problem: &Problem, last: &AppliedPlan) -> ReplanRequest {
@@ -303,7 +277,7 @@ impl Bridge {
     /// A solved job: discarded if a newer one superseded it, else reconciled with what happened
     /// while it was solved (targets visited meanwhile are left out of the missions) and flown.
     pub fn on_plan_result(&mut self, outcome: PlanOutcome, now: Instant) {
-        let Some(job) = self.planning.take_if(|j| j.id == outcome.id) else {
+        let Some(job) = self.jobs.finish(outcome.id) else {
             return;
         };
         let latency_ms = (now - job.requested).as_secs_f64() * 1e3;
@@ -339,7 +313,7 @@ impl Bridge {
                 v.assigned.clear();
             }
         }
-        self.last_plan = Some(AppliedPlan {
+        self.jobs.applied(AppliedPlan {
             vehicles: problem.vehicles.clone(),
             targets: problem.targets.clone(),
             zones: problem.scenario.zones.clone(),
@@ -410,7 +384,7 @@ impl Bridge {
     /// constraints are open (a new schedule may move anyone's waits).
     fn untouched(&self, problem: &Problem, replan: Option<&Replanned>) -> Vec<bool> {
         let n = problem.vehicles.len();
-        let (Some(r), Some(last)) = (replan, &self.last_plan) else {
+        let (Some(r), Some(last)) = (replan, self.jobs.last()) else {
             return vec![false; n];
         };
         if !problem.scenario.timing.is_empty() {
@@ -450,7 +424,7 @@ impl Bridge {
         let frame = self.frame.ok_or("no vehicle reported a position")?;
         let coords = self.doc.coordinates;
         let zones = self.all_zones();
-        self.fence = zones_as_fence(coords, &frame, &zones);
+        self.airspace.rebuild_fence(coords, &frame);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
         let vehicles: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.ready(i))
@@ -508,7 +482,7 @@ impl Bridge {
                 .collect(),
             timing: self.open_timing(&targets, now),
             // The operators' inclusion fence, else the configured operating area.
-            area: self.area.as_ref().or(self.doc.area.as_ref()).map(|a| {
+            area: self.airspace.area_or(self.doc.area.as_ref()).map(|a| {
                 let vs: Vec<Point> = a.vertices().iter().map(|&p| raw_to_local(p)).collect();
                 Polygon::new(vs).unwrap_or_else(|_| a.clone())
             }),
@@ -666,8 +640,7 @@ impl Bridge {
             let run = MissionRun {
                 family: v.family,
                 items: built.items.clone(),
-                fence: (self.settings.upload_fence && !self.fence.is_empty())
-                    .then(|| self.fence.clone()),
+                fence: self.airspace.fence().filter(|_| self.settings.upload_fence),
                 first_seq: built.first_seq,
                 airborne: v.airborne,
                 start: self.settings.start && (v.airborne || !v.assigned.is_empty()),

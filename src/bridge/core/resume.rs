@@ -95,11 +95,11 @@ impl Bridge {
             b.frame = Some(LocalFrame::new(LatLonAlt::new(lat, lon, alt)));
             b.journaled_origin = true;
         }
-        if recovered.cleared_configured {
-            b.zones.clear();
-        }
-        b.operator_zones = recovered.operator_zones;
-        b.area = recovered.area;
+        b.airspace.set_operator_fence(
+            recovered.operator_zones,
+            recovered.area,
+            recovered.cleared_configured,
+        );
         b.received_targets = recovered.added_targets.len();
         for waypoint in recovered.added_targets {
             b.targets.add(waypoint);

@@ -734,10 +734,7 @@ fn a_trigger_during_a_slow_plan_supersedes_it_and_the_bridge_keeps_answering() {
     let mut h = Harness::new(&text, Flavour::Generic, 2);
     h.compute = Duration::from_secs(4);
     assert!(h.run_until(5.0, |h| h.count("vehicle_discovered") == 2));
-    assert!(
-        h.bridge.planning.is_some(),
-        "the startup plan is being solved"
-    );
+    assert!(h.bridge.jobs.solving(), "the startup plan is being solved");
     // A new target arrives while it is solved.
     h.bridge.targets.add(crate::scenario::Waypoint {
         id: "t9".into(),

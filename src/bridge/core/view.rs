@@ -169,11 +169,10 @@ impl Bridge {
             targets,
             zones,
             area: self
-                .area
-                .as_ref()
-                .or(self.doc.area.as_ref())
+                .airspace
+                .area_or(self.doc.area.as_ref())
                 .map(|a| a.vertices().iter().map(|&p| self.geodetic(p)).collect()),
-            settled: self.planning.is_none()
+            settled: !self.jobs.solving()
                 && !self.replan_due.is_pending()
                 && (0..self.vehicles.len()).all(|i| {
                     let p = &self.vehicles[i].pipeline;

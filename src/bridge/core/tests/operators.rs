@@ -359,8 +359,9 @@ fn a_mavproxy_style_fence_and_mission_are_taken_as_meant() {
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
     let area = h
         .bridge
-        .area
-        .clone()
+        .airspace
+        .area_or(None)
+        .cloned()
         // Test assertion: no area is the failure this test reports.
         .expect("the inclusion polygon is the operating area");
     assert_eq!(area.vertices().len(), 4);
