@@ -22,6 +22,7 @@ mod planning;
 mod progress;
 mod replan_due;
 mod resume;
+mod tasking;
 #[cfg(test)]
 mod tests;
 mod view;
@@ -31,7 +32,6 @@ use std::time::{Duration, Instant};
 
 use super::events::{Event, EventKind, IncompleteAt, Trigger};
 use super::journal::JournalRecord;
-use super::mission::BuiltMission;
 use super::pipeline::{Pipeline, PipelineConfig, PipelineEvent};
 use crate::fleet::{BridgeSettings, Document, FleetConfig, FleetVehicle, OnFinish, Profile};
 use crate::geodesy::{e7_to_deg, LatLonAlt, LocalFrame};
@@ -83,11 +83,8 @@ struct VehicleState {
     /// Where it was when first planned (its home), local frame.
     home: Option<Point>,
     stream: Option<CommandCall>,
-    /// The newest mission built for it (being uploaded, or accepted), numbered `mission_no`.
-    mission: Option<BuiltMission>,
-    mission_no: u64,
-    /// Target indices of its newest mission, in order.
-    assigned: Vec<usize>,
+    /// Its newest mission and the targets of it.
+    tasking: tasking::Tasking,
     /// The mission it holds (its last accepted upload) and what its reports credit.
     progress: progress::Progress,
     /// Its latest HEARTBEAT's mode is the one that flies the stored mission.
@@ -111,9 +108,6 @@ struct VehicleState {
     recovery: Option<resume::Recovery>,
     /// Lost: the targets it may reach unheard, kept out of replans (`withhold`).
     withheld: Option<withhold::Withheld>,
-    /// Its last mission was refused for lacking an assigned target (`mission_incomplete`);
-    /// a second refusal in a row gives it up.
-    incomplete: bool,
 }
 
 impl VehicleState {
@@ -129,9 +123,7 @@ impl VehicleState {
             airborne: false,
             home: None,
             stream: None,
-            mission: None,
-            mission_no: 0,
-            assigned: Vec::new(),
+            tasking: tasking::Tasking::default(),
             progress: progress::Progress::default(),
             in_mission_mode: None,
             awaiting: None,
@@ -142,7 +134,6 @@ impl VehicleState {
             in_plans: false,
             recovery: None,
             withheld: None,
-            incomplete: false,
         }
     }
 }
@@ -384,7 +375,7 @@ impl Bridge {
     pub fn missions(&self) -> Vec<(String, Vec<MissionItem>)> {
         self.vehicles
             .iter()
-            .filter_map(|v| v.mission.as_ref().map(|m| (v.id.clone(), m.items.clone())))
+            .filter_map(|v| v.tasking.mission().map(|m| (v.id.clone(), m.items.clone())))
             .collect()
     }
 

@@ -48,12 +48,13 @@ impl Bridge {
         let id = |t: usize| self.targets[t].waypoint.id.clone();
         for v in &self.vehicles {
             let open: Vec<usize> = v
-                .assigned
+                .tasking
+                .assigned()
                 .iter()
                 .copied()
                 .filter(|&t| self.targets[t].visited.is_none())
                 .collect();
-            let (Some(frame), Some(m)) = (self.frame.as_ref(), v.mission.as_ref()) else {
+            let (Some(frame), Some(m)) = (self.frame.as_ref(), v.tasking.mission()) else {
                 gaps.extend(open.iter().map(|&t| AssignmentGap::NoMission {
                     vehicle: v.id.clone(),
                     target: id(t),
@@ -72,7 +73,7 @@ impl Bridge {
         if after_plan && !pending {
             let flown = |t: usize| {
                 (0..self.vehicles.len())
-                    .any(|i| self.ready(i) && self.vehicles[i].assigned.contains(&t))
+                    .any(|i| self.ready(i) && self.vehicles[i].tasking.assigned().contains(&t))
             };
             let covered = self
                 .jobs

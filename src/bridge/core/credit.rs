@@ -61,8 +61,9 @@ impl Bridge {
             PipelineEvent::Accepted {
                 kind: MissionKind::Mission,
             } => {
-                if let Some(m) = v.mission.clone() {
-                    v.progress.accepted(v.mission_no, m, v.family.replacement());
+                if let Some(m) = v.tasking.mission().cloned() {
+                    v.progress
+                        .accepted(v.tasking.mission_no(), m, v.family.replacement());
                 }
             }
             PipelineEvent::Pointed { first_seq } => v.progress.pointed(*first_seq),
@@ -109,7 +110,7 @@ impl Bridge {
             self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
         }
         let stale: Vec<usize> = (0..self.vehicles.len())
-            .filter(|&j| self.alive(j) && self.vehicles[j].assigned.contains(&t))
+            .filter(|&j| self.alive(j) && self.vehicles[j].tasking.assigned().contains(&t))
             .filter(|&j| self.mission_stale(j))
             .collect();
         if self.phase == Phase::Done {
@@ -136,7 +137,7 @@ impl Bridge {
     /// path is cut short across a zone.
     fn start_after_reached(&mut self, i: usize, now: Instant) {
         let v = &mut self.vehicles[i];
-        let Some(m) = &v.mission else {
+        let Some(m) = v.tasking.mission() else {
             return;
         };
         let mut after = None;
@@ -148,9 +149,7 @@ impl Bridge {
         }
         if let Some(seq) = after {
             if v.pipeline.start_later(seq, now) {
-                if let Some(m) = v.mission.as_mut() {
-                    m.first_seq = seq;
-                }
+                v.tasking.start_later(seq);
             }
         }
     }
@@ -175,11 +174,14 @@ impl Bridge {
         let flies_it = v
             .progress
             .held()
-            .is_some_and(|h| h.no == v.mission_no && h.started);
-        v.assigned.iter().any(|&t| match &self.targets[t].visited {
-            None => false,
-            Some((by, _)) => !(flies_it && *by == v.id),
-        })
+            .is_some_and(|h| h.no == v.tasking.mission_no() && h.started);
+        v.tasking
+            .assigned()
+            .iter()
+            .any(|&t| match &self.targets[t].visited {
+                None => false,
+                Some((by, _)) => !(flies_it && *by == v.id),
+            })
     }
 
     /// Vehicle i's HEARTBEAT says it no longer flies its mission. With targets of it left, its
@@ -202,7 +204,8 @@ impl Bridge {
     /// Ids of vehicle i's targets not known to be visited.
     fn unvisited_of(&self, i: usize) -> Vec<String> {
         self.vehicles[i]
-            .assigned
+            .tasking
+            .assigned()
             .iter()
             .filter(|&&t| self.targets[t].visited.is_none())
             .map(|&t| self.targets[t].waypoint.id.clone())
@@ -293,7 +296,7 @@ impl Bridge {
                     let v = &self.vehicles[i];
                     self.alive(i)
                         && !v.given_up
-                        && v.assigned.contains(&t)
+                        && v.tasking.assigned().contains(&t)
                         && v.pipeline.is_active()
                 })
             })

@@ -42,7 +42,7 @@ impl Bridge {
         now: Instant,
     ) {
         let v = &mut self.vehicles[i];
-        let again = std::mem::replace(&mut v.incomplete, true);
+        let again = v.tasking.refuse();
         if at == IncompleteAt::Build {
             if v.airborne {
                 v.pipeline.hold(v.family, Hold::Loiter, now);
@@ -52,8 +52,7 @@ impl Bridge {
             self.after_pipeline(i, now);
         }
         let v = &mut self.vehicles[i];
-        v.assigned.clear();
-        v.mission = None;
+        v.tasking.drop_mission();
         let vehicle = v.id.clone();
         self.forget_geometry();
         let missing = missing

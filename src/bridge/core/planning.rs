@@ -254,7 +254,8 @@ impl Bridge {
                     return Vec::new();
                 }
                 self.vehicles[*i]
-                    .assigned
+                    .tasking
+                    .assigned()
                     .iter()
                     .filter_map(|t| problem.targets.iter().position(|x| x == t))
                     .collect()
@@ -310,7 +311,7 @@ impl Bridge {
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             if !problem.vehicles.contains(&i) {
                 // Its targets went to others in this plan.
-                v.assigned.clear();
+                v.tasking.lose_targets();
             }
         }
         self.jobs.applied(AppliedPlan {
@@ -397,13 +398,13 @@ impl Bridge {
                 // mission holds a target reached meanwhile, or one this problem left out (a new
                 // zone covers it), is re-uploaded without it.
                 let v = &self.vehicles[i];
-                let left_out = v
-                    .assigned
-                    .iter()
-                    .any(|t| self.targets[*t].visited.is_none() && !problem.targets.contains(t));
+                let left_out =
+                    v.tasking.assigned().iter().any(|t| {
+                        self.targets[*t].visited.is_none() && !problem.targets.contains(t)
+                    });
                 !r.touched.contains(&k)
                     && last.vehicles.contains(&i)
-                    && v.mission.is_some()
+                    && v.tasking.mission().is_some()
                     && v.pipeline.is_active()
                     && !left_out
                     && !self.mission_stale(i)
@@ -635,20 +636,17 @@ impl Bridge {
             let hold_first = self.holds_first(i, &assigned).then_some(Hold::Loiter);
             let required = self.required(&problem.frame, &assigned);
             let v = &mut self.vehicles[i];
-            v.assigned = assigned;
-            v.incomplete = false;
             let run = MissionRun {
                 family: v.family,
                 items: built.items.clone(),
                 fence: self.airspace.fence().filter(|_| self.settings.upload_fence),
                 first_seq: built.first_seq,
                 airborne: v.airborne,
-                start: self.settings.start && (v.airborne || !v.assigned.is_empty()),
+                start: self.settings.start && (v.airborne || !assigned.is_empty()),
                 hold_first,
                 required,
             };
-            v.mission = Some(built);
-            v.mission_no += 1;
+            v.tasking.give(assigned, built);
             v.pipeline.run(run, now);
             self.after_pipeline(i, now);
             self.journal_plan(i);

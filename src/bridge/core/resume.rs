@@ -127,9 +127,7 @@ impl Bridge {
             let v = &mut b.vehicles[i];
             v.home = Some(plan.home);
             v.in_plans = true;
-            v.assigned = built.target_seqs.iter().map(|&(t, _)| t).collect();
-            v.mission = Some(built);
-            v.mission_no = 1;
+            v.tasking.recovered(built);
             if rv.started || older.is_some() {
                 v.recovery = Some(Recovery {
                     latest_started: rv.started,
@@ -182,7 +180,7 @@ impl Bridge {
             }
         }
         let v = &self.vehicles[i];
-        let Some(m) = &v.mission else { return };
+        let Some(m) = v.tasking.mission() else { return };
         let plan = PlanRecord {
             vehicle: v.id.clone(),
             system: v.system,
@@ -208,7 +206,10 @@ impl Bridge {
         let Some(kept) = &self.scope else {
             return (vehicles, targets);
         };
-        let held = |t: &usize| kept.iter().any(|&i| self.vehicles[i].assigned.contains(t));
+        let held = |t: &usize| {
+            kept.iter()
+                .any(|&i| self.vehicles[i].tasking.assigned().contains(t))
+        };
         (
             vehicles.into_iter().filter(|i| !kept.contains(i)).collect(),
             targets.into_iter().filter(|t| !held(t)).collect(),
@@ -307,7 +308,8 @@ impl Bridge {
         if let Some(reason) = r.failed {
             return Verdict::Replan(reason);
         }
-        let (Some(read), Some((seq, total)), Some(m)) = (r.read, r.current, &v.mission) else {
+        let (Some(read), Some((seq, total)), Some(m)) = (r.read, r.current, v.tasking.mission())
+        else {
             return Verdict::Replan("it was not heard while resuming".into());
         };
         let compare = |m: &BuiltMission| {
@@ -380,7 +382,7 @@ impl Bridge {
         now: Instant,
     ) -> Vec<String> {
         let v = &mut self.vehicles[i];
-        let no = if latest { v.mission_no } else { 0 };
+        let no = if latest { v.tasking.mission_no() } else { 0 };
         let held = Held {
             no,
             mission,
@@ -402,15 +404,16 @@ impl Bridge {
     fn forget_mission(&mut self, i: usize) {
         let v: &mut VehicleState = &mut self.vehicles[i];
         v.recovery = None;
-        v.mission = None;
-        v.assigned.clear();
+        v.tasking.drop_mission();
     }
 
     /// Vehicle i flies its journalled mission at item `seq` of `total`: kept on it, and every
     /// target before `seq` counts as reached by it.
     fn adopt(&mut self, i: usize, seq: u16, total: u16, now: Instant) {
         let v = &mut self.vehicles[i];
-        let Some(m) = v.mission.clone() else { return };
+        let Some(m) = v.tasking.mission().cloned() else {
+            return;
+        };
         let run = MissionRun {
             family: v.family,
             items: m.items.clone(),
@@ -464,7 +467,11 @@ impl Bridge {
             .collect();
         let open: Vec<usize> = (0..self.targets.len())
             .filter(|&t| self.targets[t].visited.is_none())
-            .filter(|t| !kept.iter().any(|&i| self.vehicles[i].assigned.contains(t)))
+            .filter(|t| {
+                !kept
+                    .iter()
+                    .any(|&i| self.vehicles[i].tasking.assigned().contains(t))
+            })
             .collect();
         let adopted = kept.iter().map(|&i| self.vehicles[i].id.clone()).collect();
         let open_ids = open

@@ -129,7 +129,7 @@ impl Bridge {
                     None => match self
                         .vehicles
                         .iter()
-                        .find(|v| v.assigned.contains(&k) && v.pipeline.is_active())
+                        .find(|v| v.tasking.assigned().contains(&k) && v.pipeline.is_active())
                     {
                         Some(v) => TargetState::Assigned {
                             vehicle: v.id.clone(),
@@ -184,7 +184,7 @@ impl Bridge {
     /// Vehicle `i`'s mission with its roles, once accepted.
     fn uploaded_view(&self, i: usize) -> Option<UploadedView> {
         let v = &self.vehicles[i];
-        let (m, frame) = (v.mission.as_ref()?, self.frame.as_ref()?);
+        let (m, frame) = (v.tasking.mission()?, self.frame.as_ref()?);
         if !v.pipeline.mission_uploaded() {
             return None;
         }
@@ -219,7 +219,7 @@ impl Bridge {
 
     fn vehicle_view(&self, i: usize) -> VehicleView {
         let v = &self.vehicles[i];
-        let path = v.mission.as_ref().map_or_else(Vec::new, |m| {
+        let path = v.tasking.mission().map_or_else(Vec::new, |m| {
             m.items
                 .iter()
                 .skip(usize::from(v.family.home_slot()))
@@ -246,7 +246,8 @@ impl Bridge {
             }),
             path,
             assigned: v
-                .assigned
+                .tasking
+                .assigned()
                 .iter()
                 .filter(|&&t| self.targets[t].visited.is_none())
                 .map(|&t| self.targets[t].waypoint.id.clone())

@@ -266,8 +266,8 @@ fn the_ledger_check_finds_a_target_missing_from_a_mission_and_one_assigned_to_no
     );
     assert_eq!(h.bridge.assignment_gaps(true), Vec::new());
     // uav1's mission flies its own targets, not uav2's first.
-    let theirs = h.bridge.vehicles[1].assigned[0];
-    h.bridge.vehicles[0].assigned.push(theirs);
+    let theirs = h.bridge.vehicles[1].tasking.assigned()[0];
+    h.bridge.vehicles[0].tasking.assigned_mut().push(theirs);
     let id = h.bridge.targets[theirs].waypoint.id.clone();
     assert_eq!(
         h.bridge.assignment_gaps(false),
@@ -277,8 +277,8 @@ fn the_ledger_check_finds_a_target_missing_from_a_mission_and_one_assigned_to_no
         }]
     );
     // Nobody flies uav2's targets, and no replan is due for them.
-    h.bridge.vehicles[0].assigned.pop();
-    let dropped = std::mem::take(&mut h.bridge.vehicles[1].assigned);
+    h.bridge.vehicles[0].tasking.assigned_mut().pop();
+    let dropped = std::mem::take(h.bridge.vehicles[1].tasking.assigned_mut());
     let gaps = h.bridge.assignment_gaps(true);
     assert_eq!(gaps.len(), dropped.len(), "{gaps:?}");
     assert!(gaps.contains(&AssignmentGap::Unassigned { target: id }));

@@ -26,7 +26,8 @@ fn position(h: &Harness, v: usize) -> Point {
 /// The first target of vehicle v's mission not visited yet, and how far v is from it.
 fn next_target(h: &Harness, v: usize) -> Option<(usize, f64)> {
     let t = *h.bridge.vehicles[v]
-        .assigned
+        .tasking
+        .assigned()
         .iter()
         .find(|&&t| h.bridge.targets[t].visited.is_none())?;
     let (p, q) = (position(h, v), h.bridge.targets[t].waypoint.pos);
@@ -247,7 +248,8 @@ fn a_vehicle_found_flying_an_older_mission_after_a_crash_is_credited_what_it_fle
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
     assert!(h.run_until(120.0, |h| h.count("replan") >= 1));
     assert!(
-        h.bridge.vehicles[0].mission_no > h.bridge.vehicles[0].progress.held().unwrap().no,
+        h.bridge.vehicles[0].tasking.mission_no()
+            > h.bridge.vehicles[0].progress.held().unwrap().no,
         "uav1 was given a new mission: {:#?}",
         h.names()
     );
@@ -412,7 +414,7 @@ fn the_last_target_credited_on_a_return_stops_the_vehicle_it_was_given_to() {
 fn waypoints_at(h: &Harness, v: usize, t: usize) -> usize {
     let p = h.bridge.targets[t].waypoint.pos;
     let (la, lo) = e7(p.x, p.y);
-    let m = h.bridge.vehicles[v].mission.as_ref().expect("a mission");
+    let m = h.bridge.vehicles[v].tasking.mission().expect("a mission");
     m.items
         .iter()
         .filter(|it| {
@@ -439,14 +441,14 @@ fn a_target_visited_while_the_plan_was_solved_leaves_the_path_too() {
     h.bridge.credit(1, t, now);
     h.bridge.on_plan_result(outcome, now);
     h.exchange();
-    assert!(!h.bridge.vehicles[0].assigned.contains(&t));
+    assert!(!h.bridge.vehicles[0].tasking.assigned().contains(&t));
     assert_eq!(
         waypoints_at(&h, 0, t),
         0,
         "uav1 would fly over t for nothing"
     );
     assert!(
-        !h.bridge.vehicles[0].assigned.is_empty(),
+        !h.bridge.vehicles[0].tasking.assigned().is_empty(),
         "its other targets stay"
     );
 }
@@ -460,10 +462,13 @@ fn a_vehicle_that_reached_its_new_missions_first_target_during_the_upload_starts
     // as the soak's did under load: the stale-mission replan comes after the start.
     h.slots[0].deaf = true;
     h.compute = Duration::from_secs(2);
-    let before = h.bridge.vehicles[0].mission_no;
+    let before = h.bridge.vehicles[0].tasking.mission_no();
     add_target_beside(&mut h, t);
-    assert!(h.run_until(120.0, |h| h.bridge.vehicles[0].mission_no > before));
-    let m = h.bridge.vehicles[0].mission.clone().unwrap();
+    assert!(
+        h.run_until(120.0, |h| h.bridge.vehicles[0].tasking.mission_no()
+            > before)
+    );
+    let m = h.bridge.vehicles[0].tasking.mission().cloned().unwrap();
     let (first, seq) = m.target_seqs[0];
     // The vehicle holds the new mission (as after its final MISSION_ACK) and reports its first
     // target reached under it (the in-place replacement let it fly on into the new items)
@@ -476,7 +481,7 @@ fn a_vehicle_that_reached_its_new_missions_first_target_during_the_upload_starts
     );
     let now = h.now;
     h.bridge.credit(0, first, now);
-    let moved = h.bridge.vehicles[0].mission.as_ref().unwrap().first_seq;
+    let moved = h.bridge.vehicles[0].tasking.mission().unwrap().first_seq;
     assert_eq!(moved, seq + 1, "the start moves past it");
     let from = h.events.len();
     h.slots[0].deaf = false;
