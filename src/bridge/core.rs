@@ -22,6 +22,7 @@ mod planning;
 mod progress;
 mod replan_due;
 mod resume;
+mod status_text;
 mod tasking;
 #[cfg(test)]
 mod tests;
@@ -93,10 +94,8 @@ struct VehicleState {
     /// it passed, before the replan of that trigger.
     awaiting: Option<(Trigger, Instant)>,
     pipeline: Pipeline,
-    /// The last STATUSTEXT logged (a repeat of it is not logged again).
-    logged_status: Option<String>,
-    /// A STATUSTEXT longer than one message, being reassembled: (id, text so far).
-    status_chunks: Option<(u16, String)>,
+    /// Its STATUSTEXT reassembly and the last text logged.
+    status_text: status_text::StatusText,
     /// Refused its mission or start too often: left out of plans until it is lost and returns.
     given_up: bool,
     /// Included in a plan since it was first heard (or since it was given up). A vehicle that
@@ -128,8 +127,7 @@ impl VehicleState {
             in_mission_mode: None,
             awaiting: None,
             pipeline: Pipeline::new(pipeline, Endpoint::new(system, COMP_AUTOPILOT)),
-            logged_status: None,
-            status_chunks: None,
+            status_text: status_text::StatusText::default(),
             given_up: false,
             in_plans: false,
             recovery: None,
@@ -151,9 +149,6 @@ enum Phase {
     /// journal names has been judged (or the start-up wait ends).
     Resuming { until: Instant },
 }
-
-/// The longest STATUSTEXT kept: 256 chunks of 50 bytes.
-const STATUS_TEXT_MAX: usize = 256 * 50;
 
 /// The bridge as a sans-IO state machine: feed it frames ([`Bridge::handle_frame`]) and
 /// deadlines ([`Bridge::handle_timeout`] at [`Bridge::poll_timeout`]), then take what it puts
@@ -207,8 +202,6 @@ pub struct Bridge {
     ignored: Vec<u8>,
     /// Answers operators' fence and mission uploads addressed to the bridge.
     server: MissionServer,
-    /// Operator targets received so far (to number new ones).
-    received_targets: usize,
     replan_due: replan_due::ReplanDue,
     /// The plan being solved by the runner and the last one applied.
     jobs: jobs::Jobs,
@@ -276,7 +269,6 @@ impl Bridge {
                 per_sender: true,
                 max_items: u16::try_from(settings.max_fence_vertices).unwrap_or(u16::MAX),
             }),
-            received_targets: 0,
             replan_due: replan_due::ReplanDue::default(),
             jobs: jobs::Jobs::default(),
             outbox: outbox::Outbox::default(),
@@ -499,33 +491,14 @@ impl Bridge {
     /// kept for the next failure report and logged once per change. Texts longer than 50 bytes
     /// come in chunks of one `id` (MAVLink 2); the chunk that is not full ends the text.
     fn on_status_text(&mut self, i: usize, t: &dialect::STATUSTEXT_DATA, now: Instant) {
-        let bytes = &t.text[..];
-        let end = bytes.iter().position(|&b| b == 0);
-        let part = String::from_utf8_lossy(&bytes[..end.unwrap_or(bytes.len())]).to_string();
         let v = &mut self.vehicles[i];
-        let text = if t.id == 0 {
-            part
-        } else {
-            let mut text = match v.status_chunks.take() {
-                Some((id, so_far)) if id == t.id => so_far,
-                _ => String::new(),
-            };
-            text.push_str(&part);
-            // chunk_seq is one byte: a real text has at most 256 chunks of 50 bytes. A longer
-            // one (a vehicle that never ends its text) is cut there, so memory stays bounded.
-            if end.is_none() && text.len() < STATUS_TEXT_MAX {
-                v.status_chunks = Some((t.id, text));
-                return;
-            }
-            text.truncate(STATUS_TEXT_MAX);
-            text
+        let Some(text) = v.status_text.receive(t.id, &t.text[..]) else {
+            return;
         };
-        let text = text.trim().to_string();
         v.pipeline.on_status(text.clone());
-        if v.logged_status.as_deref() == Some(&text) {
+        if !v.status_text.changed(&text) {
             return;
         }
-        v.logged_status = Some(text.clone());
         let vehicle = v.id.clone();
         self.emit(
             now,

@@ -12,7 +12,11 @@ pub(super) struct Target {
 }
 
 #[derive(Debug, Clone, Default)]
-pub(super) struct Ledger(Vec<Target>);
+pub(super) struct Ledger {
+    targets: Vec<Target>,
+    /// How many came from the configuration (the rest are operators').
+    configured: usize,
+}
 
 impl Ledger {
     pub(super) fn new(waypoints: &[Waypoint]) -> Self {
@@ -20,12 +24,18 @@ impl Ledger {
         for w in waypoints {
             ledger.add(w.clone());
         }
+        ledger.configured = waypoints.len();
         ledger
+    }
+
+    /// How many targets operators added (they are numbered `op1`, `op2`, ... in that order).
+    pub(super) fn added_by_operators(&self) -> usize {
+        self.targets.len() - self.configured
     }
 
     /// A new open target; its index is the previous `len()`.
     pub(super) fn add(&mut self, waypoint: Waypoint) {
-        self.0.push(Target {
+        self.targets.push(Target {
             waypoint,
             visited: None,
         });
@@ -34,7 +44,7 @@ impl Ledger {
     /// Target t reached by `vehicle` at `at`; false (and nothing changes) when it was visited
     /// already.
     pub(super) fn visit(&mut self, t: usize, vehicle: &str, at: f64) -> bool {
-        let target = &mut self.0[t];
+        let target = &mut self.targets[t];
         if target.visited.is_some() {
             return false;
         }
@@ -43,15 +53,15 @@ impl Ledger {
     }
 
     pub(super) fn get(&self, t: usize) -> Option<&Target> {
-        self.0.get(t)
+        self.targets.get(t)
     }
 
     pub(super) fn len(&self) -> usize {
-        self.0.len()
+        self.targets.len()
     }
 
     pub(super) fn iter(&self) -> std::slice::Iter<'_, Target> {
-        self.0.iter()
+        self.targets.iter()
     }
 }
 
@@ -59,7 +69,7 @@ impl std::ops::Index<usize> for Ledger {
     type Output = Target;
 
     fn index(&self, t: usize) -> &Target {
-        &self.0[t]
+        &self.targets[t]
     }
 }
 
@@ -68,7 +78,7 @@ impl<'a> IntoIterator for &'a Ledger {
     type IntoIter = std::slice::Iter<'a, Target>;
 
     fn into_iter(self) -> Self::IntoIter {
-        self.0.iter()
+        self.targets.iter()
     }
 }
 
@@ -85,8 +95,10 @@ mod tests {
             kind: None,
         };
         let mut l = Ledger::new(&[w("t1")]);
+        assert_eq!(l.added_by_operators(), 0);
         l.add(w("op1"));
         assert_eq!(l.len(), 2);
+        assert_eq!(l.added_by_operators(), 1, "the next operator target is op2");
         assert!(l.visit(1, "uav2", 3.0));
         assert!(!l.visit(1, "uav1", 4.0), "already visited");
         assert_eq!(l[1].visited, Some(("uav2".to_string(), 3.0)));

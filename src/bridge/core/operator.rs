@@ -408,8 +408,7 @@ impl Bridge {
         }
         let mut ids = Vec::new();
         for it in wanted {
-            self.received_targets += 1;
-            let id = format!("op{}", self.received_targets);
+            let id = format!("op{}", self.targets.added_by_operators() + 1);
             let pos = self.raw_point(it.x, it.y);
             self.targets.add(Waypoint {
                 id: id.clone(),

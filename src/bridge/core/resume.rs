@@ -100,7 +100,6 @@ impl Bridge {
             recovered.area,
             recovered.cleared_configured,
         );
-        b.received_targets = recovered.added_targets.len();
         for waypoint in recovered.added_targets {
             b.targets.add(waypoint);
         }
