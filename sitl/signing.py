@@ -10,12 +10,29 @@ section 5), on pymavlink's own signing, written apart from the Rust simulator's 
   GPS time once the vehicle has a position (`update_signing_timestamp`).
 - Unsigned or badly signed frames are taken only on channel 0 (assumed secure: USB, SITL's
   serial0) or when they are RADIO_STATUS or RADIO; replays are refused on every channel.
+- A frame's signature is checked before its timestamp, and only a valid one moves its stream's
+  timestamp, as in the C library ArduPilot uses (`mavlink_signature_check`, mavlink_helpers.h).
+  pymavlink records the timestamp first: a badly signed frame would then make a validly signed
+  one with the same or an older timestamp (another sender, or the same 10 us tick) a replay.
 - The PX4 flavour ignores SETUP_SIGNING (the research notes record no signing of PX4's).
 """
+import hashlib
 import time
 
 EPOCH_2015 = 1420070400
 RADIO_STATUS, RADIO = 109, 166
+
+
+def signature_matches(key, msgbuf):
+    """Whether a signed frame's 48-bit signature is SHA-256(key + the frame up to it)."""
+    return hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6] == bytes(msgbuf[-6:])
+
+
+def check_signature_first(mav, msgbuf, src_system, src_component):
+    """pymavlink's check (replay rules, stream and own timestamps) for a valid signature only."""
+    if not signature_matches(mav.signing.secret_key, msgbuf):
+        return False
+    return type(mav).check_signature(mav, msgbuf, src_system, src_component)
 
 
 def now_timestamp():
@@ -37,6 +54,8 @@ class LinkSigning:
     def activate(self, key, timestamp):
         self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=self.accept_unsigned,
                                 initial_timestamp=timestamp, link_id=self.channel)
+        mav = self.conn.mav
+        mav.check_signature = lambda msgbuf, sys_id, comp_id: check_signature_first(mav, msgbuf, sys_id, comp_id)
 
     def is_on(self):
         return self.conn.mav.signing.sign_outgoing

@@ -64,13 +64,18 @@ impl Raw {
     }
 
     async fn send(&mut self, msg: &Msg, signing: Signing) {
+        self.send_at(msg, signing, signing_now()).await;
+    }
+
+    /// Sends `msg`, signed (if it is) at `now`, or just after our last signed frame.
+    async fn send_at(&mut self, msg: &Msg, signing: Signing, now: u64) {
         let mut bytes = encode_v2(GCS.system, GCS.component, self.seq, msg);
         self.seq = self.seq.wrapping_add(1);
         match signing {
             Signing::Unsigned => {}
-            Signing::Good => self.signer.sign(&mut bytes, signing_now()),
+            Signing::Good => self.signer.sign(&mut bytes, now),
             Signing::WrongKey => {
-                Signer::new(SigningKey::from_bytes([1; 32]), 0).sign(&mut bytes, signing_now())
+                Signer::new(SigningKey::from_bytes([1; 32]), 0).sign(&mut bytes, now)
             }
         }
         self.sock.send(&bytes).await.unwrap();
@@ -149,13 +154,16 @@ async fn ardupilot_signing(imp: Implementation, channel: u8) {
             "{imp:?}"
         );
     }
-    // Unsigned and wrongly signed commands, then a validly signed one.
+    // Unsigned and wrongly signed commands, then a validly signed one with the wrongly signed
+    // one's timestamp: a bad signature is refused before its timestamp counts, so it does not
+    // make the valid frame a replay (`mavlink_signature_check` in the C library ArduPilot uses).
     let speed = command(MavCmd::MAV_CMD_DO_CHANGE_SPEED, 1.0, 3.0);
     let takeoff_mode = command(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 5.0);
     let interval = command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, 33.0, 200_000.0);
     raw.send(&speed, Signing::Unsigned).await;
-    raw.send(&takeoff_mode, Signing::WrongKey).await;
-    raw.send(&interval, Signing::Good).await;
+    let t1 = signing_now();
+    raw.send_at(&takeoff_mode, Signing::WrongKey, t1).await;
+    raw.send_at(&interval, Signing::Good, t1).await;
     let acks = raw.acks_until(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL).await;
     let expected = if channel == 0 {
         // Channel 0 is taken as secure: everything gets in.
