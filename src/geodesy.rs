@@ -60,6 +60,29 @@ impl LatLonAlt {
 }
 
 /// A local east-north-up frame tangent to the ellipsoid at `origin`.
+///
+/// A position converts to metres east, north and up and back exactly (no flat-earth
+/// approximation), and MAVLink's integer degrees keep it to about a centimetre:
+///
+/// ```
+/// use mavfleet::geodesy::{deg_to_e7, e7_to_deg, LatLonAlt, LocalFrame};
+/// use nalgebra::Vector3;
+///
+/// let home = LatLonAlt::new(-35.363_261, 149.165_230, 584.0); // ArduPilot's SITL home
+/// let frame = LocalFrame::new(home);
+/// assert!(frame.to_enu(home).norm() < 1e-6);
+///
+/// // 3 km east, 4 km north and 120 m up, to geodetic and back.
+/// let p = frame.to_geodetic(Vector3::new(3_000.0, 4_000.0, 120.0));
+/// assert!(p.lat_deg > home.lat_deg && p.lon_deg > home.lon_deg);
+/// let back = frame.to_enu(p);
+/// assert!((back - Vector3::new(3_000.0, 4_000.0, 120.0)).norm() < 1e-6);
+///
+/// // Through MISSION_ITEM_INT's 1e-7 degrees: within 2 cm.
+/// let e7 = |deg: f64| e7_to_deg(deg_to_e7(deg));
+/// let sent = LatLonAlt::new(e7(p.lat_deg), e7(p.lon_deg), p.alt_m);
+/// assert!((frame.to_enu(sent) - back).norm() < 0.02);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalFrame {
     origin: LatLonAlt,

@@ -14,7 +14,11 @@
 //! - [`sim`]: simulated ArduCopter/PX4 vehicles speaking real MAVLink, and their UDP runner.
 //! - [`io`]: files and formats (scenario TOML, plan JSON, QGC, GeoJSON, tlog, SVG, journal).
 //! - [`live`]: the live map's HTTP server.
-//! - [`bench`](mod@bench): the harnesses on top: benchmarks, the demo (`mavfleet demo`) and the fuzzer.
+//! - `bench`: the harnesses on top: benchmarks, the demo (`mavfleet demo`) and the fuzzer
+//!   (not for embedders, so not in these docs).
+// Public for the binary (`src/main.rs`, `src/cli/`), the integration tests and the examples,
+// which are separate crates; hidden because nothing in it is meant for embedders.
+#[doc(hidden)]
 pub mod bench;
 pub mod bridge;
 pub mod fleet;

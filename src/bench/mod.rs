@@ -1,6 +1,12 @@
 //! The harnesses: benchmarks behind `mavfleet bench` (numbers belong here, never in timed
 //! tests), the main job `mavfleet demo`, and the fuzzer. They drive the domain modules as a
 //! user would and are never imported by them.
+//!
+//! Owns the benchmark cases, the random scenarios' runner and the text of their reports. May
+//! not touch files, sockets or stdout itself outside its edges (`demo.rs`, `bridge.rs`,
+//! `soak.rs`), nor be named from below: no domain module names `crate::bench` (tidy). The
+//! binary, the tests and an example use it, which is why it is public but hidden from the
+//! documentation.
 
 pub mod bridge;
 pub mod demo;

@@ -1,6 +1,10 @@
 //! The bridge's event log as JSON lines: one object per decision, with `t` in seconds and
 //! `event` naming it. Each kind's fields come from its one description
 //! (`EventKind::describe`); this file writes any description and names no kind.
+//!
+//! Owns the line's layout: `t` to the millisecond, `event`, the keys sorted, a float that is not
+//! finite as `null`. May not touch files (it returns the line; the runner and `main.rs` write
+//! it) nor the kinds: it names no `EventKind` variant, so a new kind needs no change here.
 
 use serde_json::{json, Map, Value as Json};
 

@@ -5,6 +5,11 @@
 //! `records` holds one row per [`JournalRecord`] (seq, wall-clock milliseconds, kind, the record
 //! as JSON), readable with the `sqlite3` CLI. A file that is not SQLite, not a mavfleet journal,
 //! corrupt, of a newer schema or of another fleet is refused with the reason, never ignored.
+//!
+//! Owns the file's schema, its checks and the records' JSON; only this file names `rusqlite`
+//! (tidy). May not touch the bridge's decisions: it stores the `JournalRecord`s the bridge
+//! queues, in order, behind `JournalSink`, and gives them back for a resume; the bridge never
+//! names this file (the binary hands its runner a [`SqliteJournal`]).
 
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};

@@ -12,6 +12,11 @@
 //! Defaults: the `DEFAULT_*` constants (`defaults.rs`), each naming its key, are the only copy
 //! the code applies; README's scenario and fleet file examples show them to users, and a unit
 //! test checks README against the constants.
+//!
+//! Owns the TOML schema, its validation and every default (`defaults.rs`). May not touch the
+//! file system itself (the configuration and the files it names are read by
+//! `io::config_files`) or the network: link addresses are checked for syntax only and resolved
+//! when the link opens.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -171,6 +176,42 @@ impl<'a> Source<'a> {
 /// frame. The sections are checked in a fixed order (`coordinates`, `[origin]`, `[bridge]`,
 /// `[planner]`, vehicles, profiles, waypoints, zones, timing, then the import); the first
 /// invalid entry is the error.
+///
+/// A wgs84 document keeps its own coordinates, and an invalid entry is named with the path:
+///
+/// ```
+/// use std::path::Path;
+/// use mavfleet::fleet::Coordinates;
+/// use mavfleet::io::scenario_file::{read, ScenarioError, Source};
+///
+/// let text = r#"
+/// coordinates = "wgs84"
+///
+/// [planner]
+/// alpha = 0.1
+///
+/// [[vehicle]]
+/// id = "uav1"
+/// start = [-35.3632, 149.1652]
+/// speed = 12.0
+///
+/// [[waypoint]]
+/// id = "t1"
+/// pos = [-35.3600, 149.1700]
+/// "#;
+/// let path = Path::new("fleet.toml");
+/// let doc = read(Source::text(text, path))?;
+/// assert_eq!(doc.coordinates, Coordinates::Wgs84);
+/// assert_eq!(doc.waypoints[0].id, "t1");
+/// // Raw wgs84 points are stored as (x = lon, y = lat).
+/// assert_eq!((doc.waypoints[0].pos.x, doc.waypoints[0].pos.y), (149.17, -35.36));
+///
+/// let slow = text.replace("speed = 12.0", "speed = -1.0");
+/// let err = read(Source::text(&slow, path)).unwrap_err();
+/// assert!(matches!(&err, ScenarioError::Invalid { entry, .. } if entry.contains("uav1")));
+/// assert!(err.to_string().starts_with("fleet.toml: "));
+/// # Ok::<(), ScenarioError>(())
+/// ```
 pub fn read(source: Source<'_>) -> Result<Document, ScenarioError> {
     match source.text {
         Some(text) => document(text, source.path, source.qgc_plan),
@@ -183,6 +224,50 @@ pub fn read(source: Source<'_>) -> Result<Document, ScenarioError> {
 
 /// Reads `source` as [`read`] does and places its document as `T`: `place::<Placed>` for
 /// `mavfleet plan`, `place::<FleetConfig>` for the bridge.
+///
+/// Text read into a scenario ready for [`plan::plan`](crate::plan::plan), with the planner's
+/// defaults filled in:
+///
+/// ```
+/// use std::path::Path;
+/// use mavfleet::io::scenario_file::{place, Placed, Source, DEFAULT_TIME_LIMIT_S};
+///
+/// let text = r#"
+/// [planner]
+/// alpha = 0.1
+///
+/// [[vehicle]]
+/// id = "uav1"
+/// start = [0.0, 0.0]
+/// speed = 2.0
+///
+/// [[waypoint]]
+/// id = "a"
+/// pos = [10.0, 0.0]
+///
+/// [[waypoint]]
+/// id = "b"
+/// pos = [10.0, 10.0]
+///
+/// [[nfz]]
+/// id = "z"
+/// rect = [4.0, -2.0, 6.0, 2.0]
+/// "#;
+/// let placed: Placed = place(Source::text(text, Path::new("inline.toml")))?;
+/// let s = &placed.scenario;
+/// assert!(placed.frame.is_none(), "a local file needs no geodetic frame");
+/// assert_eq!(s.vehicles[0].id, "uav1");
+/// assert_eq!(s.vehicles[0].speed, 2.0);
+/// let ids: Vec<&str> = s.waypoints.iter().map(|w| w.id.as_str()).collect();
+/// assert_eq!(ids, ["a", "b"]);
+/// assert_eq!(s.zones.len(), 1);
+/// assert_eq!(s.planner.time_limit_s, DEFAULT_TIME_LIMIT_S);
+///
+/// // Planning needs a start for every vehicle; a fleet file may leave it to the vehicle.
+/// let no_start = text.replace("start = [0.0, 0.0]\n", "");
+/// assert!(place::<Placed>(Source::text(&no_start, Path::new("inline.toml"))).is_err());
+/// # Ok::<(), mavfleet::io::scenario_file::ScenarioError>(())
+/// ```
 pub fn place<T: Place>(source: Source<'_>) -> Result<T, ScenarioError> {
     T::from_document(read(source)?, source.path)
 }

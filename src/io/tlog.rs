@@ -45,7 +45,7 @@ fn frame_len(bytes: &[u8]) -> Option<usize> {
 
 /// Cuts `pending` into whole frames (returned) and leaves the incomplete tail in it. Bytes
 /// before a start byte are dropped (the decoder skipped them too).
-pub fn split_frames(pending: &mut Vec<u8>) -> Vec<Vec<u8>> {
+fn split_frames(pending: &mut Vec<u8>) -> Vec<Vec<u8>> {
     let mut frames = Vec::new();
     let mut at = 0;
     while at < pending.len() {

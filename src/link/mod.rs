@@ -3,9 +3,14 @@
 //! writes outbound messages. `udpin` owns its socket and keeps a system-id -> address map, so a
 //! reply to a vehicle goes to that vehicle's address, never to whoever spoke last; `tcpin`
 //! keeps one connection per client. A link that fails is reported and reopened after a pause.
+//!
+//! Owns the sockets, the serial ports and their tasks, each link's peer table and its raw tap.
+//! May not touch the bridge, the planner, the simulator or the file formats: it names only
+//! `crate::mavlink` (the codec, signing, the heartbeat and, for `session`, the transfer
+//! engines); what the frames mean is the caller's.
 
 mod address;
-pub mod peers;
+pub(crate) mod peers;
 pub mod relay;
 pub mod session;
 
@@ -45,7 +50,8 @@ pub enum LinkEvent {
         frame: Frame,
     },
     /// A frame claiming a system that this link hears from another peer, which is still
-    /// speaking (see [`peers`]): perhaps a spoofer. Replies keep going to the known peer.
+    /// speaking (a system keeps its first peer until that one has been silent for
+    /// [`LinkOptions::relearn_after`]): perhaps a spoofer. Replies keep going to the known peer.
     Suspect {
         link: usize,
         frame: Frame,

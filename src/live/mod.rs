@@ -8,6 +8,10 @@
 //! (only the newest is kept) and each event on a `broadcast` channel (a client that falls
 //! behind skips ahead). Built on axum (hyper and tower underneath, the tokio project's HTTP
 //! stack; see ARCHITECTURE.md). JSON comes from `io::live_json` and `io::events`.
+//!
+//! Owns the HTTP routes and the page. May not touch the bridge's state or hold up its loop: it
+//! reads only the pictures and events the runner publishes, and the JSON it serves is written
+//! by `io`.
 
 use std::convert::Infallible;
 use std::net::SocketAddr;

@@ -61,6 +61,37 @@ impl DecodeStats {
 }
 
 /// Incremental decoder: `push` bytes, then take frames with `next_frame`.
+///
+/// Bytes arrive in any chunks, with junk between frames; each whole frame comes out once:
+///
+/// ```
+/// use mavfleet::mavlink::codec::{encode_v2, Decoder};
+/// use mavfleet::mavlink::{dialect, heartbeat::gcs_heartbeat, MavlinkVersion, Msg};
+///
+/// let ping = Msg::PARAM_REQUEST_LIST(dialect::PARAM_REQUEST_LIST_DATA {
+///     target_system: 1,
+///     target_component: 1,
+/// });
+/// let mut bytes = vec![0x00, 0x42]; // line noise before the first start marker
+/// bytes.extend(encode_v2(245, 190, 7, &gcs_heartbeat()));
+/// bytes.extend(encode_v2(245, 190, 8, &ping));
+///
+/// let mut decoder = Decoder::new();
+/// let mut frames = Vec::new();
+/// for chunk in bytes.chunks(5) {
+///     decoder.push(chunk);
+///     while let Some(frame) = decoder.next_frame() {
+///         frames.push(frame);
+///     }
+/// }
+/// assert_eq!(frames.len(), 2);
+/// assert_eq!((frames[0].system, frames[0].component), (245, 190));
+/// assert_eq!(frames[0].version, MavlinkVersion::V2);
+/// assert_eq!(frames[0].msg, gcs_heartbeat());
+/// assert_eq!((frames[1].sequence, &frames[1].msg), (8, &ping));
+/// assert_eq!(decoder.stats().frames, 2);
+/// assert_eq!(decoder.stats().junk_bytes, 2);
+/// ```
 #[derive(Debug, Default)]
 pub struct Decoder {
     buf: Vec<u8>,

@@ -6,6 +6,11 @@
 //! slices, and every engine returns the messages to send and its next deadline. The transport
 //! code in `link` and the binaries connect these to the world. rust-mavlink types do not leave
 //! this module tree except through `Msg` in the link layer.
+//!
+//! Owns our MAVLink vocabulary (`Msg`, `Endpoint`, `MissionKind`, `RetryConfig`), the codec
+//! and the protocol engines; the only module that names the rust-mavlink crate (tidy). May not
+//! touch any other module of the crate (it names none: `link`, `sim` and the bridge build on
+//! it), nor sockets, files or the clock outside its tests.
 
 pub mod autopilot;
 pub mod codec;

@@ -9,6 +9,11 @@
 //! (PX4); and each autopilot's answers to wrong, busy and oversized transfers, its capacity,
 //! plan ids, retry timing, item checks and storage form ([`Rules`], `server/rules.rs`). The
 //! upload side lives in `server/upload.rs`.
+//!
+//! Owns the vehicle side's state: the stored plan of each kind, the upload being received and
+//! the checks [`Rules`] give it. May not touch the ground-station side (`transfer` is named only
+//! by the tests), a link or the clock: it is fed messages and `now`, and which autopilot it
+//! imitates is the `Rules` its owner passes (the protocol's reading by default).
 
 use std::collections::{HashMap, VecDeque};
 use std::time::Instant;
@@ -182,7 +187,8 @@ impl MissionServer {
     }
 
     /// The stored plan of a kind, for tests that corrupt it (the storage form is the rules').
-    pub fn items_mut(&mut self, kind: MissionKind) -> Option<&mut Vec<MissionItem>> {
+    #[cfg(test)]
+    pub(crate) fn items_mut(&mut self, kind: MissionKind) -> Option<&mut Vec<MissionItem>> {
         self.plans.get_mut(&kind).map(|p| &mut p.items)
     }
 

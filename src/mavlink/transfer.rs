@@ -8,6 +8,10 @@
 //! duplicate by re-requesting or re-acknowledging); a download resends its last request.
 //! Duplicate requests are answered again and count as retries; requests for a seq out of range,
 //! and acceptance before every item was sent, are protocol errors.
+//!
+//! Owns the ground-station side's state per transfer and its retry count. May not touch the
+//! vehicle side (it never names `server`), a link or the clock: it is fed messages and `now`
+//! and hands out what to send (`link::session` runs one over a link).
 
 use std::collections::VecDeque;
 use std::time::Instant;

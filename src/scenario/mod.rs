@@ -1,6 +1,11 @@
 //! The planning problem as plain, validated data: vehicles, waypoints, no-fly zones and the
 //! planner's options, in a local metric frame. Built by `io::scenario_file` (or by the bridge
 //! from live positions); consumed by `plan`. No serde here: the file format lives in `io`.
+//!
+//! Owns the problem's types and their checks (`capability_allows`, `DEFAULT_MAX_ACCEL`) and
+//! the seeded generator of random problems (`random`). May not touch files, sockets, the
+//! clock, serde or `link` (tidy): it names `geometry` and, in `random`, the file format's
+//! `DEFAULT_*` planner constants, so a random scenario plans as a file's would.
 
 pub mod random;
 

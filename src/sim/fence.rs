@@ -8,6 +8,10 @@
 //! `fence_storage_space_required`, `breached`), `libraries/AC_Fence/AC_Fence.cpp` (parameter
 //! defaults, `check`), `libraries/StorageManager/StorageManager.cpp` (the copter layout's fence
 //! area), as the research notes §2 summarise them.
+//!
+//! Owns the rules as data and pure functions: the item and upload checks, the parameters'
+//! defaults and the breach test. May not touch a vehicle's state (`vehicle/fence.rs` holds it
+//! and calls these) or anything beyond `mavlink` (items, refusals) and `geodesy`.
 
 use nalgebra::Vector3;
 

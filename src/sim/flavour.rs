@@ -15,6 +15,13 @@
 //! 900 m away rejected (a takeoff at 0, 0), DO_SET_MISSION_CURRENT unsupported, its active item
 //! and every fence vertex reported in its own form, its cruise speed unless told, and the last
 //! reached item repeated.
+//!
+//! Owns the simulator's autopilot-specific behaviour: which modes a flavour reports and
+//! accepts, what it refuses when, and its mission server's
+//! [`Rules`](crate::mavlink::server::Rules) (`protocol.rs`). May not touch a vehicle's state
+//! (the vehicle model asks this table and keeps its own) or the clock, nor define mode numbers:
+//! it takes them from `mavlink::autopilot`, the table the bridge uses, so the two cannot
+//! disagree.
 
 use std::time::Duration;
 

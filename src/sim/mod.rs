@@ -4,6 +4,11 @@
 //! UDP runner (`run`) that puts it on a socket with seeded message loss and a silence switch,
 //! signing its frames as ArduPilot does once a key is set (`signing`).
 //! Many run in one process for tests and the demo; `mavfleet sim` runs them standalone.
+//!
+//! Owns the simulated vehicles' state and behaviour and the runner that puts them on sockets.
+//! May not touch the bridge, the planner or the file formats: it names `mavlink`, `geodesy`
+//! and, for the signing clock, `link::signing_now`; only `run.rs` touches a socket or the
+//! clock (tidy).
 
 pub mod failsafe;
 pub mod fence;

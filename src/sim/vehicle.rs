@@ -8,6 +8,10 @@
 //! What differs between an ArduCopter, a PX4 and the generic vehicle is asked of
 //! [`Flavour`], which holds every observed behaviour of the real
 //! autopilots and says where it comes from.
+//!
+//! Owns one simulated vehicle's state: position, mode, armed state, its mission server, fence
+//! and GCS failsafe. May not touch a socket or the clock (`sim::run` feeds it frames and `now`
+//! and sends what it returns) or anything beyond `sim`, `mavlink` and `geodesy`.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};

@@ -1,5 +1,6 @@
 //! Architecture invariants from ARCHITECTURE.md, checked by scanning the sources (rust-analyzer
-//! runs its tidy checks the same way): which modules may name which crates.
+//! runs its tidy checks the same way): which modules may name which crates, and what each
+//! folder's module doc must say.
 
 use std::path::{Path, PathBuf};
 
@@ -328,5 +329,71 @@ fn library_functions_stay_under_a_hundred_lines_or_are_listed_with_a_reason() {
     assert_eq!(
         found, listed,
         "split the function, or list it with a reason"
+    );
+}
+
+/// Module folders whose doc does not yet say what the module owns and may not touch (the tidy
+/// test below keeps this list exact: a folder whose doc gains the paragraph leaves it).
+const MISSING_OWNERSHIP: &[&str] = &[
+    "bridge",
+    "bridge/core",
+    "bridge/core/progress",
+    "bridge/events",
+    "bridge/pipeline",
+    "plan/detail",
+];
+
+/// Every module folder under `dir` (relative to src/, with '/'), test folders (`foo/tests/`,
+/// the unit tests of `foo`) left out.
+fn module_folders(dir: &Path, out: &mut Vec<String>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.is_dir() && p.file_name().is_some_and(|n| n != "tests") {
+            out.push(
+                p.strip_prefix(src())
+                    .unwrap()
+                    .to_string_lossy()
+                    .replace('\\', "/"),
+            );
+            module_folders(&p, out);
+        }
+    }
+}
+
+/// The module doc (`//!` lines, on one line) of folder `rel`: that of `rel/mod.rs`, or of
+/// `rel.rs` beside the folder.
+fn folder_doc(rel: &str) -> String {
+    let mod_rs = src().join(rel).join("mod.rs");
+    let file = if mod_rs.exists() {
+        mod_rs
+    } else {
+        src().join(format!("{rel}.rs"))
+    };
+    let text = std::fs::read_to_string(&file)
+        .unwrap_or_else(|e| panic!("{rel}: no mod.rs and no {rel}.rs ({e})"));
+    text.lines()
+        .take_while(|l| l.starts_with("//!"))
+        .map(|l| l.trim_start_matches("//!").trim())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[test]
+fn every_folder_module_says_what_it_owns_and_may_not_touch() {
+    // ARCHITECTURE.md, "each folder says what it owns": a paragraph of its module doc with
+    // "Owns ..." and "May not touch ...".
+    let mut folders = Vec::new();
+    module_folders(&src(), &mut folders);
+    folders.sort();
+    let missing: Vec<String> = folders
+        .into_iter()
+        .filter(|f| {
+            let doc = folder_doc(f).to_lowercase();
+            !(doc.contains("owns") && doc.contains("may not touch"))
+        })
+        .collect();
+    assert_eq!(
+        missing, MISSING_OWNERSHIP,
+        "say in the folder's module doc what it owns and what it may not touch"
     );
 }

@@ -10,6 +10,11 @@
 //! with the engine's typed outcome, and each episode's seed is reported with any failure, so
 //! `replay(target, seed)` reproduces it. `mavfleet bench --fuzz` runs a million inputs per
 //! target; `tests/it/fuzz.rs` a seeded slice of each.
+//!
+//! Owns the targets, their input generators (`gen`) and the invariants checked after every
+//! input. May not touch files, sockets or stdout (configurations are fuzzed as text, reports
+//! are returned), nor let the clock decide anything: `now` is read once per episode as the
+//! origin of its simulated time and to time the run, so a seed alone replays an episode.
 
 mod bridge;
 mod codec;

@@ -18,6 +18,12 @@
 //! drops it when it saves, after which every waypoint reads back as a target. `plan --qgc`
 //! writes the missions a plan would give (`from_plan`); `bridge --qgc` the missions the
 //! vehicles accepted, from the bridge's picture (`from_bridge`).
+//!
+//! Owns the `.plan` layout both ways and the `mavfleet` key. May not touch the missions'
+//! content: `from_plan` builds the items with `bridge::mission::build`, the builder the bridge
+//! uploads with, and `from_bridge` reads the items the vehicles accepted from a `FleetView`, so
+//! a written file shows what is or would be flown; reading gives targets, zones and an
+//! area, never missions.
 
 mod export;
 mod from_bridge;

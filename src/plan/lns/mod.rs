@@ -17,6 +17,11 @@
 //! time. Everything random comes from one ChaCha generator seeded by `[planner] seed`, so an
 //! iteration-bounded search is reproducible; a time-bounded one stops wherever the clock says,
 //! and its annealing follows the clock, so its result can vary from run to run.
+//!
+//! Owns the search's state (routes, the operators' weights, the annealing, the route pool)
+//! and its [`Settings`]. May not touch anything outside `plan` and the scenario's planner
+//! options (`PlannerConfig`, `WaitMode`), nor the clock but through the plan's [`Budget`]; the
+//! pool's polish is `exact::milp`'s model, so HiGHS stays named in `exact` alone.
 
 mod adaptive;
 mod destroy;
