@@ -9,6 +9,14 @@
 //! sequence of the vehicle's family, each with bounded retries); liveness is the fleet monitor's
 //! alone. `planning` turns the live fleet into a planning problem (solved off the loop) and the
 //! plan into missions; `operator` takes fences and targets uploaded by a ground station.
+//!
+//! Owns the live fleet's state, each part in its own type: `ledger` the targets and visits,
+//! `airspace` the zones and fence, `jobs` the plan in flight and the last applied plan,
+//! `replan_due` the replan asked for, `tasking` a vehicle's newest mission and targets,
+//! `status_text` its STATUSTEXT, `progress` what its reports credit, `withhold` a lost vehicle's
+//! reach, `outbox` the ordered records, frames, events and actions. May not touch sockets or
+//! files, or read the clock outside `PlanJob::solve` (which the runner calls off the loop):
+//! `now` comes in with every input.
 
 mod airspace;
 mod audit;

@@ -2,6 +2,9 @@
 //! nowhere else: as data (`EventKind::describe`: its name and typed fields, which
 //! `io::events` writes as the JSON line without naming any kind) and for people (`Display`,
 //! the summary line). A pipeline's event is logged as it is (`EventKind::Pipeline`).
+//!
+//! Owns the vocabulary of what the bridge reports. May not touch serde, files or the clock: the
+//! core stamps each event with its `now`, and `io::events` writes it.
 
 use std::time::Duration;
 

@@ -9,6 +9,9 @@
 //! MISSION_START is only sent once a HEARTBEAT confirms the vehicle armed. A pipeline that
 //! never gets its mission flying says `GaveUp`; told to `hold`, it makes a flying vehicle stop
 //! its old mission.
+//!
+//! Owns one vehicle's upload, read-back, fence and start steps. May not touch the fleet, the
+//! targets or the plan: the core gives it a `MissionRun` and reads its events.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};

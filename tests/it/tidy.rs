@@ -334,14 +334,7 @@ fn library_functions_stay_under_a_hundred_lines_or_are_listed_with_a_reason() {
 
 /// Module folders whose doc does not yet say what the module owns and may not touch (the tidy
 /// test below keeps this list exact: a folder whose doc gains the paragraph leaves it).
-const MISSING_OWNERSHIP: &[&str] = &[
-    "bridge",
-    "bridge/core",
-    "bridge/core/progress",
-    "bridge/events",
-    "bridge/pipeline",
-    "plan/detail",
-];
+const MISSING_OWNERSHIP: &[&str] = &[];
 
 /// Every module folder under `dir` (relative to src/, with '/'), test folders (`foo/tests/`,
 /// the unit tests of `foo`) left out.

@@ -20,6 +20,9 @@
 //!
 //! Reports the rules cannot attribute are ignored: a target may then be flown twice, never
 //! marked visited without being flown.
+//!
+//! Owns which mission a vehicle holds and what its reports credit. May not touch the ledger or
+//! the events: the core credits the targets it returns.
 
 use crate::bridge::mission::BuiltMission;
 use crate::mavlink::autopilot::Replacement;

@@ -7,6 +7,9 @@
 //! at a waypoint where it loiters it holds position (a multirotor comes to rest there; a
 //! fixed-wing is modelled as holding at the waypoint, its orbit being within its turn radius).
 //! It takes part in the separation check from time 0 to its finish.
+//!
+//! Owns the detailed evaluation of one allocation. May not touch the engines or the allocation
+//! (loop A, `plan::loop_a`, calls it; it does not call back) or the clock beyond its own timings.
 
 pub mod corridor;
 mod deconflict;
