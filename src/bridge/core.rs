@@ -30,6 +30,7 @@ mod planning;
 mod progress;
 mod replan_due;
 mod resume;
+mod standing;
 mod status_text;
 mod tasking;
 #[cfg(test)]
@@ -104,11 +105,8 @@ struct VehicleState {
     pipeline: Pipeline,
     /// Its STATUSTEXT reassembly and the last text logged.
     status_text: status_text::StatusText,
-    /// Refused its mission or start too often: left out of plans until it is lost and returns.
-    given_up: bool,
-    /// Included in a plan since it was first heard (or since it was given up). A vehicle that
-    /// becomes ready without it joins at once with a replan.
-    in_plans: bool,
+    /// Heard, in the plans, or given up.
+    standing: standing::Standing,
     /// Frames claiming this vehicle from another peer of its link (see `handle_suspect_frame`).
     suspect_frames: u64,
     /// After a restart: reading back the mission the journal says it was flying.
@@ -136,8 +134,7 @@ impl VehicleState {
             awaiting: None,
             pipeline: Pipeline::new(pipeline, Endpoint::new(system, COMP_AUTOPILOT)),
             status_text: status_text::StatusText::default(),
-            given_up: false,
-            in_plans: false,
+            standing: standing::Standing::default(),
             recovery: None,
             withheld: None,
         }
@@ -356,7 +353,7 @@ impl Bridge {
     /// Heard, reporting a position, and not given up: it can be planned for.
     fn ready(&self, i: usize) -> bool {
         let v = &self.vehicles[i];
-        self.alive(i) && v.position.is_some() && !v.given_up
+        self.alive(i) && v.position.is_some() && !v.standing.is_given_up()
     }
 
     /// Targets visited so far: (target id, vehicle id, seconds after start).
@@ -653,8 +650,7 @@ impl Bridge {
             return;
         }
         let v = &mut self.vehicles[i];
-        v.given_up = true;
-        v.in_plans = false;
+        v.standing.give_up();
         let trigger = Trigger::GaveUp(v.id.clone());
         if v.airborne {
             let hold = finish_hold(self.settings.on_finish);
@@ -739,7 +735,11 @@ impl Bridge {
     /// heard again after it was given up) makes the bridge replan at once, so it gets work.
     fn check_join(&mut self, i: usize, now: Instant) {
         let v = &self.vehicles[i];
-        if !self.replanning_pays() || v.in_plans || self.replan_due.is_pending() || !self.ready(i) {
+        if !self.replanning_pays()
+            || v.standing.is_planned()
+            || self.replan_due.is_pending()
+            || !self.ready(i)
+        {
             return;
         }
         self.replan_due

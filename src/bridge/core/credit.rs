@@ -277,7 +277,7 @@ impl Bridge {
     pub(super) fn on_returned(&mut self, i: usize, now: Instant) {
         let wait = self.progress_wait();
         let v = &mut self.vehicles[i];
-        v.given_up = false;
+        v.standing.returned();
         let vehicle = v.id.clone();
         v.awaiting = Some((Trigger::VehicleReturned(vehicle.clone()), now + wait));
         let v = vehicle.clone();
@@ -295,7 +295,7 @@ impl Bridge {
                 !(0..self.vehicles.len()).any(|i| {
                     let v = &self.vehicles[i];
                     self.alive(i)
-                        && !v.given_up
+                        && !v.standing.is_given_up()
                         && v.tasking.assigned().contains(&t)
                         && v.pipeline.is_active()
                 })

@@ -214,7 +214,7 @@ impl Bridge {
         };
         // Included in a plan from now on, whatever becomes of it: a vehicle joins only once.
         for &i in &problem.vehicles {
-            self.vehicles[i].in_plans = true;
+            self.vehicles[i].standing.planned();
         }
         let (id, superseded) = self.jobs.start(trigger.clone(), now);
         if let Some(old) = superseded {

@@ -125,7 +125,7 @@ impl Bridge {
             };
             let v = &mut b.vehicles[i];
             v.home = Some(plan.home);
-            v.in_plans = true;
+            v.standing.planned();
             v.tasking.recovered(built);
             if rv.started || older.is_some() {
                 v.recovery = Some(Recovery {

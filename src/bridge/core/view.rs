@@ -235,7 +235,7 @@ impl Bridge {
             system: v.system,
             autopilot: v.family.as_str(),
             alive: self.alive(i),
-            given_up: v.given_up,
+            given_up: v.standing.is_given_up(),
             position: v.position.map(|p| (p.lat_deg, p.lon_deg, p.alt_m)),
             heading_deg: (speed > 0.3).then(|| {
                 v.velocity
