@@ -26,6 +26,7 @@ mod jobs;
 mod ledger;
 mod operator;
 mod outbox;
+mod phase;
 mod planning;
 mod progress;
 mod replan_due;
@@ -55,6 +56,7 @@ use crate::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
 use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
 use crate::scenario::Zone;
 pub use audit::AssignmentGap;
+use phase::Phase;
 
 pub use planning::{zones_as_fence, PlanJob, PlanOutcome};
 pub use resume::ResumeError;
@@ -139,20 +141,6 @@ impl VehicleState {
             withheld: None,
         }
     }
-}
-
-/// Where the bridge is in its mission.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Phase {
-    /// Waiting for the configured vehicles, until the start-up plan at the latest.
-    WaitingForFleet { until: Instant },
-    /// Planned at least once (or tried to); work is left.
-    Flying,
-    /// Every target visited (until an operator adds more).
-    Done,
-    /// Restarted from a journal: reading back what the vehicles fly, until every vehicle the
-    /// journal names has been judged (or the start-up wait ends).
-    Resuming { until: Instant },
 }
 
 /// The bridge as a sans-IO state machine: feed it frames ([`Bridge::handle_frame`]) and

@@ -101,12 +101,7 @@ impl Bridge {
         self.emit(now, EventKind::TargetReached { vehicle, target });
         self.start_after_reached(i, now);
         // A resume that learns of the last visits ends itself, and says so (`end_resume`).
-        let resuming = matches!(self.phase, Phase::Resuming { .. });
-        if self.targets.iter().all(|t| t.visited.is_some())
-            && self.phase != Phase::Done
-            && !resuming
-        {
-            self.phase = Phase::Done;
+        if self.targets.iter().all(|t| t.visited.is_some()) && self.phase.all_visited() {
             self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
         }
         let stale: Vec<usize> = (0..self.vehicles.len())

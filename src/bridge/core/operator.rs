@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use super::{Bridge, Phase};
+use super::Bridge;
 use crate::bridge::events::{EventKind, Trigger};
 use crate::bridge::journal::JournalRecord;
 use crate::fleet::Coordinates;
@@ -427,9 +427,7 @@ impl Bridge {
             .map(|t| t.waypoint.clone())
             .collect();
         self.record(JournalRecord::TargetsAdded { targets: added });
-        if self.phase == Phase::Done {
-            self.phase = Phase::Flying;
-        }
+        self.phase.work_added();
         self.emit(
             now,
             EventKind::TargetsReceived {

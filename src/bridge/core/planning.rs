@@ -12,7 +12,6 @@ use std::time::Instant;
 use nalgebra::Vector3;
 
 use super::jobs::AppliedPlan;
-use super::Phase;
 use super::{Bridge, MIN_CLEARANCE_M};
 use crate::bridge::events::{EventKind, IncompleteAt, Trigger};
 use crate::bridge::mission::{self, MissionSpec};
@@ -202,9 +201,7 @@ impl Bridge {
     /// Asks for a plan of the unvisited targets among the ready vehicles (a job for the runner
     /// to solve); a job still being solved is superseded.
     pub(super) fn plan_now(&mut self, trigger: Trigger, now: Instant) {
-        if !self.planned() {
-            self.phase = Phase::Flying;
-        }
+        self.phase.planning();
         let problem = match self.problem(now) {
             Ok(p) => p,
             Err(reason) => {

@@ -459,7 +459,7 @@ impl Bridge {
     }
 
     fn end_resume(&mut self, now: Instant) {
-        self.phase = super::Phase::Flying;
+        self.phase.resumed();
         self.replan_due.clear();
         let kept: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.vehicles[i].pipeline.is_flying())
@@ -485,8 +485,7 @@ impl Bridge {
             },
         );
         let others = (0..self.vehicles.len()).any(|i| self.ready(i) && !kept.contains(&i));
-        if self.targets.iter().all(|t| t.visited.is_some()) {
-            self.phase = Phase::Done;
+        if self.targets.iter().all(|t| t.visited.is_some()) && self.phase.all_visited() {
             let mission_time = (now - self.started).as_secs_f64();
             self.emit(now, EventKind::AllTargetsVisited { mission_time });
         } else if !open.is_empty() {
