@@ -113,14 +113,37 @@ fn is_edge(f: &str) -> bool {
         || f == "bench/soak.rs"
 }
 
-/// The code of a file before its first `#[cfg(test)]` (the rest is tests), comments dropped.
+/// The code of a file without its tests, comments dropped: an inline `mod tests { .. }`
+/// ends the code, and any other `#[cfg(test)]` item (a `mod tests;`, a test-only method) is
+/// left out up to the line that closes it at its own indentation (rustfmt's layout).
 fn non_test_code(f: &str) -> String {
     let text = std::fs::read_to_string(src().join(f)).unwrap();
-    text.lines()
-        .take_while(|l| !l.trim_start().starts_with("#[cfg(test)]"))
-        .filter(|l| !l.trim_start().starts_with("//"))
-        .collect::<Vec<_>>()
-        .join("\n")
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < lines.len() {
+        let l = lines[k];
+        if l.trim_start().starts_with("#[cfg(test)]") {
+            let Some(item) = lines.get(k + 1) else { break };
+            if item.trim_start().starts_with("mod tests {") {
+                break;
+            }
+            let indent = &item[..item.len() - item.trim_start().len()];
+            k += 1;
+            if !item.trim_end().ends_with(';') {
+                while k < lines.len() && lines[k] != format!("{indent}}}") {
+                    k += 1;
+                }
+            }
+            k += 1;
+            continue;
+        }
+        if !l.trim_start().starts_with("//") {
+            out.push(l);
+        }
+        k += 1;
+    }
+    out.join("\n")
 }
 
 #[test]
@@ -388,5 +411,128 @@ fn every_folder_module_says_what_it_owns_and_may_not_touch() {
     assert_eq!(
         missing, MISSING_OWNERSHIP,
         "say in the folder's module doc what it owns and what it may not touch"
+    );
+}
+
+/// Fields of the bridge core written from more than one file of `bridge/core/`, with why.
+const SHARED_WRITES: &[(&str, &str, &str)] = &[
+    (
+        "Bridge",
+        "frame",
+        "set once: from the first position (planning) or the journal's origin (resume)",
+    ),
+    (
+        "VehicleState",
+        "home",
+        "set once: where it was first planned (planning) or the journal's home (resume)",
+    ),
+];
+
+/// The named fields of `struct <name> {` in `text`.
+fn struct_fields(text: &str, name: &str) -> Vec<String> {
+    let start = text
+        .find(&format!("struct {name} {{"))
+        .unwrap_or_else(|| panic!("struct {name} is in bridge/core.rs"));
+    let body = &text[start..];
+    let body = &body[..body.find("\n}\n").unwrap()];
+    body.lines()
+        .filter_map(|l| {
+            let f = l.strip_prefix("    ")?.split(':').next()?;
+            (!f.starts_with(' ') && !f.starts_with('/') && !f.starts_with('#') && !f.is_empty())
+                .then(|| f.trim().to_owned())
+        })
+        .collect()
+}
+
+/// The files of `bridge/core/` with an `impl Bridge` block whose non-test code writes field
+/// `f` through one of `receivers` (assignment, or a mutating call on it).
+fn files_writing(receivers: &[&str], f: &str) -> Vec<String> {
+    let core = src().join("bridge/core");
+    let mut files: Vec<PathBuf> = rust_files(&core)
+        .into_iter()
+        .filter(|p| !p.components().any(|c| c.as_os_str() == "tests"))
+        .collect();
+    files.push(src().join("bridge/core.rs"));
+    let mut out = Vec::new();
+    for p in files {
+        let rel = p
+            .strip_prefix(src())
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
+        let code = non_test_code(&rel);
+        if !code.contains("impl Bridge") {
+            continue;
+        }
+        // Constructors build every field once; they are not writes by another part.
+        let code: String = code
+            .split("\n    pub fn new(")
+            .next()
+            .unwrap_or_default()
+            .to_owned()
+            + code.split("\n    pub fn new(").nth(1).map_or("", |rest| {
+                rest.split_once("\n    }\n").map_or("", |(_, after)| after)
+            });
+        let writes = receivers.iter().any(|r| {
+            let at = format!("{r}{f}");
+            [" = ", " += ", " -= "]
+                .iter()
+                .any(|op| code.contains(&format!("{at}{op}")))
+                || [
+                    "take(",
+                    "replace(",
+                    "get_or_insert",
+                    "push(",
+                    "clear(",
+                    "insert(",
+                    "retain(",
+                    "take_if(",
+                    "as_mut(",
+                    "iter_mut(",
+                ]
+                .iter()
+                .any(|m| code.contains(&format!("{at}.{m}")))
+                || code.contains(&format!("&mut {at}"))
+        });
+        if writes {
+            out.push(rel);
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn each_field_of_the_bridge_core_is_written_from_one_file() {
+    let text = std::fs::read_to_string(src().join("bridge/core.rs")).unwrap();
+    let mut shared = Vec::new();
+    for (name, receivers) in [
+        ("Bridge", &["self.", "b."][..]),
+        ("VehicleState", &["v.", "].", "vs."][..]),
+    ] {
+        let fields = struct_fields(&text, name);
+        assert!(fields.len() > 10, "{name}'s fields are read: {fields:?}");
+        for f in fields {
+            // The vehicles' vector: its elements' fields are checked one by one.
+            if f == "vehicles" {
+                continue;
+            }
+            let writers = files_writing(receivers, &f);
+            if writers.len() > 1 {
+                shared.push((name.to_owned(), f, writers));
+            }
+        }
+    }
+    let listed: Vec<(String, String)> = SHARED_WRITES
+        .iter()
+        .map(|(s, f, _)| (s.to_string(), f.to_string()))
+        .collect();
+    let found: Vec<(String, String)> = shared
+        .iter()
+        .map(|(s, f, _)| (s.clone(), f.clone()))
+        .collect();
+    assert_eq!(
+        found, listed,
+        "give the field one owner (a part with methods), or list it with a reason: {shared:?}"
     );
 }
