@@ -630,6 +630,10 @@ impl Bridge {
                     }
                 };
             summary.push((v.id.clone(), ids()));
+            if self.holds_already(i, &built, &assigned, &problem.scenario.zones) {
+                // Nothing it would be sent differs from what it holds: no upload, no record.
+                continue;
+            }
             let hold_first = self.holds_first(i, &assigned).then_some(Hold::Loiter);
             let required = self.required(&problem.frame, &assigned);
             let v = &mut self.vehicles[i];
@@ -649,6 +653,29 @@ impl Bridge {
             self.journal_plan(i);
         }
         (summary, refused)
+    }
+
+    /// Vehicle i is on the ground with no target, holds `built` exactly (its last accepted
+    /// upload, which is also its newest mission), its pipeline is idle, and the fence it would
+    /// get is the one it was sent with that mission (the zones are the last plan's). Sending it
+    /// again would change nothing on the vehicle and cost a transfer per idle vehicle (on a
+    /// radio link, minutes for a large fleet).
+    fn holds_already(
+        &self,
+        i: usize,
+        built: &mission::BuiltMission,
+        assigned: &[usize],
+        zones: &[Zone],
+    ) -> bool {
+        let v = &self.vehicles[i];
+        let fence_unchanged =
+            !self.settings.upload_fence || self.jobs.last().is_some_and(|l| l.zones == zones);
+        !v.airborne
+            && assigned.is_empty()
+            && fence_unchanged
+            && !v.pipeline.is_active()
+            && v.progress.held().is_some_and(|h| h.mission == *built)
+            && v.tasking.mission() == Some(built)
     }
 
     /// Vehicle i flies a mission it was started on with unvisited targets ahead of it, and

@@ -214,3 +214,59 @@ fn a_fence_too_big_for_the_replan_budget_is_refused_before_it_is_run() {
     let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[exclusion(&square)]));
     assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
 }
+
+#[test]
+fn a_grounded_vehicle_without_targets_is_not_sent_its_identical_mission_again() {
+    // Four vehicles, two targets in front of uav1 and uav2: uav3 and uav4 get none, only their
+    // finish. uav1 is lost; its target goes to a neighbour, and the idle ones, whose missions
+    // the replan leaves as they were, must not be uploaded again (issue 26: 132 of them were,
+    // in both replans of a 200-vehicle fleet).
+    let text = fleet(4, &[(100.0, 0.0), (100.0, 40.0)], "withhold_s = 0.0", "");
+    let mut h = Harness::new(&text, Flavour::Generic, 4);
+    assert!(h.run_until(60.0, |h| h.count("mission_started") >= 2));
+    let plan = h.last_plan();
+    let idle: Vec<String> = plan
+        .iter()
+        .filter(|(_, ts)| ts.is_empty())
+        .map(|(v, _)| v.clone())
+        .collect();
+    assert!(!idle.is_empty(), "some vehicle has no target: {plan:?}");
+    let first = uploads_since(&h, 0, "mission");
+    for v in &idle {
+        assert_eq!(
+            first.iter().filter(|u| *u == v).count(),
+            1,
+            "{v}: its one finish"
+        );
+    }
+    let working = plan
+        .iter()
+        .find(|(_, ts)| !ts.is_empty())
+        .unwrap()
+        .0
+        .clone();
+    let k: usize = working.trim_start_matches("uav").parse().unwrap();
+    let since = h.events.len();
+    h.slots[k - 1].silent = true;
+    assert!(
+        h.run_until(120.0, |h| h.count("all_targets_visited") == 1),
+        "{:#?}",
+        h.names()
+    );
+    let after = h.last_plan();
+    let again = uploads_since(&h, since, "mission");
+    assert!(
+        !again.is_empty(),
+        "the lost vehicle's target was handed on: {after:?}"
+    );
+    for v in idle
+        .iter()
+        .filter(|v| after.iter().any(|(w, ts)| w == *v && ts.is_empty()))
+    {
+        assert!(
+            !again.contains(v),
+            "{v} was sent its identical mission again: {again:?}"
+        );
+    }
+    assert_all_visited_once(&h, Some(&working));
+}
