@@ -464,15 +464,7 @@ fn files_writing(receivers: &[&str], f: &str) -> Vec<String> {
         if !code.contains("impl Bridge") {
             continue;
         }
-        // Constructors build every field once; they are not writes by another part.
-        let code: String = code
-            .split("\n    pub fn new(")
-            .next()
-            .unwrap_or_default()
-            .to_owned()
-            + code.split("\n    pub fn new(").nth(1).map_or("", |rest| {
-                rest.split_once("\n    }\n").map_or("", |(_, after)| after)
-            });
+        // A constructor builds its struct as a literal (`field: value`), which is no write.
         let writes = receivers.iter().any(|r| {
             let at = format!("{r}{f}");
             [" = ", " += ", " -= "]

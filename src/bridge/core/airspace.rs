@@ -74,9 +74,11 @@ impl Airspace {
         self.area.as_ref().or(configured)
     }
 
-    /// Rebuilds the fence items from the zones in force, in `frame`.
-    pub(super) fn rebuild_fence(&mut self, coords: Coordinates, frame: &LocalFrame) {
-        self.fence = zones_as_fence(coords, frame, &self.zones());
+    /// The zones in force for a plan, with the fence items rebuilt from them in `frame`.
+    pub(super) fn zones_for_plan(&mut self, coords: Coordinates, frame: &LocalFrame) -> Vec<Zone> {
+        let zones = self.zones();
+        self.fence = zones_as_fence(coords, frame, &zones);
+        zones
     }
 
     /// The fence to upload after a mission, if there is one.

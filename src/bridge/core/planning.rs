@@ -421,8 +421,7 @@ impl Bridge {
         }
         let frame = self.frame.ok_or("no vehicle reported a position")?;
         let coords = self.doc.coordinates;
-        let zones = self.all_zones();
-        self.airspace.rebuild_fence(coords, &frame);
+        let zones = self.airspace.zones_for_plan(coords, &frame);
         let raw_to_local = |p: Point| coords.to_local(Some(&frame), p);
         let vehicles: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.ready(i))

@@ -6,7 +6,7 @@
 //! Owns the columns and the MILP model. May not touch the clock (the plan's
 //! [`Budget`](crate::plan::schedule::budget::Budget) says how long a solve may take), the
 //! search (`plan::lns`, which uses the MILP only for its pooled polish) or anything beyond
-//! `plan`. HiGHS is used here and in nowhere else but the pool's polish.
+//! `plan`. Only `milp` names HiGHS; the search reaches it through `milp` for its pooled polish.
 
 pub mod costs;
 pub mod estimate;
