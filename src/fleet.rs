@@ -196,6 +196,19 @@ pub enum OnFinish {
     Land,
 }
 
+/// Until when the targets a lost vehicle may reach unheard are kept out of replans (besides
+/// until it is heard again, and at most `withhold_s`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WithholdUntil {
+    /// Until its speed times the time since it was last heard covers the path, along its
+    /// mission, to the farthest of them: by then a vehicle still flying has passed them all,
+    /// and one that is gone never will (default: a dead vehicle's targets are not left late).
+    FlownPast,
+    /// Until it is heard again (or `withhold_s`): a vehicle flying on unheard never has a
+    /// target flown twice, at the price of waiting `withhold_s` for a vehicle that is gone.
+    Heard,
+}
+
 /// One link of the bridge: where, and how it signs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkConfig {
@@ -230,6 +243,16 @@ pub struct BridgeSettings {
     /// are kept out of replans, waiting for it to be heard again and say whether it passed
     /// them; 0 = handed on at once. Default 30 s.
     pub withhold_s: f64,
+    /// Whether withheld targets go back once the vehicle's reach is flown past, or only when
+    /// it is heard (or at `withhold_s`). Default flown_past.
+    pub withhold_until: WithholdUntil,
+    /// How long a replan waits after the first event that asks for it, so that events
+    /// arriving together (vehicles lost at once, a burst of operator uploads) make one replan
+    /// instead of a plan superseded by the next. Default 0.3 s.
+    pub replan_settle_s: f64,
+    /// The start-up plan's time limit; `None` = 2 s plus 3 ms per vehicle. Never more than
+    /// `[planner] time_limit_s`, whose rest the search goes on for while the fleet flies.
+    pub startup_plan_s: Option<f64>,
     /// How long to wait for the configured vehicles before planning with those present.
     /// Default 60 s (PX4 reports no position for about 30 s after boot).
     pub startup_timeout_s: f64,

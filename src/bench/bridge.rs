@@ -259,6 +259,9 @@ fn loopback_doc(n: usize, targets: usize, planner: crate::scenario::PlannerConfi
             // The replans measured here hand a lost vehicle's targets on at once.
             unheard_flight_s: 0.0,
             withhold_s: 0.0,
+            withhold_until: crate::fleet::WithholdUntil::FlownPast,
+            replan_settle_s: 0.3,
+            startup_plan_s: None,
             startup_timeout_s: 20.0,
             altitude_m: 30.0,
             on_finish: OnFinish::Loiter,

@@ -206,6 +206,9 @@ fn fleet_document(s: &Scenario, opts: &DemoOptions) -> Document {
             // targets are handed on at once.
             unheard_flight_s: 0.0,
             withhold_s: 0.0,
+            withhold_until: crate::fleet::WithholdUntil::FlownPast,
+            replan_settle_s: 0.3,
+            startup_plan_s: None,
             startup_timeout_s: 10.0,
             altitude_m: 30.0,
             on_finish: OnFinish::Rtl,

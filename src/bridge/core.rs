@@ -19,7 +19,9 @@
 //! `now` comes in with every input.
 
 mod airspace;
+mod anytime;
 mod audit;
+mod clock;
 mod credit;
 mod incomplete;
 mod jobs;
@@ -183,7 +185,7 @@ pub struct Bridge {
     accept_unknown: Option<Profile>,
     pipeline_config: PipelineConfig,
     retry: RetryConfig,
-    started: Instant,
+    clock: clock::Clock,
     phase: Phase,
     frame: Option<LocalFrame>,
     fleet: FleetMonitor,
@@ -241,7 +243,7 @@ impl Bridge {
             accept_unknown,
             pipeline_config: pipeline,
             retry,
-            started: now,
+            clock: clock::Clock::new(now),
             phase: Phase::WaitingForFleet {
                 until: now + Duration::from_secs_f64(settings.startup_timeout_s),
             },
@@ -262,7 +264,9 @@ impl Bridge {
                 per_sender: true,
                 max_items: u16::try_from(settings.max_fence_vertices).unwrap_or(u16::MAX),
             }),
-            replan_due: replan_due::ReplanDue::default(),
+            replan_due: replan_due::ReplanDue::new(Duration::from_secs_f64(
+                settings.replan_settle_s,
+            )),
             jobs: jobs::Jobs::default(),
             outbox: outbox::Outbox::default(),
             journaled_origin: false,
@@ -375,15 +379,19 @@ impl Bridge {
 
     fn emit(&mut self, now: Instant, kind: EventKind) {
         self.outbox.emit(Event {
-            t: (now - self.started).as_secs_f64(),
+            t: self.clock.run_s(now),
             kind,
         });
     }
 
     pub fn poll_timeout(&self) -> Option<Instant> {
         let mut t: Vec<Instant> = Vec::new();
-        if let Phase::WaitingForFleet { until } | Phase::Resuming { until } = self.phase {
-            t.push(until);
+        match self.phase {
+            Phase::WaitingForFleet { until } => t.push(until),
+            Phase::Resuming { until, grace } => {
+                t.extend([Some(until), grace].into_iter().flatten())
+            }
+            _ => {}
         }
         t.extend(self.fleet.poll_timeout());
         t.extend(self.replan_due.deadline());
@@ -393,7 +401,7 @@ impl Bridge {
             t.extend(v.pipeline.poll_timeout());
             t.extend(v.recovery.as_ref().and_then(|r| r.poll_timeout()));
             t.extend(v.awaiting.as_ref().map(|(_, at)| *at));
-            t.extend(v.withheld.as_ref().map(|w| w.until));
+            t.extend(v.withheld.as_ref().map(|w| w.deadline()));
         }
         t.into_iter().min()
     }
@@ -576,6 +584,7 @@ impl Bridge {
                 self.plan_now(trigger, now);
             }
         }
+        self.maybe_improve(now);
         self.settle(None, now);
     }
 
@@ -617,7 +626,9 @@ impl Bridge {
                 }
                 PipelineEvent::MissionStarted { .. } => {
                     let vehicle = vehicle.clone();
-                    self.record(JournalRecord::MissionStarted { vehicle });
+                    self.clock.mission_started(now);
+                    let at_s = self.clock.run_s(now);
+                    self.record(JournalRecord::MissionStarted { vehicle, at_s });
                 }
                 _ => {}
             }

@@ -46,6 +46,9 @@ pub enum Trigger {
     WithholdExpired(String),
     /// A vehicle's mission would not have flown targets its plan gave it (`MissionIncomplete`).
     MissionIncomplete(String),
+    /// The longer search that follows a quick plan (the start-up plan within
+    /// `startup_plan_s`, or a replan's local repair) found better routes.
+    Improved,
 }
 
 /// Where a mission lacking an assigned target was caught.
@@ -73,6 +76,8 @@ pub enum Release {
     Heard,
     /// `withhold_s` passed without it.
     Expired,
+    /// It would have flown past them by now (`withhold_until = "flown_past"`).
+    FlownPast,
 }
 
 impl Release {
@@ -80,6 +85,7 @@ impl Release {
         match self {
             Release::Heard => "heard",
             Release::Expired => "expired",
+            Release::FlownPast => "flown_past",
         }
     }
 }
@@ -97,6 +103,7 @@ impl std::fmt::Display for Trigger {
             Trigger::FenceReceived => write!(f, "fence_received"),
             Trigger::TargetsReceived => write!(f, "targets_received"),
             Trigger::Resumed => write!(f, "resumed"),
+            Trigger::Improved => write!(f, "improved"),
             Trigger::WithholdExpired(v) => write!(f, "withhold_expired:{v}"),
             Trigger::MissionIncomplete(v) => write!(f, "mission_incomplete:{v}"),
         }
@@ -185,7 +192,8 @@ pub enum EventKind {
     },
     /// A replan applied: its tier, the time from trigger to missions built, J of the routes
     /// being flown (on the new problem, open targets unserved; `None` without a previous
-    /// plan) and of the chosen ones, the vehicles whose missions changed, and every tier tried
+    /// plan) and of the chosen ones, the vehicles sent a new mission (re-uploaded; not those
+    /// that fly on or already hold theirs), and every tier tried
     /// (tier, its J or `None` when it gave nothing, milliseconds).
     Replan {
         trigger: Trigger,

@@ -28,11 +28,13 @@ pub enum JournalRecord {
     UploadDone {
         vehicle: String,
     },
-    /// The vehicle was started on its latest mission.
+    /// The vehicle was started on its latest mission, `at_s` seconds of run time (the first
+    /// such record is mission time 0).
     MissionStarted {
         vehicle: String,
+        at_s: f64,
     },
-    /// A target was reached by a vehicle, `at_s` seconds of mission time.
+    /// A target was reached by a vehicle, `at_s` seconds of run time (since the run began).
     TargetReached {
         target: String,
         vehicle: String,
@@ -163,8 +165,10 @@ pub struct HeldRecord {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Recovered {
     pub origin: Option<(f64, f64, f64)>,
-    /// (target, vehicle, seconds of mission time), first visit only.
+    /// (target, vehicle, seconds of run time), first visit only.
     pub visited: Vec<(String, String, f64)>,
+    /// When the first vehicle was started on a mission (seconds of run time), if one was.
+    pub mission_began_s: Option<f64>,
     /// Operator targets in the order received.
     pub added_targets: Vec<Waypoint>,
     /// The operators' last fence, if any.
@@ -233,7 +237,8 @@ pub fn replay(records: &[JournalRecord]) -> Recovered {
                     });
                 }
             }
-            JournalRecord::MissionStarted { vehicle } => {
+            JournalRecord::MissionStarted { vehicle, at_s } => {
+                r.mission_began_s = Some(r.mission_began_s.map_or(*at_s, |s| s.min(*at_s)));
                 if let Some(v) = r.vehicle(vehicle) {
                     v.started = true;
                     if let Some(h) = v.held.as_mut().filter(|h| Some(&h.plan) == v.plan.as_ref()) {
@@ -323,6 +328,7 @@ mod tests {
             },
             JournalRecord::MissionStarted {
                 vehicle: "uav1".into(),
+                at_s: 2.0,
             },
             JournalRecord::TargetReached {
                 target: "t1".into(),
@@ -340,6 +346,7 @@ mod tests {
         let held = v.held.as_ref().unwrap();
         assert_eq!((held.plan.target_seqs.len(), held.started), (1, false));
         assert_eq!(r.visited, vec![("t1".into(), "uav1".into(), 4.0)]);
+        assert_eq!(r.mission_began_s, Some(2.0));
         assert!(r.unfinished(&["t1".into(), "t2".into()]));
         assert!(!r.unfinished(&["t1".into()]));
     }
@@ -370,6 +377,7 @@ mod tests {
         };
         let started = || JournalRecord::MissionStarted {
             vehicle: "uav1".into(),
+            at_s: 1.0,
         };
         // t1, t2 accepted and started; then t2 alone planned, its upload never finished.
         let r = replay(&[

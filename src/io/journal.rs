@@ -432,6 +432,9 @@ enum RecordDoc {
     },
     MissionStarted {
         vehicle: String,
+        /// Absent in journals written before it was recorded: the run's start then.
+        #[serde(default)]
+        at_s: f64,
     },
     TargetReached {
         target: String,
@@ -484,7 +487,9 @@ impl From<&JournalRecord> for RecordDoc {
                 first_seq: p.first_seq,
             },
             JournalRecord::UploadDone { vehicle } => RecordDoc::UploadDone { vehicle },
-            JournalRecord::MissionStarted { vehicle } => RecordDoc::MissionStarted { vehicle },
+            JournalRecord::MissionStarted { vehicle, at_s } => {
+                RecordDoc::MissionStarted { vehicle, at_s }
+            }
             JournalRecord::TargetReached {
                 target,
                 vehicle,
@@ -553,7 +558,9 @@ impl RecordDoc {
                 first_seq,
             }),
             RecordDoc::UploadDone { vehicle } => JournalRecord::UploadDone { vehicle },
-            RecordDoc::MissionStarted { vehicle } => JournalRecord::MissionStarted { vehicle },
+            RecordDoc::MissionStarted { vehicle, at_s } => {
+                JournalRecord::MissionStarted { vehicle, at_s }
+            }
             RecordDoc::TargetReached {
                 target,
                 vehicle,

@@ -50,6 +50,9 @@ pub enum TierPolicy {
     Auto,
     /// This tier (the next larger ones only when it cannot place every waypoint).
     Only(Tier),
+    /// The tiers above local repair, while the budget lasts: the second half of `Auto`, run
+    /// after local repair's routes went out (the bridge's anytime replan).
+    Upgrade,
 }
 
 /// How replans are made (`[bridge] replan`, `replan_budget_s`, `replan_min_gain`,
@@ -138,14 +141,15 @@ pub fn replan(
         TierPolicy::Auto | TierPolicy::Only(Tier::Local) => {
             &[Tier::Local, Tier::SubTeam, Tier::Full]
         }
-        TierPolicy::Only(Tier::SubTeam) => &[Tier::SubTeam, Tier::Full],
+        TierPolicy::Only(Tier::SubTeam) | TierPolicy::Upgrade => &[Tier::SubTeam, Tier::Full],
         TierPolicy::Only(Tier::Full) => &[Tier::Full],
     };
+    let upgrades = matches!(config.policy, TierPolicy::Auto | TierPolicy::Upgrade);
     let mut best: Option<(Tier, Vec<Vec<usize>>, f64)> = None;
     let mut attempts = Vec::new();
     for &tier in order {
         let now = Instant::now();
-        if best.is_some() && (config.policy != TierPolicy::Auto || now >= deadline) {
+        if best.is_some() && (!upgrades || now >= deadline) {
             break;
         }
         // A tier that must run to place every waypoint gets at least the sub-team's share of
@@ -214,6 +218,49 @@ pub fn replan(
         objective,
         touched,
         attempts,
+    })
+}
+
+/// Routes found elsewhere (`candidate`, one per scenario vehicle: a longer search that
+/// started from an earlier state, by `tier`) judged against the routes being flown
+/// (`current`) on `scenario` as it is now: they replace them only when they place every
+/// waypoint and lower J by more than `min_gain` (or the current routes leave some
+/// unplaced); else the current routes stand and nothing is touched.
+pub fn adopt(
+    scenario: &Scenario,
+    geometry: &Geometry,
+    current: &[Vec<usize>],
+    candidate: &[Vec<usize>],
+    tier: Tier,
+    min_gain: f64,
+) -> Result<Replanned, PlanError> {
+    let started = Instant::now();
+    let rows = timing::rows(scenario)?;
+    let table = RouteTable::new(&geometry.times, &rows, &scenario.planner);
+    let current = sanitized(&table, scenario, current);
+    let now = table.score(&current);
+    let outcome = complete(&table, tier, sanitized(&table, scenario, candidate));
+    let ms = started.elapsed().as_secs_f64() * 1e3;
+    let (routes, objective) = match &outcome {
+        Ok((routes, j)) if !now.complete || *j < now.objective * (1.0 - min_gain) => {
+            (routes.clone(), *j)
+        }
+        _ => (current.clone(), now.objective),
+    };
+    let touched = (0..routes.len())
+        .filter(|&v| current[v] != routes[v])
+        .collect();
+    Ok(Replanned {
+        routes,
+        tier,
+        objective_before: now.objective,
+        objective,
+        touched,
+        attempts: vec![Attempt {
+            tier,
+            outcome: outcome.map(|(_, j)| j),
+            ms,
+        }],
     })
 }
 

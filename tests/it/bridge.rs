@@ -679,6 +679,8 @@ async fn when_every_vehicle_seemed_lost_the_first_to_return_gets_the_work_again(
         c.silent.store(true, Ordering::Relaxed);
     }
     wait_for(&mut running.names, "vehicle_lost", 2).await;
+    // Silent until the replan (after its settle window) has found nobody to plan for.
+    wait_for(&mut running.names, "plan_failed", 1).await;
     for c in &sims.controls {
         c.silent.store(false, Ordering::Relaxed);
     }

@@ -88,7 +88,7 @@ impl Bridge {
     /// Target t counts as reached by vehicle i; a mission that still holds it is re-planned.
     pub(super) fn credit(&mut self, i: usize, t: usize, now: Instant) {
         let vehicle = self.vehicles[i].id.clone();
-        let at = (now - self.started).as_secs_f64();
+        let at = self.clock.run_s(now);
         if !self.targets.visit(t, &vehicle, at) {
             return;
         }
@@ -102,7 +102,8 @@ impl Bridge {
         self.start_after_reached(i, now);
         // A resume that learns of the last visits ends itself, and says so (`end_resume`).
         if self.targets.iter().all(|t| t.visited.is_some()) && self.phase.all_visited() {
-            self.emit(now, EventKind::AllTargetsVisited { mission_time: at });
+            let mission_time = self.clock.mission_s(now);
+            self.emit(now, EventKind::AllTargetsVisited { mission_time });
         }
         let stale: Vec<usize> = (0..self.vehicles.len())
             .filter(|&j| self.alive(j) && self.vehicles[j].tasking.assigned().contains(&t))

@@ -10,8 +10,16 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crate::bridge::events::Trigger;
+use crate::plan::replan::TierPolicy;
 use crate::plan::GeometryCache;
 use crate::scenario::Zone;
+
+/// The longer search to run once a quick plan is flown: its tiers and its time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Improvement {
+    pub(super) policy: TierPolicy,
+    pub(super) budget_s: f64,
+}
 
 /// The plan in flight and the last one applied.
 #[derive(Debug, Default)]
@@ -19,18 +27,42 @@ pub(super) struct Jobs {
     next_id: u64,
     in_flight: Option<InFlight>,
     last: Option<AppliedPlan>,
+    /// The improvement of the last plan applied, not asked for yet.
+    improvement: Option<Improvement>,
 }
 
 impl Jobs {
     /// Starts a job for `trigger`: its id, and the job it supersedes, if one was in flight.
-    pub(super) fn start(&mut self, trigger: Trigger, now: Instant) -> (u64, Option<InFlight>) {
+    /// `then` is the improvement to run once its plan is applied. Any improvement not asked
+    /// for yet is dropped: the new job's plan starts from newer facts.
+    pub(super) fn start(
+        &mut self,
+        trigger: Trigger,
+        then: Option<Improvement>,
+        now: Instant,
+    ) -> (u64, Option<InFlight>) {
         self.next_id += 1;
+        self.improvement = None;
         let superseded = self.in_flight.replace(InFlight {
             id: self.next_id,
             trigger,
             requested: now,
+            then,
         });
         (self.next_id, superseded)
+    }
+
+    /// The improvement to ask for next, once a plan was applied.
+    pub(super) fn improve_later(&mut self, improvement: Improvement) {
+        self.improvement = Some(improvement);
+    }
+
+    /// The improvement to ask for now, taken (nothing is being solved).
+    pub(super) fn take_improvement(&mut self) -> Option<Improvement> {
+        if self.in_flight.is_some() {
+            return None;
+        }
+        self.improvement.take()
     }
 
     /// The job a result with `id` answers, unless a newer one superseded it.
@@ -80,4 +112,6 @@ pub(super) struct InFlight {
     pub(super) id: u64,
     pub(super) trigger: Trigger,
     pub(super) requested: Instant,
+    /// The improvement to run once its plan is applied (a quick plan's).
+    pub(super) then: Option<Improvement>,
 }

@@ -17,9 +17,14 @@ pub(super) enum Phase {
     Flying,
     /// Every target visited (until an operator adds more).
     Done,
-    /// Restarted from a journal: reading back what the vehicles fly, until every vehicle the
-    /// journal names has been judged (or the start-up wait ends).
-    Resuming { until: Instant },
+    /// Restarted from a journal: reading back what the vehicles fly, until every vehicle heard
+    /// has been judged (or the start-up wait ends). A vehicle the journal has flying a mission
+    /// is waited for until `grace` (a heartbeat timeout after the restart; `None` once it has
+    /// passed), then counts as lost.
+    Resuming {
+        until: Instant,
+        grace: Option<Instant>,
+    },
 }
 
 impl Phase {
@@ -51,6 +56,18 @@ impl Phase {
         }
     }
 
+    /// Resuming, and still waiting at `now` for the vehicles the journal has flying (the
+    /// grace ends once, at its deadline).
+    pub(super) fn in_grace(&mut self, now: Instant) -> bool {
+        let Phase::Resuming { grace, .. } = self else {
+            return false;
+        };
+        if grace.is_some_and(|g| now >= g) {
+            *grace = None;
+        }
+        grace.is_some()
+    }
+
     /// The resume is over: what the vehicles fly is judged.
     pub(super) fn resumed(&mut self) {
         *self = Phase::Flying;
@@ -73,7 +90,19 @@ mod tests {
         assert!(!p.all_visited(), "reported once");
         p.work_added();
         assert_eq!(p, Phase::Flying);
-        let mut r = Phase::Resuming { until: t };
+        let mut r = Phase::Resuming {
+            until: t,
+            grace: Some(t),
+        };
+        assert!(r.in_grace(t - std::time::Duration::from_millis(1)));
+        assert!(!r.in_grace(t));
+        assert_eq!(
+            r,
+            Phase::Resuming {
+                until: t,
+                grace: None
+            }
+        );
         assert!(!r.all_visited(), "a resume ends before the bridge is done");
         r.planning();
         assert!(r.is_resuming(), "a resume's own plan does not end it");

@@ -29,11 +29,11 @@ use crate::scenario::{Scenario, TimingConstraint, TimingFirst, Vehicle, Waypoint
 /// A plan's problem: the scenario and which fleet vehicle and target each entry is.
 #[derive(Debug, Clone)]
 pub struct Problem {
-    scenario: Scenario,
+    pub(super) scenario: Scenario,
     /// Fleet vehicle index of each scenario vehicle.
-    vehicles: Vec<usize>,
+    pub(super) vehicles: Vec<usize>,
     /// Target index of each scenario waypoint.
-    targets: Vec<usize>,
+    pub(super) targets: Vec<usize>,
     frame: LocalFrame,
 }
 
@@ -43,17 +43,44 @@ pub struct Problem {
 pub struct PlanJob {
     id: u64,
     problem: Problem,
-    /// A replan from the routes being flown (`None`: the whole problem afresh, at start-up).
-    replan: Option<ReplanRequest>,
+    stage: Stage,
+}
+
+/// What a job solves (see `anytime` for how the stages follow each other).
+#[derive(Debug, Clone)]
+pub(super) enum Stage {
+    /// The whole problem afresh within `limit_s` (the start-up plan).
+    Fresh { limit_s: f64 },
+    /// A replan from the routes being flown: its plan is flown.
+    Replan(ReplanRequest),
+    /// The same, but only its routes come back, to be judged against what is flown by the
+    /// time it ends (`Adopt`): the longer search that follows a quick plan.
+    Improve(ReplanRequest),
+    /// Routes of an improvement (one per scenario vehicle, by `tier`), flown only where they
+    /// lower J of what is flown now by more than `replan_min_gain`.
+    Adopt {
+        request: ReplanRequest,
+        candidate: Vec<Vec<usize>>,
+        tier: Tier,
+    },
+}
+
+impl Stage {
+    fn request(&self) -> Option<&ReplanRequest> {
+        match self {
+            Stage::Fresh { .. } => None,
+            Stage::Replan(r) | Stage::Improve(r) | Stage::Adopt { request: r, .. } => Some(r),
+        }
+    }
 }
 
 /// What a replan starts from: each planned vehicle's remaining route (scenario indices), what
 /// changed since, and the tiers it may use.
 #[derive(Debug, Clone)]
-struct ReplanRequest {
+pub(super) struct ReplanRequest {
     current: Vec<Vec<usize>>,
     change: Change,
-    config: ReplanConfig,
+    pub(super) config: ReplanConfig,
     /// The last plan's geometry, reused where its zones and points are the same.
     geometry: Option<Arc<GeometryCache>>,
 }
@@ -62,12 +89,22 @@ struct ReplanRequest {
 /// targets (bridge indices) its mission would not fly, and why.
 type Refused = (usize, Vec<usize>, String);
 
+/// What applying a plan did: the assignment summary (vehicle id, target ids) for the event
+/// log, the vehicles whose mission could not be built with all their targets, and the ids of
+/// the vehicles a mission was actually sent to (uploaded, or held and restarted).
+#[derive(Default)]
+struct Assigned {
+    summary: Vec<(String, Vec<String>)>,
+    refused: Vec<Refused>,
+    sent: Vec<String>,
+}
+
 /// A solved job, to be fed back with `Bridge::on_plan_result`.
 #[derive(Debug)]
 pub struct PlanOutcome {
     id: u64,
     problem: Problem,
-    result: Result<Solved, plan::PlanError>,
+    result: Result<Solution, plan::PlanError>,
     /// The geometry the plan was made on, for the next replan to reuse.
     geometry: Option<Arc<GeometryCache>>,
     /// It was made on the last plan's geometry (reused, not built afresh).
@@ -79,9 +116,28 @@ impl PlanOutcome {
     /// The first target (bridge index) the plan gives vehicle `i`, if any.
     pub(super) fn first_target_of(&self, i: usize) -> Option<usize> {
         let k = self.problem.vehicles.iter().position(|&v| v == i)?;
-        let solved = self.result.as_ref().ok()?;
+        let Ok(Solution::Plan(solved)) = self.result.as_ref() else {
+            return None;
+        };
         let w = *solved.plan.vehicles[k].waypoints.first()?;
         Some(self.problem.targets[w])
+    }
+
+    /// A start-up plan is replaced by `routes` (one per scenario vehicle), planned as given
+    /// and marked as stopped at its time limit: a quick plan a longer search can better.
+    /// Whether it was a start-up plan.
+    pub(super) fn replace_startup_plan(&mut self, routes: &[Vec<usize>]) -> bool {
+        let Ok(Solution::Plan(solved)) = self.result.as_mut() else {
+            return false;
+        };
+        if solved.replan.is_some() {
+            return false;
+        }
+        let s = &self.problem.scenario;
+        let mut plan = plan::plan(s, plan::Request::given(routes)).expect("the routes plan");
+        plan.status = plan::PlanStatus::TimeLimit;
+        solved.plan = plan;
+        true
     }
 
     /// A replan on reused geometry fails as a defect of that geometry would
@@ -102,7 +158,9 @@ impl PlanOutcome {
     /// from the path it flies (the plan still assigns it). The target's bridge index, if any.
     pub(super) fn cut_first_target_from_path(&mut self, i: usize) -> Option<usize> {
         let k = self.problem.vehicles.iter().position(|&v| v == i)?;
-        let solved = self.result.as_mut().ok()?;
+        let Ok(Solution::Plan(solved)) = self.result.as_mut() else {
+            return None;
+        };
         let vp = &mut solved.plan.vehicles[k];
         let w = *vp.waypoints.first()?;
         let p = self.problem.scenario.waypoints[w].pos;
@@ -115,7 +173,9 @@ impl PlanOutcome {
     /// the target. The target's bridge index, if any.
     pub(super) fn shift_first_target(&mut self, i: usize, dx: f64) -> Option<usize> {
         let k = self.problem.vehicles.iter().position(|&v| v == i)?;
-        let solved = self.result.as_mut().ok()?;
+        let Ok(Solution::Plan(solved)) = self.result.as_mut() else {
+            return None;
+        };
         let vp = &mut solved.plan.vehicles[k];
         let w = *vp.waypoints.first()?;
         let p = self.problem.scenario.waypoints[w].pos;
@@ -130,9 +190,20 @@ impl PlanOutcome {
 
 /// A plan and, for a replan, how its tiers chose it.
 #[derive(Debug)]
-struct Solved {
-    plan: Plan,
-    replan: Option<Replanned>,
+pub(super) struct Solved {
+    pub(super) plan: Plan,
+    pub(super) replan: Option<Replanned>,
+}
+
+/// What a job gives back.
+#[derive(Debug)]
+pub(super) enum Solution {
+    /// A plan to fly (boxed: the other answers are a few words).
+    Plan(Box<Solved>),
+    /// An improvement's routes (one per scenario vehicle) and the tier that found them.
+    Routes { routes: Vec<Vec<usize>>, tier: Tier },
+    /// A candidate that did not pay: the routes being flown stand.
+    Kept(Replanned),
 }
 
 impl PlanJob {
@@ -143,7 +214,7 @@ impl PlanJob {
     /// The job carries the last plan's geometry to reuse.
     #[cfg(test)]
     pub fn reuses_geometry(&self) -> bool {
-        self.replan.as_ref().is_some_and(|r| r.geometry.is_some())
+        self.stage.request().is_some_and(|r| r.geometry.is_some())
     }
 
     pub fn solve(self) -> PlanOutcome {
@@ -153,22 +224,11 @@ impl PlanJob {
         };
         let s = &self.problem.scenario;
         let started = Instant::now();
-        let cache = self.replan.as_ref().and_then(|r| r.geometry.as_deref());
+        let cache = self.stage.request().and_then(|r| r.geometry.as_deref());
         let (result, geometry) = match plan::geometry(s, cache) {
             Err(e) => (Err(e), None),
             Ok(g) => {
-                let result = match &self.replan {
-                    None => plan::plan(s, plan::Request::new(options).on(&g).asked_at(started))
-                        .map(|plan| Solved { plan, replan: None }),
-                    Some(r) => replan::replan(s, &g, &r.current, &r.change, &r.config, &options)
-                        .and_then(|chosen| {
-                            let plan = plan::plan(s, plan::Request::given(&chosen.routes).on(&g))?;
-                            Ok(Solved {
-                                plan,
-                                replan: Some(chosen),
-                            })
-                        }),
-                };
+                let result = solve_stage(s, &g, &self.stage, options, started);
                 (result, Some(Arc::new(g.into_cache())))
             }
         };
@@ -178,6 +238,52 @@ impl PlanJob {
             problem: self.problem,
             result,
             geometry,
+        }
+    }
+}
+
+/// Solves one stage on its geometry (see [`Stage`]).
+fn solve_stage(
+    s: &Scenario,
+    g: &plan::Geometry,
+    stage: &Stage,
+    options: PlanOptions,
+    started: Instant,
+) -> Result<Solution, plan::PlanError> {
+    let flown = |chosen: Replanned| -> Result<Solution, plan::PlanError> {
+        let plan = plan::plan(s, plan::Request::given(&chosen.routes).on(g))?;
+        Ok(Solution::Plan(Box::new(Solved {
+            plan,
+            replan: Some(chosen),
+        })))
+    };
+    match stage {
+        Stage::Fresh { limit_s } => {
+            let request = plan::Request::new(options).on(g).asked_at(started);
+            let plan = plan::plan(s, request.within(*limit_s))?;
+            Ok(Solution::Plan(Box::new(Solved { plan, replan: None })))
+        }
+        Stage::Replan(r) => flown(replan::replan(
+            s, g, &r.current, &r.change, &r.config, &options,
+        )?),
+        Stage::Improve(r) => {
+            let chosen = replan::replan(s, g, &r.current, &r.change, &r.config, &options)?;
+            Ok(Solution::Routes {
+                routes: chosen.routes,
+                tier: chosen.tier,
+            })
+        }
+        Stage::Adopt {
+            request: r,
+            candidate,
+            tier,
+        } => {
+            let chosen = replan::adopt(s, g, &r.current, candidate, *tier, r.config.min_gain)?;
+            if chosen.touched.is_empty() {
+                Ok(Solution::Kept(chosen))
+            } else {
+                flown(chosen)
+            }
         }
     }
 }
@@ -213,25 +319,31 @@ impl Bridge {
         for &i in &problem.vehicles {
             self.vehicles[i].standing.planned();
         }
-        let (id, superseded) = self.jobs.start(trigger.clone(), now);
+        let (stage, then) = self.first_stage(&trigger, &problem);
+        self.ask_job(trigger, problem, stage, then, now);
+    }
+
+    /// Hands a job to the runner; one still being solved is superseded (and said so).
+    pub(super) fn ask_job(
+        &mut self,
+        trigger: Trigger,
+        problem: Problem,
+        stage: Stage,
+        then: Option<super::jobs::Improvement>,
+        now: Instant,
+    ) {
+        let (id, superseded) = self.jobs.start(trigger.clone(), then, now);
         if let Some(old) = superseded {
             self.emit(
                 now,
                 EventKind::PlanSuperseded {
                     trigger: old.trigger,
-                    by: trigger.clone(),
+                    by: trigger,
                 },
             );
         }
-        let replan = match (&trigger, self.jobs.last()) {
-            (Trigger::Startup, _) | (_, None) => None,
-            (_, Some(last)) => Some(self.replan_request(&problem, last)),
-        };
-        self.outbox.ask(super::Action::Plan(PlanJob {
-            id,
-            problem,
-            replan,
-        }));
+        self.outbox
+            .ask(super::Action::Plan(PlanJob { id, problem, stage }));
     }
 
     /// The routes being flown by the vehicles of `problem` (those the last applied plan gave
@@ -242,7 +354,7 @@ impl Bridge {
         self.jobs.forget_geometry();
     }
 
-    fn replan_request(&self, problem: &Problem, last: &AppliedPlan) -> ReplanRequest {
+    pub(super) fn replan_request(&self, problem: &Problem, last: &AppliedPlan) -> ReplanRequest {
         let current = problem
             .vehicles
             .iter()
@@ -281,7 +393,16 @@ impl Bridge {
         let latency_ms = (now - job.requested).as_secs_f64() * 1e3;
         let trigger = job.trigger;
         let Solved { plan: p, replan } = match outcome.result {
-            Ok(solved) => solved,
+            Ok(Solution::Plan(solved)) => *solved,
+            Ok(Solution::Routes { routes, tier }) => {
+                self.on_improved(&outcome.problem, &routes, tier, now);
+                return;
+            }
+            Ok(Solution::Kept(chosen)) => {
+                self.emit_replan(trigger, Some(chosen), Vec::new(), latency_ms, 0.0, now);
+                self.maybe_improve(now);
+                return;
+            }
             Err(e @ plan::PlanError::NoPath { .. }) if outcome.reused => {
                 // A defect of the reused geometry (issue 20 was one): once more, built afresh.
                 let reason = format!("{e}; planning again on geometry built afresh");
@@ -304,7 +425,11 @@ impl Bridge {
         };
         let problem = &outcome.problem;
         let keep = self.untouched(problem, replan.as_ref());
-        let (summary, refused) = self.assign(problem, &p, &keep, now);
+        let Assigned {
+            summary,
+            refused,
+            sent,
+        } = self.assign(problem, &p, &keep, now);
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             if !problem.vehicles.contains(&i) {
                 // Its targets went to others in this plan.
@@ -329,19 +454,19 @@ impl Bridge {
             },
         );
         if trigger != Trigger::Startup {
-            let touched = (0..problem.vehicles.len())
-                .filter(|k| !keep[*k])
-                .map(|k| problem.scenario.vehicles[k].id.clone())
-                .collect();
-            self.emit_replan(trigger, replan, touched, latency_ms, p.objective, now);
+            // Only the vehicles sent a mission: those that keep theirs, or already hold the one
+            // built for them, were not touched.
+            self.emit_replan(trigger, replan, sent, latency_ms, p.objective, now);
         }
         for (i, assigned, reason) in refused {
             self.mission_incomplete(i, IncompleteAt::Build, &assigned, reason, now);
         }
+        self.then_improve(job.then, &p, latency_ms);
+        self.maybe_improve(now);
     }
 
     /// The `replan` event of an applied plan: its tiers, and the vehicles it touched.
-    fn emit_replan(
+    pub(super) fn emit_replan(
         &mut self,
         trigger: Trigger,
         replan: Option<Replanned>,
@@ -411,7 +536,7 @@ impl Bridge {
 
     /// The planning problem of the live fleet, or why there is none. Targets a new fence put
     /// inside a zone, and vehicles it encloses, are reported and left out.
-    fn problem(&mut self, now: Instant) -> Result<Problem, String> {
+    pub(super) fn problem(&mut self, now: Instant) -> Result<Problem, String> {
         if self.frame.is_none() {
             self.frame = self
                 .vehicles
@@ -542,21 +667,17 @@ impl Bridge {
         }
     }
 
-    /// Builds every planned vehicle's mission from the plan and starts its upload; returns the
-    /// assignment summary (vehicle id, target ids) for the event log, and the vehicles whose
-    /// mission could not be built with all their targets (vehicle, targets, why), which are
-    /// given nothing (their summary is empty).
-    fn assign(
-        &mut self,
-        problem: &Problem,
-        p: &Plan,
-        keep: &[bool],
-        now: Instant,
-    ) -> (Vec<(String, Vec<String>)>, Vec<Refused>) {
+    /// Builds every planned vehicle's mission from the plan and starts its upload, unless it
+    /// keeps or already holds it. A vehicle whose mission could not be built with all its
+    /// targets (vehicle, targets, why) is given nothing (its summary is empty).
+    fn assign(&mut self, problem: &Problem, p: &Plan, keep: &[bool], now: Instant) -> Assigned {
         let s = &problem.scenario;
         let flown = flown_schedule(s, p);
-        let mut summary = Vec::new();
-        let mut refused = Vec::new();
+        let Assigned {
+            mut summary,
+            mut refused,
+            mut sent,
+        } = Assigned::default();
         for (k, &i) in problem.vehicles.iter().enumerate() {
             if !self.ready(i) {
                 // Lost or given up while the plan was solved: that trigger asked for a new plan.
@@ -648,10 +769,15 @@ impl Bridge {
             };
             v.tasking.give(assigned, built);
             v.pipeline.run(run, now);
+            sent.push(v.id.clone());
             self.after_pipeline(i, now);
             self.journal_plan(i);
         }
-        (summary, refused)
+        Assigned {
+            summary,
+            refused,
+            sent,
+        }
     }
 
     /// Vehicle i is on the ground with no target, holds `built` exactly (its last accepted
@@ -707,7 +833,7 @@ impl Bridge {
     /// left out with that target. Visit times are the bridge's clock (wall time): against a
     /// simulator running faster than real time the fixed times are conservative.
     fn open_timing(&self, open: &[usize], now: Instant) -> Vec<TimingConstraint> {
-        let elapsed = (now - self.started).as_secs_f64();
+        let elapsed = self.clock.run_s(now);
         let find = |id: &str| self.targets.iter().position(|t| t.waypoint.id == id);
         let is_open = |t: usize| open.contains(&t);
         self.doc

@@ -17,6 +17,7 @@
 
 use std::time::{Duration, Instant};
 
+use super::clock::Clock;
 use super::progress::Held;
 use super::{Bridge, Phase, VehicleState};
 use crate::bridge::events::{EventKind, Trigger};
@@ -45,6 +46,8 @@ pub enum ResumeError {
 /// One vehicle's read-back after a restart.
 #[derive(Debug)]
 pub(super) struct Recovery {
+    /// The journal's last word on it was that it was lost: the resume does not wait for it.
+    lost: bool,
     /// The journal's latest mission for it was started.
     latest_started: bool,
     /// An older mission the journal says it accepted and was started on, when the latest was
@@ -89,7 +92,7 @@ impl Bridge {
         now: Instant,
     ) -> Result<Self, ResumeError> {
         let mut b = Bridge::new(config, now);
-        b.started = now.checked_sub(elapsed).unwrap_or(now);
+        b.clock = Clock::resumed(now, elapsed, recovered.mission_began_s);
         b.outbox.enable_journal();
         if let Some((lat, lon, alt)) = recovered.origin {
             b.frame = Some(LocalFrame::new(LatLonAlt::new(lat, lon, alt)));
@@ -129,6 +132,7 @@ impl Bridge {
             v.tasking.recovered(built);
             if rv.started || older.is_some() {
                 v.recovery = Some(Recovery {
+                    lost: rv.lost,
                     latest_started: rv.started,
                     older,
                     download: None,
@@ -140,6 +144,7 @@ impl Bridge {
         }
         b.phase = Phase::Resuming {
             until: now + Duration::from_secs_f64(b.settings.startup_timeout_s),
+            grace: Some(now + Duration::from_secs_f64(b.settings.heartbeat_timeout_s)),
         };
         let (records, visited) = (recovered.records, recovered.visited.len());
         b.emit(now, EventKind::Resuming { records, visited });
@@ -438,24 +443,48 @@ impl Bridge {
         );
     }
 
-    /// Ends the resume once every vehicle with a journalled mission has been judged and every
-    /// configured vehicle is ready, or at the start-up deadline: the targets no adopted vehicle
-    /// holds are planned among the others.
+    /// Ends the resume as soon as what the fleet flies is known (`resume_settled`), or at the
+    /// start-up deadline: the targets no adopted vehicle holds are planned among the others.
+    /// Vehicles heard later join as late joiners do.
     pub(super) fn maybe_end_resume(&mut self, now: Instant) {
-        let Phase::Resuming { until } = self.phase else {
+        let Phase::Resuming { until, .. } = self.phase else {
             return;
         };
-        let judged = self.vehicles.iter().all(|v| v.recovery.is_none());
-        let all_ready = (0..self.vehicles.len()).all(|i| self.ready(i));
-        if now < until && !(judged && all_ready) {
+        let grace = self.phase.in_grace(now);
+        if now < until && !self.resume_settled(grace) {
             return;
         }
         for i in 0..self.vehicles.len() {
             if self.vehicles[i].recovery.is_some() {
                 self.judge(i, now);
             }
+            if !self.alive(i) {
+                self.vehicles[i].standing.left_out();
+            }
         }
         self.end_resume(now);
+    }
+
+    /// What the fleet flies is known: every vehicle heard since the restart has been judged
+    /// (its mission read back, or it had none started) and reports a position, one at least
+    /// was heard, and no other vehicle is still waited for. A vehicle is waited for a
+    /// heartbeat timeout after the restart (`grace`), unless the journal's last word on its
+    /// started mission is that it was lost: one not heard by then counts as lost, as it would
+    /// in flight, and joins when it is heard.
+    fn resume_settled(&self, grace: bool) -> bool {
+        let mut heard = false;
+        for (i, v) in self.vehicles.iter().enumerate() {
+            if self.alive(i) {
+                let known = v.recovery.is_none() && v.position.is_some();
+                if !known && !v.standing.is_given_up() {
+                    return false;
+                }
+                heard = true;
+            } else if grace && !v.recovery.as_ref().is_some_and(|r| r.lost) {
+                return false;
+            }
+        }
+        heard
     }
 
     fn end_resume(&mut self, now: Instant) {
@@ -486,7 +515,7 @@ impl Bridge {
         );
         let others = (0..self.vehicles.len()).any(|i| self.ready(i) && !kept.contains(&i));
         if self.targets.iter().all(|t| t.visited.is_some()) && self.phase.all_visited() {
-            let mission_time = (now - self.started).as_secs_f64();
+            let mission_time = self.clock.mission_s(now);
             self.emit(now, EventKind::AllTargetsVisited { mission_time });
         } else if !open.is_empty() {
             // Without another vehicle the adopted ones are replanned too: no target is dropped.

@@ -33,6 +33,13 @@ impl Standing {
         *self = Standing::Planned;
     }
 
+    /// A plan was made without it (a resume that did not hear it): it joins when it is ready.
+    pub(super) fn left_out(&mut self) {
+        if *self == Standing::Planned {
+            *self = Standing::Unplanned;
+        }
+    }
+
     /// It refused too often: out of the plans.
     pub(super) fn give_up(&mut self) {
         *self = Standing::GivenUp;

@@ -6,6 +6,7 @@ mod assigned;
 mod held;
 mod operators;
 mod resume;
+mod semantics;
 mod tiers;
 
 use std::time::{Duration, Instant};

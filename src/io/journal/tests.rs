@@ -35,6 +35,7 @@ fn records() -> Vec<JournalRecord> {
         },
         JournalRecord::MissionStarted {
             vehicle: "uav1".into(),
+            at_s: 3.0,
         },
         JournalRecord::TargetReached {
             target: "t1".into(),

@@ -10,12 +10,12 @@ use super::defaults::{
     DEFAULT_ALTITUDE_M, DEFAULT_ARM_RETRY_S, DEFAULT_ARM_TIMEOUT_S, DEFAULT_ATTEMPTS,
     DEFAULT_BACKOFF_S, DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_LINK_STATS_S,
     DEFAULT_MAX_FENCE_VERTICES, DEFAULT_ON_FINISH, DEFAULT_OPERATOR_MAY_CLEAR, DEFAULT_REPLAN,
-    DEFAULT_RETRIES, DEFAULT_SIGNING, DEFAULT_START, DEFAULT_STARTUP_TIMEOUT_S,
-    DEFAULT_STEP_TIMEOUT_S, DEFAULT_UNHEARD_FLIGHT_S, DEFAULT_UPLOAD_FENCE, DEFAULT_WITHHOLD_S,
-    MAX_BRIDGE_VALUE,
+    DEFAULT_REPLAN_SETTLE_S, DEFAULT_RETRIES, DEFAULT_SIGNING, DEFAULT_START,
+    DEFAULT_STARTUP_TIMEOUT_S, DEFAULT_STEP_TIMEOUT_S, DEFAULT_UNHEARD_FLIGHT_S,
+    DEFAULT_UPLOAD_FENCE, DEFAULT_WITHHOLD_S, DEFAULT_WITHHOLD_UNTIL, MAX_BRIDGE_VALUE,
 };
 use super::ScenarioError;
-use crate::fleet::{BridgeSettings, LinkConfig, OnFinish, DEFAULT_BRIDGE_SYSTEM_ID};
+use crate::fleet::{BridgeSettings, LinkConfig, OnFinish, WithholdUntil, DEFAULT_BRIDGE_SYSTEM_ID};
 use crate::io::config_files;
 use crate::link::LinkAddress;
 use crate::plan::replan::{ReplanConfig, Tier, TierPolicy};
@@ -46,6 +46,9 @@ pub(super) struct BridgeDoc {
     heartbeat_timeout_s: Option<f64>,
     unheard_flight_s: Option<f64>,
     withhold_s: Option<f64>,
+    withhold_until: Option<String>,
+    replan_settle_s: Option<f64>,
+    startup_plan_s: Option<f64>,
     startup_timeout_s: Option<f64>,
     altitude_m: Option<f64>,
     on_finish: Option<String>,
@@ -202,6 +205,20 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
         }
     };
     let retries = keys.within("retries", b.retries, DEFAULT_RETRIES.into(), (0, 100))? as u32;
+    let withhold_until = match b
+        .withhold_until
+        .as_deref()
+        .unwrap_or(DEFAULT_WITHHOLD_UNTIL)
+    {
+        "flown_past" => WithholdUntil::FlownPast,
+        "heard" => WithholdUntil::Heard,
+        other => {
+            return Err(keys.invalid(
+                "withhold_until",
+                format!("must be flown_past or heard, got \"{other}\""),
+            ))
+        }
+    };
     Ok(BridgeSettings {
         links,
         system_id,
@@ -216,6 +233,16 @@ pub(super) fn bridge_settings(b: BridgeDoc, path: &Path) -> Result<BridgeSetting
             DEFAULT_UNHEARD_FLIGHT_S,
         )?,
         withhold_s: keys.non_negative("withhold_s", b.withhold_s, DEFAULT_WITHHOLD_S)?,
+        withhold_until,
+        replan_settle_s: keys.non_negative(
+            "replan_settle_s",
+            b.replan_settle_s,
+            DEFAULT_REPLAN_SETTLE_S,
+        )?,
+        startup_plan_s: b
+            .startup_plan_s
+            .map(|x| keys.positive("startup_plan_s", Some(x), x))
+            .transpose()?,
         startup_timeout_s: keys.positive(
             "startup_timeout_s",
             b.startup_timeout_s,

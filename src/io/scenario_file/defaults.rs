@@ -53,6 +53,12 @@ pub const DEFAULT_HEARTBEAT_TIMEOUT_S: f64 = 3.0;
 pub const DEFAULT_UNHEARD_FLIGHT_S: f64 = 5.0;
 /// `[bridge] withhold_s`: how long a lost vehicle's reachable targets wait for it.
 pub const DEFAULT_WITHHOLD_S: f64 = 30.0;
+/// `[bridge] withhold_until`: withheld targets go back once the lost vehicle's reach is flown
+/// past.
+pub const DEFAULT_WITHHOLD_UNTIL: &str = "flown_past";
+/// `[bridge] replan_settle_s`: long enough for losses detected together (vehicles killed at
+/// once, whose last frames were sent in the same burst), short against any replan budget.
+pub const DEFAULT_REPLAN_SETTLE_S: f64 = 0.3;
 /// `[bridge] startup_timeout_s`: long enough for freshly booted PX4s, which report no position
 /// for about 30 s (research notes 9.2); vehicles heard later join at a replan.
 pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 60.0;

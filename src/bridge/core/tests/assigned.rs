@@ -310,7 +310,8 @@ fn a_replan_that_finds_no_path_on_reused_geometry_is_solved_again_on_geometry_bu
     );
     assert!(replan.is_some_and(|r| r > failed), "{:#?}", h.names());
     // The startup plan and the failed replan reused nothing and something; the one after it
-    // was built afresh: three jobs, one reusing.
-    assert_eq!(h.jobs, (3, 1), "{:#?}", h.names());
+    // was built afresh; then the anytime improvement of its local repair and its adoption
+    // reuse that: five jobs, three reusing.
+    assert_eq!(h.jobs, (5, 3), "{:#?}", h.names());
     assert_all_visited_once(&h, Some("uav2"));
 }

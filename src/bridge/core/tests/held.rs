@@ -130,7 +130,12 @@ fn planned(h: &Harness, t: usize) -> bool {
 
 #[test]
 fn a_lost_vehicle_heard_again_is_credited_what_it_reached_while_silent() {
-    let text = fleet(2, &two_sides(), "withhold_s = 90.0", "");
+    let text = fleet(
+        2,
+        &two_sides(),
+        "withhold_s = 90.0\nwithhold_until = \"heard\"",
+        "",
+    );
     let mut h = Harness::new(&text, Flavour::Generic, 2);
     with_failsafe(&mut h);
     let t = approaching(&mut h, 0, 10.0);
@@ -169,7 +174,12 @@ fn a_lost_vehicle_heard_again_is_credited_what_it_reached_while_silent() {
 
 #[test]
 fn a_lost_vehicle_not_heard_within_withhold_s_has_its_withheld_targets_planned() {
-    let text = fleet(2, &two_sides(), "withhold_s = 10.0", "");
+    let text = fleet(
+        2,
+        &two_sides(),
+        "withhold_s = 10.0\nwithhold_until = \"heard\"",
+        "",
+    );
     let mut h = Harness::new(&text, Flavour::Generic, 2);
     with_failsafe(&mut h);
     let t = approaching(&mut h, 0, 20.0);
@@ -500,4 +510,56 @@ fn a_vehicle_that_reached_its_new_missions_first_target_during_the_upload_starts
         h.names()
     );
     assert_eq!(started(&h), Some(seq + 1), "{:#?}", h.names());
+}
+
+#[test]
+fn a_dead_vehicles_withheld_targets_go_back_once_it_would_have_flown_past_them() {
+    let text = fleet(
+        2,
+        &two_sides(),
+        "withhold_s = 90.0\nunheard_flight_s = 20.0",
+        "",
+    );
+    let mut h = Harness::new(&text, Flavour::Generic, 2);
+    let t = approaching(&mut h, 0, 60.0);
+    // uav1 dies 60 m short of t: its reach (20 s at 10 m/s) covers t and its next target,
+    // about 110 m along its mission, so both are withheld until about 11 s after it was last
+    // heard, not for withhold_s.
+    let died = (h.now - h.t0).as_secs_f64();
+    h.slots[0].sim = None;
+    h.slots[0].boot_at = h.at(1e6);
+    assert!(
+        h.run_until(120.0, |h| h.count("withheld_released") == 1),
+        "{:#?}",
+        h.names()
+    );
+    let id = h.bridge.targets[t].waypoint.id.clone();
+    assert!(
+        withheld_at_loss(&h, "uav1").contains(&id),
+        "{:#?}",
+        h.names()
+    );
+    let release = h
+        .events
+        .iter()
+        .find(|e| e.kind.name() == "withheld_released")
+        .unwrap();
+    assert!(
+        matches!(&release.kind, EventKind::WithheldReleased { reason: Release::FlownPast, targets, .. }
+            if targets.contains(&id)),
+        "{release}"
+    );
+    let after = release.t - died;
+    assert!(
+        (10.0..13.0).contains(&after),
+        "released {after} s after it died"
+    );
+    assert!(
+        h.run_until(300.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    let by = h.bridge.targets[t].visited.clone().map(|(v, _)| v);
+    assert_eq!(by, Some("uav2".into()), "{:#?}", h.names());
+    assert_each_flown_once(&h);
 }

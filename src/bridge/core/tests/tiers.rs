@@ -268,5 +268,14 @@ fn a_grounded_vehicle_without_targets_is_not_sent_its_identical_mission_again() 
             "{v} was sent its identical mission again: {again:?}"
         );
     }
+    // The replan's `vehicles_touched` names exactly the vehicles sent a mission.
+    let touched: Vec<String> = replans(&h).into_iter().flat_map(|(_, t)| t).collect();
+    let mut sent = again.clone();
+    sent.sort();
+    sent.dedup();
+    let mut named = touched.clone();
+    named.sort();
+    named.dedup();
+    assert_eq!(named, sent, "touched {touched:?}, uploads {again:?}");
     assert_all_visited_once(&h, Some(&working));
 }
