@@ -10,6 +10,7 @@
 
 pub mod bridge;
 pub mod demo;
+pub mod fleet;
 pub mod fuzz;
 pub mod scale;
 pub mod soak;

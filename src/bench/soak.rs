@@ -411,7 +411,10 @@ fn flown_counts(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>
 }
 
 /// Who flew each target (vehicle indices, one entry per flight), by the same rules.
-fn flown_by(targets: &[(i32, i32)], states: &[Arc<Mutex<Option<SimSnapshot>>>]) -> Vec<Vec<usize>> {
+pub(crate) fn flown_by(
+    targets: &[(i32, i32)],
+    states: &[Arc<Mutex<Option<SimSnapshot>>>],
+) -> Vec<Vec<usize>> {
     let mut by = vec![Vec::new(); targets.len()];
     for (v, s) in states.iter().enumerate() {
         let snap = s.lock().unwrap_or_else(|p| p.into_inner()).clone();

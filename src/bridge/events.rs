@@ -131,12 +131,16 @@ pub enum EventKind {
     VehicleMissing {
         vehicle: String,
     },
+    /// A plan applied: why, who flies what, its estimated mission time and J, the planner's
+    /// own time (`solve_ms`), the time to build or reuse its geometry (`geometry_ms`), and the
+    /// time from the request to its missions built (`latency_ms`).
     Plan {
         trigger: Trigger,
         vehicles: Vec<(String, Vec<String>)>,
         mission_time: f64,
         objective: f64,
         solve_ms: f64,
+        geometry_ms: f64,
         latency_ms: f64,
     },
     PlanFailed {
@@ -331,13 +335,15 @@ impl EventKind {
                 mission_time,
                 objective,
                 solve_ms,
+                geometry_ms,
                 latency_ms,
             } => described!("plan";
                 "trigger" => trigger.to_string(),
                 "assignments" => list(vehicles.iter().map(|(v, t)| Value::Record(
                     fields!["vehicle" => v, "targets" => t]))),
                 "mission_time" => *mission_time, "objective" => *objective,
-                "solve_ms" => *solve_ms, "latency_ms" => *latency_ms),
+                "solve_ms" => *solve_ms, "geometry_ms" => *geometry_ms,
+                "latency_ms" => *latency_ms),
             Self::PlanFailed { trigger, reason } => {
                 described!("plan_failed"; "trigger" => trigger.to_string(), "reason" => reason)
             }

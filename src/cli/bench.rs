@@ -70,6 +70,12 @@ pub(crate) struct BenchArgs {
     /// silences, operator fences and targets, one kill and resume from the journal).
     #[arg(long, value_name = "MINUTES", conflicts_with_all = ["quick", "bridge", "scale", "tiers", "fuzz"])]
     soak: Option<f64>,
+    /// Instead: N vehicles on links of 250 (2 N targets in a 3 km square, 10% killed at once
+    /// mid-mission), the bridge as its own process, side by side with the same run at 200.
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "1000",
+          value_parser = clap::value_parser!(u32).range(1..=10_000),
+          conflicts_with_all = ["quick", "bridge", "scale", "tiers", "fuzz", "soak"])]
+    fleet: Option<u32>,
 }
 
 /// `mavfleet bench`: `--fuzz`, `--soak`, `--tiers` and `--scale` each run instead of the
@@ -80,6 +86,9 @@ pub(crate) fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
     }
     if let Some(minutes) = args.soak {
         return soak_bench(minutes);
+    }
+    if let Some(n) = args.fleet {
+        return fleet_bench(n as usize);
     }
     if args.tiers {
         print!(
@@ -138,6 +147,46 @@ fn bench_tables(quick: bool, bridge: bool) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     Ok(())
+}
+
+/// `mavfleet bench --fleet N`: the run at 200 vehicles, then at N, printed side by side.
+fn fleet_bench(n: usize) -> anyhow::Result<()> {
+    let exe = std::env::current_exe().context("finding the mavfleet binary")?;
+    let dir = std::env::temp_dir().join(format!("mavfleet-fleet-{}", std::process::id()));
+    let sizes: Vec<usize> = if n == 200 { vec![200] } else { vec![200, n] };
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let mut runs = Vec::new();
+    let mut options = None;
+    for size in sizes {
+        let o = mavfleet::bench::fleet::FleetOptions::new(
+            size,
+            exe.clone(),
+            dir.join(size.to_string()),
+        );
+        eprintln!("fleet bench: {size} vehicles ...");
+        runs.push(rt.block_on(mavfleet::bench::fleet::run(&o))?);
+        options = Some(o);
+    }
+    if let Some(o) = options {
+        print!("{}", mavfleet::bench::fleet::render(&o, &runs, &machine()));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
+/// The machine's CPU model and core count, for the benchmarks' headings.
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{cpu}, {cores} cores")
 }
 
 /// `mavfleet bench --soak MINUTES`: the journalled bridge under chaos; the journal lives in a

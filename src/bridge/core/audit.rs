@@ -75,6 +75,10 @@ impl Bridge {
                 (0..self.vehicles.len())
                     .any(|i| self.ready(i) && self.vehicles[i].tasking.assigned().contains(&t))
             };
+            let mut open = vec![false; self.targets.len()];
+            for t in self.plannable() {
+                open[t] = true;
+            }
             let covered = self
                 .jobs
                 .last()
@@ -82,7 +86,7 @@ impl Bridge {
                 .flat_map(|p| p.targets.iter().copied());
             gaps.extend(
                 covered
-                    .filter(|&t| self.plannable(t) && !flown(t))
+                    .filter(|&t| open[t] && !flown(t))
                     .map(|t| AssignmentGap::Unassigned { target: id(t) }),
             );
         }

@@ -285,16 +285,14 @@ impl Bridge {
     /// ones (a vehicle that returns keeps nothing: its old assignment may have been handed on),
     /// and does not wait for a lost vehicle (`withhold`).
     pub(super) fn orphaned(&self) -> bool {
-        (0..self.targets.len())
-            .filter(|&t| self.plannable(t))
-            .any(|t| {
-                !(0..self.vehicles.len()).any(|i| {
-                    let v = &self.vehicles[i];
-                    self.alive(i)
-                        && !v.standing.is_given_up()
-                        && v.tasking.assigned().contains(&t)
-                        && v.pipeline.is_active()
-                })
-            })
+        let mut held = vec![false; self.targets.len()];
+        for (i, v) in self.vehicles.iter().enumerate() {
+            if self.alive(i) && !v.standing.is_given_up() && v.pipeline.is_active() {
+                for &t in v.tasking.assigned() {
+                    held[t] = true;
+                }
+            }
+        }
+        self.plannable().into_iter().any(|t| !held[t])
     }
 }

@@ -109,6 +109,8 @@ pub struct PlanOutcome {
     geometry: Option<Arc<GeometryCache>>,
     /// It was made on the last plan's geometry (reused, not built afresh).
     reused: bool,
+    /// Milliseconds building (or reusing) the geometry.
+    geometry_ms: f64,
 }
 
 #[cfg(test)]
@@ -225,7 +227,9 @@ impl PlanJob {
         let s = &self.problem.scenario;
         let started = Instant::now();
         let cache = self.stage.request().and_then(|r| r.geometry.as_deref());
-        let (result, geometry) = match plan::geometry(s, cache) {
+        let built = plan::geometry(s, cache);
+        let geometry_ms = started.elapsed().as_secs_f64() * 1e3;
+        let (result, geometry) = match built {
             Err(e) => (Err(e), None),
             Ok(g) => {
                 let result = solve_stage(s, &g, &self.stage, options, started);
@@ -235,6 +239,7 @@ impl PlanJob {
         PlanOutcome {
             id: self.id,
             reused: cache.is_some(),
+            geometry_ms,
             problem: self.problem,
             result,
             geometry,
@@ -450,6 +455,7 @@ impl Bridge {
                 mission_time: p.mission_time,
                 objective: p.objective,
                 solve_ms: p.stats.total_ms,
+                geometry_ms: outcome.geometry_ms,
                 latency_ms,
             },
         );
@@ -551,9 +557,7 @@ impl Bridge {
         let vehicles: Vec<usize> = (0..self.vehicles.len())
             .filter(|&i| self.ready(i))
             .collect();
-        let targets: Vec<usize> = (0..self.targets.len())
-            .filter(|&t| self.plannable(t))
-            .collect();
+        let targets = self.plannable();
         let (vehicles, targets) = self.resume_scope(vehicles, targets);
         let mut planner = self.doc.planner.clone();
         planner.margin = planner.margin.max(MIN_CLEARANCE_M);

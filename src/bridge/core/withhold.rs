@@ -107,14 +107,19 @@ impl Bridge {
             .collect()
     }
 
-    /// True when target t is open to plans: not visited, and not waiting for a lost vehicle
-    /// to be heard again.
-    pub(super) fn plannable(&self, t: usize) -> bool {
-        self.targets[t].visited.is_none()
-            && !self
-                .vehicles
-                .iter()
-                .any(|v| v.withheld.as_ref().is_some_and(|w| w.targets.contains(&t)))
+    /// The targets open to plans: not visited, and not waiting for a lost vehicle to be heard
+    /// again. One pass over the withholds and one over the targets (a fleet of 1000 with 2000
+    /// targets asks this at every plan).
+    pub(super) fn plannable(&self) -> Vec<usize> {
+        let mut withheld = vec![false; self.targets.len()];
+        for w in self.vehicles.iter().filter_map(|v| v.withheld.as_ref()) {
+            for &t in &w.targets {
+                withheld[t] = true;
+            }
+        }
+        (0..self.targets.len())
+            .filter(|&t| self.targets[t].visited.is_none() && !withheld[t])
+            .collect()
     }
 
     /// Vehicle i's withheld targets go back to the plans (their ids, still unvisited).

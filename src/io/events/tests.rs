@@ -59,6 +59,7 @@ fn every_kind() -> Vec<Event> {
             mission_time: 123.456,
             objective: 130.0,
             solve_ms: 12.5,
+            geometry_ms: 4.0,
             latency_ms: 20.25,
         },
         EventKind::PlanFailed {
@@ -316,7 +317,7 @@ const LINES: &[(&str, &str)] = &[
         r#"   14.00s  vehicle_missing      uav3 did not report a position in time; planning without it"#,
     ),
     (
-        r#"{"assignments":[{"targets":["t1","t2"],"vehicle":"uav1"},{"targets":[],"vehicle":"uav2"}],"event":"plan","latency_ms":20.25,"mission_time":123.456,"objective":130.0,"solve_ms":12.5,"t":3.001,"trigger":"startup"}"#,
+        r#"{"assignments":[{"targets":["t1","t2"],"vehicle":"uav1"},{"targets":[],"vehicle":"uav2"}],"event":"plan","geometry_ms":4.0,"latency_ms":20.25,"mission_time":123.456,"objective":130.0,"solve_ms":12.5,"t":3.001,"trigger":"startup"}"#,
         r#"    3.00s  plan                 [startup] est. mission time 123.5 s, planned in 20.2 ms; uav1: t1,t2  uav2: -"#,
     ),
     (
