@@ -69,10 +69,21 @@ impl Profile {
         FleetVehicle {
             id: format!("{}-{system}", self.id),
             system_id: Some(system),
+            link: None,
             start: None,
             speed: self.speed,
             capabilities: self.capabilities.clone(),
             dynamics: self.dynamics,
+        }
+    }
+
+    /// A fleet vehicle of this profile for system `system` of the link `link` named `name`
+    /// (its own system-id space), named `<profile>-<link name>-<system>`.
+    pub fn vehicle_on_link(&self, link: usize, name: &str, system: u8) -> FleetVehicle {
+        FleetVehicle {
+            id: format!("{}-{name}-{system}", self.id),
+            link: Some(link),
+            ..self.vehicle(system)
         }
     }
 }
@@ -175,6 +186,10 @@ impl Document {
 pub struct FleetVehicle {
     pub id: String,
     pub system_id: Option<u8>,
+    /// The `[bridge] links` entry (its index) whose system-id space `system_id` belongs to
+    /// (`link = "<name>"`): the vehicle is heard and addressed only there. `None`: its system
+    /// id is unique among the vehicles without a link, and it may be heard on any link.
+    pub link: Option<usize>,
     /// Raw start as written in the file, if any.
     pub start: Option<Point>,
     pub speed: f64,
@@ -196,10 +211,13 @@ pub enum OnFinish {
     Land,
 }
 
-/// One link of the bridge: where, and how it signs.
+/// One link of the bridge: where, how it signs, and its name if it has one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkConfig {
     pub address: LinkAddress,
+    /// `name = "radio1"`: the link is a system-id space of its own, which vehicles name with
+    /// `link = "radio1"`. `None` (default): no vehicle can name it.
+    pub name: Option<String>,
     /// `signing = "sign" | "required"` with its key; `None` = "off" (default).
     pub signing: Option<crate::link::LinkSigning>,
 }
@@ -209,6 +227,7 @@ impl LinkConfig {
     pub fn plain(address: LinkAddress) -> Self {
         Self {
             address,
+            name: None,
             signing: None,
         }
     }

@@ -233,6 +233,7 @@ fn loopback_doc(n: usize, targets: usize, planner: crate::scenario::PlannerConfi
         .map(|i| FleetVehicle {
             id: format!("v{}", i + 1),
             system_id: Some(i as u8 + 1),
+            link: None,
             start: None,
             speed: 10.0,
             capabilities: None,

@@ -234,6 +234,7 @@ fn fleet_document(s: &Scenario, opts: &DemoOptions) -> Document {
             .map(|(i, v)| FleetVehicle {
                 id: v.id.clone(),
                 system_id: Some(i as u8 + 1),
+                link: None,
                 start: None,
                 speed: opts.speed_m_s,
                 capabilities: v.capabilities.clone(),

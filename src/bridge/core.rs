@@ -3,14 +3,20 @@
 //! (or when the start-up wait ends), uploads each vehicle its own mission (and the fence),
 //! starts the missions, tracks which targets were reached, and replans the unvisited targets
 //! among the survivors when a vehicle goes silent, is given up, or joins late. It returns the
-//! messages to send (addressed by system id) and its next deadline; `bridge::run` does the I/O.
+//! messages to send (addressed by link and system id, [`Address`]) and its next deadline;
+//! `bridge::run` does the I/O.
+//!
+//! A vehicle is known by its link and system id when it has a link of its own (`link =
+//! "<name>"`), else by its system id on whichever link it is heard (`roster`): one system id
+//! may be two vehicles on two named links.
 //!
 //! Per vehicle the work is a `bridge::pipeline::Pipeline` (upload, read-back, fence, start
 //! sequence of the vehicle's family, each with bounded retries); liveness is the fleet monitor's
 //! alone. `planning` turns the live fleet into a planning problem (solved off the loop) and the
 //! plan into missions; `operator` takes fences and targets uploaded by a ground station.
 //!
-//! Owns the live fleet's state, each part in its own type: `ledger` the targets and visits,
+//! Owns the live fleet's state, each part in its own type: `roster` which vehicle a (link,
+//! system id) is and where operators are heard, `ledger` the targets and visits,
 //! `airspace` the zones and fence, `jobs` the plan in flight and the last applied plan,
 //! `replan_due` the replan asked for, `tasking` a vehicle's newest mission and targets,
 //! `status_text` its STATUSTEXT, `progress` what its reports credit, `withhold` a lost vehicle's
@@ -31,6 +37,7 @@ mod planning;
 mod progress;
 mod replan_due;
 mod resume;
+mod roster;
 mod standing;
 mod status_text;
 mod tasking;
@@ -39,6 +46,7 @@ mod tests;
 mod view;
 mod withhold;
 
+use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
 use super::events::{Event, EventKind, IncompleteAt, Trigger};
@@ -50,9 +58,10 @@ use crate::geometry::Point;
 use crate::mavlink::autopilot::{self, Family, Hold};
 use crate::mavlink::command::CommandCall;
 use crate::mavlink::dialect::{self, MavAutopilot, MavCmd, MavSeverity};
-use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
+use crate::mavlink::fleet::{FleetEvent, FleetMonitor, VehicleKey};
 use crate::mavlink::items::MissionItem;
 use crate::mavlink::server::{ItemRequests, MissionServer, ServerConfig};
+pub use crate::mavlink::Address;
 use crate::mavlink::{Endpoint, Msg, RetryConfig, COMP_AUTOPILOT, COMP_MISSIONPLANNER};
 use crate::scenario::Zone;
 pub use audit::AssignmentGap;
@@ -83,7 +92,8 @@ const GLOBAL_POSITION_INT_ID: f32 = 33.0;
 #[derive(Debug)]
 struct VehicleState {
     id: String,
-    system: u8,
+    /// Its system id, and its link if it has one of its own (`roster`).
+    key: VehicleKey,
     /// What it is and flies like (from the fleet file, or its profile when it was accepted).
     spec: FleetVehicle,
     /// From HEARTBEAT.autopilot; decides the mission layout and the start sequence.
@@ -118,10 +128,11 @@ struct VehicleState {
 }
 
 impl VehicleState {
-    fn new(spec: FleetVehicle, system: u8, pipeline: PipelineConfig) -> Self {
+    fn new(spec: FleetVehicle, pipeline: PipelineConfig) -> Self {
+        let key = roster::Roster::key_of(&spec);
         Self {
             id: spec.id.clone(),
-            system,
+            key,
             spec,
             family: Family::Generic,
             suspect_frames: 0,
@@ -134,7 +145,7 @@ impl VehicleState {
             progress: progress::Progress::default(),
             in_mission_mode: None,
             awaiting: None,
-            pipeline: Pipeline::new(pipeline, Endpoint::new(system, COMP_AUTOPILOT)),
+            pipeline: Pipeline::new(pipeline, Endpoint::new(key.system, COMP_AUTOPILOT)),
             status_text: status_text::StatusText::default(),
             standing: standing::Standing::default(),
             recovery: None,
@@ -170,7 +181,8 @@ impl VehicleState {
 /// });
 /// bridge.handle_frame(1, 1, 0, &beat, t0 + Duration::from_millis(10));
 /// let out: Vec<_> = std::iter::from_fn(|| bridge.poll_transmit()).collect();
-/// assert!(!out.is_empty() && out.iter().all(|(to, _)| *to == 1), "to the vehicle heard");
+/// // Addressed to system 1 on link 0, where it was heard.
+/// assert!(!out.is_empty() && out.iter().all(|(to, _)| (to.link, to.system) == (0, 1)));
 /// let names: Vec<&str> = std::iter::from_fn(|| bridge.poll_event()).map(|e| e.kind.name()).collect();
 /// assert_eq!(names, ["operators", "vehicle_discovered"]);
 /// assert!(bridge.poll_timeout().is_some(), "its next deadline");
@@ -188,11 +200,14 @@ pub struct Bridge {
     frame: Option<LocalFrame>,
     fleet: FleetMonitor,
     vehicles: Vec<VehicleState>,
+    /// Which vehicle a (link, system id) is, and where each operator was heard.
+    roster: roster::Roster,
     /// The targets and their visits (added to, never shrunk; a visit is never undone).
     targets: ledger::Ledger,
     /// The zones in force and the fence built from them.
     airspace: airspace::Airspace,
-    ignored: Vec<u8>,
+    /// Systems heard that are no fleet vehicle and were not accepted (logged once each).
+    ignored: BTreeSet<VehicleKey>,
     /// Answers operators' fence and mission uploads addressed to the bridge.
     server: MissionServer,
     replan_due: replan_due::ReplanDue,
@@ -229,12 +244,17 @@ impl Bridge {
             arm_retry: Duration::from_secs_f64(settings.arm_retry_s),
             armed_confirm: Duration::from_secs_f64(settings.heartbeat_timeout_s),
         };
-        let vehicles = doc
+        // FleetConfig checked that every vehicle has a system id, and the file that each
+        // (link, system id) is one vehicle's.
+        let vehicles: Vec<VehicleState> = doc
             .vehicles
             .iter()
-            // FleetConfig checked that every vehicle has a system id.
-            .map(|v| VehicleState::new(v.clone(), v.system_id.unwrap_or(0), pipeline))
+            .map(|v| VehicleState::new(v.clone(), pipeline))
             .collect();
+        let mut roster = roster::Roster::new(&settings.links);
+        for (i, v) in vehicles.iter().enumerate() {
+            roster.add(v.key, i);
+        }
         let targets = ledger::Ledger::new(&doc.waypoints);
         let mut bridge = Self {
             me,
@@ -248,9 +268,10 @@ impl Bridge {
             frame: doc.origin.map(LocalFrame::new),
             fleet: FleetMonitor::new(Duration::from_secs_f64(settings.heartbeat_timeout_s)),
             vehicles,
+            roster,
             targets,
             airspace: airspace::Airspace::new(doc.zones.clone()),
-            ignored: Vec::new(),
+            ignored: BTreeSet::new(),
             server: MissionServer::new(ServerConfig {
                 me,
                 retry,
@@ -279,9 +300,9 @@ impl Bridge {
         self.me
     }
 
-    /// Next message to send and the system it is for.
+    /// Next message to send, and the link and system it is for.
     /// None while a journal record of the step is waiting for `poll_record`.
-    pub fn poll_transmit(&mut self) -> Option<(u8, Msg)> {
+    pub fn poll_transmit(&mut self) -> Option<(Address, Msg)> {
         self.outbox.poll_transmit()
     }
 
@@ -332,9 +353,8 @@ impl Bridge {
 
     /// Heard lately (the fleet monitor's liveness: the one source of it).
     fn alive(&self, i: usize) -> bool {
-        let system = self.vehicles[i].system;
         self.fleet
-            .get(system)
+            .get(self.vehicles[i].key)
             .is_some_and(|f| f.liveness.is_alive())
     }
 
@@ -364,9 +384,20 @@ impl Bridge {
             .collect()
     }
 
-    /// The link a system was last heard on.
-    pub fn link_of(&self, system: u8) -> Option<usize> {
-        self.fleet.get(system).map(|v| v.link)
+    /// The links a frame for vehicle i goes out on: its own, else the one it was last heard
+    /// on; every link while it is on none (never heard).
+    fn links_of(&self, i: usize) -> std::ops::Range<usize> {
+        let key = self.vehicles[i].key;
+        match key.link.or_else(|| self.fleet.get(key).map(|f| f.link)) {
+            Some(link) => link..link + 1,
+            None => 0..self.roster.links(),
+        }
+    }
+
+    /// Queues `msg` for vehicle i (`links_of`).
+    fn send_to(&mut self, i: usize, msg: Msg) {
+        let (links, system) = (self.links_of(i), self.vehicles[i].key.system);
+        self.outbox.send_on(links, system, msg);
     }
 
     pub fn frame(&self) -> Option<&LocalFrame> {
@@ -406,12 +437,14 @@ impl Bridge {
         msg: &Msg,
         now: Instant,
     ) {
-        if let Some(ev) = self.fleet.on_frame(link, system, component, msg, now) {
+        let key = self.roster.key(Address::new(link, system));
+        if let Some(ev) = self.fleet.on_frame(key, link, component, msg, now) {
             self.on_fleet_event(ev, msg, now);
         }
         let from = Endpoint::new(system, component);
-        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+        let Some(i) = self.roster.get(key) else {
             // Not a fleet vehicle: perhaps an operator's ground station talking to us.
+            self.roster.heard_operator(system, link);
             if !self.operator_allowed(from, link, msg, now) {
                 return;
             }
@@ -504,9 +537,10 @@ impl Bridge {
     }
 
     /// A frame the link judged suspect: it claims `system` from a peer (`peers.0`) other than
-    /// the one that system speaks from (`peers.1`). For a fleet vehicle it is not taken (not its
-    /// position, progress or answers) and is counted; from anyone else (two ground stations
-    /// with one system id) it is handled as usual.
+    /// the one that system speaks from on that link (`peers.1`). For the fleet vehicle of that
+    /// link and system id it is not taken (not its position, progress or answers) and is
+    /// counted; from anyone else (two ground stations with one system id) it is handled as
+    /// usual.
     pub fn handle_suspect_frame(
         &mut self,
         system: u8,
@@ -516,7 +550,7 @@ impl Bridge {
         peers: (&str, &str),
         now: Instant,
     ) {
-        let Some(i) = self.vehicles.iter().position(|v| v.system == system) else {
+        let Some(i) = self.roster.find(Address::new(link, system)) else {
             self.handle_frame(system, component, link, msg, now);
             return;
         };
@@ -586,13 +620,16 @@ impl Bridge {
         if v.stream.as_ref().is_some_and(|c| c.outcome().is_some()) {
             v.stream = None;
         }
-        let system = v.system;
-        while let Some(m) = v.stream.as_mut().and_then(|c| c.poll_transmit()) {
-            self.outbox.send(system, m);
+        while let Some(m) = self.vehicles[i]
+            .stream
+            .as_mut()
+            .and_then(|c| c.poll_transmit())
+        {
+            self.send_to(i, m);
         }
         while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
             self.on_sent(i, &m);
-            self.outbox.send(system, m);
+            self.send_to(i, m);
         }
         while let Some(ev) = self.vehicles[i].pipeline.poll_event() {
             self.on_pipeline_progress(i, &ev);
@@ -626,7 +663,7 @@ impl Bridge {
         // Holding commands go out at once.
         while let Some(m) = self.vehicles[i].pipeline.poll_transmit() {
             self.on_sent(i, &m);
-            self.outbox.send(system, m);
+            self.send_to(i, m);
         }
     }
 
@@ -651,29 +688,30 @@ impl Bridge {
 
     fn on_fleet_event(&mut self, ev: FleetEvent, msg: &Msg, now: Instant) {
         match ev {
-            FleetEvent::Discovered { system, .. } => self.on_discovered(system, msg, now),
-            FleetEvent::Lost { system } => {
-                if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
+            FleetEvent::Discovered { key, .. } => self.on_discovered(key, msg, now),
+            FleetEvent::Lost { key } => {
+                if let Some(i) = self.roster.get(key) {
                     self.on_lost(i, now);
                 }
             }
-            FleetEvent::Returned { system } => {
-                if let Some(i) = self.vehicles.iter().position(|v| v.system == system) {
+            FleetEvent::Returned { key } => {
+                if let Some(i) = self.roster.get(key) {
                     self.on_returned(i, now);
                 }
             }
         }
     }
 
-    fn on_discovered(&mut self, system: u8, msg: &Msg, now: Instant) {
-        let known = self.vehicles.iter().position(|v| v.system == system);
-        let Some(i) = known.or_else(|| self.accept(system)) else {
-            if !self.ignored.contains(&system) {
-                self.ignored.push(system);
+    fn on_discovered(&mut self, key: VehicleKey, msg: &Msg, now: Instant) {
+        let known = self.roster.get(key);
+        let Some(i) = known.or_else(|| self.accept(key)) else {
+            if self.ignored.insert(key) {
+                let system = key.system;
                 self.emit(now, EventKind::VehicleIgnored { system });
             }
             return;
         };
+        let system = key.system;
         let (me, retry) = (self.me, self.retry);
         let v = &mut self.vehicles[i];
         if let Msg::HEARTBEAT(h) = msg {
@@ -711,12 +749,37 @@ impl Bridge {
     }
 
     /// An unconfigured system becomes a vehicle of the `accept_unknown` profile (it joins at
-    /// the next plan once it reports a position).
-    fn accept(&mut self, system: u8) -> Option<usize> {
-        let spec = self.accept_unknown.as_ref()?.vehicle(system);
-        self.vehicles
-            .push(VehicleState::new(spec, system, self.pipeline_config));
-        Some(self.vehicles.len() - 1)
+    /// the next plan once it reports a position): `<profile>-<system id>`, or on a named link
+    /// (its own system-id space) `<profile>-<link name>-<system id>`, heard there only.
+    fn accept(&mut self, key: VehicleKey) -> Option<usize> {
+        let profile = self.accept_unknown.as_ref()?;
+        let spec = match key.link.and_then(|l| Some((l, self.roster.name(l)?))) {
+            Some((link, name)) => profile.vehicle_on_link(link, name, key.system),
+            None => profile.vehicle(key.system),
+        };
+        let i = self.vehicles.len();
+        let state = VehicleState::new(spec, self.pipeline_config);
+        if state.key != key || !self.roster.add(key, i) {
+            return None;
+        }
+        self.vehicles.push(state);
+        Some(i)
+    }
+
+    /// After a restart: the accepted vehicle the journal names `id`, with system id `system`
+    /// (on the named link its name says, else known by its system id alone).
+    fn accept_as(&mut self, id: &str, system: u8) -> Option<usize> {
+        let profile = self.accept_unknown.as_ref()?;
+        let on_link = (0..self.roster.links()).find(|&l| {
+            self.roster
+                .name(l)
+                .is_some_and(|name| profile.vehicle_on_link(l, name, system).id == id)
+        });
+        let key = match on_link {
+            Some(l) => VehicleKey::on(Address::new(l, system)),
+            None => VehicleKey::any_link(system),
+        };
+        self.accept(key)
     }
 
     /// A ready vehicle that no plan has included yet (first heard after the startup plan, or

@@ -1,5 +1,5 @@
 //! The bridge's I/O edge: opens the configured links, feeds every frame and deadline to the
-//! sans-IO [`Bridge`], routes each outbound message to the link its vehicle was heard on, and
+//! sans-IO [`Bridge`], sends each outbound message on the link the core addressed it to, and
 //! hands every event to the caller (the CLI writes them as JSON lines). With a journal
 //! ([`run_journaled`]) every decision the core queues in a step is appended and committed
 //! before any frame of that step is sent: what the fleet is told is always in the journal.
@@ -255,17 +255,11 @@ async fn run_inner<J: JournalSink>(
                 let _ = tx.send(job.solve());
             });
         }
-        while let Some((system, msg)) = bridge.poll_transmit() {
-            match bridge.link_of(system) {
-                Some(l) => {
-                    links[l].send(Some(system), msg);
-                }
-                // Not heard yet: every link may carry it, each still routes by system id.
-                None => {
-                    for l in &links {
-                        l.send(Some(system), msg.clone());
-                    }
-                }
+        // The core addresses every frame to a link (a copy per link for a vehicle not heard
+        // yet); the link routes it to its system's peer.
+        while let Some((to, msg)) = bridge.poll_transmit() {
+            if let Some(l) = links.get(to.link) {
+                l.send(Some(to.system), msg);
             }
         }
         while let Some(e) = bridge.poll_event() {

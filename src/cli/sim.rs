@@ -9,16 +9,26 @@ use crate::cli::bridge::start_tlog;
 use crate::{parse_home, InputError};
 
 #[derive(clap::Args)]
+#[command(
+    after_help = "Several --connect addresses: the vehicles are spread over them in \
+    order, as evenly as they go (the first addresses take one more when they do not divide), \
+    and each address is a system-id space of its own: `--system-id 1 --count 500 --connect A \
+    --connect B` runs systems 1..250 to A and systems 1..250 to B. Several --system-id are \
+    spread the same way, in the order given."
+)]
 pub(crate) struct SimArgs {
     /// System id of a vehicle (repeat for several).
     #[arg(long = "system-id", required = true, value_parser = clap::value_parser!(u8).range(1..=254))]
     system_id: Vec<u8>,
-    /// Start this many vehicles with ids counting up from the first --system-id.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
-    count: u8,
-    /// Where to send: udpout:HOST:PORT (the ground station's udpin port).
-    #[arg(long)]
-    connect: String,
+    /// Start this many vehicles in all: on each --connect address, ids count up from the
+    /// first --system-id.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    count: u32,
+    /// Where to send: udpout:HOST:PORT (the ground station's udpin port). Repeat to spread
+    /// the vehicles over several ground-station ports or radio networks, each with its own
+    /// system ids.
+    #[arg(long, required = true)]
+    connect: Vec<String>,
     /// Home position LAT,LON,ALT (degrees, degrees, metres).
     #[arg(long, default_value = "-35.3632,149.1652,584.0")]
     home: String,
@@ -72,7 +82,8 @@ pub(crate) struct SimArgs {
     signing_key: Option<std::path::PathBuf>,
     /// The UDP port the vehicle with system id 1 sends from, the others counting up (PX4 SITL
     /// instance i sends from 18570 + i: the default with --px4); 0 = an ephemeral port each
-    /// (the default otherwise, as ArduPilot's udpclient).
+    /// (the default otherwise, as ArduPilot's udpclient). The vehicles of the k-th --connect
+    /// (from 0) add 254 * k.
     #[arg(long, value_name = "PORT")]
     local_port: Option<u16>,
     /// Record every frame in and out of the vehicles as a .tlog.
@@ -114,8 +125,64 @@ fn read_key(
         .map_err(|e| InputError(format!("--signing-key {}: {e}", path.display())))
 }
 
+/// The vehicles of one `--connect` address, with the system ids they have there.
+struct Group {
+    connect: String,
+    ids: Vec<u8>,
+}
+
+/// The `k`-th of `parts` as even as they go of `n` things in order: (first, length); the first
+/// parts take one more when `parts` does not divide `n`.
+fn share(n: usize, parts: usize, k: usize) -> (usize, usize) {
+    let (each, more) = (n / parts, n % parts);
+    (k * each + k.min(more), each + usize::from(k < more))
+}
+
+/// The vehicles spread over the `--connect` addresses in order: `--count` of them numbered from
+/// the one `--system-id` on each address, or the several `--system-id` given.
+fn groups(a: &SimArgs) -> Result<Vec<Group>, InputError> {
+    let parts = a.connect.len();
+    let mut out = Vec::new();
+    for (k, connect) in a.connect.iter().enumerate() {
+        let ids: Vec<u8> = if a.system_id.len() > 1 {
+            let (first, len) = share(a.system_id.len(), parts, k);
+            a.system_id[first..first + len].to_vec()
+        } else {
+            let first = a.system_id[0];
+            let (_, len) = share(a.count as usize, parts, k);
+            (0..len)
+                .map(|n| {
+                    u8::try_from(n)
+                        .ok()
+                        .and_then(|n| first.checked_add(n))
+                        .filter(|id| *id <= 254)
+                })
+                .collect::<Option<Vec<u8>>>()
+                .ok_or_else(|| {
+                    let on = if parts > 1 { " on one --connect" } else { "" };
+                    InputError(format!(
+                        "--system-id {first} --count {}: {len} vehicles{on} run past system id 254",
+                        a.count
+                    ))
+                })?
+        };
+        out.push(Group {
+            connect: connect.clone(),
+            ids,
+        });
+    }
+    Ok(out)
+}
+
+/// The port vehicle `id` of the `k`-th `--connect` sends from (`base`: that of system 1 on the
+/// first).
+fn local_port(base: u16, k: usize, id: u8) -> Option<u16> {
+    let shift = u16::try_from(k).ok()?.checked_mul(254)?;
+    mavfleet::sim::flavour::instance_port(base.checked_add(shift)?, id)
+}
+
 /// Checks the arguments that clap cannot (numbers, the failsafe's range, the ids).
-fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
+fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<Group>)> {
     let positive = |x: f64| x.is_finite() && x > 0.0;
     if !a.speed.is_none_or(positive) || !positive(a.speedup) {
         return Err(InputError("--speed and --speedup must be positive numbers".into()).into());
@@ -159,32 +226,20 @@ fn checked(a: &SimArgs) -> anyhow::Result<(Common, Vec<u8>)> {
             .or(flavour.default_base_port())
             .filter(|p| *p != 0),
     };
-    let ids: Vec<u8> = if a.system_id.len() > 1 {
-        a.system_id.clone()
-    } else {
-        let first = a.system_id[0];
-        (0..a.count)
-            .map(|k| first.checked_add(k).filter(|id| *id <= 254))
-            .collect::<Option<Vec<u8>>>()
-            .ok_or_else(|| {
-                InputError(format!(
-                    "--system-id {first} --count {} runs past 254",
-                    a.count
-                ))
-            })?
-    };
+    let groups = groups(a)?;
     if let Some(base) = common.base_port {
-        if let Some(last) = ids
-            .iter()
-            .find(|id| mavfleet::sim::flavour::instance_port(base, **id).is_none())
-        {
-            return Err(InputError(format!(
-                "--local-port {base}: vehicle {last} would send from a port past 65535"
-            ))
-            .into());
+        for (k, g) in groups.iter().enumerate() {
+            if let Some(last) = g.ids.iter().find(|id| local_port(base, k, **id).is_none()) {
+                return Err(InputError(format!(
+                    "--local-port {base}: vehicle {last} of --connect {} would send from a \
+                     port past 65535",
+                    g.connect
+                ))
+                .into());
+            }
         }
     }
-    Ok((common, ids))
+    Ok((common, groups))
 }
 
 /// Where the vehicles send: the resolved udpout address.
@@ -206,60 +261,67 @@ fn remote(connect: &str) -> anyhow::Result<std::net::SocketAddr> {
 }
 
 pub(crate) fn run_sim(a: SimArgs) -> anyhow::Result<()> {
-    let remote = remote(&a.connect)?;
     let home = parse_home(&a.home)?;
-    let (common, ids) = checked(&a)?;
+    let (common, groups) = checked(&a)?;
+    let remotes = groups
+        .iter()
+        .map(|g| remote(&g.connect))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let (loss, seed) = (a.loss, a.seed);
     let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-    let remote = {
+    let remotes = {
         let _inside = rt.enter();
         match start_tlog(a.tlog.as_deref())? {
-            // The vehicles talk through a relay that copies every datagram to the log.
-            Some(tap) => rt
-                .block_on(mavfleet::link::relay::udp_relay(remote, tap))
-                .context("starting the tlog relay")?,
-            None => remote,
+            // The vehicles talk through relays (one per address) that copy every datagram to
+            // the log.
+            Some(tap) => remotes
+                .iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    let relay = mavfleet::link::relay::udp_relay_from(*r, tap.clone(), k as u64);
+                    rt.block_on(relay).context("starting the tlog relay")
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?,
+            None => remotes,
         }
     };
     rt.block_on(async move {
         let (stop, stop_rx) = tokio::sync::watch::channel(false);
         let mut tasks = Vec::new();
-        for id in &ids {
-            let mut cfg = mavfleet::sim::SimConfig::new(*id, home);
-            cfg.speed_m_s = common.speed;
-            cfg.speedup = common.speedup;
-            cfg.flavour = common.flavour;
-            cfg.arm_after = common.arm_after;
-            cfg.gcs_failsafe = common.gcs_failsafe;
-            cfg.mavlink_channel = common.mavlink_channel;
-            cfg.signing_key = common.signing_key.clone();
-            if let Some(p) = common.position_after {
-                cfg.position_after = p;
+        for (k, (g, remote)) in groups.iter().zip(&remotes).enumerate() {
+            for id in &g.ids {
+                let link = mavfleet::sim::SimLink {
+                    connect: *remote,
+                    loss,
+                    // Each address its own loss patterns; the first's as with one address.
+                    seed: seed ^ ((k as u64) << 8),
+                    bind_port: common.base_port.and_then(|b| local_port(b, k, *id)),
+                };
+                let (cfg, rx) = (vehicle_config(&common, *id, home), stop_rx.clone());
+                let state = std::sync::Arc::new(std::sync::Mutex::new(None));
+                let control = std::sync::Arc::new(mavfleet::sim::SimControl::default());
+                let (id, to) = (*id, *remote);
+                tasks.push(tokio::spawn(async move {
+                    // One vehicle's failure is reported and does not stop the others.
+                    if let Err(e) = mavfleet::sim::spawn_udp(cfg, link, control, state, rx).await {
+                        eprintln!("vehicle {id} (to {to}): {e}");
+                    }
+                }));
             }
-            let link = mavfleet::sim::SimLink {
-                connect: remote,
-                loss,
-                seed,
-                bind_port: common
-                    .base_port
-                    .and_then(|b| mavfleet::sim::flavour::instance_port(b, *id)),
+            let from = match common.base_port {
+                Some(b) => format!(
+                    " from port {} + system id - 1",
+                    u32::from(b) + 254 * k as u32
+                ),
+                None => String::new(),
             };
-            let state = std::sync::Arc::new(std::sync::Mutex::new(None));
-            let control = std::sync::Arc::new(mavfleet::sim::SimControl::default());
-            let id = *id;
-            let rx = stop_rx.clone();
-            tasks.push(tokio::spawn(async move {
-                // One vehicle's failure is reported and does not stop the others.
-                if let Err(e) = mavfleet::sim::spawn_udp(cfg, link, control, state, rx).await {
-                    eprintln!("vehicle {id}: {e}");
-                }
-            }));
+            let last = k + 1 == groups.len();
+            let stops = if last { "; Ctrl-C stops" } else { "" };
+            println!(
+                "simulating vehicles {:?}, sending to {remote}{from}{stops}",
+                g.ids
+            );
         }
-        let from = match common.base_port {
-            Some(b) => format!(" from port {b} + system id - 1"),
-            None => String::new(),
-        };
-        println!("simulating vehicles {ids:?}, sending to {remote}{from}; Ctrl-C stops");
         let _ = tokio::signal::ctrl_c().await;
         let _ = stop.send(true);
         for t in tasks {
@@ -267,4 +329,38 @@ pub(crate) fn run_sim(a: SimArgs) -> anyhow::Result<()> {
         }
     });
     Ok(())
+}
+
+/// The simulated vehicle with system id `id`, as the command's settings say.
+fn vehicle_config(
+    common: &Common,
+    id: u8,
+    home: mavfleet::geodesy::LatLonAlt,
+) -> mavfleet::sim::SimConfig {
+    let mut cfg = mavfleet::sim::SimConfig::new(id, home);
+    cfg.speed_m_s = common.speed;
+    cfg.speedup = common.speedup;
+    cfg.flavour = common.flavour;
+    cfg.arm_after = common.arm_after;
+    cfg.gcs_failsafe = common.gcs_failsafe;
+    cfg.mavlink_channel = common.mavlink_channel;
+    cfg.signing_key = common.signing_key.clone();
+    if let Some(p) = common.position_after {
+        cfg.position_after = p;
+    }
+    cfg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::share;
+
+    #[test]
+    fn vehicles_spread_over_the_addresses_in_order() {
+        let parts = |n, p| (0..p).map(|k| share(n, p, k)).collect::<Vec<_>>();
+        assert_eq!(parts(500, 2), [(0, 250), (250, 250)]);
+        assert_eq!(parts(5, 3), [(0, 2), (2, 2), (4, 1)]);
+        assert_eq!(parts(1, 2), [(0, 1), (1, 0)]);
+        assert_eq!(parts(7, 1), [(0, 7)]);
+    }
 }

@@ -100,13 +100,19 @@ pub struct SqliteJournal {
     path: PathBuf,
 }
 
-/// The fleet configuration a journal belongs to: the vehicles' ids and system ids, the
-/// targets' ids and raw positions, and the coordinate kind, as SHA-256 hex.
+/// The fleet configuration a journal belongs to: the vehicles' ids, system ids and the names
+/// of their links (for those with one), the targets' ids and raw positions, and the
+/// coordinate kind, as SHA-256 hex.
 pub fn fingerprint(doc: &Document) -> String {
     let mut h = Sha256::new();
     h.update(format!("coordinates:{:?}\n", doc.coordinates));
+    let links = doc.bridge.as_ref().map_or(&[][..], |b| &b.links[..]);
     for v in &doc.vehicles {
-        h.update(format!("vehicle:{}:{:?}\n", v.id, v.system_id));
+        match v.link.and_then(|l| links.get(l)?.name.as_deref()) {
+            // A vehicle without a link hashes as it always did: old journals still match.
+            None => h.update(format!("vehicle:{}:{:?}\n", v.id, v.system_id)),
+            Some(link) => h.update(format!("vehicle:{}:{:?}:{link}\n", v.id, v.system_id)),
+        }
     }
     for w in &doc.waypoints {
         h.update(format!("target:{}:{:.7}:{:.7}\n", w.id, w.pos.x, w.pos.y));

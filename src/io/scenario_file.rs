@@ -110,6 +110,7 @@ struct OriginDoc {
 struct VehicleDoc {
     id: String,
     system_id: Option<i64>,
+    link: Option<String>,
     start: Option<[f64; 2]>,
     speed: f64,
     capabilities: Option<Vec<String>>,
@@ -454,8 +455,9 @@ fn origin(o: OriginDoc, cx: &FileContext) -> Result<LatLonAlt, ScenarioError> {
     Ok(LatLonAlt::new(o.lat, o.lon, o.alt))
 }
 
-/// `[[vehicle]]`: at least one; in a fleet file (one with `[bridge]`) each with a system id
-/// unique among the vehicles and the bridge's own.
+/// `[[vehicle]]`: at least one; in a fleet file (one with `[bridge]`) each with a system id,
+/// unique within its link (`link = "<name>"`, a named `[bridge] links` entry) or, without
+/// one, among the vehicles without a link; none is the bridge's own.
 fn vehicles(
     docs: Vec<VehicleDoc>,
     bridge: Option<&BridgeSettings>,
@@ -469,7 +471,7 @@ fn vehicles(
             "the scenario has no vehicle".into(),
         ));
     }
-    let mut system_ids = HashSet::new();
+    let mut ids = SystemIds::default();
     let mut vehicles = Vec::new();
     for (i, v) in docs.into_iter().enumerate() {
         let entry = format!("vehicle '{}' (entry {})", v.id, i + 1);
@@ -485,21 +487,15 @@ fn vehicles(
                 format!("speed must be a positive number, got {}", v.speed),
             ));
         }
-        let system_id = match v.system_id {
-            None => None,
-            Some(id) if (1..=254).contains(&id) => {
-                if !system_ids.insert(id) {
-                    return Err(invalid(entry, format!("duplicate system_id {id}")));
-                }
-                Some(id as u8)
-            }
-            Some(id) => {
-                return Err(invalid(
-                    entry,
-                    format!("system_id must be 1..254, got {id}"),
-                ))
-            }
-        };
+        let link = v
+            .link
+            .as_deref()
+            .map(|name| link_index(name, bridge))
+            .transpose()
+            .map_err(|r| invalid(entry.clone(), r))?;
+        let system_id = ids
+            .take(v.system_id, link, &entry, bridge)
+            .map_err(|r| invalid(entry.clone(), r))?;
         if bridge.is_some() && system_id.is_none() {
             return Err(invalid(
                 entry,
@@ -511,6 +507,7 @@ fn vehicles(
         vehicles.push(FleetVehicle {
             id: v.id,
             system_id,
+            link,
             start,
             speed: v.speed,
             capabilities: v.capabilities,
@@ -518,14 +515,82 @@ fn vehicles(
         });
     }
     if let Some(b) = bridge {
-        if system_ids.contains(&i64::from(b.system_id)) {
+        if let Some(entry) = ids.first_with(b.system_id) {
             return Err(invalid(
                 "[bridge] system_id".into(),
-                format!("{} is also a vehicle's system_id", b.system_id),
+                format!(
+                    "{} is also a vehicle's system_id ({entry}); the bridge speaks as {} on \
+                     every link",
+                    b.system_id, b.system_id
+                ),
             ));
         }
     }
     Ok(vehicles)
+}
+
+/// The system ids taken so far: per named link, and among the vehicles without a link, with
+/// the entry that took each (and its place in the file).
+#[derive(Default)]
+struct SystemIds {
+    taken: std::collections::HashMap<(Option<usize>, u8), (usize, String)>,
+}
+
+impl SystemIds {
+    /// A vehicle's `system_id` on `link` (`None`: no link), if free: 1..254.
+    fn take(
+        &mut self,
+        id: Option<i64>,
+        link: Option<usize>,
+        entry: &str,
+        bridge: Option<&BridgeSettings>,
+    ) -> Result<Option<u8>, String> {
+        let Some(id) = id else { return Ok(None) };
+        let id = u8::try_from(id)
+            .ok()
+            .filter(|id| (1..=254).contains(id))
+            .ok_or_else(|| format!("system_id must be 1..254, got {id}"))?;
+        let place = self.taken.len();
+        if let Some((_, first)) = self.taken.insert((link, id), (place, entry.to_owned())) {
+            let on = match link.and_then(|l| bridge?.links.get(l)?.name.as_deref()) {
+                Some(name) => format!(" on link \"{name}\""),
+                None => String::new(),
+            };
+            return Err(format!("duplicate system_id {id}{on} (also {first})"));
+        }
+        Ok(Some(id))
+    }
+
+    /// The first entry (in file order) with system id `id`, on any link or none.
+    fn first_with(&self, id: u8) -> Option<&str> {
+        self.taken
+            .iter()
+            .filter(|((_, s), _)| *s == id)
+            .map(|(_, (place, entry))| (place, entry.as_str()))
+            .min()
+            .map(|(_, entry)| entry)
+    }
+}
+
+/// The index of the `[bridge] links` entry a vehicle's `link = "<name>"` names.
+fn link_index(name: &str, bridge: Option<&BridgeSettings>) -> Result<usize, String> {
+    let links = bridge.map_or(&[][..], |b| &b.links[..]);
+    let names: Vec<&str> = links.iter().filter_map(|l| l.name.as_deref()).collect();
+    if names.is_empty() {
+        return Err(format!(
+            "link \"{name}\": no [bridge] links entry has a name (give it one: \
+             {{ address = \"...\", name = \"{name}\" }})"
+        ));
+    }
+    links
+        .iter()
+        .position(|l| l.name.as_deref() == Some(name))
+        .ok_or_else(|| {
+            format!(
+                "link \"{name}\": no [bridge] links entry has that name (named: {})",
+                names.join(", ")
+            )
+        })
 }
 
 /// `[[profile]]`: the vehicles the bridge may accept unknown; `[bridge] accept_unknown` must

@@ -14,6 +14,17 @@ use super::{RawChunk, RawTap};
 /// Binds the relay on loopback and returns the address the vehicles send to; datagrams go on
 /// to `upstream`, answers come back to the vehicle they are for. Runs until the process ends.
 pub async fn udp_relay(upstream: SocketAddr, tap: RawTap) -> std::io::Result<SocketAddr> {
+    udp_relay_from(upstream, tap, 0).await
+}
+
+/// [`udp_relay`] as relay number `relay` of several sharing one tap: its sources (`RawChunk`)
+/// are numbered apart from the others' (from `relay << 32`).
+pub async fn udp_relay_from(
+    upstream: SocketAddr,
+    tap: RawTap,
+    relay: u64,
+) -> std::io::Result<SocketAddr> {
+    let first_source = relay << 32;
     let local = Arc::new(UdpSocket::bind(("127.0.0.1", 0)).await?);
     let addr = local.local_addr()?;
     tokio::spawn(async move {
@@ -27,7 +38,7 @@ pub async fn udp_relay(upstream: SocketAddr, tap: RawTap) -> std::io::Result<Soc
                 let Ok(up) = open_upstream(upstream).await else {
                     continue;
                 };
-                let source = 2 * peers.len() as u64;
+                let source = first_source + 2 * peers.len() as u64;
                 tokio::spawn(answers(
                     up.clone(),
                     local.clone(),

@@ -62,6 +62,20 @@ impl Endpoint {
     }
 }
 
+/// Where a system speaks to us: one of our links (its index) and the system id on it. System
+/// ids are unique per link, not across links: several radio networks each have their own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Address {
+    pub link: usize,
+    pub system: u8,
+}
+
+impl Address {
+    pub const fn new(link: usize, system: u8) -> Self {
+        Self { link, system }
+    }
+}
+
 /// The plan a transfer carries (MAV_MISSION_TYPE).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum MissionKind {

@@ -18,6 +18,7 @@ mod formats;
 mod fuzz;
 mod hostile;
 mod interop;
+mod links;
 mod live;
 mod mavlink_links;
 mod resume;

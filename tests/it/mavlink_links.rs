@@ -541,8 +541,9 @@ async fn serial_link_reads_and_writes_frames_through_a_pty() {
 /// timeout, and returns when it speaks again.
 #[tokio::test]
 async fn a_silent_vehicle_is_lost_and_comes_back() {
-    use mavfleet::mavlink::fleet::{FleetEvent, FleetMonitor};
+    use mavfleet::mavlink::fleet::{FleetEvent, FleetMonitor, VehicleKey};
     let mut f = fixture(&[101], 0.0, 1, false).await;
+    let key = VehicleKey::any_link(101);
     let lost_after = Duration::from_millis(600);
     let mut fleet = FleetMonitor::new(lost_after);
     let mut saw = Vec::new();
@@ -552,9 +553,10 @@ async fn a_silent_vehicle_is_lost_and_comes_back() {
         tokio::select! {
             ev = f.events.recv() => {
                 if let Some(LinkEvent::Frame { link, frame }) = ev {
-                    if let Some(e) = fleet.on_frame(link, frame.system, frame.component, &frame.msg, Instant::now()) {
+                    let from = VehicleKey::any_link(frame.system);
+                    if let Some(e) = fleet.on_frame(from, link, frame.component, &frame.msg, Instant::now()) {
                         saw.push(e.clone());
-                        if e == (FleetEvent::Discovered { system: 101, link: 0 }) {
+                        if e == (FleetEvent::Discovered { key, link: 0 }) {
                             f.controls[0].silent.store(true, std::sync::atomic::Ordering::Relaxed);
                         }
                     }
@@ -571,12 +573,9 @@ async fn a_silent_vehicle_is_lost_and_comes_back() {
     assert_eq!(
         saw,
         vec![
-            FleetEvent::Discovered {
-                system: 101,
-                link: 0
-            },
-            FleetEvent::Lost { system: 101 },
-            FleetEvent::Returned { system: 101 }
+            FleetEvent::Discovered { key, link: 0 },
+            FleetEvent::Lost { key },
+            FleetEvent::Returned { key }
         ]
     );
     let _ = f.stop.send(true);

@@ -145,7 +145,7 @@ impl BridgeEpisode {
         let me = self.bridge.identity();
         while let Some((to, msg)) = self.bridge.poll_transmit() {
             outputs.0 += 1;
-            if let Some(sim) = self.sims.iter_mut().find(|s| s.system_id() == to) {
+            if let Some(sim) = self.sims.iter_mut().find(|s| s.system_id() == to.system) {
                 sim.handle_message(me, &msg, self.now);
             }
         }

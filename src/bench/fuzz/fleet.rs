@@ -2,7 +2,8 @@
 //! and the ground station's heartbeat schedule, against random traffic: HEARTBEATs of every
 //! type and autopilot (ground stations and AUTOPILOT_INVALID components included) and
 //! messages of every type from a few systems and from anyone, on several links, with pauses
-//! from none to minutes and `check` calls at and between deadlines.
+//! from none to minutes and `check` calls at and between deadlines. The few systems are keyed
+//! by system id alone (heard on any link); the others by their link and system id.
 //!
 //! Invariants, against a reference model: no panic; exactly the model's events (discovered by a
 //! first vehicle HEARTBEAT only, lost once after `lost_after` of silence, returned on the next
@@ -19,9 +20,9 @@ use rand_chacha::ChaCha8Rng;
 use super::gen;
 use super::{check, Step};
 use crate::mavlink::dialect::{MavAutopilot, MavType};
-use crate::mavlink::fleet::{FleetEvent, FleetMonitor};
+use crate::mavlink::fleet::{FleetEvent, FleetMonitor, VehicleKey};
 use crate::mavlink::heartbeat::HeartbeatEmitter;
-use crate::mavlink::Msg;
+use crate::mavlink::{Address, Msg};
 
 #[derive(Debug, Clone, Copy)]
 struct Known {
@@ -33,7 +34,7 @@ struct Known {
 pub struct FleetEpisode {
     monitor: FleetMonitor,
     lost_after: Duration,
-    model: BTreeMap<u8, Known>,
+    model: BTreeMap<VehicleKey, Known>,
     emitter: HeartbeatEmitter,
     period: Duration,
     next_beat: Instant,
@@ -62,16 +63,16 @@ impl FleetEpisode {
     }
 
     /// The model's answer to a frame.
-    fn model_frame(&mut self, link: usize, system: u8, msg: &Msg) -> Option<FleetEvent> {
+    fn model_frame(&mut self, link: usize, key: VehicleKey, msg: &Msg) -> Option<FleetEvent> {
         let now = self.now;
-        if let Some(k) = self.model.get_mut(&system) {
+        if let Some(k) = self.model.get_mut(&key) {
             k.link = link;
             k.last_seen = k.last_seen.max(now);
             if k.alive {
                 return None;
             }
             k.alive = true;
-            return Some(FleetEvent::Returned { system });
+            return Some(FleetEvent::Returned { key });
         }
         let Msg::HEARTBEAT(h) = msg else { return None };
         if h.mavtype == MavType::MAV_TYPE_GCS || h.autopilot == MavAutopilot::MAV_AUTOPILOT_INVALID
@@ -79,14 +80,14 @@ impl FleetEpisode {
             return None;
         }
         self.model.insert(
-            system,
+            key,
             Known {
                 last_seen: now,
                 alive: true,
                 link,
             },
         );
-        Some(FleetEvent::Discovered { system, link })
+        Some(FleetEvent::Discovered { key, link })
     }
 
     fn model_check(&mut self) -> Vec<FleetEvent> {
@@ -94,9 +95,9 @@ impl FleetEpisode {
         self.model
             .iter_mut()
             .filter(|(_, k)| k.alive && now >= k.last_seen + lost_after)
-            .map(|(&system, k)| {
+            .map(|(&key, k)| {
                 k.alive = false;
-                FleetEvent::Lost { system }
+                FleetEvent::Lost { key }
             })
             .collect()
     }
@@ -114,21 +115,21 @@ impl FleetEpisode {
             });
         }
         self.now += gen::pause(rng);
-        let system = if rng.gen_bool(0.8) {
-            rng.gen_range(1..6)
-        } else {
-            rng.gen()
-        };
+        let few = rng.gen_bool(0.8);
+        let system = if few { rng.gen_range(1..6) } else { rng.gen() };
         let msg = if rng.gen_bool(0.6) {
             gen::heartbeat(rng)
         } else {
             gen::any_message(rng)
         };
         let link = rng.gen_range(0..3);
-        let got = self
-            .monitor
-            .on_frame(link, system, rng.gen(), &msg, self.now);
-        let want = self.model_frame(link, system, &msg);
+        let key = if few {
+            VehicleKey::any_link(system)
+        } else {
+            VehicleKey::on(Address::new(link, system))
+        };
+        let got = self.monitor.on_frame(key, link, rng.gen(), &msg, self.now);
+        let want = self.model_frame(link, key, &msg);
         self.note(got.as_slice());
         check(got == want, || {
             format!("frame from {system} gave {got:?}, the model {want:?}")
@@ -147,8 +148,8 @@ impl FleetEpisode {
     }
 
     fn compare(&self) -> Result<(), String> {
-        let alive: Vec<u8> = self.monitor.alive().map(|v| v.system).collect();
-        let want: Vec<u8> = self
+        let alive: Vec<VehicleKey> = self.monitor.alive().map(|v| v.key).collect();
+        let want: Vec<VehicleKey> = self
             .model
             .iter()
             .filter(|(_, k)| k.alive)
@@ -160,7 +161,7 @@ impl FleetEpisode {
         for (&s, k) in &self.model {
             let link = self.monitor.get(s).map(|v| v.link);
             check(link == Some(k.link), || {
-                format!("system {s} on link {link:?}, the model {}", k.link)
+                format!("{s:?} on link {link:?}, the model {}", k.link)
             })?;
         }
         let deadline = self

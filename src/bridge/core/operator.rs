@@ -21,7 +21,7 @@ use crate::mavlink::items::{
     CMD_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_FENCE_RETURN_POINT, CMD_NAV_WAYPOINT,
 };
 use crate::mavlink::server::ServerEvent;
-use crate::mavlink::{Endpoint, MissionKind, Msg};
+use crate::mavlink::{Address, Endpoint, MissionKind, Msg};
 use crate::scenario::{Waypoint, Zone};
 
 /// Sides of the polygon that stands for a fence circle (circumscribed: it keeps the radius).
@@ -72,7 +72,7 @@ impl Bridge {
             return true;
         }
         self.outbox.send(
-            from.system,
+            Address::new(link, from.system),
             Msg::MISSION_ACK(dialect::MISSION_ACK_DATA {
                 target_system: from.system,
                 target_component: from.component,
@@ -95,12 +95,17 @@ impl Bridge {
         false
     }
 
-    /// Sends the server's replies and decides every completed operator upload.
+    /// Sends the server's replies (each on the link its operator was last heard on) and
+    /// decides every completed operator upload.
     pub(super) fn after_server(&mut self, now: Instant) {
         loop {
             while let Some(m) = self.server.poll_transmit() {
                 if let Some(to) = crate::mavlink::target_system(&m) {
-                    self.outbox.send(to, m);
+                    let links = match self.roster.operator_link(to) {
+                        Some(link) => link..link + 1,
+                        None => 0..self.roster.links(),
+                    };
+                    self.outbox.send_on(links, to, m);
                 }
             }
             let Some(ev) = self.server.poll_event() else {
@@ -167,7 +172,7 @@ impl Bridge {
             EventKind::OperatorRefused {
                 system: from.system,
                 component: from.component,
-                link: self.link_of(from.system).unwrap_or(0),
+                link: self.roster.operator_link(from.system).unwrap_or(0),
                 what: format!("{} upload", kind.as_str()),
                 result: result_name(result),
                 reason,

@@ -4,16 +4,17 @@
 //! first: "records before frames" holds by construction (ARCHITECTURE.md).
 
 use std::collections::VecDeque;
+use std::ops::Range;
 
 use super::Action;
 use crate::bridge::events::Event;
 use crate::bridge::journal::JournalRecord;
-use crate::mavlink::Msg;
+use crate::mavlink::{Address, Msg};
 
 #[derive(Debug, Default)]
 pub(super) struct Outbox {
     records: VecDeque<JournalRecord>,
-    frames: VecDeque<(u8, Msg)>,
+    frames: VecDeque<(Address, Msg)>,
     events: VecDeque<Event>,
     actions: VecDeque<Action>,
     /// Decisions are queued for the journal (a bridge without one queues none).
@@ -32,9 +33,21 @@ impl Outbox {
         }
     }
 
-    /// A frame for system `to`.
-    pub(super) fn send(&mut self, to: u8, msg: Msg) {
+    /// A frame for the system at `to`.
+    pub(super) fn send(&mut self, to: Address, msg: Msg) {
         self.frames.push_back((to, msg));
+    }
+
+    /// A frame for system `system` on each of `links` (a copy per link).
+    pub(super) fn send_on(&mut self, links: Range<usize>, system: u8, msg: Msg) {
+        let Some(last) = links.clone().last() else {
+            return;
+        };
+        for link in links.start..last {
+            self.frames
+                .push_back((Address::new(link, system), msg.clone()));
+        }
+        self.frames.push_back((Address::new(last, system), msg));
     }
 
     pub(super) fn emit(&mut self, e: Event) {
@@ -50,7 +63,7 @@ impl Outbox {
     }
 
     /// The next frame, once no record is waiting to be committed.
-    pub(super) fn poll_transmit(&mut self) -> Option<(u8, Msg)> {
+    pub(super) fn poll_transmit(&mut self) -> Option<(Address, Msg)> {
         if !self.records.is_empty() {
             return None;
         }
@@ -80,13 +93,14 @@ mod tests {
             lon_deg: 2.0,
             alt_m: 3.0,
         });
-        o.send(1, beat.clone());
+        let to = Address::new(0, 1);
+        o.send(to, beat.clone());
         assert!(
             o.poll_transmit().is_some(),
             "no journal: nothing is recorded"
         );
         o.enable_journal();
-        o.send(1, beat.clone());
+        o.send(to, beat.clone());
         o.record(JournalRecord::Origin {
             lat_deg: 1.0,
             lon_deg: 2.0,
@@ -94,7 +108,12 @@ mod tests {
         });
         assert!(o.poll_transmit().is_none(), "a record is waiting");
         assert!(o.poll_record().is_some());
-        assert_eq!(o.poll_transmit().map(|(to, _)| to), Some(1));
+        assert_eq!(o.poll_transmit().map(|(to, _)| to), Some(to));
         assert!(o.poll_transmit().is_none());
+        o.send_on(0..3, 7, beat);
+        let to: Vec<Address> = std::iter::from_fn(|| o.poll_transmit())
+            .map(|f| f.0)
+            .collect();
+        assert_eq!(to, [0, 1, 2].map(|l| Address::new(l, 7)), "a copy per link");
     }
 }

@@ -109,7 +109,7 @@ impl Bridge {
         }
         for rv in &recovered.vehicles {
             let known = b.vehicles.iter().position(|v| v.id == rv.id);
-            let i = match known.or_else(|| b.accept(rv.system)) {
+            let i = match known.or_else(|| b.accept_as(&rv.id, rv.system)) {
                 Some(i) if b.vehicles[i].id == rv.id => i,
                 _ => {
                     return Err(ResumeError::UnknownVehicle {
@@ -182,7 +182,7 @@ impl Bridge {
         let Some(m) = v.tasking.mission() else { return };
         let plan = PlanRecord {
             vehicle: v.id.clone(),
-            system: v.system,
+            system: v.key.system,
             home: v.home.unwrap_or(Point::new(0.0, 0.0)),
             items: m.items.clone(),
             target_seqs: m
@@ -223,7 +223,7 @@ impl Bridge {
         if r.download.is_some() {
             return;
         }
-        let target = Endpoint::new(v.system, COMP_AUTOPILOT);
+        let target = Endpoint::new(v.key.system, COMP_AUTOPILOT);
         r.download = Some(Download::new(me, target, MissionKind::Mission, retry, now));
         self.flush_recovery(i, now);
     }
@@ -256,12 +256,13 @@ impl Bridge {
     /// Sends what the download wants sent, keeps its outcome, and judges the vehicle once both
     /// its mission and its current item are known.
     fn flush_recovery(&mut self, i: usize, now: Instant) {
-        let v = &mut self.vehicles[i];
-        let system = v.system;
-        let Some(r) = v.recovery.as_mut() else { return };
+        let (links, system) = (self.links_of(i), self.vehicles[i].key.system);
+        let Some(r) = self.vehicles[i].recovery.as_mut() else {
+            return;
+        };
         if let Some(d) = r.download.as_mut() {
             while let Some(m) = d.poll_transmit() {
-                self.outbox.send(system, m);
+                self.outbox.send_on(links.clone(), system, m);
             }
             match d.outcome() {
                 Some(Ok(Outcome::Items(items))) => r.read = Some(items.clone()),

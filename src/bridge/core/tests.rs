@@ -4,6 +4,7 @@
 
 mod assigned;
 mod held;
+mod links;
 mod operators;
 mod resume;
 mod tiers;
@@ -19,7 +20,7 @@ use crate::bridge::events::{Event, EventKind, Hold, PipelineEvent, Trigger};
 use crate::geodesy::{LatLonAlt, LocalFrame};
 use crate::io::scenario_file::{read, Source};
 use crate::mavlink::items::{CMD_DO_CHANGE_SPEED, CMD_NAV_LOITER_TIME, CMD_NAV_TAKEOFF};
-use crate::mavlink::{MissionKind, Msg, COMP_AUTOPILOT};
+use crate::mavlink::{Address, MissionKind, Msg, COMP_AUTOPILOT};
 use crate::sim::{Flavour, SimConfig, SimVehicle};
 
 const ORIGIN: LatLonAlt = LatLonAlt::new(-35.3632, 149.1652, 584.0);
@@ -29,6 +30,8 @@ const STEP: Duration = Duration::from_millis(20);
 /// One simulated vehicle as the harness runs it.
 struct Slot {
     cfg: SimConfig,
+    /// The bridge link it speaks on (0 unless the test says).
+    link: usize,
     /// Booted (created) at this time.
     boot_at: Instant,
     sim: Option<SimVehicle>,
@@ -66,6 +69,8 @@ struct Harness {
     jobs: (usize, usize),
     /// What the bridge sent to systems that are not simulated vehicles (operators).
     others: Vec<(u8, Msg)>,
+    /// What the bridge sent to a simulated vehicle's system id on a link it is not on.
+    misrouted: Vec<(Address, Msg)>,
     /// Every record the bridge queued, in order (a journal that never loses a commit).
     journal: Vec<crate::bridge::journal::JournalRecord>,
     /// The bridge is down (crashed): it hears nothing and nothing it queued goes out.
@@ -108,14 +113,24 @@ fn home(v: usize) -> LatLonAlt {
 
 impl Harness {
     fn new(text: &str, flavour: Flavour, n: usize) -> Self {
+        let on_link_0: Vec<(u8, usize)> = (1..=n).map(|v| (v as u8, 0)).collect();
+        Self::on_links(text, flavour, &on_link_0)
+    }
+
+    /// A harness whose vehicle k has system id `vehicles[k].0` and speaks on bridge link
+    /// `vehicles[k].1`.
+    fn on_links(text: &str, flavour: Flavour, vehicles: &[(u8, usize)]) -> Self {
         let doc = read(Source::text(text, std::path::Path::new("fleet.toml"))).unwrap();
         let t0 = Instant::now();
-        let slots = (0..n)
-            .map(|v| {
-                let mut cfg = SimConfig::new(v as u8 + 1, home(v));
+        let slots = vehicles
+            .iter()
+            .enumerate()
+            .map(|(v, &(system, link))| {
+                let mut cfg = SimConfig::new(system, home(v));
                 cfg.flavour = flavour;
                 Slot {
                     cfg,
+                    link,
                     boot_at: t0,
                     sim: None,
                     silent: false,
@@ -139,6 +154,7 @@ impl Harness {
             plan_tamper: None,
             jobs: (0, 0),
             others: Vec::new(),
+            misrouted: Vec::new(),
             journal: Vec::new(),
             down: false,
             passes: Vec::new(),
@@ -162,7 +178,7 @@ impl Harness {
             // Records before frames, as the runner commits them (the bridge holds its frames
             // back until they are taken); a bridge that is down sends nothing and commits
             // nothing.
-            while let Some((system, msg)) = (!self.down)
+            while let Some((to, msg)) = (!self.down)
                 .then(|| {
                     self.journal
                         .extend(std::iter::from_fn(|| self.bridge.poll_record()));
@@ -175,7 +191,8 @@ impl Harness {
                     continue;
                 }
                 let (now, tamper) = (self.now, self.tamper);
-                if let Some(k) = self.slots.iter().position(|s| s.cfg.system_id == system) {
+                let slot_of = |s: &Slot| s.cfg.system_id == to.system && s.link == to.link;
+                if let Some(k) = self.slots.iter().position(slot_of) {
                     let slot = &mut self.slots[k];
                     if let (Some(sim), false) = (slot.sim.as_mut(), slot.silent || slot.deaf) {
                         sim.handle_message(me, &msg, now);
@@ -183,8 +200,10 @@ impl Harness {
                             f(k, sim);
                         }
                     }
+                } else if self.slots.iter().any(|s| s.cfg.system_id == to.system) {
+                    self.misrouted.push((to, msg));
                 } else {
-                    self.others.push((system, msg));
+                    self.others.push((to.system, msg));
                 }
             }
             for k in 0..self.slots.len() {
@@ -193,12 +212,12 @@ impl Harness {
                     let slot = &self.slots[k];
                     let hidden = matches!(msg, Msg::HEARTBEAT(_))
                         && slot.no_heartbeats_until.is_some_and(|t| self.now < t);
-                    let (silent, system) = (slot.silent, slot.cfg.system_id);
+                    let (silent, system, link) = (slot.silent, slot.cfg.system_id, slot.link);
                     if silent || hidden || self.down || self.lost() {
                         continue;
                     }
                     self.bridge
-                        .handle_frame(system, COMP_AUTOPILOT, 0, &msg, self.now);
+                        .handle_frame(system, COMP_AUTOPILOT, link, &msg, self.now);
                 }
             }
             if !moved {

@@ -232,7 +232,7 @@ impl Bridge {
         let speed = (v.velocity.x.powi(2) + v.velocity.y.powi(2)).sqrt();
         VehicleView {
             id: v.id.clone(),
-            system: v.system,
+            system: v.key.system,
             autopilot: v.family.as_str(),
             alive: self.alive(i),
             given_up: v.standing.is_given_up(),

@@ -1,4 +1,4 @@
-//! The `[bridge]` table of a fleet file: links with their signing, the bridge's settings with
+//! The `[bridge]` table of a fleet file: links with their names and signing, the bridge's settings with
 //! the defaults of `defaults.rs`, and the replanning tiers; every error names the file, the
 //! `[bridge]` entry and the reason.
 
@@ -20,7 +20,7 @@ use crate::io::config_files;
 use crate::link::LinkAddress;
 use crate::plan::replan::{ReplanConfig, Tier, TierPolicy};
 
-/// A `[bridge] links` entry: an address, or a table with its own signing.
+/// A `[bridge] links` entry: an address, or a table with its own name and signing.
 #[derive(Debug, Deserialize)]
 #[serde(untagged)]
 pub(super) enum LinkDoc {
@@ -32,6 +32,7 @@ pub(super) enum LinkDoc {
 #[serde(deny_unknown_fields)]
 pub(super) struct LinkTableDoc {
     address: String,
+    name: Option<String>,
     signing: Option<String>,
     signing_key_file: Option<String>,
 }
@@ -72,8 +73,9 @@ pub(super) struct BridgeDoc {
     replan_subteam_share: Option<f64>,
 }
 
-/// The `[bridge] links` entries with their signing: a table's `signing`/`signing_key_file`,
-/// else the `[bridge]` ones, else off. A key file is read relative to the fleet file.
+/// The `[bridge] links` entries with their names (unique, not empty) and signing: a table's
+/// `signing`/`signing_key_file`, else the `[bridge]` ones, else off. A key file is read
+/// relative to the fleet file.
 fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioError> {
     if b.links.is_empty() {
         return Err(ScenarioError::Invalid {
@@ -106,9 +108,17 @@ fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioE
             ),
         };
         let address = LinkAddress::parse(address).map_err(|e| invalid(e.to_string()))?;
+        let name = match l {
+            LinkDoc::Table(t) => t.name.clone(),
+            LinkDoc::Address(_) => None,
+        };
+        check_link_name(name.as_deref(), &links).map_err(invalid)?;
         let required = match signing.as_deref().unwrap_or(DEFAULT_SIGNING) {
             "off" => {
-                links.push(LinkConfig::plain(address));
+                links.push(LinkConfig {
+                    name,
+                    ..LinkConfig::plain(address)
+                });
                 continue;
             }
             "sign" => false,
@@ -126,10 +136,23 @@ fn link_configs(b: &BridgeDoc, path: &Path) -> Result<Vec<LinkConfig>, ScenarioE
             config_files::signing_key(&config_files::relative_to(path, file)).map_err(invalid)?;
         links.push(LinkConfig {
             address,
+            name,
             signing: Some(crate::link::LinkSigning { key, required }),
         });
     }
     Ok(links)
+}
+
+/// A link's `name`: not empty, and no earlier link's.
+fn check_link_name(name: Option<&str>, earlier: &[LinkConfig]) -> Result<(), String> {
+    let Some(name) = name else { return Ok(()) };
+    if name.trim().is_empty() {
+        return Err("name must not be empty".into());
+    }
+    match earlier.iter().position(|l| l.name.as_deref() == Some(name)) {
+        Some(k) => Err(format!("duplicate link name \"{name}\" (also links[{k}])")),
+        None => Ok(()),
+    }
 }
 
 /// The checks of `[bridge]` values with their defaults; every error names the file and the key.

@@ -178,7 +178,7 @@ fn the_plan_records_come_in_the_step_whose_frames_begin_the_uploads() {
     let records: Vec<JournalRecord> = std::iter::from_fn(|| h.bridge.poll_record()).collect();
     let counts: Vec<u8> = std::iter::from_fn(|| h.bridge.poll_transmit())
         .filter(|(_, m)| matches!(m, Msg::MISSION_COUNT(_)))
-        .map(|(s, _)| s)
+        .map(|(to, _)| to.system)
         .collect();
     assert_eq!(counts.len(), 2, "both uploads begin in this step");
     for s in counts {

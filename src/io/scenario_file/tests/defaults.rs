@@ -51,6 +51,7 @@ fn table() -> Vec<(&'static str, &'static str, Value)> {
     let vehicle = [
         ("max_accel", Float(DEFAULT_MAX_ACCEL)),
         ("min_turn_radius", Unset("none")),
+        ("link", Unset("none")),
     ];
     let bridge = [
         ("signing", Text(DEFAULT_SIGNING)),

@@ -249,3 +249,109 @@ fn plan_accepts_a_geodetic_file_with_starts() {
         "the first start is at the origin"
     );
 }
+
+/// `FLEET` with links radio1 and radio2 and these `[[vehicle]]` tables instead of its own.
+fn named_links(vehicles: &str) -> String {
+    let links = r#"links = [{ address = "udpin:0.0.0.0:14550", name = "radio1" }, { address = "udpin:0.0.0.0:14551", name = "radio2" }, "udpin:0.0.0.0:14552"]"#;
+    let own =
+        "[[vehicle]]\nid = \"uav1\"\nsystem_id = 1\nspeed = 10.0\ncapabilities = [\"strike\"]\n";
+    FLEET
+        .replace("links = [\"udpin:0.0.0.0:14550\"]", links)
+        .replace(own, vehicles)
+}
+
+fn vehicle(id: &str, link: Option<&str>, system_id: u8) -> String {
+    let link = link.map_or(String::new(), |l| format!("link = \"{l}\"\n"));
+    format!("[[vehicle]]\nid = \"{id}\"\n{link}system_id = {system_id}\nspeed = 10.0\n")
+}
+
+#[test]
+fn named_links_each_have_their_own_system_ids() {
+    let text = named_links(
+        &[
+            vehicle("a1", Some("radio1"), 1),
+            vehicle("b1", Some("radio2"), 1),
+            // Without a link: unique among the vehicles without one, heard on any link.
+            vehicle("c1", None, 1),
+            vehicle("c2", None, 2),
+        ]
+        .concat(),
+    );
+    let d = read(Source::text(&text, Path::new("fleet.toml"))).unwrap();
+    let ids: Vec<(&str, Option<usize>, Option<u8>)> = d
+        .vehicles
+        .iter()
+        .map(|v| (v.id.as_str(), v.link, v.system_id))
+        .collect();
+    assert_eq!(
+        ids,
+        [
+            ("a1", Some(0), Some(1)),
+            ("b1", Some(1), Some(1)),
+            ("c1", None, Some(1)),
+            ("c2", None, Some(2))
+        ]
+    );
+    let names: Vec<Option<String>> = d
+        .bridge
+        .unwrap()
+        .links
+        .into_iter()
+        .map(|l| l.name)
+        .collect();
+    assert_eq!(names, [Some("radio1".into()), Some("radio2".into()), None]);
+    FleetConfig::new(read(Source::text(&text, Path::new("fleet.toml"))).unwrap())
+        .expect("a fleet for the bridge");
+}
+
+#[test]
+fn bad_link_names_and_system_ids_per_link_are_named() {
+    let e = |t: &str| {
+        read(Source::text(t, Path::new("fleet.toml")))
+            .unwrap_err()
+            .to_string()
+    };
+    let cases = [
+        (
+            named_links(&vehicle("a1", Some("radio9"), 1)),
+            "fleet.toml: vehicle 'a1' (entry 1): link \"radio9\": no [bridge] links entry has \
+             that name (named: radio1, radio2)",
+        ),
+        (
+            named_links(&[vehicle("a1", Some("radio1"), 3), vehicle("a2", Some("radio1"), 3)].concat()),
+            "fleet.toml: vehicle 'a2' (entry 2): duplicate system_id 3 on link \"radio1\" (also \
+             vehicle 'a1' (entry 1))",
+        ),
+        (
+            named_links(&[vehicle("c1", None, 3), vehicle("c2", None, 3)].concat()),
+            "fleet.toml: vehicle 'c2' (entry 2): duplicate system_id 3 (also vehicle 'c1' (entry 1))",
+        ),
+        (
+            FLEET.replace("system_id = 1\n", "link = \"radio1\"\nsystem_id = 1\n"),
+            "fleet.toml: vehicle 'uav1' (entry 1): link \"radio1\": no [bridge] links entry has a \
+             name (give it one: { address = \"...\", name = \"radio1\" })",
+        ),
+        (
+            named_links(&[vehicle("c1", None, 7), vehicle("a1", Some("radio2"), 245)].concat()),
+            "fleet.toml: [bridge] system_id: 245 is also a vehicle's system_id (vehicle 'a1' \
+             (entry 2)); the bridge speaks as 245 on every link",
+        ),
+        (
+            named_links(&vehicle("a1", None, 1)).replace("name = \"radio2\"", "name = \"radio1\""),
+            "fleet.toml: [bridge] links[1]: duplicate link name \"radio1\" (also links[0])",
+        ),
+        (
+            named_links(&vehicle("a1", None, 1)).replace("name = \"radio2\"", "name = \" \""),
+            "fleet.toml: [bridge] links[1]: name must not be empty",
+        ),
+    ];
+    for (text, want) in cases {
+        assert_eq!(e(&text), want);
+    }
+    // A scenario without [bridge] has no links to name.
+    let plan =
+        "[planner]\nalpha = 0.1\n[[vehicle]]\nid = \"v\"\nlink = \"radio1\"\nstart = [0.0, 0.0]\n\
+                speed = 1.0\n[[waypoint]]\nid = \"w\"\npos = [1.0, 1.0]\n";
+    assert!(e(plan)
+        .contains("vehicle 'v' (entry 1): link \"radio1\": no [bridge] links entry has a name"));
+}
