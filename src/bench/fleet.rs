@@ -477,9 +477,9 @@ fn measure(log: &EventLog, kill: usize, r: &mut FleetReport) {
     }
     r.improved_j = plans
         .iter()
+        .rev()
         .filter(|p| p["trigger"] == "improved")
-        .filter_map(|p| p["objective"].as_f64())
-        .last();
+        .find_map(|p| p["objective"].as_f64());
     let lost = named(after, "vehicle_lost");
     r.lost_events = lost.len();
     let replans: Vec<(f64, &Value)> = after
