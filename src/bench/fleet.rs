@@ -29,6 +29,9 @@ use crate::bench::soak::flown_by;
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
 use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
 
+/// How long the offline reference search of the start-up problem runs.
+pub const REFERENCE_SEARCH_S: f64 = 30.0;
+
 /// Most vehicles per link: system ids 1..250 (245 is the bridge's own id, so the link numbering
 /// skips it).
 pub const PER_LINK: usize = 250;
@@ -107,6 +110,8 @@ pub struct FleetReport {
     pub startup_geometry_ms: f64,
     /// J of the best plan the anytime search adopted before the kill.
     pub improved_j: Option<f64>,
+    /// J of the same start-up problem searched for [`REFERENCE_SEARCH_S`], offline.
+    pub reference_j: f64,
     /// The plans after the kill: (trigger, latency, geometry, solve, tiers (name, ms), re-uploaded).
     pub replans: Vec<ReplanStage>,
     /// Last `vehicle_lost` of the kill to the last upload of those replans verified.
@@ -364,8 +369,15 @@ pub async fn run(o: &FleetOptions) -> Result<FleetReport, FleetBenchError> {
     std::fs::create_dir_all(&o.dir).map_err(io(format!("creating {}", o.dir.display())))?;
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
     let half = o.area_m / 2.0;
+    // To the decimetre, as the fleet file writes them.
+    let dm = |x: f64| (x * 10.0).round() / 10.0;
     let targets: Vec<(f64, f64)> = (0..o.targets)
-        .map(|_| (rng.gen_range(-half..half), rng.gen_range(-half..half)))
+        .map(|_| {
+            (
+                dm(rng.gen_range(-half..half)),
+                dm(rng.gen_range(-half..half)),
+            )
+        })
         .collect();
     let config = o.dir.join("fleet.toml");
     let events = o.dir.join("events.jsonl");
@@ -432,7 +444,52 @@ pub async fn run(o: &FleetOptions) -> Result<FleetReport, FleetBenchError> {
     let _ = fleet.kill.send(true);
     drop(bridge);
     measure(&log, killed_at_event.unwrap_or(log.events.len()), &mut r);
+    let text = fleet_file(o, &targets);
+    let n = o.vehicles;
+    r.reference_j = tokio::task::spawn_blocking(move || reference_j(&text, n))
+        .await
+        .unwrap_or(f64::NAN);
     Ok(r)
+}
+
+/// J of the start-up problem (every vehicle at its home, every target open) planned offline
+/// with [`REFERENCE_SEARCH_S`] and the fleet file's planner settings: what the start-up plan's
+/// J is compared with.
+fn reference_j(fleet_text: &str, vehicles: usize) -> f64 {
+    use crate::io::scenario_file::{read, Source};
+    let Ok(doc) = read(Source::text(fleet_text, Path::new("fleet.toml"))) else {
+        return f64::NAN;
+    };
+    let scenario = crate::scenario::Scenario {
+        planner: doc.planner.clone(),
+        vehicles: doc
+            .vehicles
+            .iter()
+            .take(vehicles)
+            .enumerate()
+            .map(|(v, fv)| {
+                let h = home(v, vehicles);
+                crate::scenario::Vehicle {
+                    id: fv.id.clone(),
+                    start: crate::geometry::Point::new(h.x, h.y),
+                    speed: fv.speed,
+                    capabilities: fv.capabilities.clone(),
+                    dynamics: fv.dynamics,
+                    velocity: crate::geometry::Point::new(0.0, 0.0),
+                }
+            })
+            .collect(),
+        waypoints: doc.waypoints.clone(),
+        zones: Vec::new(),
+        timing: Vec::new(),
+        area: None,
+    };
+    let options = crate::plan::PlanOptions {
+        method: scenario.planner.method,
+        costs: crate::plan::CostMethod::Dp,
+    };
+    let request = crate::plan::Request::new(options).within(REFERENCE_SEARCH_S);
+    crate::plan::plan(&scenario, request).map_or(f64::NAN, |p| p.objective)
 }
 
 /// The stages' times, from the event log (`kill`: the first event after the kill).
@@ -570,10 +627,19 @@ pub fn render(o: &FleetOptions, runs: &[FleetReport], machine: &str) -> String {
             r.startup_latency_ms, r.startup_geometry_ms
         )
     });
-    row(&mut s, "start-up J; adopted improvement's J", &|r| {
-        let imp = r.improved_j.map_or("none".into(), |j| format!("{j:.1}"));
-        format!("{:.1}; {imp}", r.startup_j)
-    });
+    row(
+        &mut s,
+        "start-up J; adopted improvement's J; 30 s search's J",
+        &|r| {
+            let imp = r.improved_j.map_or("none".into(), |j| format!("{j:.1}"));
+            format!(
+                "{:.1} ({:+.1}%); {imp}; {:.1}",
+                r.startup_j,
+                100.0 * (r.startup_j / r.reference_j - 1.0),
+                r.reference_j
+            )
+        },
+    );
     row(&mut s, "vehicles lost at the kill", &|r| {
         r.lost_events.to_string()
     });

@@ -40,7 +40,7 @@ impl PathTable {
         nodes.extend(obstacles.graph_vertices());
         let weight = visibility(obstacles, &nodes, &|_, _| None);
         let sources: Vec<usize> = (0..keys.len()).collect();
-        let trees = shortest_trees(&weight, nodes.len(), &sources);
+        let trees = shortest_trees(&weight, nodes.len(), keys.len(), &sources);
         Self::assemble(
             keys.len(),
             nodes,
@@ -110,7 +110,7 @@ impl PathTable {
         let kept: Vec<Option<Vec<u32>>> = (0..k).map(kept_tree).collect();
         let fresh: Vec<usize> = (0..k).filter(|&s| kept[s].is_none()).collect();
         let mut trees: Vec<Option<(Vec<f64>, Vec<u32>)>> = vec![None; k];
-        for (src, tree) in fresh.iter().zip(shortest_trees(&weight, n, &fresh)) {
+        for (src, tree) in fresh.iter().zip(shortest_trees(&weight, n, k, &fresh)) {
             trees[*src] = Some(tree);
         }
         for (src, tree) in kept.into_iter().enumerate() {
@@ -128,16 +128,20 @@ impl PathTable {
             trees[src] = Some((d, pred));
         }
         let mut table = Self::assemble(k, nodes, weight, trees);
-        table.link_new_keys(&fresh);
+        let mut is_fresh = vec![false; k];
+        for &f in &fresh {
+            is_fresh[f] = true;
+        }
+        table.link_new_keys(&fresh, &is_fresh);
         table
     }
 
     /// Gives every reused tree its predecessor of each new key (`fresh`), read off the new
     /// key's own tree: the node after it on its path to the tree's root.
-    fn link_new_keys(&mut self, fresh: &[usize]) {
+    fn link_new_keys(&mut self, fresh: &[usize], is_fresh: &[bool]) {
         let n = self.nodes.len();
         for src in 0..self.keys {
-            if fresh.contains(&src) {
+            if is_fresh[src] {
                 continue;
             }
             for &v in fresh {
@@ -269,19 +273,75 @@ fn visibility(
     weight
 }
 
-/// Dijkstra from each of `sources` (in parallel on large graphs), in the order given.
-fn shortest_trees(weight: &[f64], n: usize, sources: &[usize]) -> Vec<(Vec<f64>, Vec<u32>)> {
+/// Shortest-path trees from each of `sources` (in parallel on large graphs), in the order
+/// given, over a graph whose first `keys` nodes are key points and the rest obstacle corners
+/// ([`key_dijkstra`]).
+fn shortest_trees(
+    weight: &[f64],
+    n: usize,
+    keys: usize,
+    sources: &[usize],
+) -> Vec<(Vec<f64>, Vec<u32>)> {
     if n >= PARALLEL_NODES {
         sources
             .par_iter()
-            .map(|&src| dense_dijkstra(weight, n, src))
+            .map(|&src| key_dijkstra(weight, n, keys, src))
             .collect()
     } else {
         sources
             .iter()
-            .map(|&src| dense_dijkstra(weight, n, src))
+            .map(|&src| key_dijkstra(weight, n, keys, src))
             .collect()
     }
+}
+
+/// The shortest-path tree from `src` when the first `keys` nodes are key points and the rest
+/// obstacle corners: a shortest path around polygons bends only at their corners, never at a
+/// key point (a bend at a free point can always be cut short), so Dijkstra runs over the
+/// source and the corners alone, O((C+1)²), and each key is then reached in one step from the
+/// source or the best corner that sees it, O(K·C). Without zones that is O(K) per source
+/// where a Dijkstra over every node was O((K+C)²): at 1000 vehicles and 2000 targets the
+/// difference between milliseconds and most of a minute.
+fn key_dijkstra(weight: &[f64], n: usize, keys: usize, src: usize) -> (Vec<f64>, Vec<u32>) {
+    let corners: Vec<usize> = std::iter::once(src).chain(keys..n).collect();
+    let c = corners.len();
+    let mut dist = vec![f64::INFINITY; n];
+    let mut pred = vec![NO_PRED; n];
+    let mut done = vec![false; c];
+    dist[src] = 0.0;
+    for _ in 0..c {
+        let mut u = usize::MAX;
+        let mut best = f64::INFINITY;
+        for (a, &v) in corners.iter().enumerate() {
+            if !done[a] && dist[v] < best {
+                best = dist[v];
+                u = a;
+            }
+        }
+        if u == usize::MAX {
+            break;
+        }
+        done[u] = true;
+        let from = corners[u];
+        let row = &weight[from * n..(from + 1) * n];
+        for &v in &corners {
+            let nd = best + row[v];
+            if nd < dist[v] {
+                dist[v] = nd;
+                pred[v] = from as u32;
+            }
+        }
+    }
+    for t in (0..keys).filter(|&t| t != src) {
+        for &from in &corners {
+            let nd = dist[from] + weight[from * n + t];
+            if nd < dist[t] {
+                dist[t] = nd;
+                pred[t] = from as u32;
+            }
+        }
+    }
+    (dist, pred)
 }
 
 /// Shortest-path lengths between given pairs of points around `obstacles`, on one visibility
@@ -313,44 +373,13 @@ pub fn leg_lengths(obstacles: &ObstacleSet, legs: &[(Point, Point)]) -> Vec<f64>
                 }
             }
         }
-        dense_dijkstra(&weight, n, 0).0[1]
+        key_dijkstra(&weight, n, 2, 0).0[1]
     };
     if legs.len() * c >= PARALLEL_NODES * PARALLEL_NODES {
         legs.par_iter().map(leg).collect()
     } else {
         legs.iter().map(leg).collect()
     }
-}
-
-/// O(n²) Dijkstra on a dense weight matrix; returns distances and predecessors.
-fn dense_dijkstra(weight: &[f64], n: usize, src: usize) -> (Vec<f64>, Vec<u32>) {
-    let mut dist = vec![f64::INFINITY; n];
-    let mut pred = vec![NO_PRED; n];
-    let mut done = vec![false; n];
-    dist[src] = 0.0;
-    for _ in 0..n {
-        let mut u = usize::MAX;
-        let mut best = f64::INFINITY;
-        for v in 0..n {
-            if !done[v] && dist[v] < best {
-                best = dist[v];
-                u = v;
-            }
-        }
-        if u == usize::MAX {
-            break;
-        }
-        done[u] = true;
-        let row = &weight[u * n..(u + 1) * n];
-        for v in 0..n {
-            let nd = best + row[v];
-            if nd < dist[v] {
-                dist[v] = nd;
-                pred[v] = u as u32;
-            }
-        }
-    }
-    (dist, pred)
 }
 
 #[cfg(test)]
@@ -519,6 +548,65 @@ mod tests {
                 let reused = PathTable::build_reusing(&obstacles, &next, &table, &obstacles);
                 assert_same_as_built(&obstacles, &next, &reused);
                 (keys, table) = (next, reused);
+            }
+        }
+    }
+
+    /// Dijkstra over every node, key points included: what `key_dijkstra` must agree with.
+    fn full_dijkstra(weight: &[f64], n: usize, src: usize) -> Vec<f64> {
+        let mut dist = vec![f64::INFINITY; n];
+        let mut done = vec![false; n];
+        dist[src] = 0.0;
+        for _ in 0..n {
+            let Some(u) = (0..n)
+                .filter(|&v| !done[v] && dist[v].is_finite())
+                .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+            else {
+                break;
+            };
+            done[u] = true;
+            for v in 0..n {
+                dist[v] = dist[v].min(dist[u] + weight[u * n + v]);
+            }
+        }
+        dist
+    }
+
+    #[test]
+    fn paths_that_never_bend_at_key_points_are_as_short_as_paths_through_every_node() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(26);
+        for _ in 0..60 {
+            let zones: Vec<Polygon> = (0..rng.gen_range(0..5))
+                .map(|_| {
+                    let (x, y) = (rng.gen_range(0.0..40.0), rng.gen_range(0.0..40.0));
+                    let (w, h) = (rng.gen_range(1.0..8.0), rng.gen_range(1.0..8.0));
+                    Polygon::rect(x, y, x + w, y + h).unwrap()
+                })
+                .collect();
+            let obstacles = ObstacleSet::new(zones, 0.5, 0.3);
+            let free = |p: Point| obstacles.classify(p) == crate::geometry::PointClass::Free;
+            let mut nodes: Vec<Point> = Vec::new();
+            while nodes.len() < 15 {
+                let p = Point::new(rng.gen_range(-5.0..45.0), rng.gen_range(-5.0..45.0));
+                if free(p) {
+                    nodes.push(p);
+                }
+            }
+            let keys = nodes.len();
+            nodes.extend(obstacles.graph_vertices());
+            let n = nodes.len();
+            let weight = visibility(&obstacles, &nodes, &|_, _| None);
+            for src in 0..keys {
+                let (fast, _) = key_dijkstra(&weight, n, keys, src);
+                let full = full_dijkstra(&weight, n, src);
+                for t in 0..n {
+                    let (a, b) = (fast[t], full[t]);
+                    assert!(
+                        a == b || (a - b).abs() < 1e-9,
+                        "{src} -> {t}: {a} against {b}"
+                    );
+                }
             }
         }
     }
