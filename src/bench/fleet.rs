@@ -21,12 +21,12 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde_json::Value;
 use tokio::sync::watch;
 
 use crate::bench::demo::DEMO_ORIGIN;
 use crate::bench::soak::flown_by;
 use crate::geodesy::{deg_to_e7, LatLonAlt, LocalFrame};
+use crate::io::events::EventLine;
 use crate::sim::{spawn_udp, SimConfig, SimControl, SimLink, SimSnapshot};
 
 /// How long the offline reference search of the start-up problem runs.
@@ -311,7 +311,7 @@ fn start_fleet(o: &FleetOptions, links: &[SocketAddr], frame: &LocalFrame) -> Fl
 struct EventLog {
     path: PathBuf,
     read: usize,
-    events: Vec<Value>,
+    events: Vec<EventLine>,
 }
 
 impl EventLog {
@@ -325,24 +325,18 @@ impl EventLog {
             return;
         }
         for line in text[self.read..whole].lines() {
-            if let Ok(v) = serde_json::from_str::<Value>(line) {
-                self.events.push(v);
-            }
+            self.events.extend(EventLine::parse(line));
         }
         self.read = whole;
     }
 
-    fn named<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a Value> + 'a {
-        self.events.iter().filter(move |e| e["event"] == name)
+    fn named<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a EventLine> + 'a {
+        self.events.iter().filter(move |e| e.name() == name)
     }
 
     fn count(&self, name: &str) -> usize {
         self.named(name).count()
     }
-}
-
-fn t_of(e: &Value) -> f64 {
-    e["t"].as_f64().unwrap_or(0.0)
 }
 
 /// CPU seconds (user + system) of process `pid` so far, from `/proc/<pid>/stat`.
@@ -492,92 +486,84 @@ fn reference_j(fleet_text: &str, vehicles: usize) -> f64 {
     crate::plan::plan(&scenario, request).map_or(f64::NAN, |p| p.objective)
 }
 
+/// The events of `evs` named `name`.
+fn named<'a>(evs: &'a [EventLine], name: &str) -> Vec<&'a EventLine> {
+    evs.iter().filter(|e| e.name() == name).collect()
+}
+
 /// The stages' times, from the event log (`kill`: the first event after the kill).
 fn measure(log: &EventLog, kill: usize, r: &mut FleetReport) {
     let (before, after) = log.events.split_at(kill.min(log.events.len()));
-    let named = |evs: &[Value], name: &str| -> Vec<Value> {
-        evs.iter().filter(|e| e["event"] == name).cloned().collect()
-    };
-    let discovered = named(before, "vehicle_discovered");
-    let first = discovered.first().map_or(0.0, t_of);
-    let last_discovered = discovered.last().map_or(0.0, t_of);
-    r.discovered_s = last_discovered - first;
-    let plans = named(before, "plan");
-    if let Some(p) = plans.first() {
-        r.startup_j = p["objective"].as_f64().unwrap_or(f64::NAN);
-        r.startup_latency_ms = p["latency_ms"].as_f64().unwrap_or(f64::NAN);
-        r.startup_geometry_ms = p["geometry_ms"].as_f64().unwrap_or(f64::NAN);
-        let t_plan = t_of(p);
-        let tasked = p["assignments"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .filter(|x| x["targets"].as_array().is_some_and(|t| !t.is_empty()))
-                    .count()
-            })
-            .unwrap_or(0);
-        let done: Vec<f64> = named(before, "upload_done")
-            .iter()
-            .filter(|e| t_of(e) >= t_plan - 1e-9)
-            .map(t_of)
-            .collect();
-        r.verified_s = done
-            .get(r.vehicles.saturating_sub(1))
-            .map_or(f64::NAN, |t| t - first);
-        let starts: Vec<f64> = named(before, "mission_started").iter().map(t_of).collect();
-        let all_started = starts
-            .get(tasked.saturating_sub(1))
-            .copied()
-            .unwrap_or(f64::NAN);
-        r.started_s = all_started - first;
-        r.started_after_last_s = all_started - last_discovered;
-    }
-    r.improved_j = plans
-        .iter()
-        .rev()
-        .filter(|p| p["trigger"] == "improved")
-        .find_map(|p| p["objective"].as_f64());
+    measure_start(before, r);
     let lost = named(after, "vehicle_lost");
     r.lost_events = lost.len();
-    let replans: Vec<(f64, &Value)> = after
-        .iter()
-        .filter(|e| e["event"] == "replan")
-        .map(|e| (t_of(e), e))
-        .collect();
+    let replans = named(after, "replan");
     for p in named(after, "plan") {
-        let t = t_of(&p);
-        let replan = replans
-            .iter()
-            .find(|(tr, _)| (tr - t).abs() < 1e-6)
-            .map(|(_, e)| *e);
+        let replan = replans.iter().find(|e| (e.t() - p.t()).abs() < 1e-6);
         let tiers = replan
-            .and_then(|e| e["tiers_tried"].as_array().cloned())
+            .map(|e| e.items("tiers_tried"))
             .unwrap_or_default()
             .iter()
             .map(|x| {
-                format!(
-                    "{} {:.0}",
-                    x["tier"].as_str().unwrap_or("?"),
-                    x["ms"].as_f64().unwrap_or(0.0)
-                )
+                let ms = x.num("ms").unwrap_or(0.0);
+                format!("{} {ms:.0}", x.text("tier").unwrap_or("?"))
             })
             .collect::<Vec<_>>()
             .join(", ");
         r.replans.push(ReplanStage {
-            trigger: p["trigger"].as_str().unwrap_or("").to_string(),
-            latency_ms: p["latency_ms"].as_f64().unwrap_or(f64::NAN),
-            geometry_ms: p["geometry_ms"].as_f64().unwrap_or(f64::NAN),
-            solve_ms: p["solve_ms"].as_f64().unwrap_or(f64::NAN),
+            trigger: p.text("trigger").unwrap_or("").to_string(),
+            latency_ms: p.num("latency_ms").unwrap_or(f64::NAN),
+            geometry_ms: p.num("geometry_ms").unwrap_or(f64::NAN),
+            solve_ms: p.num("solve_ms").unwrap_or(f64::NAN),
             tiers,
-            touched: replan
-                .and_then(|e| e["vehicles_touched"].as_array().map(Vec::len))
-                .unwrap_or(0),
+            touched: replan.map_or(0, |e| e.items("vehicles_touched").len()),
         });
     }
-    if let Some(last_lost) = lost.last().map(t_of) {
+    if let Some(last_lost) = lost.last().map(|e| e.t()) {
         let uploads = named(after, "upload_done");
-        r.loss_to_verified_s = uploads.last().map(|u| t_of(u) - last_lost);
+        r.loss_to_verified_s = uploads.last().map(|u| u.t() - last_lost);
     }
+}
+
+/// From the first heartbeat to every vehicle started, and the start-up plan.
+fn measure_start(before: &[EventLine], r: &mut FleetReport) {
+    let discovered = named(before, "vehicle_discovered");
+    let first = discovered.first().map_or(0.0, |e| e.t());
+    let last_discovered = discovered.last().map_or(0.0, |e| e.t());
+    r.discovered_s = last_discovered - first;
+    let plans = named(before, "plan");
+    r.improved_j = plans
+        .iter()
+        .rev()
+        .filter(|p| p.text("trigger") == Some("improved"))
+        .find_map(|p| p.num("objective"));
+    let Some(p) = plans.first() else { return };
+    r.startup_j = p.num("objective").unwrap_or(f64::NAN);
+    r.startup_latency_ms = p.num("latency_ms").unwrap_or(f64::NAN);
+    r.startup_geometry_ms = p.num("geometry_ms").unwrap_or(f64::NAN);
+    let tasked = p
+        .items("assignments")
+        .iter()
+        .filter(|x| !x.items("targets").is_empty())
+        .count();
+    let done: Vec<f64> = named(before, "upload_done")
+        .iter()
+        .map(|e| e.t())
+        .filter(|&t| t >= p.t() - 1e-9)
+        .collect();
+    r.verified_s = done
+        .get(r.vehicles.saturating_sub(1))
+        .map_or(f64::NAN, |t| t - first);
+    let starts: Vec<f64> = named(before, "mission_started")
+        .iter()
+        .map(|e| e.t())
+        .collect();
+    let all_started = starts
+        .get(tasked.saturating_sub(1))
+        .copied()
+        .unwrap_or(f64::NAN);
+    r.started_s = all_started - first;
+    r.started_after_last_s = all_started - last_discovered;
 }
 
 /// The report as Markdown, runs side by side.
@@ -601,34 +587,43 @@ pub fn render(o: &FleetOptions, runs: &[FleetReport], machine: &str) -> String {
         .collect();
     let _ = writeln!(s, "| | {} |", head.join(" | "));
     let _ = writeln!(s, "|---|{}|", vec!["---"; runs.len()].join("|"));
-    let row = |s: &mut String, name: &str, f: &dyn Fn(&FleetReport) -> String| {
-        let cells: Vec<String> = runs.iter().map(f).collect();
-        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
-    };
-    row(&mut s, "first to last vehicle discovered", &|r| {
+    render_start(&mut s, runs);
+    render_after_the_kill(&mut s, runs);
+    s
+}
+
+/// One row of the table: `f` of every run.
+fn row(s: &mut String, runs: &[FleetReport], name: &str, f: &dyn Fn(&FleetReport) -> String) {
+    let cells: Vec<String> = runs.iter().map(f).collect();
+    let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+}
+
+/// The rows up to the start-up plan's J.
+fn render_start(s: &mut String, runs: &[FleetReport]) {
+    let row =
+        |s: &mut String, name: &str, f: &dyn Fn(&FleetReport) -> String| row(s, runs, name, f);
+    row(s, "first to last vehicle discovered", &|r| {
         format!("{:.1} s", r.discovered_s)
     });
-    row(&mut s, "first heartbeat to every mission verified", &|r| {
+    row(s, "first heartbeat to every mission verified", &|r| {
         format!("{:.1} s", r.verified_s)
     });
+    row(s, "first heartbeat to every tasked vehicle started", &|r| {
+        format!("{:.1} s", r.started_s)
+    });
     row(
-        &mut s,
-        "first heartbeat to every tasked vehicle started",
-        &|r| format!("{:.1} s", r.started_s),
-    );
-    row(
-        &mut s,
+        s,
         "last vehicle discovered to every tasked vehicle started",
         &|r| format!("{:.1} s", r.started_after_last_s),
     );
-    row(&mut s, "start-up plan: latency (geometry)", &|r| {
+    row(s, "start-up plan: latency (geometry)", &|r| {
         format!(
             "{:.0} ms ({:.0} ms)",
             r.startup_latency_ms, r.startup_geometry_ms
         )
     });
     row(
-        &mut s,
+        s,
         "start-up J; adopted improvement's J; 30 s search's J",
         &|r| {
             let imp = r.improved_j.map_or("none".into(), |j| format!("{j:.1}"));
@@ -640,11 +635,17 @@ pub fn render(o: &FleetOptions, runs: &[FleetReport], machine: &str) -> String {
             )
         },
     );
-    row(&mut s, "vehicles lost at the kill", &|r| {
+}
+
+/// The rows of the kill and after.
+fn render_after_the_kill(s: &mut String, runs: &[FleetReport]) {
+    let row =
+        |s: &mut String, name: &str, f: &dyn Fn(&FleetReport) -> String| row(s, runs, name, f);
+    row(s, "vehicles lost at the kill", &|r| {
         r.lost_events.to_string()
     });
     row(
-        &mut s,
+        s,
         "plans after the kill: trigger, latency (geometry, tiers, routes), uploads",
         &|r| {
             r.replans
@@ -659,12 +660,12 @@ pub fn render(o: &FleetOptions, runs: &[FleetReport], machine: &str) -> String {
                 .join("<br>")
         },
     );
-    row(&mut s, "last loss to last upload verified", &|r| {
+    row(s, "last loss to last upload verified", &|r| {
         r.loss_to_verified_s
             .map_or("-".into(), |t| format!("{t:.1} s"))
     });
     row(
-        &mut s,
+        s,
         "bridge CPU while flying (share of one core; per vehicle)",
         &|r| {
             format!(
@@ -675,16 +676,15 @@ pub fn render(o: &FleetOptions, runs: &[FleetReport], machine: &str) -> String {
             )
         },
     );
-    row(&mut s, "bridge peak memory", &|r| {
+    row(s, "bridge peak memory", &|r| {
         format!("{:.0} MB", r.peak_rss_mb)
     });
-    row(&mut s, "targets never flown / flown twice", &|r| {
+    row(s, "targets never flown / flown twice", &|r| {
         format!("{} / {}", r.never_flown, r.flown_twice)
     });
-    row(&mut s, "all targets visited; wall time", &|r| {
+    row(s, "all targets visited; wall time", &|r| {
         format!("{}; {:.0} s", r.all_visited, r.wall_s)
     });
-    s
 }
 
 #[cfg(test)]

@@ -140,10 +140,7 @@ impl PathTable {
     /// key's own tree: the node after it on its path to the tree's root.
     fn link_new_keys(&mut self, fresh: &[usize], is_fresh: &[bool]) {
         let n = self.nodes.len();
-        for src in 0..self.keys {
-            if is_fresh[src] {
-                continue;
-            }
+        for (src, _) in is_fresh.iter().enumerate().filter(|(_, f)| !**f) {
             for &v in fresh {
                 if !self.length(src, v).is_finite() {
                     continue;

@@ -42,3 +42,45 @@ fn to_json(v: Value<'_>) -> Json {
 
 #[cfg(test)]
 mod tests;
+
+/// One line of an event log read back (by a harness that runs the bridge as a process, such
+/// as `bench --fleet`), or a value inside it: typed getters instead of serde outside `io`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventLine(Json);
+
+impl EventLine {
+    /// The line parsed, or `None` when it is not a JSON object.
+    pub fn parse(line: &str) -> Option<Self> {
+        serde_json::from_str::<Json>(line)
+            .ok()
+            .filter(Json::is_object)
+            .map(EventLine)
+    }
+
+    /// Its `event` name.
+    pub fn name(&self) -> &str {
+        self.text("event").unwrap_or("")
+    }
+
+    /// Its `t` (seconds since the bridge started), 0 when missing.
+    pub fn t(&self) -> f64 {
+        self.num("t").unwrap_or(0.0)
+    }
+
+    pub fn num(&self, key: &str) -> Option<f64> {
+        self.0.get(key).and_then(Json::as_f64)
+    }
+
+    pub fn text(&self, key: &str) -> Option<&str> {
+        self.0.get(key).and_then(Json::as_str)
+    }
+
+    /// The elements of the list at `key` (empty when there is none).
+    pub fn items(&self, key: &str) -> Vec<EventLine> {
+        self.0
+            .get(key)
+            .and_then(Json::as_array)
+            .map(|a| a.iter().cloned().map(EventLine).collect())
+            .unwrap_or_default()
+    }
+}

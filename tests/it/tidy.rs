@@ -99,7 +99,7 @@ fn the_core_does_no_io_and_knows_no_anyhow() {
 
 /// The edges: the binary, file formats, transports, the live map's HTTP server, the
 /// simulator's socket runner, the bridge's runner, and the harnesses that run them (the demo,
-/// the bridge benchmark and the soak).
+/// the bridge benchmark, the soak and the fleet bench).
 fn is_edge(f: &str) -> bool {
     f == "main.rs"
         || f.starts_with("cli/")
@@ -111,6 +111,7 @@ fn is_edge(f: &str) -> bool {
         || f == "bench/demo.rs"
         || f == "bench/bridge.rs"
         || f == "bench/soak.rs"
+        || f == "bench/fleet.rs"
 }
 
 /// The code of a file without its tests, comments dropped: an inline `mod tests { .. }`
