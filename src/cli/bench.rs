@@ -215,19 +215,9 @@ fn soak_bench(minutes: f64) -> anyhow::Result<()> {
     };
     let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     let report = rt.block_on(mavfleet::bench::soak::run(&options))?;
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     print!(
         "{}",
-        mavfleet::bench::soak::render(&options, &report, &format!("{cpu}, {cores} cores"))
+        mavfleet::bench::soak::render(&options, &report, &machine())
     );
     // The journal stays for inspection with the sqlite3 CLI.
     println!(
@@ -326,18 +316,9 @@ fn bench_scale(quick: bool, data: &Path, seconds: &[f64], only: &[String]) -> an
         python: PathBuf::from(".venv/bin/python"),
         script: PathBuf::from("scripts/ortools_peer.py"),
     };
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines().find_map(|l| {
-                l.strip_prefix("model name")
-                    .map(|m| m.trim_start_matches([' ', '\t', ':']).to_owned())
-            })
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
     println!(
-        "machine: {cpu}, {} cores; release build: {}",
-        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        "machine: {}; release build: {}",
+        machine(),
         !cfg!(debug_assertions)
     );
     let setup = Setup {

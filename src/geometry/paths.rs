@@ -504,6 +504,32 @@ mod tests {
         }
     }
 
+    /// Between `least` and 4 rectangles in a 40 m square (0.5 m margin) and `points` free
+    /// points around them.
+    fn random_field(
+        rng: &mut rand_chacha::ChaCha8Rng,
+        least: usize,
+        points: usize,
+    ) -> (ObstacleSet, Vec<Point>) {
+        use rand::Rng;
+        let zones: Vec<Polygon> = (0..rng.gen_range(least..5))
+            .map(|_| {
+                let (x, y) = (rng.gen_range(0.0..40.0), rng.gen_range(0.0..40.0));
+                let (w, h) = (rng.gen_range(1.0..8.0), rng.gen_range(1.0..8.0));
+                Polygon::rect(x, y, x + w, y + h).unwrap()
+            })
+            .collect();
+        let obstacles = ObstacleSet::new(zones, 0.5, 0.3);
+        let mut pool = Vec::new();
+        while pool.len() < points {
+            let p = Point::new(rng.gen_range(-5.0..45.0), rng.gen_range(-5.0..45.0));
+            if obstacles.classify(p) == crate::geometry::PointClass::Free {
+                pool.push(p);
+            }
+        }
+        (obstacles, pool)
+    }
+
     #[test]
     fn chains_of_reused_tables_stay_the_tables_built_afresh() {
         // A replanning bridge reuses each plan's table for the next: keys come and go (targets
@@ -512,22 +538,7 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for _ in 0..40 {
-            let zones: Vec<Polygon> = (0..rng.gen_range(1..5))
-                .map(|_| {
-                    let (x, y) = (rng.gen_range(0.0..40.0), rng.gen_range(0.0..40.0));
-                    let (w, h) = (rng.gen_range(1.0..8.0), rng.gen_range(1.0..8.0));
-                    Polygon::rect(x, y, x + w, y + h).unwrap()
-                })
-                .collect();
-            let obstacles = ObstacleSet::new(zones, 0.5, 0.3);
-            let free = |p: Point| obstacles.classify(p) == crate::geometry::PointClass::Free;
-            let mut pool: Vec<Point> = Vec::new();
-            while pool.len() < 30 {
-                let p = Point::new(rng.gen_range(-5.0..45.0), rng.gen_range(-5.0..45.0));
-                if free(p) {
-                    pool.push(p);
-                }
-            }
+            let (obstacles, pool) = random_field(&mut rng, 1, 30);
             let mut keys: Vec<Point> = pool[..12].to_vec();
             let mut table = PathTable::build(&obstacles, &keys);
             for _ in 0..6 {
@@ -571,25 +582,10 @@ mod tests {
 
     #[test]
     fn paths_that_never_bend_at_key_points_are_as_short_as_paths_through_every_node() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(26);
         for _ in 0..60 {
-            let zones: Vec<Polygon> = (0..rng.gen_range(0..5))
-                .map(|_| {
-                    let (x, y) = (rng.gen_range(0.0..40.0), rng.gen_range(0.0..40.0));
-                    let (w, h) = (rng.gen_range(1.0..8.0), rng.gen_range(1.0..8.0));
-                    Polygon::rect(x, y, x + w, y + h).unwrap()
-                })
-                .collect();
-            let obstacles = ObstacleSet::new(zones, 0.5, 0.3);
-            let free = |p: Point| obstacles.classify(p) == crate::geometry::PointClass::Free;
-            let mut nodes: Vec<Point> = Vec::new();
-            while nodes.len() < 15 {
-                let p = Point::new(rng.gen_range(-5.0..45.0), rng.gen_range(-5.0..45.0));
-                if free(p) {
-                    nodes.push(p);
-                }
-            }
+            let (obstacles, mut nodes) = random_field(&mut rng, 0, 15);
             let keys = nodes.len();
             nodes.extend(obstacles.graph_vertices());
             let n = nodes.len();

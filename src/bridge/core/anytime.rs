@@ -94,7 +94,7 @@ impl Bridge {
         else {
             return;
         };
-        let Ok(problem) = self.problem(now) else {
+        let Ok(problem) = self.following_problem(now) else {
             return;
         };
         let mut request = self.replan_request(&problem, &last);
@@ -121,7 +121,7 @@ impl Bridge {
         let Some(last) = self.jobs.last().cloned() else {
             return;
         };
-        let Ok(problem) = self.problem(now) else {
+        let Ok(problem) = self.following_problem(now) else {
             return;
         };
         // By fleet vehicle, in bridge target indices, then in the new problem's.

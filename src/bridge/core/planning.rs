@@ -543,6 +543,16 @@ impl Bridge {
     /// The planning problem of the live fleet, or why there is none. Targets a new fence put
     /// inside a zone, and vehicles it encloses, are reported and left out.
     pub(super) fn problem(&mut self, now: Instant) -> Result<Problem, String> {
+        self.problem_reporting(now, true)
+    }
+
+    /// The same problem for a stage that follows a plan (`anytime`): what that plan found
+    /// blocked was reported then and is not reported again.
+    pub(super) fn following_problem(&mut self, now: Instant) -> Result<Problem, String> {
+        self.problem_reporting(now, false)
+    }
+
+    fn problem_reporting(&mut self, now: Instant, report: bool) -> Result<Problem, String> {
         if self.frame.is_none() {
             self.frame = self
                 .vehicles
@@ -619,7 +629,7 @@ impl Bridge {
             targets,
             frame,
         };
-        self.leave_out_blocked(&mut problem, now);
+        self.leave_out_blocked(&mut problem, now, report);
         if problem.scenario.vehicles.is_empty() {
             return Err("no live vehicle with a position".into());
         }
@@ -628,7 +638,9 @@ impl Bridge {
 
     /// Targets inside a zone (after a new fence) are reported and kept for a later plan, with
     /// the timing constraints that name them; vehicles inside a zone cannot be planned for.
-    fn leave_out_blocked(&mut self, problem: &mut Problem, now: Instant) {
+    /// Reported when `report`.
+    fn leave_out_blocked(&mut self, problem: &mut Problem, now: Instant, report: bool) {
+        let mut blocked = Vec::new();
         let obstacles = plan::obstacles(&problem.scenario);
         let free = |p: Point| obstacles.classify(p) == PointClass::Free;
         let s = &mut problem.scenario;
@@ -638,13 +650,10 @@ impl Bridge {
             }
             let w = s.waypoints.remove(k);
             problem.targets.remove(k);
-            self.emit(
-                now,
-                EventKind::TargetBlocked {
-                    target: w.id,
-                    reason: "inside a no-fly zone or its margin".into(),
-                },
-            );
+            blocked.push(EventKind::TargetBlocked {
+                target: w.id,
+                reason: "inside a no-fly zone or its margin".into(),
+            });
         }
         let planned_ids: Vec<String> = s.waypoints.iter().map(|w| w.id.clone()).collect();
         s.timing.retain(|c| {
@@ -661,13 +670,13 @@ impl Bridge {
             }
             let v = s.vehicles.remove(k);
             problem.vehicles.remove(k);
-            self.emit(
-                now,
-                EventKind::VehicleBlocked {
-                    vehicle: v.id,
-                    reason: "inside a no-fly zone or its margin".into(),
-                },
-            );
+            blocked.push(EventKind::VehicleBlocked {
+                vehicle: v.id,
+                reason: "inside a no-fly zone or its margin".into(),
+            });
+        }
+        for kind in blocked.into_iter().filter(|_| report) {
+            self.emit(now, kind);
         }
     }
 

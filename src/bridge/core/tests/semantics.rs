@@ -10,6 +10,20 @@ fn first<'a>(h: &'a Harness, name: &str) -> Option<&'a Event> {
     h.events.iter().find(|e| e.kind.name() == name)
 }
 
+/// When the first vehicle was started on a mission.
+fn first_start(h: &Harness) -> f64 {
+    let started = h.events.iter().find(|e| {
+        matches!(
+            e.kind,
+            EventKind::Pipeline {
+                event: PipelineEvent::MissionStarted { .. },
+                ..
+            }
+        )
+    });
+    started.expect("a mission was started").t
+}
+
 #[test]
 fn all_targets_visited_reports_mission_time_from_the_first_start_not_uptime() {
     let text = fleet(2, &[(100.0, 0.0), (100.0, 80.0)], "", "");
@@ -21,20 +35,7 @@ fn all_targets_visited_reports_mission_time_from_the_first_start_not_uptime() {
         "{:#?}",
         h.names()
     );
-    let started = h
-        .events
-        .iter()
-        .find(|e| {
-            matches!(
-                e.kind,
-                EventKind::Pipeline {
-                    event: PipelineEvent::MissionStarted { .. },
-                    ..
-                }
-            )
-        })
-        .expect("a mission was started")
-        .t;
+    let started = first_start(&h);
     assert!(started > 15.0, "started at {started}");
     let end = first(&h, "all_targets_visited").unwrap();
     let EventKind::AllTargetsVisited { mission_time } = end.kind else {
@@ -55,20 +56,7 @@ fn a_resumed_bridge_counts_mission_time_from_the_journalled_first_start() {
     h.slots[2].boot_at = h.at(12.0);
     h.bridge.enable_journal();
     assert!(h.run_until(200.0, |h| h.bridge.visited().len() >= 2));
-    let started = h
-        .events
-        .iter()
-        .find(|e| {
-            matches!(
-                e.kind,
-                EventKind::Pipeline {
-                    event: PipelineEvent::MissionStarted { .. },
-                    ..
-                }
-            )
-        })
-        .unwrap()
-        .t;
+    let started = first_start(&h);
     h.crash_for(5.0);
     let resumed = h.resume(&text);
     assert!(

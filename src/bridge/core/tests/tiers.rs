@@ -279,3 +279,36 @@ fn a_grounded_vehicle_without_targets_is_not_sent_its_identical_mission_again() 
     assert_eq!(named, sent, "touched {touched:?}, uploads {again:?}");
     assert_all_visited_once(&h, Some(&working));
 }
+
+#[test]
+fn a_target_a_fence_blocks_is_reported_once_by_a_replan_and_its_improvement() {
+    let mut h = flying("", "");
+    let mark = h.events.len();
+    // t6 at (120, 140) falls inside this square: it waits for a fence that frees it.
+    let square = [
+        (110.0, 130.0),
+        (130.0, 130.0),
+        (130.0, 150.0),
+        (110.0, 150.0),
+    ];
+    let r = h.operator_upload(250, MissionKind::Fence, fence_items(&[exclusion(&square)]));
+    assert!(matches!(r, Ok(Outcome::Accepted { .. })), "{r:?}");
+    let improved = |h: &Harness| {
+        h.events[mark..].iter().any(|e| {
+            matches!(
+                &e.kind,
+                EventKind::Replan {
+                    trigger: Trigger::Improved,
+                    ..
+                }
+            )
+        })
+    };
+    assert!(h.run_until(60.0, improved), "{:#?}", h.names());
+    let blocked: Vec<&Event> = h.events[mark..]
+        .iter()
+        .filter(|e| e.kind.name() == "target_blocked")
+        .collect();
+    assert_eq!(blocked.len(), 1, "{:#?}", h.names());
+    assert!(blocked[0].to_string().contains("t6"), "{}", blocked[0]);
+}
