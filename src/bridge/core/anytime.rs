@@ -45,6 +45,16 @@ impl Bridge {
             (_, Some(last)) => Some(last),
         };
         let Some(last) = last else {
+            // A resume's plan (of the vehicles it did not keep) is not quick: an improvement
+            // from it would see the kept vehicles as routeless and move their targets.
+            if *trigger != Trigger::Startup {
+                return (
+                    Stage::Fresh {
+                        limit_s: time_limit_s,
+                    },
+                    None,
+                );
+            }
             let quick = self
                 .settings
                 .startup_plan_s
