@@ -177,6 +177,9 @@ fn grid_targets(n: usize) -> Vec<(f64, f64)> {
 }
 
 fn fleet_text(o: &SoakOptions) -> String {
+    // The soak's silent vehicles come back: their withheld targets wait until they are heard
+    // (`withhold_until = "heard"`), as a fleet that must never fly a target twice sets it;
+    // the default would hand them on once the bridge's speed says they were flown past.
     // A silenced vehicle flies on until its failsafe: FS_GCS_TIMEOUT of real time (counted from
     // the last bridge HEARTBEAT it heard, up to a second before the silence) is `speedup` times
     // as much flight; without a failsafe, its whole mission.
@@ -188,7 +191,8 @@ fn fleet_text(o: &SoakOptions) -> String {
     let mut s = format!(
         "coordinates = \"local\"\n[origin]\nlat = {}\nlon = {}\nalt = {}\n[bridge]\n\
          links = [\"udpin:127.0.0.1:0\"]\nstate = \"soak-state.db\"\nheartbeat_timeout_s = {}\n\
-         unheard_flight_s = {unheard_s}\nstartup_timeout_s = 30.0\naltitude_m = 20.0\non_finish = \"loiter\"\n\
+         unheard_flight_s = {unheard_s}\nwithhold_until = \"heard\"\nstartup_timeout_s = 30.0\n\
+         altitude_m = 20.0\non_finish = \"loiter\"\n\
          operators = [250]\nupload_fence = false\n[planner]\nalpha = 0.1\nn_max = 3\n\
          trajectories = false\ntime_limit_s = 2.0\n",
         DEMO_ORIGIN.lat_deg, DEMO_ORIGIN.lon_deg, DEMO_ORIGIN.alt_m, HEARTBEAT_TIMEOUT_S
