@@ -34,6 +34,9 @@ pub struct Problem {
     pub(super) vehicles: Vec<usize>,
     /// Target index of each scenario waypoint.
     pub(super) targets: Vec<usize>,
+    /// Fleet vehicles left out because they fly on with what they hold (a resume's kept
+    /// vehicles): they keep their targets, and the applied plan counts them.
+    pub(super) kept: Vec<usize>,
     frame: LocalFrame,
 }
 
@@ -436,14 +439,19 @@ impl Bridge {
             sent,
         } = self.assign(problem, &p, &keep, now);
         for (i, v) in self.vehicles.iter_mut().enumerate() {
-            if !problem.vehicles.contains(&i) {
+            if !problem.vehicles.contains(&i) && !problem.kept.contains(&i) {
                 // Its targets went to others in this plan.
                 v.tasking.lose_targets();
             }
         }
+        let (mut vehicles, mut targets) = (problem.vehicles.clone(), problem.targets.clone());
+        for &i in &problem.kept {
+            vehicles.push(i);
+            targets.extend(self.vehicles[i].tasking.assigned().iter().copied());
+        }
         self.jobs.applied(AppliedPlan {
-            vehicles: problem.vehicles.clone(),
-            targets: problem.targets.clone(),
+            vehicles,
+            targets,
             zones: problem.scenario.zones.clone(),
             geometry: outcome.geometry.clone(),
         });
@@ -623,10 +631,12 @@ impl Bridge {
                 Polygon::new(vs).unwrap_or_else(|_| a.clone())
             }),
         };
+        let kept = self.scope.clone().unwrap_or_default();
         let mut problem = Problem {
             scenario,
             vehicles,
             targets,
+            kept,
             frame,
         };
         self.leave_out_blocked(&mut problem, now, report);

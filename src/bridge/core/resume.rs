@@ -18,6 +18,7 @@
 use std::time::{Duration, Instant};
 
 use super::clock::Clock;
+use super::jobs::AppliedPlan;
 use super::progress::Held;
 use super::{Bridge, Phase, VehicleState};
 use crate::bridge::events::{EventKind, Trigger};
@@ -520,14 +521,37 @@ impl Bridge {
             self.emit(now, EventKind::AllTargetsVisited { mission_time });
         } else if !open.is_empty() {
             // Without another vehicle the adopted ones are replanned too: no target is dropped.
-            self.scope = others.then_some(kept);
+            self.scope = others.then(|| kept.clone());
             self.plan_now(Trigger::Resumed, now);
             self.scope = None;
         }
         // Vehicles flying a mission the journal does not know and given nothing new stop it.
         if open.is_empty() {
             self.hold_strays(now);
+            self.kept_as_applied(&kept, now);
         }
+    }
+
+    /// A resume that plans nothing leaves the kept vehicles' routes as the plan being flown,
+    /// so a later replan starts from them (its tiers leave them alone) instead of planning
+    /// every vehicle afresh and re-uploading them all.
+    fn kept_as_applied(&mut self, kept: &[usize], now: Instant) {
+        if kept.is_empty() || self.jobs.last().is_some() {
+            return;
+        }
+        let Ok(problem) = self.following_problem(now) else {
+            return;
+        };
+        let targets = kept
+            .iter()
+            .flat_map(|&i| self.vehicles[i].tasking.assigned().iter().copied())
+            .collect();
+        self.jobs.applied(AppliedPlan {
+            vehicles: kept.to_vec(),
+            targets,
+            zones: problem.scenario.zones,
+            geometry: None,
+        });
     }
 
     /// Airborne ready vehicles that were not adopted and have no new mission are told to hold

@@ -221,3 +221,59 @@ fn a_resume_during_which_the_last_targets_are_credited_still_ends_and_says_so() 
     );
     assert_each_flown_once(&h);
 }
+
+#[test]
+fn a_target_added_after_a_resume_goes_to_one_vehicle_and_the_kept_ones_fly_on() {
+    let text = fleet(3, &spread_targets(), "", "");
+    let mut h = Harness::new(&text, Flavour::ArduPilot, 3);
+    h.bridge.enable_journal();
+    assert!(h.run_until(120.0, |h| h.bridge.visited().len() >= 2));
+    h.crash_for(4.0);
+    let resumed = h.resume(&text);
+    assert!(
+        h.run_until(200.0, |h| h.after(resumed, "resumed") == 1),
+        "{:#?}",
+        h.names()
+    );
+    assert_eq!(
+        h.after(resumed, "upload_started"),
+        0,
+        "all kept: {:#?}",
+        h.names()
+    );
+    // An operator's target beside the first target still open.
+    let open = h
+        .bridge
+        .targets
+        .iter()
+        .position(|t| t.visited.is_none())
+        .unwrap();
+    let p = h.bridge.targets[open].waypoint.pos;
+    h.bridge.targets.add(crate::scenario::Waypoint {
+        id: "t9".into(),
+        pos: crate::geometry::Point::new(p.x + 15.0, p.y + 15.0),
+        kind: None,
+    });
+    h.bridge.replan_due.ask(Trigger::TargetsReceived, h.now);
+    let mark = h.events.len();
+    assert!(
+        h.run_until(400.0, |h| h.bridge.is_done()),
+        "{:#?}",
+        h.names()
+    );
+    // A tiered replan from the kept routes: one vehicle takes t9, the others are not touched.
+    let uploads: Vec<&Event> = h.events[mark..]
+        .iter()
+        .filter(|e| e.kind.name() == "upload_started")
+        .collect();
+    assert!(uploads.len() <= 2, "{:#?}", h.names());
+    assert!(
+        h.events[mark..]
+            .iter()
+            .all(|e| !matches!(&e.kind, EventKind::Plan { trigger: Trigger::TargetsReceived, vehicles, .. }
+                if vehicles.iter().filter(|(_, ts)| !ts.is_empty()).count() == 0)),
+        "{:#?}",
+        h.names()
+    );
+    assert_each_flown_once(&h);
+}
