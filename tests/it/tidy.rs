@@ -161,7 +161,7 @@ fn no_clock_is_read_outside_the_edges() {
             let allowed = is_edge(&f)
                 || f.starts_with("bench/")
                 || f.starts_with("plan/")
-                || f == "bridge/core/planning.rs";
+                || f == "bridge/core/planning/job.rs";
             assert!(allowed, "{f} reads the clock ({needle})");
         }
     }
